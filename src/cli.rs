@@ -1,0 +1,158 @@
+//! The command line (clap derive): flags parsed close to the text here, validated once into
+//! the library's types, each subcommand dispatched to the module that owns it. Errors become
+//! exit codes in [`main_entry`]: 2 for bad input (a file, a field, a flag), 1 for anything else.
+use crate::config::{ConfigError, ReferenceKind};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Statistical stability workbench for the multimodule imitative (MMI) tracking controller.
+#[derive(Debug, Parser)]
+#[command(name = "mmi", version, about, long_about = None)]
+pub struct Cli {
+    /// Silence progress output (for scripts); results and errors are still printed.
+    #[arg(long, global = true)]
+    pub quiet: bool,
+    /// The subcommand.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Which plant to simulate.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PlantKind {
+    /// The rigid three-module equivalent the controller is designed on.
+    Rigid,
+    /// The finite-element beam on its moving support (the virtual experiment).
+    Fe,
+}
+
+/// Which controller to run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ControllerKind {
+    /// The multimodule imitative controller.
+    Mmi,
+    /// The PD baseline (cart from the tip reference).
+    Pd,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// FE natural frequencies beside the exact frequency equation and the rigid equivalent.
+    Modes(ModesArgs),
+    /// One closed-loop run: time series, metrics and figures.
+    Simulate(SimulateArgs),
+    /// Kernel density estimate of a sample file (CSV or .npy), 1-D or 2-D.
+    Kde(KdeArgs),
+}
+
+/// `mmi modes`.
+#[derive(Debug, Args)]
+pub struct ModesArgs {
+    /// The experiment file (TOML).
+    pub experiment: PathBuf,
+    /// Print JSON `{"fe_hz": [..], "exact_hz": [..], "rigid_hz": x}` instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    /// Number of modes listed.
+    #[arg(long, default_value_t = 5)]
+    pub count: usize,
+}
+
+/// `mmi simulate`.
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    /// The experiment file (TOML).
+    pub experiment: PathBuf,
+    /// The plant: `rigid` (design model) or `fe` (finite-element beam).
+    #[arg(long, value_enum, default_value_t = PlantKind::Fe)]
+    pub plant: PlantKind,
+    /// The tip reference: `harmonic`, `rectangular`, or `file` (the CSV of `reference.file`).
+    #[arg(long, value_enum, default_value_t = ReferenceKind::Harmonic)]
+    pub reference: ReferenceKind,
+    /// The controller: `mmi` or the `pd` baseline.
+    #[arg(long, value_enum, default_value_t = ControllerKind::Mmi)]
+    pub controller: ControllerKind,
+    /// Output folder: `timeseries.csv`, `metrics.json` and the figures (PNG and SVG).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Skip the figures (time series and metrics only).
+    #[arg(long)]
+    pub no_figures: bool,
+}
+
+/// `mmi kde`.
+#[derive(Debug, Args)]
+pub struct KdeArgs {
+    /// Sample file: CSV with a header row, or NumPy `.npy` (float64, shape (n,) or (n, 2)).
+    #[arg(long)]
+    pub input: PathBuf,
+    /// One or two columns: header names for CSV, indices for `.npy` (e.g. `e,rate` or `0,1`).
+    /// Default: the first column (CSV) or every column (`.npy`).
+    #[arg(long, value_delimiter = ',')]
+    pub columns: Vec<String>,
+    /// Grid points (1-D) or points per axis (2-D, N x N).
+    #[arg(long, default_value_t = 512)]
+    pub grid: usize,
+    /// Bandwidth: `scott`, `silverman`, `isj` (1-D only) or a number (scipy's scalar
+    /// `bw_method`: kernel covariance = factor^2 x data covariance).
+    #[arg(long, default_value = "scott")]
+    pub bandwidth: String,
+    /// Multiplier applied to the bandwidth the rule gives.
+    #[arg(long, default_value_t = 1.0)]
+    pub adjust: f64,
+    /// Column of non-negative weights (CSV header name or `.npy` not supported).
+    #[arg(long)]
+    pub weights: Option<String>,
+    /// Output CSV: `x,density` (1-D) or `x,y,density` (2-D).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Print `{"n": .., "factor": .., "h": ..}` (`"H": [[..], [..]]` in 2-D) on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Bad input from the user (a file, a column, a flag): exit code 2.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct InputError(pub String);
+
+/// Run the command line; the binary's `main` calls this.
+pub fn main_entry() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
+    match run(&cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            if is_input_error(&e) {
+                ExitCode::from(2)
+            } else {
+                ExitCode::from(1)
+            }
+        }
+    }
+}
+
+fn is_input_error(e: &anyhow::Error) -> bool {
+    e.chain()
+        .any(|c| c.downcast_ref::<ConfigError>().is_some() || c.downcast_ref::<InputError>().is_some())
+}
+
+/// Dispatch a parsed command line.
+pub fn run(cli: &Cli) -> anyhow::Result<()> {
+    match &cli.command {
+        Command::Modes(a) => crate::plant::fe::run_modes(a),
+        Command::Simulate(a) => crate::sim::run::run_simulate(a, cli.quiet),
+        Command::Kde(a) => crate::stats::cmd::run_kde(a),
+    }
+}

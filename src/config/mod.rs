@@ -1,0 +1,339 @@
+//! Experiment files: TOML read with serde into raw types ([`RawExperiment`], unknown fields
+//! rejected), then validated once into an [`Experiment`], the only type the rest of the
+//! workbench runs. A rejection names the file, the field, the value and the reason.
+mod validate;
+
+use crate::controller::mmi::MmiParams;
+use crate::controller::pd::PdParams;
+use crate::controller::Reference;
+use crate::plant::fe::FeOptions;
+use crate::plant::{InitialConditions, PhysicalParams};
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+use std::path::{Path, PathBuf};
+
+/// Errors reading or validating an experiment file.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("{file}: cannot read: {source}")]
+    Io {
+        /// The file.
+        file: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The file is not valid TOML or does not have the expected shape.
+    #[error("{file}:{line}:{column}: {message}")]
+    Parse {
+        /// The file.
+        file: PathBuf,
+        /// Line, from 1.
+        line: usize,
+        /// Column, from 1.
+        column: usize,
+        /// What went wrong.
+        message: String,
+    },
+    /// A field has a value outside its valid range.
+    #[error("{file}: field `{field}` = {value}: {reason}")]
+    Invalid {
+        /// The file.
+        file: PathBuf,
+        /// Dotted path of the field.
+        field: String,
+        /// The offending value, as written.
+        value: String,
+        /// Why it is rejected.
+        reason: String,
+    },
+}
+
+/// Simulation settings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimOptions {
+    /// Controller sample period `T`, s.
+    pub sample_period: f64,
+    /// Plant substeps per sample (`dt = T / substeps`).
+    pub substeps: usize,
+    /// Run length, s.
+    pub duration: f64,
+    /// Initial conditions.
+    #[serde(default)]
+    pub initial: InitialConditions,
+    /// A state beyond these bounds counts as divergence: |x|, |w| in m.
+    #[serde(default = "default_divergence_bound")]
+    pub divergence_bound_m: f64,
+}
+
+fn default_divergence_bound() -> f64 {
+    50.0
+}
+
+/// Reference trajectory settings (SPEC section 6).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReferenceConfig {
+    /// Amplitude `W0`, m.
+    pub amplitude: f64,
+    /// Angular frequency `omega`, rad/s.
+    pub omega: f64,
+    /// Optional CSV file (columns `t,y`, header row) for `--reference file`; relative paths are
+    /// taken from the experiment file's folder.
+    #[serde(default)]
+    pub file: Option<String>,
+}
+
+/// Which tip deflection the controller is fed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum TipSource {
+    /// The true tip deflection (a displacement sensor).
+    #[default]
+    True,
+    /// The strain-gauge estimate (P21).
+    Gauges,
+}
+
+/// Per-signal sensor imperfection (standard deviation of white noise, quantization step).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct SignalSensor {
+    /// Cart position / velocity, tip deflection / rate, force / rate.
+    #[serde(default)]
+    pub x: f64,
+    /// Cart velocity.
+    #[serde(default)]
+    pub xd: f64,
+    /// Tip deflection.
+    #[serde(default)]
+    pub w: f64,
+    /// Tip deflection rate.
+    #[serde(default)]
+    pub wd: f64,
+    /// Force.
+    #[serde(default)]
+    pub f: f64,
+    /// Force rate.
+    #[serde(default)]
+    pub fd: f64,
+}
+
+/// Sensor options.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct SensorOptions {
+    /// Tip deflection source.
+    #[serde(default)]
+    pub tip: TipSource,
+    /// Noise standard deviations (SI units of each signal).
+    #[serde(default)]
+    pub noise: SignalSensor,
+    /// Quantization steps (0 = none).
+    #[serde(default)]
+    pub quantization: SignalSensor,
+}
+
+/// Controller parameter sets.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerConfig {
+    /// The MMI controller (P18).
+    pub mmi: MmiParams,
+    /// The PD baseline.
+    pub pd: PdParams,
+}
+
+/// How tracking metrics are computed (SPEC section 6).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MetricOptions {
+    /// Metrics of the harmonic reference start at this time, s.
+    #[serde(default = "default_t_start")]
+    pub t_start: f64,
+    /// Settling band, fraction of the jump.
+    #[serde(default = "default_settle_band")]
+    pub settle_band: f64,
+}
+
+fn default_t_start() -> f64 {
+    2.0
+}
+fn default_settle_band() -> f64 {
+    0.02
+}
+
+impl Default for MetricOptions {
+    fn default() -> Self {
+        Self {
+            t_start: default_t_start(),
+            settle_band: default_settle_band(),
+        }
+    }
+}
+
+/// An experiment file as written (before validation).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawExperiment {
+    /// Name (the default report folder is `reports/<name>/`).
+    pub name: String,
+    /// Master seed.
+    pub seed: u64,
+    /// Free text.
+    #[serde(default)]
+    pub description: String,
+    /// Physical parameters (Table 1 and the project's readings).
+    pub plant: PhysicalParams,
+    /// Finite-element beam.
+    pub fe: FeOptions,
+    /// Simulation.
+    pub sim: SimOptions,
+    /// Reference trajectories.
+    pub reference: ReferenceConfig,
+    /// Sensors.
+    #[serde(default)]
+    pub sensors: SensorOptions,
+    /// Controllers.
+    pub controller: ControllerConfig,
+    /// Metrics.
+    #[serde(default)]
+    pub metrics: MetricOptions,
+}
+
+/// A validated experiment: the only configuration type the workbench runs.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Experiment {
+    /// The file it came from.
+    pub path: PathBuf,
+    /// SHA-256 of the canonical (parsed, re-serialized) content: shards must agree on it.
+    pub hash: String,
+    /// Name.
+    pub name: String,
+    /// Master seed.
+    pub seed: u64,
+    /// Description.
+    pub description: String,
+    /// Physical parameters: nominal values (the controller's model and the nominal plant).
+    pub plant: PhysicalParams,
+    /// Finite-element beam.
+    pub fe: FeOptions,
+    /// Simulation.
+    pub sim: SimOptions,
+    /// Reference trajectories.
+    pub reference: ReferenceConfig,
+    /// Reference table loaded from `reference.file`, if any.
+    pub reference_table: Option<Reference>,
+    /// Sensors.
+    pub sensors: SensorOptions,
+    /// Controllers.
+    pub controller: ControllerConfig,
+    /// Metrics.
+    pub metrics: MetricOptions,
+}
+
+/// Which built-in reference to run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum ReferenceKind {
+    /// `W0 sin(omega t)`.
+    Harmonic,
+    /// `W0 sgn(sin(omega t))`.
+    Rectangular,
+    /// The CSV table of `reference.file`.
+    File,
+}
+
+impl Experiment {
+    /// Read and validate an experiment file.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            file: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_str(&text, path)
+    }
+
+    /// Parse and validate experiment text; `path` names it in errors and anchors relative paths.
+    pub fn from_str(text: &str, path: &Path) -> Result<Self, ConfigError> {
+        let raw: RawExperiment = toml::from_str(text).map_err(|e| {
+            let (line, column) = e
+                .span()
+                .map(|s| line_col(text, s.start))
+                .unwrap_or((1, 1));
+            ConfigError::Parse {
+                file: path.to_path_buf(),
+                line,
+                column,
+                message: e.message().to_string(),
+            }
+        })?;
+        validate::validate(raw, path)
+    }
+
+    /// The reference of the given kind.
+    pub fn reference(&self, kind: ReferenceKind) -> Result<Reference, ConfigError> {
+        Ok(match kind {
+            ReferenceKind::Harmonic => Reference::Harmonic {
+                amplitude: self.reference.amplitude,
+                omega: self.reference.omega,
+            },
+            ReferenceKind::Rectangular => Reference::Rectangular {
+                amplitude: self.reference.amplitude,
+                omega: self.reference.omega,
+            },
+            ReferenceKind::File => {
+                self.reference_table
+                    .clone()
+                    .ok_or_else(|| ConfigError::Invalid {
+                        file: self.path.clone(),
+                        field: "reference.file".into(),
+                        value: "(none)".into(),
+                        reason: "`--reference file` needs `reference.file` in the experiment"
+                            .into(),
+                    })?
+            }
+        })
+    }
+
+    /// Number of controller samples in a run.
+    pub fn n_samples(&self) -> usize {
+        (self.sim.duration / self.sim.sample_period).round() as usize
+    }
+
+    /// The experiment echoed as TOML (for reports).
+    pub fn echo_toml(&self) -> String {
+        toml::to_string(&self.to_raw()).unwrap_or_default()
+    }
+
+    /// Back to the raw form (the content the hash is computed on).
+    pub fn to_raw(&self) -> RawExperiment {
+        RawExperiment {
+            name: self.name.clone(),
+            seed: self.seed,
+            description: self.description.clone(),
+            plant: self.plant.clone(),
+            fe: self.fe.clone(),
+            sim: self.sim.clone(),
+            reference: self.reference.clone(),
+            sensors: self.sensors,
+            controller: self.controller.clone(),
+            metrics: self.metrics.clone(),
+        }
+    }
+}
+
+/// SHA-256 (hex) of the canonical JSON of a raw experiment.
+pub(crate) fn hash_raw(raw: &RawExperiment) -> String {
+    let json = serde_json::to_vec(raw).expect("serializable");
+    let d = Sha256::digest(&json);
+    d.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+fn line_col(text: &str, offset: usize) -> (usize, usize) {
+    let before = &text[..offset.min(text.len())];
+    let line = before.matches('\n').count() + 1;
+    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line, column)
+}

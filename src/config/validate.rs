@@ -1,0 +1,349 @@
+//! One rule per field: the validation that turns a [`RawExperiment`] into an [`Experiment`].
+use super::{hash_raw, ConfigError, Experiment, RawExperiment};
+use crate::controller::{GParams, Reference};
+use std::path::Path;
+
+struct Checker<'a> {
+    file: &'a Path,
+}
+
+impl Checker<'_> {
+    fn fail(&self, field: &str, value: impl std::fmt::Display, reason: &str) -> ConfigError {
+        ConfigError::Invalid {
+            file: self.file.to_path_buf(),
+            field: field.to_string(),
+            value: value.to_string(),
+            reason: reason.to_string(),
+        }
+    }
+    fn finite(&self, field: &str, v: f64) -> Result<(), ConfigError> {
+        if v.is_finite() {
+            Ok(())
+        } else {
+            Err(self.fail(field, v, "must be a finite number"))
+        }
+    }
+    fn positive(&self, field: &str, v: f64) -> Result<(), ConfigError> {
+        self.finite(field, v)?;
+        if v > 0.0 {
+            Ok(())
+        } else {
+            Err(self.fail(field, v, "must be > 0"))
+        }
+    }
+    fn non_negative(&self, field: &str, v: f64) -> Result<(), ConfigError> {
+        self.finite(field, v)?;
+        if v >= 0.0 {
+            Ok(())
+        } else {
+            Err(self.fail(field, v, "must be >= 0"))
+        }
+    }
+    fn range(&self, field: &str, v: f64, lo: f64, hi: f64, reason: &str) -> Result<(), ConfigError> {
+        self.finite(field, v)?;
+        if v >= lo && v <= hi {
+            Ok(())
+        } else {
+            Err(self.fail(field, v, reason))
+        }
+    }
+    fn gparams(&self, field: &str, g: &GParams) -> Result<(), ConfigError> {
+        self.non_negative(&format!("{field}.lam"), g.lam)?;
+        self.non_negative(&format!("{field}.mu"), g.mu)?;
+        self.range(
+            &format!("{field}.gam"),
+            g.gam,
+            0.05,
+            5.0,
+            "exponent must lie in [0.05, 5]",
+        )?;
+        self.range(
+            &format!("{field}.nu"),
+            g.nu,
+            0.05,
+            5.0,
+            "exponent must lie in [0.05, 5]",
+        )?;
+        self.non_negative(&format!("{field}.h"), g.h)?;
+        if g.lam == 0.0 && g.mu == 0.0 {
+            return Err(self.fail(
+                &format!("{field}.lam"),
+                g.lam,
+                "lam and mu are both zero: the module would have no feedback",
+            ));
+        }
+        Ok(())
+    }
+}
+
+pub(super) fn validate(raw: RawExperiment, path: &Path) -> Result<Experiment, ConfigError> {
+    let c = Checker { file: path };
+    if raw.name.trim().is_empty()
+        || !raw
+            .name
+            .chars()
+            .all(|ch| ch.is_ascii_alphanumeric() || "-_.".contains(ch))
+    {
+        return Err(c.fail(
+            "name",
+            format!("{:?}", raw.name),
+            "must be non-empty, letters, digits, '-', '_' or '.' (it names the report folder)",
+        ));
+    }
+
+    let p = &raw.plant;
+    for (f, v) in [
+        ("plant.cart_mass", p.cart_mass),
+        ("plant.beam_mass", p.beam_mass),
+        ("plant.length", p.length),
+        ("plant.diameter", p.diameter),
+        ("plant.youngs_modulus", p.youngs_modulus),
+        ("plant.act_omega", p.act_omega),
+        ("plant.act_zeta", p.act_zeta),
+        ("plant.u_max", p.u_max),
+        ("plant.f_max", p.f_max),
+    ] {
+        c.positive(f, v)?;
+    }
+    for (f, v) in [
+        ("plant.tip_mass", p.tip_mass),
+        ("plant.k_e3", p.k_e3),
+        ("plant.k1", p.k1),
+        ("plant.k3", p.k3),
+        ("plant.c1", p.c1),
+        ("plant.c2", p.c2),
+        ("plant.c3", p.c3),
+        ("plant.x_v", p.x_v),
+    ] {
+        c.non_negative(f, v)?;
+    }
+    c.finite("plant.d0", p.d0)?;
+    c.finite("plant.d3", p.d3)?;
+    c.range(
+        "plant.effective_mass_coeff",
+        p.effective_mass_coeff,
+        0.0,
+        1.0,
+        "the Rayleigh effective-mass coefficient must lie in [0, 1] (0.2235 printed, 33/140 textbook)",
+    )?;
+    c.range(
+        "plant.beam_damping",
+        p.beam_damping,
+        0.0,
+        0.99,
+        "a damping ratio must lie in [0, 0.99]",
+    )?;
+    c.range(
+        "plant.act_zeta",
+        p.act_zeta,
+        0.0,
+        5.0,
+        "a damping ratio must lie in (0, 5]",
+    )?;
+    if p.diameter >= p.length {
+        return Err(c.fail(
+            "plant.diameter",
+            p.diameter,
+            "must be smaller than the beam length (a slender beam)",
+        ));
+    }
+
+    let fe = &raw.fe;
+    if fe.elements < 2 || fe.elements > 2000 {
+        return Err(c.fail("fe.elements", fe.elements, "must lie in [2, 2000]"));
+    }
+    if fe.modes > 2 * fe.elements {
+        return Err(c.fail(
+            "fe.modes",
+            fe.modes,
+            "cannot exceed the number of beam degrees of freedom (2 x elements); 0 = automatic",
+        ));
+    }
+    c.range(
+        "fe.mode_tolerance",
+        fe.mode_tolerance,
+        1e-12,
+        0.1,
+        "must lie in [1e-12, 0.1]",
+    )?;
+    for (i, &g) in fe.gauge_elements.iter().enumerate() {
+        if g < 1 || g > fe.elements {
+            return Err(c.fail(
+                &format!("fe.gauge_elements[{i}]"),
+                g,
+                "must be an element number in [1, elements]",
+            ));
+        }
+    }
+    if fe.gauge_elements[0] == fe.gauge_elements[1] {
+        return Err(c.fail(
+            "fe.gauge_elements[1]",
+            fe.gauge_elements[1],
+            "the two gauges must be on different elements",
+        ));
+    }
+
+    let s = &raw.sim;
+    c.range(
+        "sim.sample_period",
+        s.sample_period,
+        1e-6,
+        0.1,
+        "must lie in [1e-6, 0.1] s",
+    )?;
+    if s.substeps < 1 || s.substeps > 10_000 {
+        return Err(c.fail("sim.substeps", s.substeps, "must lie in [1, 10000]"));
+    }
+    c.positive("sim.duration", s.duration)?;
+    if s.duration < 2.0 * s.sample_period || s.duration > 1e4 {
+        return Err(c.fail(
+            "sim.duration",
+            s.duration,
+            "must be at least two sample periods and at most 1e4 s",
+        ));
+    }
+    c.finite("sim.initial.x0", s.initial.x0)?;
+    c.finite("sim.initial.v0", s.initial.v0)?;
+    c.finite("sim.initial.w0", s.initial.w0)?;
+    c.positive("sim.divergence_bound_m", s.divergence_bound_m)?;
+
+    let r = &raw.reference;
+    c.positive("reference.amplitude", r.amplitude)?;
+    c.positive("reference.omega", r.omega)?;
+    if r.omega * s.sample_period > 0.5 {
+        return Err(c.fail(
+            "reference.omega",
+            r.omega,
+            "too fast for the sample period (omega T must be below 0.5)",
+        ));
+    }
+    let reference_table = match &r.file {
+        None => None,
+        Some(f) => Some(load_reference_csv(&c, path, f)?),
+    };
+
+    for (f, v) in [
+        ("sensors.noise.x", raw.sensors.noise.x),
+        ("sensors.noise.xd", raw.sensors.noise.xd),
+        ("sensors.noise.w", raw.sensors.noise.w),
+        ("sensors.noise.wd", raw.sensors.noise.wd),
+        ("sensors.noise.f", raw.sensors.noise.f),
+        ("sensors.noise.fd", raw.sensors.noise.fd),
+        ("sensors.quantization.x", raw.sensors.quantization.x),
+        ("sensors.quantization.xd", raw.sensors.quantization.xd),
+        ("sensors.quantization.w", raw.sensors.quantization.w),
+        ("sensors.quantization.wd", raw.sensors.quantization.wd),
+        ("sensors.quantization.f", raw.sensors.quantization.f),
+        ("sensors.quantization.fd", raw.sensors.quantization.fd),
+    ] {
+        c.non_negative(f, v)?;
+    }
+
+    let m = &raw.controller.mmi;
+    if m.prefilter_stages > 10 {
+        return Err(c.fail(
+            "controller.mmi.prefilter_stages",
+            m.prefilter_stages,
+            "must lie in [0, 10]",
+        ));
+    }
+    c.gparams("controller.mmi.prefilter", &m.prefilter)?;
+    c.gparams("controller.mmi.output_filter", &m.output_filter)?;
+    c.gparams("controller.mmi.tip_law", &m.tip_law)?;
+    c.gparams("controller.mmi.force_filter", &m.force_filter)?;
+    for (name, sm) in [("base", &m.base), ("actuator", &m.actuator)] {
+        c.positive(&format!("controller.mmi.{name}.slope"), sm.slope)?;
+        if !(0.0..1.0).contains(&sm.proximity) {
+            return Err(c.fail(
+                &format!("controller.mmi.{name}.proximity"),
+                sm.proximity,
+                "the proximity coefficient must lie in [0, 1) (P12): |s(k+1)| < |s(k)|",
+            ));
+        }
+    }
+    c.non_negative("controller.mmi.derivative_tau", m.derivative_tau)?;
+    c.non_negative(
+        "controller.mmi.second_derivative_tau",
+        m.second_derivative_tau,
+    )?;
+    c.non_negative("controller.mmi.feedforward_ramp", m.feedforward_ramp)?;
+    c.non_negative("controller.pd.kp", raw.controller.pd.kp)?;
+    c.non_negative("controller.pd.kd", raw.controller.pd.kd)?;
+
+    c.non_negative("metrics.t_start", raw.metrics.t_start)?;
+    if raw.metrics.t_start >= s.duration {
+        return Err(c.fail(
+            "metrics.t_start",
+            raw.metrics.t_start,
+            "must be shorter than sim.duration",
+        ));
+    }
+    c.range(
+        "metrics.settle_band",
+        raw.metrics.settle_band,
+        1e-6,
+        0.5,
+        "must lie in (0, 0.5]",
+    )?;
+
+    let hash = hash_raw(&raw);
+    Ok(Experiment {
+        path: path.to_path_buf(),
+        hash,
+        name: raw.name,
+        seed: raw.seed,
+        description: raw.description,
+        plant: raw.plant,
+        fe: raw.fe,
+        sim: raw.sim,
+        reference: raw.reference,
+        reference_table,
+        sensors: raw.sensors,
+        controller: raw.controller,
+        metrics: raw.metrics,
+    })
+}
+
+fn load_reference_csv(c: &Checker, exp_path: &Path, file: &str) -> Result<Reference, ConfigError> {
+    let p = exp_path
+        .parent()
+        .map(|d| d.join(file))
+        .unwrap_or_else(|| file.into());
+    let field = "reference.file";
+    let mut rdr = csv::Reader::from_path(&p)
+        .map_err(|e| c.fail(field, p.display(), &format!("cannot read: {e}")))?;
+    let (mut ts, mut ys) = (Vec::new(), Vec::new());
+    for (i, rec) in rdr.records().enumerate() {
+        let row = i + 2;
+        let rec = rec.map_err(|e| c.fail(field, p.display(), &format!("row {row}: {e}")))?;
+        let get = |j: usize| -> Result<f64, ConfigError> {
+            let cell = rec.get(j).unwrap_or("");
+            cell.trim().parse::<f64>().map_err(|_| {
+                c.fail(
+                    field,
+                    p.display(),
+                    &format!("row {row}, column {}: {cell:?} is not a number", j + 1),
+                )
+            })
+        };
+        let (t, y) = (get(0)?, get(1)?);
+        if !t.is_finite() || !y.is_finite() {
+            return Err(c.fail(field, p.display(), &format!("row {row}: non-finite value")));
+        }
+        if let Some(&last) = ts.last() {
+            if t < last {
+                return Err(c.fail(
+                    field,
+                    p.display(),
+                    &format!("row {row}: time {t} goes backwards (previous {last})"),
+                ));
+            }
+        }
+        ts.push(t);
+        ys.push(y);
+    }
+    if ts.len() < 2 {
+        return Err(c.fail(field, p.display(), "needs at least two rows `t,y`"));
+    }
+    Ok(Reference::Table { t: ts, y: ys })
+}

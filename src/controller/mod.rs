@@ -1,0 +1,71 @@
+//! Controllers behind one trait: the multimodule imitative (MMI) controller of the paper
+//! (`mmi`) and the baselines it is compared with (`pd`, ...).
+//!
+//! A controller runs at the sample period `T`: at sample k it reads the measurements and the
+//! reference (with one-step preview: the prescribed trajectory is known ahead) and returns the
+//! command `u(k)`, held by the plant over `[t_k, t_k + T)`.
+pub mod generalized;
+pub mod mmi;
+pub mod pd;
+pub mod reference;
+
+pub use generalized::GParams;
+pub use reference::Reference;
+
+/// What the controller's sensors deliver at a sample.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Measurement {
+    /// Time of the sample, s.
+    pub t: f64,
+    /// Cart position, m.
+    pub x: f64,
+    /// Cart velocity, m/s.
+    pub xd: f64,
+    /// Tip deflection relative to the cart (true or estimated from the gauges), m.
+    pub w: f64,
+    /// Rate of the tip deflection, m/s.
+    pub wd: f64,
+    /// Actuator force (load cell), N.
+    pub f: f64,
+    /// Actuator force rate, N/s.
+    pub fd: f64,
+}
+
+/// The controller's internal signals at the last sample: its references for each module and
+/// the sliding variables, recorded for the figures and the stability analysis.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Signals {
+    /// Feasible (filtered) tip reference `y_f`, m.
+    pub y_f: f64,
+    /// Its rate `y_f'`, m/s.
+    pub y_f_rate: f64,
+    /// Base reference `x_d`, m.
+    pub x_d: f64,
+    /// Its rate `x_d'`, m/s.
+    pub x_d_rate: f64,
+    /// Desired actuator force `F_d` (P13), N.
+    pub f_d: f64,
+    /// Filtered force reference `F_f`, N.
+    pub f_f: f64,
+    /// Its rate `F_f'`, N/s.
+    pub f_f_rate: f64,
+    /// Base sliding variable `s_x`.
+    pub s_x: f64,
+    /// Actuator sliding variable `s_F`.
+    pub s_f: f64,
+    /// Command before saturation, N.
+    pub u_raw: f64,
+}
+
+/// A controller.
+pub trait Controller: Send {
+    /// Short name (`mmi`, `pd`, ...).
+    fn name(&self) -> &'static str;
+    /// Forget all internal state (start of a run).
+    fn reset(&mut self);
+    /// One sample: measurements at `t_k = k T`; returns the command `u(k)` (already saturated
+    /// at the nominal `u_max`).
+    fn step(&mut self, k: usize, meas: &Measurement, reference: &Reference) -> f64;
+    /// The internal signals of the last step.
+    fn signals(&self) -> Signals;
+}

@@ -1,0 +1,109 @@
+//! Fixed-step integrators for the plants: classical RK4 on a fixed-size state, and the
+//! two-step Adams-Bashforth method (P3) the controller uses, here as an ODE stepper so its
+//! order can be measured on test problems.
+
+/// One classical fourth-order Runge-Kutta step of `y' = f(t, y)`.
+#[inline]
+pub fn rk4_step<const N: usize>(
+    f: &mut impl FnMut(f64, &[f64; N]) -> [f64; N],
+    t: f64,
+    y: &mut [f64; N],
+    dt: f64,
+) {
+    let k1 = f(t, y);
+    let mut tmp = [0.0; N];
+    for i in 0..N {
+        tmp[i] = y[i] + 0.5 * dt * k1[i];
+    }
+    let k2 = f(t + 0.5 * dt, &tmp);
+    for i in 0..N {
+        tmp[i] = y[i] + 0.5 * dt * k2[i];
+    }
+    let k3 = f(t + 0.5 * dt, &tmp);
+    for i in 0..N {
+        tmp[i] = y[i] + dt * k3[i];
+    }
+    let k4 = f(t + dt, &tmp);
+    for i in 0..N {
+        y[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+    }
+}
+
+/// Integrate `y' = f(t, y)` from `t0` over `n` steps of `dt` with two-step Adams-Bashforth,
+/// started with one RK4 step. Returns the final state.
+pub fn ab2_integrate<const N: usize>(
+    f: &mut impl FnMut(f64, &[f64; N]) -> [f64; N],
+    t0: f64,
+    y0: [f64; N],
+    dt: f64,
+    n: usize,
+) -> [f64; N] {
+    let mut y = y0;
+    if n == 0 {
+        return y;
+    }
+    let mut f_prev = f(t0, &y);
+    rk4_step(f, t0, &mut y, dt);
+    for k in 1..n {
+        let t = t0 + k as f64 * dt;
+        let fk = f(t, &y);
+        for i in 0..N {
+            y[i] += dt * (1.5 * fk[i] - 0.5 * f_prev[i]);
+        }
+        f_prev = fk;
+    }
+    y
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The test ODE: a damped oscillator with a known solution.
+    fn oscillator() -> (impl FnMut(f64, &[f64; 2]) -> [f64; 2], impl Fn(f64) -> f64) {
+        let (w, z) = (3.0_f64, 0.1_f64);
+        let wd = w * (1.0 - z * z).sqrt();
+        let f = move |_t: f64, y: &[f64; 2]| [y[1], -w * w * y[0] - 2.0 * z * w * y[1]];
+        // x(0) = 1, x'(0) = 0
+        let exact = move |t: f64| {
+            (-z * w * t).exp() * ((wd * t).cos() + z * w / wd * (wd * t).sin())
+        };
+        (f, exact)
+    }
+
+    fn measured_order(step: impl Fn(f64, usize) -> f64, exact: f64) -> f64 {
+        let e1 = (step(0.01, 200) - exact).abs();
+        let e2 = (step(0.005, 400) - exact).abs();
+        (e1 / e2).log2()
+    }
+
+    #[test]
+    fn ab2_is_second_order() {
+        let (_, exact) = oscillator();
+        let p = measured_order(
+            |dt, n| {
+                let (mut f, _) = oscillator();
+                ab2_integrate(&mut f, 0.0, [1.0, 0.0], dt, n)[0]
+            },
+            exact(2.0),
+        );
+        assert!((1.9..=2.1).contains(&p), "AB2 measured order {p}");
+    }
+
+    #[test]
+    fn rk4_is_fourth_order() {
+        let (_, exact) = oscillator();
+        let p = measured_order(
+            |dt, n| {
+                let (mut f, _) = oscillator();
+                let mut y = [1.0, 0.0];
+                for k in 0..n {
+                    rk4_step(&mut f, k as f64 * dt, &mut y, dt);
+                }
+                y[0]
+            },
+            exact(2.0),
+        );
+        assert!((3.8..=4.2).contains(&p), "RK4 measured order {p}");
+    }
+}

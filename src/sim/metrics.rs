@@ -1,0 +1,1 @@
+//! Tracking metrics of a recorded run (SPEC section 6).

@@ -1,0 +1,313 @@
+//! One closed-loop run: the controller at sample period `T` with zero-order hold, the plant
+//! substepping inside, sensors in between, everything recorded into a [`Trace`]. How the run
+//! ended is a [`StopReason`].
+pub mod integrators;
+pub mod metrics;
+pub mod run;
+
+use crate::config::{SensorOptions, TipSource};
+use crate::controller::{Controller, Measurement, Reference};
+use crate::plant::Plant;
+use rand::SeedableRng;
+use rand_distr::{Distribution, StandardNormal};
+use serde::Serialize;
+
+/// How a run ended.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "lowercase")]
+pub enum StopReason {
+    /// Reached the end of the horizon.
+    Horizon,
+    /// A state became non-finite or left the physical bound.
+    Diverged {
+        /// Time of detection, s.
+        t: f64,
+        /// `[x, x', y, y', F, F']` at that time.
+        state: [f64; 6],
+    },
+}
+
+impl StopReason {
+    /// Did the run diverge?
+    pub fn diverged(&self) -> bool {
+        matches!(self, StopReason::Diverged { .. })
+    }
+    /// Short label (`horizon`, `diverged`).
+    pub fn label(&self) -> &'static str {
+        match self {
+            StopReason::Horizon => "horizon",
+            StopReason::Diverged { .. } => "diverged",
+        }
+    }
+}
+
+impl std::fmt::Display for StopReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StopReason::Horizon => write!(f, "reached the horizon"),
+            StopReason::Diverged { t, state } => write!(
+                f,
+                "diverged at t = {t:.4} s (x = {:.4e} m, x' = {:.4e} m/s, y = {:.4e} m, y' = {:.4e} m/s, F = {:.4e} N, F' = {:.4e} N/s)",
+                state[0], state[1], state[2], state[3], state[4], state[5]
+            ),
+        }
+    }
+}
+
+/// An external force pulse on the cart (the incremental-stability test, SPEC 3b).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Pulse {
+    /// Start time, s.
+    pub t: f64,
+    /// Duration, s.
+    pub duration: f64,
+    /// Force, N.
+    pub force: f64,
+}
+
+/// Everything a run needs besides the plant and the controller.
+#[derive(Clone, Debug)]
+pub struct SimSetup {
+    /// Controller sample period `T`, s.
+    pub sample_period: f64,
+    /// Number of samples.
+    pub n_samples: usize,
+    /// Prescribed tip trajectory.
+    pub reference: Reference,
+    /// Sensor options.
+    pub sensors: SensorOptions,
+    /// Gauge estimate coefficients `[a0, a1, a2]` of (P21), when calibrated.
+    pub gauge_coeffs: Option<[f64; 3]>,
+    /// Stations along the beam (m from the clamp) whose deflection is recorded.
+    pub stations: Vec<f64>,
+    /// Cart force pulses.
+    pub pulses: Vec<Pulse>,
+    /// |x| or |y - x| beyond this is divergence, m.
+    pub divergence_bound: f64,
+    /// Seed of the sensor-noise generator.
+    pub noise_seed: u64,
+}
+
+/// One recorded sample (at `t_k`, before the command of sample k acts).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Sample {
+    /// Time, s.
+    pub t: f64,
+    /// Prescribed tip reference `y_d`, m.
+    pub y_d: f64,
+    /// Filtered tip reference `y_f`, m.
+    pub y_f: f64,
+    /// `y_f'`, m/s.
+    pub y_f_rate: f64,
+    /// Base reference `x_d`, m.
+    pub x_d: f64,
+    /// `x_d'`, m/s.
+    pub x_d_rate: f64,
+    /// Desired force `F_d`, N.
+    pub f_d: f64,
+    /// Filtered force reference `F_f`, N.
+    pub f_f: f64,
+    /// `F_f'`, N/s.
+    pub f_f_rate: f64,
+    /// Tip position `y`, m.
+    pub y: f64,
+    /// Tip velocity, m/s.
+    pub yd: f64,
+    /// Cart position `x`, m.
+    pub x: f64,
+    /// Cart velocity, m/s.
+    pub xd: f64,
+    /// Actuator force `F`, N.
+    pub f: f64,
+    /// Force rate, N/s.
+    pub fd: f64,
+    /// Command issued at this sample (after the controller's saturation), N.
+    pub u: f64,
+    /// Command before saturation, N.
+    pub u_raw: f64,
+    /// True tip deflection `y - x`, m.
+    pub w: f64,
+    /// Tip deflection the controller was fed (true or gauge estimate, with sensor effects), m.
+    pub w_meas: f64,
+    /// Gauge estimate of the tip deflection (NaN without calibration), m.
+    pub w_gauge: f64,
+    /// Gauge strains.
+    pub strain: [f64; 2],
+    /// Base sliding variable.
+    pub s_x: f64,
+    /// Actuator sliding variable.
+    pub s_f: f64,
+    /// External cart force applied over this sample, N.
+    pub f_ext: f64,
+}
+
+impl Sample {
+    /// Module errors and rates `[(e_y, e_y'), (e_x, e_x'), (e_F, e_F')]` (SPEC section 3).
+    pub fn module_errors(&self) -> [(f64, f64); 3] {
+        [
+            (self.y - self.y_f, self.yd - self.y_f_rate),
+            (self.x - self.x_d, self.xd - self.x_d_rate),
+            (self.f - self.f_f, self.fd - self.f_f_rate),
+        ]
+    }
+}
+
+/// The names of the three modules, in the order of [`Sample::module_errors`].
+pub const MODULES: [&str; 3] = ["output", "base", "actuator"];
+
+/// A recorded run.
+#[derive(Clone, Debug, Serialize)]
+pub struct Trace {
+    /// Controller sample period, s.
+    pub sample_period: f64,
+    /// Samples, one per controller period.
+    pub samples: Vec<Sample>,
+    /// Stations (m from the clamp) of [`Self::stations_w`].
+    pub stations: Vec<f64>,
+    /// Relative deflection at each station, row-major `[sample][station]`, m.
+    pub stations_w: Vec<f64>,
+    /// How the run ended.
+    pub stop: StopReason,
+}
+
+impl Trace {
+    /// The deflections at the stations for sample `k`.
+    pub fn stations_at(&self, k: usize) -> &[f64] {
+        let n = self.stations.len();
+        &self.stations_w[k * n..(k + 1) * n]
+    }
+}
+
+fn quantize(v: f64, q: f64) -> f64 {
+    if q > 0.0 {
+        (v / q).round() * q
+    } else {
+        v
+    }
+}
+
+/// Run one closed loop.
+pub fn simulate<P, C>(plant: &mut P, controller: &mut C, setup: &SimSetup) -> Trace
+where
+    P: Plant + ?Sized,
+    C: Controller + ?Sized,
+{
+    let t_s = setup.sample_period;
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(setup.noise_seed);
+    let noise = setup.sensors.noise;
+    let quant = setup.sensors.quantization;
+    let any_noise = [noise.x, noise.xd, noise.w, noise.wd, noise.f, noise.fd]
+        .iter()
+        .any(|&s| s > 0.0);
+    let mut w_rate_est = crate::controller::generalized::LowPassDerivative::new(t_s, t_s);
+    let n_st = setup.stations.len();
+    let mut samples = Vec::with_capacity(setup.n_samples);
+    let mut stations_w = Vec::with_capacity(setup.n_samples * n_st);
+    let mut st_buf = vec![0.0; n_st];
+    let mut stop = StopReason::Horizon;
+    controller.reset();
+
+    for k in 0..setup.n_samples {
+        let t = k as f64 * t_s;
+        let o = plant.outputs();
+        let w_true = o.tip_deflection();
+        if !o.is_finite()
+            || o.x.abs() > setup.divergence_bound
+            || w_true.abs() > setup.divergence_bound
+        {
+            stop = StopReason::Diverged {
+                t,
+                state: [o.x, o.xd, o.y, o.yd, o.f, o.fd],
+            };
+            break;
+        }
+        let w_gauge = setup
+            .gauge_coeffs
+            .map_or(f64::NAN, |a| a[0] + a[1] * o.gauges[0] + a[2] * o.gauges[1]);
+        let (w_src, wd_src) = match setup.sensors.tip {
+            TipSource::True => (w_true, o.tip_deflection_rate()),
+            TipSource::Gauges => {
+                let w = if w_gauge.is_finite() { w_gauge } else { w_true };
+                (w, w_rate_est.update(w))
+            }
+        };
+        let mut meas = Measurement {
+            t,
+            x: o.x,
+            xd: o.xd,
+            w: w_src,
+            wd: wd_src,
+            f: o.f,
+            fd: o.fd,
+        };
+        if any_noise {
+            let mut g = |s: f64| -> f64 {
+                if s > 0.0 {
+                    let z: f64 = StandardNormal.sample(&mut rng);
+                    s * z
+                } else {
+                    0.0
+                }
+            };
+            meas.x += g(noise.x);
+            meas.xd += g(noise.xd);
+            meas.w += g(noise.w);
+            meas.wd += g(noise.wd);
+            meas.f += g(noise.f);
+            meas.fd += g(noise.fd);
+        }
+        meas.x = quantize(meas.x, quant.x);
+        meas.xd = quantize(meas.xd, quant.xd);
+        meas.w = quantize(meas.w, quant.w);
+        meas.wd = quantize(meas.wd, quant.wd);
+        meas.f = quantize(meas.f, quant.f);
+        meas.fd = quantize(meas.fd, quant.fd);
+
+        let u = controller.step(k, &meas, &setup.reference);
+        let sig = controller.signals();
+        let f_ext: f64 = setup
+            .pulses
+            .iter()
+            .filter(|p| t >= p.t - 1e-12 && t < p.t + p.duration - 1e-12)
+            .map(|p| p.force)
+            .sum();
+        if n_st > 0 {
+            plant.deflection_at(&setup.stations, &mut st_buf);
+            stations_w.extend_from_slice(&st_buf);
+        }
+        samples.push(Sample {
+            t,
+            y_d: setup.reference.value(t),
+            y_f: sig.y_f,
+            y_f_rate: sig.y_f_rate,
+            x_d: sig.x_d,
+            x_d_rate: sig.x_d_rate,
+            f_d: sig.f_d,
+            f_f: sig.f_f,
+            f_f_rate: sig.f_f_rate,
+            y: o.y,
+            yd: o.yd,
+            x: o.x,
+            xd: o.xd,
+            f: o.f,
+            fd: o.fd,
+            u,
+            u_raw: sig.u_raw,
+            w: w_true,
+            w_meas: meas.w,
+            w_gauge,
+            strain: o.gauges,
+            s_x: sig.s_x,
+            s_f: sig.s_f,
+            f_ext,
+        });
+        plant.advance(u, f_ext);
+    }
+    Trace {
+        sample_period: t_s,
+        samples,
+        stations: setup.stations.clone(),
+        stations_w,
+        stop,
+    }
+}
