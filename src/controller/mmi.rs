@@ -37,3 +37,302 @@ pub struct MmiParams {
     /// The reference feed-forward is blended in over this time at the start, s.
     pub feedforward_ramp: f64,
 }
+
+use super::generalized::{ab2, LowPassDerivative};
+use super::{Controller, Measurement, Reference, Signals};
+use crate::plant::PhysicalParams;
+
+/// An imitative second-order component (value and rate), integrated by AB2 (P3):
+/// `z'' = a`, with `a` supplied each sample by the module's generalized-error law.
+#[derive(Clone, Copy, Debug, Default)]
+struct Imitative {
+    z: f64,
+    zd: f64,
+    zd_prev: f64,
+    a_prev: f64,
+    started: bool,
+}
+
+impl Imitative {
+    fn at(z: f64) -> Self {
+        Self {
+            z,
+            ..Self::default()
+        }
+    }
+    /// Advance one sample with the current acceleration `a`.
+    #[inline]
+    fn advance(&mut self, a: f64, t: f64) {
+        if !self.started {
+            self.zd_prev = self.zd;
+            self.a_prev = a;
+            self.started = true;
+        }
+        let z_next = ab2(self.z, self.zd, self.zd_prev, t);
+        let zd_next = ab2(self.zd, a, self.a_prev, t);
+        self.zd_prev = self.zd;
+        self.a_prev = a;
+        self.z = z_next;
+        self.zd = zd_next;
+    }
+}
+
+/// Nominal model constants the controller uses (never the plant's actual values).
+#[derive(Clone, Copy, Debug)]
+struct Nominal {
+    k_e: f64,
+    k_e3: f64,
+    m_e: f64,
+    c_e: f64,
+    m_b: f64,
+    wa: f64,
+    za: f64,
+    u_max: f64,
+    f_max: f64,
+    p: (f64, f64, f64, f64, f64, f64), // k1, k3, c1, c2, c3, x_v
+}
+
+impl Nominal {
+    fn new(p: &PhysicalParams) -> Self {
+        Self {
+            k_e: p.k_e(),
+            k_e3: p.k_e3,
+            m_e: p.m_e(),
+            c_e: p.c_e(),
+            m_b: p.m_b(),
+            wa: p.act_omega,
+            za: p.act_zeta,
+            u_max: p.u_max,
+            f_max: p.f_max,
+            p: (p.k1, p.k3, p.c1, p.c2, p.c3, p.x_v),
+        }
+    }
+    #[inline]
+    fn foundation(&self, x: f64, xd: f64) -> f64 {
+        let (k1, k3, c1, c2, c3, xv) = self.p;
+        k1 * x + k3 * x * x * x + c1 * xd + c2 * xd * xd.abs() + c3 * (x * x - xv * xv) * xd
+    }
+    /// Beam force on the base, `k_e d + c_e d' + k_e3 d^3`, `d = y - x`.
+    #[inline]
+    fn beam(&self, d: f64, dd: f64) -> f64 {
+        self.k_e * d + self.c_e * dd + self.k_e3 * d * d * d
+    }
+    /// The deflection `delta = x_d - y` solving `k_e delta + k_e3 delta^3 = rhs` (monotone
+    /// cubic: one real root; Newton from the linear solution).
+    fn invert(&self, rhs: f64) -> f64 {
+        let mut d = rhs / self.k_e;
+        if self.k_e3 != 0.0 {
+            for _ in 0..30 {
+                let g = self.k_e * d + self.k_e3 * d * d * d - rhs;
+                let dg = self.k_e + 3.0 * self.k_e3 * d * d;
+                let step = g / dg;
+                d -= step;
+                if step.abs() <= 1e-15 * d.abs().max(1e-12) {
+                    break;
+                }
+            }
+        }
+        d
+    }
+}
+
+/// The MMI controller: pre-filters and output filter on the tip reference, the tip law and the
+/// inversion of the output dynamics into a base trajectory, the base discrete sliding mode
+/// giving the desired force, the force filter and the actuator discrete sliding mode giving
+/// the command.
+#[derive(Clone, Debug)]
+pub struct MmiController {
+    par: MmiParams,
+    nominal: PhysicalParams,
+    nom: Nominal,
+    t: f64,
+    stages: Vec<Imitative>,
+    out: Imitative,
+    xd_rate: LowPassDerivative,
+    xd_acc: LowPassDerivative,
+    fd_rate: LowPassDerivative,
+    fd_acc: LowPassDerivative,
+    force: Imitative,
+    // previous-sample values for the AB2 predictions
+    prev: Option<Prev>,
+    sig: Signals,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Prev {
+    xd: f64,
+    ax: f64,
+    x_d_rate: f64,
+    x_d_acc: f64,
+    fd: f64,
+    fdd: f64,
+}
+
+impl MmiController {
+    /// An MMI controller with parameter set `par`, the nominal plant `nominal`, sample period `t`.
+    pub fn new(par: MmiParams, nominal: &PhysicalParams, t: f64) -> Self {
+        let stages = vec![Imitative::default(); par.prefilter_stages];
+        Self {
+            xd_rate: LowPassDerivative::new(par.derivative_tau, t),
+            xd_acc: LowPassDerivative::new(par.second_derivative_tau, t),
+            fd_rate: LowPassDerivative::new(par.derivative_tau, t),
+            fd_acc: LowPassDerivative::new(par.second_derivative_tau, t),
+            nom: Nominal::new(nominal),
+            nominal: nominal.clone(),
+            par,
+            t,
+            stages,
+            out: Imitative::default(),
+            force: Imitative::default(),
+            prev: None,
+            sig: Signals::default(),
+        }
+    }
+
+    /// The parameter set.
+    pub fn params(&self) -> &MmiParams {
+        &self.par
+    }
+}
+
+impl Controller for MmiController {
+    fn name(&self) -> &'static str {
+        "mmi"
+    }
+
+    fn reset(&mut self) {
+        *self = Self::new(self.par.clone(), &self.nominal.clone(), self.t);
+    }
+
+    fn step(&mut self, k: usize, m: &Measurement, r: &Reference) -> f64 {
+        let t_s = self.t;
+        let tk = k as f64 * t_s;
+        let par = &self.par;
+        let nom = self.nom;
+        let y = m.x + m.w;
+        let yd = m.xd + m.wd;
+
+        if k == 0 {
+            // filters start at rest at the measured tip position
+            for s in &mut self.stages {
+                *s = Imitative::at(y);
+            }
+            self.out = Imitative::at(y);
+            self.force = Imitative::at(m.f);
+        }
+
+        // 1. tip reference: pre-filter stages and the output filter (P4-P5)
+        // smoothstep blend: the feed-forward enters with zero slope, so no filter stage is
+        // kicked at start (a linear ramp kicks every stage's rate term at once)
+        let ramp = if par.feedforward_ramp > 0.0 {
+            let s = (tk / par.feedforward_ramp).min(1.0);
+            s * s * (3.0 - 2.0 * s)
+        } else {
+            1.0
+        };
+        let (yd_ref, ydd_ref) = r.smooth_derivatives(tk, t_s);
+        let (rate_ff, acc_ff) = (ramp * yd_ref, ramp * ydd_ref);
+        // Every stage, the output filter included, takes the previous stage's value and the
+        // raw reference rate and acceleration (with the previous stage's rate and acceleration
+        // instead, the cascade has zeros and overshoots 10-18 %, and the output filter with
+        // full feed-forward of its input would imitate it exactly and filter nothing).
+        let mut v = r.value(tk);
+        for st in self.stages.iter_mut() {
+            let e = st.z - v;
+            let ed = st.zd - rate_ff;
+            let a = acc_ff - par.prefilter.eval_predictive(e, ed, st.a_prev - acc_ff);
+            v = st.z;
+            st.advance(a, t_s);
+        }
+        let (y_f, y_f_rate) = (self.out.z, self.out.zd);
+        let e_f = y_f - v;
+        let ed_f = y_f_rate - rate_ff;
+        let y_f_acc =
+            acc_ff - par.output_filter.eval_predictive(e_f, ed_f, self.out.a_prev - acc_ff);
+        self.out.advance(y_f_acc, t_s);
+
+        // 2. tip law and the inversion of the output dynamics into the base trajectory
+        let e_y = y - y_f;
+        let r_y = yd - y_f_rate;
+        let a_star = y_f_acc - par.tip_law.eval_predictive(e_y, r_y, 0.0);
+        let delta = nom.invert(nom.m_e * a_star - nom.c_e * (m.xd - yd));
+        let x_d = y + delta;
+        let x_d_rate = self.xd_rate.update(x_d);
+        let x_d_acc = self.xd_acc.update(x_d_rate);
+
+        // 3. base discrete sliding mode (P8-P13)
+        let d = y - m.x;
+        let dd = yd - m.xd;
+        let rest = (nom.beam(d, dd) - nom.foundation(m.x, m.xd)) / nom.m_b;
+        let prev = self.prev.unwrap_or(Prev {
+            xd: m.xd,
+            ax: rest + m.f / nom.m_b,
+            x_d_rate,
+            x_d_acc,
+            fd: m.fd,
+            fdd: 0.0,
+        });
+        let s_x = (m.xd - x_d_rate) + par.base.slope * (m.x - x_d);
+        let x_next = ab2(m.x, m.xd, prev.xd, t_s);
+        let x_d_next = ab2(x_d, x_d_rate, prev.x_d_rate, t_s);
+        let x_d_rate_next = ab2(x_d_rate, x_d_acc, prev.x_d_acc, t_s);
+        // s_x(k+1) = a + b F_d, the force entering through the nominal base model (P9)
+        let b = 1.5 * t_s / nom.m_b;
+        let a = m.xd + t_s * (1.5 * rest - 0.5 * prev.ax) - x_d_rate_next
+            + par.base.slope * (x_next - x_d_next);
+        let f_d = (par.base.proximity * s_x - a) / b;
+
+        // 4. force reference through the actuator's imitative filter, clamped (P14-P15)
+        let f_d_rate = self.fd_rate.update(f_d);
+        let f_d_acc = self.fd_acc.update(f_d_rate);
+        let (f_f, f_f_rate) = (self.force.z, self.force.zd);
+        let ef = f_f - f_d;
+        let edf = f_f_rate - f_d_rate;
+        let f_f_acc =
+            f_d_acc - par.force_filter.eval_predictive(ef, edf, self.force.a_prev - f_d_acc);
+        self.force.advance(f_f_acc, t_s);
+        if self.force.z.abs() > nom.f_max {
+            self.force.z = self.force.z.clamp(-nom.f_max, nom.f_max);
+            if self.force.zd * self.force.z > 0.0 {
+                self.force.zd = 0.0;
+            }
+        }
+        let (f_f_next, f_f_rate_next) = (self.force.z, self.force.zd);
+
+        // 5. actuator discrete sliding mode (P16-P17)
+        let s_f = (m.fd - f_f_rate) + par.actuator.slope * (m.f - f_f);
+        let wa2 = nom.wa * nom.wa;
+        let f_next = ab2(m.f, m.fd, prev.fd, t_s);
+        let fdd_free = -wa2 * m.f - 2.0 * nom.za * nom.wa * m.fd;
+        let a_f = m.fd + t_s * (1.5 * fdd_free - 0.5 * prev.fdd) - f_f_rate_next
+            + par.actuator.slope * (f_next - f_f_next);
+        let u_raw = (par.actuator.proximity * s_f - a_f) / (1.5 * t_s * wa2);
+        let u = u_raw.clamp(-nom.u_max, nom.u_max);
+
+        self.prev = Some(Prev {
+            xd: m.xd,
+            ax: rest + m.f / nom.m_b,
+            x_d_rate,
+            x_d_acc,
+            fd: m.fd,
+            fdd: fdd_free + wa2 * u,
+        });
+        self.sig = Signals {
+            y_f,
+            y_f_rate,
+            x_d,
+            x_d_rate,
+            f_d,
+            f_f,
+            f_f_rate,
+            s_x,
+            s_f,
+            u_raw,
+        };
+        u
+    }
+
+    fn signals(&self) -> Signals {
+        self.sig
+    }
+}

@@ -10,3 +10,59 @@ pub struct PdParams {
     /// Derivative gain, N s/m.
     pub kd: f64,
 }
+
+use super::{Controller, Measurement, Reference, Signals};
+
+/// The PD baseline controller.
+#[derive(Clone, Debug)]
+pub struct PdController {
+    gains: PdParams,
+    u_max: f64,
+    t: f64,
+    sig: Signals,
+}
+
+impl PdController {
+    /// A PD controller with saturation `u_max` at sample period `t`.
+    pub fn new(gains: PdParams, u_max: f64, t: f64) -> Self {
+        Self {
+            gains,
+            u_max,
+            t,
+            sig: Signals::default(),
+        }
+    }
+}
+
+impl Controller for PdController {
+    fn name(&self) -> &'static str {
+        "pd"
+    }
+    fn reset(&mut self) {
+        self.sig = Signals::default();
+    }
+    fn step(&mut self, k: usize, m: &Measurement, r: &Reference) -> f64 {
+        let tk = k as f64 * self.t;
+        let y_d = r.value(tk);
+        let (rate, _) = r.smooth_derivatives(tk, self.t);
+        let u_raw = self.gains.kp * (y_d - m.x) + self.gains.kd * (rate - m.xd);
+        let u = u_raw.clamp(-self.u_max, self.u_max);
+        // PD has no module references: the tip reference stands in for all of them
+        self.sig = Signals {
+            y_f: y_d,
+            y_f_rate: rate,
+            x_d: y_d,
+            x_d_rate: rate,
+            f_d: u,
+            f_f: u,
+            f_f_rate: 0.0,
+            s_x: 0.0,
+            s_f: 0.0,
+            u_raw,
+        };
+        u
+    }
+    fn signals(&self) -> Signals {
+        self.sig
+    }
+}
