@@ -247,8 +247,10 @@ impl Controller for MmiController {
         let (y_f, y_f_rate) = (self.out.z, self.out.zd);
         let e_f = y_f - v;
         let ed_f = y_f_rate - rate_ff;
-        let y_f_acc =
-            acc_ff - par.output_filter.eval_predictive(e_f, ed_f, self.out.a_prev - acc_ff);
+        let y_f_acc = acc_ff
+            - par
+                .output_filter
+                .eval_predictive(e_f, ed_f, self.out.a_prev - acc_ff);
         self.out.advance(y_f_acc, t_s);
 
         // 2. tip law and the inversion of the output dynamics into the base trajectory
@@ -288,8 +290,10 @@ impl Controller for MmiController {
         let (f_f, f_f_rate) = (self.force.z, self.force.zd);
         let ef = f_f - f_d;
         let edf = f_f_rate - f_d_rate;
-        let f_f_acc =
-            f_d_acc - par.force_filter.eval_predictive(ef, edf, self.force.a_prev - f_d_acc);
+        let f_f_acc = f_d_acc
+            - par
+                .force_filter
+                .eval_predictive(ef, edf, self.force.a_prev - f_d_acc);
         self.force.advance(f_f_acc, t_s);
         if self.force.z.abs() > nom.f_max {
             self.force.z = self.force.z.clamp(-nom.f_max, nom.f_max);
