@@ -7,6 +7,7 @@ use crate::controller::mmi::MmiParams;
 use crate::controller::pd::PdParams;
 use crate::controller::Reference;
 use crate::plant::fe::FeOptions;
+use crate::montecarlo::uncertainty::{RawUncertainty, Uncertainty};
 use crate::plant::{InitialConditions, PhysicalParams};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
@@ -173,6 +174,148 @@ impl Default for MetricOptions {
     }
 }
 
+/// Which samples the paper's criteria (SPEC 3a) are computed on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Window {
+    /// Every sample after the start-up.
+    All,
+    /// The steady state: after `metrics.t_start` (harmonic), outside the settling windows of the
+    /// jumps (rectangle).
+    #[default]
+    Steady,
+    /// The complement: the start and the settling windows after each jump.
+    Transients,
+}
+
+/// The ground truth a run must meet (SPEC 3d): tracks within the closed-loop bounds, no
+/// sustained saturation, no divergence.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GroundTruth {
+    /// Harmonic tip RMS error bound, m.
+    #[serde(default = "gt_rms")]
+    pub harmonic_rms_max_m: f64,
+    /// Rectangle settling time bound, s.
+    #[serde(default = "gt_settle")]
+    pub settle_max_s: f64,
+    /// Rectangle overshoot bound, fraction of the jump.
+    #[serde(default = "gt_over")]
+    pub overshoot_max: f64,
+    /// Residual tip vibration bound, m.
+    #[serde(default = "gt_resid")]
+    pub residual_max_m: f64,
+}
+
+fn gt_rms() -> f64 {
+    1e-3
+}
+fn gt_settle() -> f64 {
+    0.6
+}
+fn gt_over() -> f64 {
+    0.02
+}
+fn gt_resid() -> f64 {
+    2e-4
+}
+
+impl Default for GroundTruth {
+    fn default() -> Self {
+        Self {
+            harmonic_rms_max_m: gt_rms(),
+            settle_max_s: gt_settle(),
+            overshoot_max: gt_over(),
+            residual_max_m: gt_resid(),
+        }
+    }
+}
+
+/// Settings of the Theorem 1 / Theorem 2 check (`mmi check`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CheckOptions {
+    /// Default number of Monte Carlo runs.
+    #[serde(default = "ck_runs")]
+    pub runs: usize,
+    /// Force pulses per run for the incremental test (SPEC 3b).
+    #[serde(default = "ck_pulses")]
+    pub pulse_count: usize,
+    /// Duration of each pulse, s.
+    #[serde(default = "ck_pulse_duration")]
+    pub pulse_duration: f64,
+    /// Impulse of each pulse, N s.
+    #[serde(default = "ck_pulse_impulse")]
+    pub pulse_impulse: f64,
+    /// The pulses start after this time, s.
+    #[serde(default = "ck_pulse_start")]
+    pub pulse_start: f64,
+    /// A transient decays when its tail/peak ratio is below this.
+    #[serde(default = "ck_decay")]
+    pub decay_threshold: f64,
+    /// The parameter set passes when this share of runs passes.
+    #[serde(default = "ck_pass")]
+    pub pass_level: f64,
+    /// Sustained saturation: saturated fraction of samples after the start-up above this.
+    #[serde(default = "ck_sat")]
+    pub saturation_max: f64,
+    /// Start-up excluded from the saturation count, s.
+    #[serde(default = "ck_startup")]
+    pub startup: f64,
+    /// Samples used by the paper's criteria.
+    #[serde(default)]
+    pub window: Window,
+    /// The ground truth.
+    #[serde(default)]
+    pub ground_truth: GroundTruth,
+}
+
+fn ck_runs() -> usize {
+    200
+}
+fn ck_pulses() -> usize {
+    3
+}
+fn ck_pulse_duration() -> f64 {
+    0.005
+}
+fn ck_pulse_impulse() -> f64 {
+    4.5e-3
+}
+fn ck_pulse_start() -> f64 {
+    1.0
+}
+fn ck_decay() -> f64 {
+    0.1
+}
+fn ck_pass() -> f64 {
+    0.95
+}
+fn ck_sat() -> f64 {
+    0.01
+}
+fn ck_startup() -> f64 {
+    0.5
+}
+
+impl Default for CheckOptions {
+    fn default() -> Self {
+        Self {
+            runs: ck_runs(),
+            pulse_count: ck_pulses(),
+            pulse_duration: ck_pulse_duration(),
+            pulse_impulse: ck_pulse_impulse(),
+            pulse_start: ck_pulse_start(),
+            decay_threshold: ck_decay(),
+            pass_level: ck_pass(),
+            saturation_max: ck_sat(),
+            startup: ck_startup(),
+            window: Window::default(),
+            ground_truth: GroundTruth::default(),
+        }
+    }
+}
+
 /// An experiment file as written (before validation).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -200,6 +343,12 @@ pub struct RawExperiment {
     /// Metrics.
     #[serde(default)]
     pub metrics: MetricOptions,
+    /// Uncertainty of the Monte Carlo runs.
+    #[serde(default)]
+    pub uncertainty: RawUncertainty,
+    /// The Theorem 1 / 2 check.
+    #[serde(default)]
+    pub check: CheckOptions,
 }
 
 /// A validated experiment: the only configuration type the workbench runs.
@@ -231,6 +380,12 @@ pub struct Experiment {
     pub controller: ControllerConfig,
     /// Metrics.
     pub metrics: MetricOptions,
+    /// Uncertainty as written (echoed).
+    pub uncertainty_raw: RawUncertainty,
+    /// Validated uncertainty.
+    pub uncertainty: Uncertainty,
+    /// The Theorem 1 / 2 check.
+    pub check: CheckOptions,
 }
 
 /// Which built-in reference to run.
@@ -317,6 +472,8 @@ impl Experiment {
             sensors: self.sensors,
             controller: self.controller.clone(),
             metrics: self.metrics.clone(),
+            uncertainty: self.uncertainty_raw.clone(),
+            check: self.check.clone(),
         }
     }
 }

@@ -293,6 +293,42 @@ pub(super) fn validate(raw: RawExperiment, path: &Path) -> Result<Experiment, Co
         "must lie in (0, 0.5]",
     )?;
 
+    let uncertainty = crate::montecarlo::uncertainty::Uncertainty::from_raw(
+        &raw.uncertainty,
+        &raw.plant,
+        &raw.sim.initial,
+        &raw.reference,
+        path,
+    )?;
+    let ck = &raw.check;
+    if ck.runs < 1 || ck.runs > 10_000_000 {
+        return Err(c.fail("check.runs", ck.runs, "must lie in [1, 1e7]"));
+    }
+    if ck.pulse_count < 1 || ck.pulse_count > 20 {
+        return Err(c.fail("check.pulse_count", ck.pulse_count, "must lie in [1, 20]"));
+    }
+    c.positive("check.pulse_duration", ck.pulse_duration)?;
+    if ck.pulse_duration < s.sample_period {
+        return Err(c.fail(
+            "check.pulse_duration",
+            ck.pulse_duration,
+            "must be at least one sample period",
+        ));
+    }
+    c.positive("check.pulse_impulse", ck.pulse_impulse)?;
+    c.non_negative("check.pulse_start", ck.pulse_start)?;
+    if ck.pulse_start >= s.duration {
+        return Err(c.fail("check.pulse_start", ck.pulse_start, "must be shorter than sim.duration"));
+    }
+    c.range("check.decay_threshold", ck.decay_threshold, 1e-6, 1.0, "must lie in (0, 1]")?;
+    c.range("check.pass_level", ck.pass_level, 0.0, 1.0, "must lie in [0, 1]")?;
+    c.range("check.saturation_max", ck.saturation_max, 0.0, 1.0, "must lie in [0, 1]")?;
+    c.non_negative("check.startup", ck.startup)?;
+    c.positive("check.ground_truth.harmonic_rms_max_m", ck.ground_truth.harmonic_rms_max_m)?;
+    c.positive("check.ground_truth.settle_max_s", ck.ground_truth.settle_max_s)?;
+    c.positive("check.ground_truth.overshoot_max", ck.ground_truth.overshoot_max)?;
+    c.positive("check.ground_truth.residual_max_m", ck.ground_truth.residual_max_m)?;
+
     let hash = hash_raw(&raw);
     Ok(Experiment {
         path: path.to_path_buf(),
@@ -308,6 +344,9 @@ pub(super) fn validate(raw: RawExperiment, path: &Path) -> Result<Experiment, Co
         sensors: raw.sensors,
         controller: raw.controller,
         metrics: raw.metrics,
+        uncertainty_raw: raw.uncertainty,
+        uncertainty,
+        check: raw.check,
     })
 }
 

@@ -1,0 +1,4 @@
+//! The Monte Carlo engine: uncertainty specifications, unit-cube samplers and per-run seeds,
+//! the parallel runner, shards and their merge.
+pub mod sampling;
+pub mod uncertainty;
