@@ -1,0 +1,404 @@
+//! The modal plant: the cart kept physical, the beam in `n` mass-normalized clamped modes,
+//! the actuator of the rigid plant. The linear part (cart on the linear foundation terms,
+//! modes, actuator) is stepped with its exact discrete transition, so the highest kept mode
+//! sets no step limit; only the small nonlinear base forces are approximated, by a
+//! first-order hold over each substep (predictor-corrector, second order).
+use super::model::FeModel;
+use super::FeError;
+use crate::plant::{InitialConditions, PhysicalParams, Plant, PlantOutputs};
+use nalgebra::DMatrix;
+
+/// The FE beam on its moving support, reduced to `n` modes.
+///
+/// State layout `[x, q_1..q_n, x', q_1'..q_n', F, F']`.
+#[derive(Clone, Debug)]
+pub struct FePlant {
+    p: PhysicalParams,
+    n: usize,
+    d: usize,
+    dt: f64,
+    substeps: usize,
+    /// Exact transition over one substep, row-major `d x d`.
+    phi: Vec<f64>,
+    /// Response to a unit command held over the substep.
+    g_u: Vec<f64>,
+    /// Response to a unit cart force held over the substep.
+    g_f: Vec<f64>,
+    /// Response to a cart force rising linearly from 0 to 1 over the substep.
+    g_ramp: Vec<f64>,
+    s: Vec<f64>,
+    scratch: Vec<f64>,
+    held: Vec<f64>,
+    tip: Vec<f64>,
+    gauge_rows: [Vec<f64>; 2],
+    g: Vec<f64>,
+    omega: Vec<f64>,
+    two_zeta_omega: Vec<f64>,
+    m_eff: f64,
+    m_beam_tip: f64,
+    /// Reduced mode shapes, row-major `2 N_e x n`, for the deflection along the span.
+    shapes: Vec<f64>,
+    le: f64,
+    elements: usize,
+    static_q: Vec<f64>,
+    u_applied: f64,
+    f_ext: f64,
+    xdd: f64,
+}
+
+impl FePlant {
+    /// Build the model of `p` with `fe` and a plant from it. With `fe.modes == 0` the mode count
+    /// is chosen by convergence ([`super::choose_modes`]), which runs several simulations: Monte
+    /// Carlo should choose once and use [`FePlant::from_model`].
+    pub fn new(
+        p: PhysicalParams,
+        fe: &super::FeOptions,
+        sample_period: f64,
+        substeps: usize,
+    ) -> Result<Self, FeError> {
+        let model = FeModel::build(&p, fe)?;
+        let modes = if fe.modes == 0 {
+            super::choose_modes(&model, fe.mode_tolerance, sample_period, substeps)?.chosen
+        } else {
+            fe.modes
+        };
+        Self::from_model(&model, modes, sample_period, substeps)
+    }
+
+    /// A plant with the first `modes` modes of `model`, stepped at `sample_period / substeps`.
+    pub fn from_model(
+        model: &FeModel,
+        modes: usize,
+        sample_period: f64,
+        substeps: usize,
+    ) -> Result<Self, FeError> {
+        if modes < 1 || modes > model.dofs() {
+            return Err(FeError::ModeCount {
+                requested: modes,
+                available: model.dofs(),
+            });
+        }
+        if !(sample_period.is_finite() && sample_period > 0.0) {
+            return Err(FeError::Invalid {
+                field: "sim.sample_period".into(),
+                value: sample_period,
+                reason: "must be finite and positive",
+            });
+        }
+        if substeps < 1 {
+            return Err(FeError::Invalid {
+                field: "sim.substeps".into(),
+                value: 0.0,
+                reason: "must be at least 1",
+            });
+        }
+        let p = model.p.clone();
+        for (name, v) in [
+            ("act_omega", p.act_omega),
+            ("u_max", p.u_max),
+            ("f_max", p.f_max),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(FeError::Invalid {
+                    field: name.into(),
+                    value: v,
+                    reason: "must be finite and positive",
+                });
+            }
+        }
+        let n = modes;
+        let d = 2 * n + 4;
+        let dt = sample_period / substeps as f64;
+        let g: Vec<f64> = model.participation[..n].to_vec();
+        let omega: Vec<f64> = model.omega[..n].to_vec();
+        let zeta = p.beam_damping;
+        let two_zeta_omega: Vec<f64> = omega.iter().map(|w| 2.0 * zeta * w).collect();
+        let m_tot = p.cart_mass + model.m_beam_tip;
+        let m_eff = m_tot - g.iter().map(|v| v * v).sum::<f64>();
+        if m_eff.is_nan() || m_eff <= 0.0 {
+            return Err(FeError::NotPositiveDefinite {
+                what: "coupled cart-beam mass matrix",
+            });
+        }
+
+        // Continuous system z' = A z + B_u u + B_f f: positions [x, q], velocities, actuator.
+        // Accelerations from the coupled mass matrix [m_tot G^T; G I], inverted in closed form
+        // (Schur complement m_eff): x'' = (P + G^T h) / m_eff, q'' = -G x'' - h,
+        // with h = 2 Z W q' + W^2 q and P the force on the cart.
+        let lin_c = p.c1 - p.c3 * p.x_v * p.x_v;
+        let (ix, iv, i_f) = (0, n + 1, 2 * n + 2);
+        let na = d + 4; // augmented with [u, f, v, w]: u, f held; v' = w, w' = 0 (ramp)
+        let mut a = DMatrix::<f64>::zeros(na, na);
+        for i in 0..=n {
+            a[(i, n + 1 + i)] = 1.0;
+        }
+        // x'' row: contributions of every state (and input) to (P + G^T h)/m_eff
+        let mut xdd_row = vec![0.0; na];
+        xdd_row[ix] = -p.k1 / m_eff;
+        xdd_row[iv] = -lin_c / m_eff;
+        xdd_row[i_f] = 1.0 / m_eff;
+        for i in 0..n {
+            xdd_row[1 + i] = g[i] * omega[i] * omega[i] / m_eff;
+            xdd_row[n + 2 + i] = g[i] * two_zeta_omega[i] / m_eff;
+        }
+        let (cu, cf, cv) = (d, d + 1, d + 2);
+        xdd_row[cf] = 1.0 / m_eff;
+        xdd_row[cv] = 1.0 / m_eff;
+        for j in 0..na {
+            a[(iv, j)] = xdd_row[j];
+        }
+        for i in 0..n {
+            for j in 0..na {
+                a[(n + 2 + i, j)] = -g[i] * xdd_row[j];
+            }
+            a[(n + 2 + i, 1 + i)] -= omega[i] * omega[i];
+            a[(n + 2 + i, n + 2 + i)] -= two_zeta_omega[i];
+        }
+        let wa = p.act_omega;
+        a[(i_f, i_f + 1)] = 1.0;
+        a[(i_f + 1, i_f)] = -wa * wa;
+        a[(i_f + 1, i_f + 1)] = -2.0 * p.act_zeta * wa;
+        a[(i_f + 1, cu)] = wa * wa;
+        a[(cv, d + 3)] = 1.0;
+        let e = (a * dt).exp();
+        if !e.iter().all(|v| v.is_finite()) {
+            return Err(FeError::Transition { dt });
+        }
+        let mut phi = vec![0.0; d * d];
+        for i in 0..d {
+            for j in 0..d {
+                phi[i * d + j] = e[(i, j)];
+            }
+        }
+        let col = |c: usize| (0..d).map(|i| e[(i, c)]).collect::<Vec<f64>>();
+        let g_u = col(cu);
+        let g_f = col(cf);
+        // the ramp column responds to a slope w (force rising as w t): scale to a 0..1 ramp
+        let g_ramp: Vec<f64> = col(d + 3).iter().map(|v| v / dt).collect();
+
+        let nf = model.dofs();
+        let tip: Vec<f64> = (0..n).map(|i| model.shapes[(nf - 2, i)]).collect();
+        let half_d = 0.5 * p.diameter;
+        let gauge_row = |j: usize| -> Vec<f64> {
+            (0..n)
+                .map(|i| {
+                    let th =
+                        |node: usize| model.slope_dof(node).map_or(0.0, |r| model.shapes[(r, i)]);
+                    half_d * (th(j + 1) - th(j)) / model.le
+                })
+                .collect()
+        };
+        let gauge_rows = [
+            gauge_row(model.gauge_elements[0]),
+            gauge_row(model.gauge_elements[1]),
+        ];
+        let mut shapes = vec![0.0; nf * n];
+        for r in 0..nf {
+            for i in 0..n {
+                shapes[r * n + i] = model.shapes[(r, i)];
+            }
+        }
+        let static_q = model.static_modal[..n].to_vec();
+        let mut plant = Self {
+            p,
+            n,
+            d,
+            dt,
+            substeps,
+            phi,
+            g_u,
+            g_f,
+            g_ramp,
+            s: vec![0.0; d],
+            scratch: vec![0.0; d],
+            held: vec![0.0; d],
+            tip,
+            gauge_rows,
+            g,
+            omega,
+            two_zeta_omega,
+            m_eff,
+            m_beam_tip: model.m_beam_tip,
+            shapes,
+            le: model.le,
+            elements: model.elements,
+            static_q,
+            u_applied: 0.0,
+            f_ext: 0.0,
+            xdd: 0.0,
+        };
+        plant.reset(&InitialConditions::default());
+        Ok(plant)
+    }
+
+    /// Number of modes kept.
+    pub fn modes(&self) -> usize {
+        self.n
+    }
+
+    /// Integration step `T / n_sub`, s.
+    pub fn step(&self) -> f64 {
+        self.dt
+    }
+
+    /// Tip deflection relative to the cart, `sum phi_i(L) q_i`, m.
+    pub fn tip_deflection(&self) -> f64 {
+        dot(&self.tip, &self.s[1..=self.n])
+    }
+
+    /// Modal coordinates `q` and their rates `q'`.
+    pub fn modal_state(&self) -> (&[f64], &[f64]) {
+        let n = self.n;
+        (&self.s[1..=n], &self.s[n + 2..2 * n + 2])
+    }
+
+    /// Strains at the two gauges, `(d/2)` times the mean curvature over each gauge element.
+    pub fn gauge_strains(&self) -> [f64; 2] {
+        let q = &self.s[1..=self.n];
+        [dot(&self.gauge_rows[0], q), dot(&self.gauge_rows[1], q)]
+    }
+
+    /// Mechanical energy of the whole moving system: cart kinetic energy plus
+    /// [`Plant::beam_energy`], J. Conserved when damping, foundation and actuator are off.
+    pub fn total_energy(&self) -> f64 {
+        let xd = self.s[self.n + 1];
+        0.5 * self.p.cart_mass * xd * xd + self.beam_energy()
+    }
+
+    /// The nonlinear remainder of the cart force (the linear foundation terms are in the
+    /// transition): `-(k3 x^3 + c2 x'|x'| + c3 x^2 x') + D0 - D3 x'^3`.
+    #[inline]
+    fn nonlinear_force(&self, x: f64, xd: f64) -> f64 {
+        let p = &self.p;
+        -(p.k3 * x * x * x + p.c2 * xd * xd.abs() + p.c3 * x * x * xd) + p.disturbance(xd)
+    }
+
+    fn compute_xdd(&self) -> f64 {
+        let n = self.n;
+        let (x, xd, f) = (self.s[0], self.s[n + 1], self.s[2 * n + 2]);
+        let mut h = 0.0;
+        for i in 0..n {
+            let w = self.omega[i];
+            h += self.g[i] * (w * w * self.s[1 + i] + self.two_zeta_omega[i] * self.s[n + 2 + i]);
+        }
+        let force = f + self.f_ext - self.p.foundation_force(x, xd) + self.p.disturbance(xd);
+        (force + h) / self.m_eff
+    }
+}
+
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+impl Plant for FePlant {
+    fn name(&self) -> &'static str {
+        "fe"
+    }
+
+    fn reset(&mut self, ic: &InitialConditions) {
+        let n = self.n;
+        self.s.iter_mut().for_each(|v| *v = 0.0);
+        self.s[0] = ic.x0;
+        self.s[n + 1] = ic.v0;
+        let tip_static = dot(&self.tip, &self.static_q);
+        if ic.w0 != 0.0 && tip_static != 0.0 {
+            for i in 0..n {
+                self.s[1 + i] = ic.w0 * self.static_q[i] / tip_static;
+            }
+        }
+        self.u_applied = 0.0;
+        self.f_ext = 0.0;
+        self.xdd = self.compute_xdd();
+    }
+
+    fn advance(&mut self, u: f64, f_ext: f64) {
+        let u_sat = u.clamp(-self.p.u_max, self.p.u_max);
+        self.u_applied = u_sat;
+        self.f_ext = f_ext;
+        let (n, d) = (self.n, self.d);
+        let (iv, i_f) = (n + 1, 2 * n + 2);
+        for i in 0..d {
+            self.held[i] = self.g_u[i] * u_sat + self.g_f[i] * f_ext;
+        }
+        let fmax = self.p.f_max;
+        for _ in 0..self.substeps {
+            let n0 = self.nonlinear_force(self.s[0], self.s[iv]);
+            // predictor: cart position and velocity with the nonlinear force held
+            let xp = dot(&self.phi[..d], &self.s) + self.held[0] + self.g_f[0] * n0;
+            let vp =
+                dot(&self.phi[iv * d..(iv + 1) * d], &self.s) + self.held[iv] + self.g_f[iv] * n0;
+            let dn = self.nonlinear_force(xp, vp) - n0;
+            for i in 0..d {
+                self.scratch[i] = dot(&self.phi[i * d..(i + 1) * d], &self.s)
+                    + self.held[i]
+                    + self.g_f[i] * n0
+                    + self.g_ramp[i] * dn;
+            }
+            std::mem::swap(&mut self.s, &mut self.scratch);
+            // hard stop of the actuator output: F held at the bound, F' := 0
+            if self.s[i_f].abs() > fmax {
+                self.s[i_f] = self.s[i_f].clamp(-fmax, fmax);
+                self.s[i_f + 1] = 0.0;
+            }
+        }
+        self.xdd = self.compute_xdd();
+    }
+
+    fn outputs(&self) -> PlantOutputs {
+        let n = self.n;
+        let x = self.s[0];
+        let xd = self.s[n + 1];
+        let w = self.tip_deflection();
+        let wd = dot(&self.tip, &self.s[n + 2..2 * n + 2]);
+        PlantOutputs {
+            x,
+            xd,
+            xdd: self.xdd,
+            y: x + w,
+            yd: xd + wd,
+            f: self.s[2 * n + 2],
+            fd: self.s[2 * n + 3],
+            u_applied: self.u_applied,
+            gauges: self.gauge_strains(),
+        }
+    }
+
+    fn deflection_at(&self, s: &[f64], out: &mut [f64]) {
+        let n = self.n;
+        let q = &self.s[1..=n];
+        let nodal =
+            |row: Option<usize>| row.map_or(0.0, |r| dot(&self.shapes[r * n..(r + 1) * n], q));
+        for (o, &si) in out.iter_mut().zip(s) {
+            if !si.is_finite() {
+                *o = f64::NAN;
+                continue;
+            }
+            let pos = (si / self.le).clamp(0.0, self.elements as f64);
+            let e = (pos.floor() as usize).min(self.elements - 1);
+            let xi = pos - e as f64;
+            // element e (0-based) spans nodes e+1 and e+2; node 1 is the clamp
+            let dof = |node: usize| (node >= 2).then(|| 2 * (node - 2));
+            let (wa, ta) = (nodal(dof(e + 1)), nodal(dof(e + 1).map(|r| r + 1)));
+            let (wb, tb) = (nodal(dof(e + 2)), nodal(dof(e + 2).map(|r| r + 1)));
+            let (x2, x3) = (xi * xi, xi * xi * xi);
+            let l = self.le;
+            *o = (1.0 - 3.0 * x2 + 2.0 * x3) * wa
+                + l * (xi - 2.0 * x2 + x3) * ta
+                + (3.0 * x2 - 2.0 * x3) * wb
+                + l * (x3 - x2) * tb;
+        }
+    }
+
+    fn beam_energy(&self) -> f64 {
+        let n = self.n;
+        let xd = self.s[n + 1];
+        let (q, qd) = (&self.s[1..=n], &self.s[n + 2..2 * n + 2]);
+        let mut e = 0.5 * self.m_beam_tip * xd * xd + xd * dot(&self.g, qd);
+        for i in 0..n {
+            let w = self.omega[i];
+            e += 0.5 * qd[i] * qd[i] + 0.5 * w * w * q[i] * q[i];
+        }
+        e
+    }
+}
