@@ -1,4 +1,5 @@
 //! The Monte Carlo engine: uncertainty specifications, unit-cube samplers and per-run seeds,
 //! the parallel runner, shards and their merge.
+pub mod incremental;
 pub mod sampling;
 pub mod uncertainty;
