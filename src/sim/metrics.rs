@@ -1,1 +1,873 @@
-//! Tracking metrics of a recorded run (SPEC section 6).
+//! Tracking metrics of one recorded run (SPEC section 6, the `metrics.json` of `mmi simulate`),
+//! and the signal processing they need: a zero-phase Butterworth filter (forward-backward
+//! biquads) and a windowed FFT peak finder.
+//!
+//! Definitions (every window is on the recorded samples; a diverged run is measured over what
+//! was recorded, and says so in `stop` and `diverged_at_s`):
+//!
+//! - **tip error** `e = y - y_d`, against the *prescribed* reference, over `t >= t_start`, for
+//!   every reference. For the rectangle this window contains the transitions after each jump, so
+//!   `tip_rms_error_m` there measures mostly how fast the jumps are followed;
+//!   `tip_rms_error_settled_m` is the error over each evaluated hold after its settling time.
+//! - **evaluated jumps**: the jumps of the reference whose whole hold interval (from the jump to
+//!   the next one) lies inside the recorded run. For a table reference the last hold ends at the
+//!   end of the run.
+//! - **settling time** of a jump: from the jump to the first sample after which
+//!   `|y - y_d| <= settle_band |jump|` holds until the end of the hold. A jump whose last sample
+//!   is outside the band did not settle: it is counted in `jumps_unsettled` and makes
+//!   `settling_time_s` null (not settled is worse than any number).
+//! - **overshoot** of a jump: `max(sgn(jump) (y - y_d), 0) / |jump|` over its hold.
+//! - **residual vibration**: max `|w_bp|`, `w = y - x` band-passed to `[f1/2, 3 f1]`, over
+//!   `t >= t_start` for a reference without jumps, and over each evaluated hold after its
+//!   settling time (the second half of the hold when it did not settle) for one with jumps.
+//!   Each evaluation segment is filtered on its own, so the jump transients outside it do not
+//!   leak in (a forward-backward filter spreads a transient both ways); it is padded at both
+//!   ends by an autoregressive extrapolation and started from the filter's steady state, so the
+//!   edge transients land in the padding (see [`ZeroPhase::filtfilt`]).
+//! - **saturated sample**: `|u_raw| >= u_max` or `|u| >= u_max` (relative tolerance 1e-9, so a
+//!   command clamped exactly at the bound counts). `saturated_fraction` is over every sample,
+//!   `saturated_fraction_after_start` over `t >= t_start` (SPEC 3c's "after the start-up").
+//! - **chatter**: over `t >= t_start`, `u` minus its slow part (zero-phase low-pass at `3 f1`, the
+//!   top of the band where the modelled dynamics live), Hann-windowed FFT; the dominant bin,
+//!   refined by the Hann interpolation, gives `chatter_hz` and the amplitude `chatter_amplitude_n`
+//!   of the equivalent sinusoid; `chatter_rms_n` is the RMS of the fast part.
+//!
+//! A metric that has no samples to be computed on is `null` in JSON.
+use crate::config::MetricOptions;
+use crate::controller::Reference;
+use crate::sim::Trace;
+use serde::Serialize;
+
+/// Order of each Butterworth half (high-pass and low-pass) of the residual band-pass. Four is
+/// flat to 0.5 % at the first mode after the double (forward-backward) pass, and puts the 0.7 Hz
+/// quasi-static deflection more than 80 dB down.
+pub const BAND_ORDER: usize = 4;
+
+/// The tracking metrics of one run. Field names are the `metrics.json` keys.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Metrics {
+    /// Reference name (`harmonic`, `rectangular`, `table`).
+    pub reference: String,
+    /// Start of the metric windows, s.
+    pub t_start_s: f64,
+    /// RMS of `y - y_d` over `t >= t_start`, m.
+    pub tip_rms_error_m: Option<f64>,
+    /// Max `|y - y_d|` over `t >= t_start`, m.
+    pub tip_max_error_m: Option<f64>,
+    /// RMS of `y - y_d` over every evaluated hold after its settling time (references with
+    /// jumps only), m.
+    pub tip_rms_error_settled_m: Option<f64>,
+    /// Max `|w|` of the band-passed tip deflection in the residual windows, m.
+    pub residual_vibration_m: Option<f64>,
+    /// Residual band `[f1/2, 3 f1]`, Hz (the low-pass half is dropped above Nyquist).
+    pub residual_band_hz: [f64; 2],
+    /// Worst settling time over the evaluated jumps, s (null without jumps or if one did not
+    /// settle).
+    pub settling_time_s: Option<f64>,
+    /// Worst overshoot over the evaluated jumps, fraction of the jump (null without jumps).
+    pub overshoot_fraction: Option<f64>,
+    /// Jumps whose whole hold lies inside the run.
+    pub jumps_evaluated: usize,
+    /// Evaluated jumps that did not settle within their hold.
+    pub jumps_unsettled: usize,
+    /// Max `|u|` over the run, N.
+    pub peak_command_n: Option<f64>,
+    /// Fraction of all samples at or beyond the command bound.
+    pub saturated_fraction: Option<f64>,
+    /// Fraction of the samples with `t >= t_start` at or beyond the command bound.
+    pub saturated_fraction_after_start: Option<f64>,
+    /// Dominant frequency of the fast part of `u` after the start-up, Hz.
+    pub chatter_hz: Option<f64>,
+    /// Amplitude of the dominant sinusoid of the fast part of `u`, N.
+    pub chatter_amplitude_n: Option<f64>,
+    /// RMS of the fast part of `u` after the start-up, N.
+    pub chatter_rms_n: Option<f64>,
+    /// How the run ended (`horizon`, `diverged`).
+    pub stop: String,
+    /// Time of divergence, s.
+    pub diverged_at_s: Option<f64>,
+}
+
+/// Compute the metrics of `trace`, run on `reference`, with the first beam mode at
+/// `first_mode_hz` and the command bound `u_max`. Never panics: what cannot be computed (empty
+/// window, non-positive sample period or mode frequency) is `None`.
+pub fn compute(
+    trace: &Trace,
+    reference: &Reference,
+    opts: &MetricOptions,
+    first_mode_hz: f64,
+    u_max: f64,
+) -> Metrics {
+    let s = &trace.samples;
+    let dt = trace.sample_period;
+    let fs = if dt > 0.0 && dt.is_finite() {
+        1.0 / dt
+    } else {
+        f64::NAN
+    };
+    let t_start = opts.t_start;
+    let after: Vec<usize> = (0..s.len()).filter(|&k| s[k].t >= t_start).collect();
+
+    let err = |k: usize| s[k].y - s[k].y_d;
+    let tip_rms_error_m = rms(after.iter().map(|&k| err(k)));
+    let tip_max_error_m = max_abs(after.iter().map(|&k| err(k)));
+
+    let band = [0.5 * first_mode_hz, 3.0 * first_mode_hz];
+    let band_ok = fs.is_finite() && band[0] > 0.0 && band[0].is_finite() && band[0] < 0.5 * fs;
+    let bandpass = if band_ok {
+        Some(ZeroPhase::bandpass(band[0], band[1], fs, BAND_ORDER))
+    } else {
+        None
+    };
+
+    let holds = evaluated_holds(trace, reference, opts.settle_band);
+    let t_end = s.last().map_or(0.0, |x| x.t + dt.max(0.0));
+    let has_jumps = !reference.jumps(t_end).is_empty();
+
+    let (residual_vibration_m, tip_rms_error_settled_m) = if has_jumps {
+        let mut resid: Option<f64> = None;
+        let mut settled_err = Vec::new();
+        for h in &holds {
+            let from = match h.settle_index {
+                Some(i) => i,
+                None => h.start + (h.end - h.start) / 2,
+            };
+            if h.settle_index.is_some() {
+                settled_err.extend((from..h.end).map(err));
+            }
+            if let Some(bp) = &bandpass {
+                let w: Vec<f64> = s[from..h.end].iter().map(|x| x.w).collect();
+                if let Some(m) = max_abs(bp.filtfilt(&w).into_iter()) {
+                    resid = Some(resid.map_or(m, |r: f64| r.max(m)));
+                }
+            }
+        }
+        (resid, rms(settled_err.into_iter()))
+    } else {
+        let resid = bandpass.as_ref().and_then(|bp| {
+            let w: Vec<f64> = after.iter().map(|&k| s[k].w).collect();
+            max_abs(bp.filtfilt(&w).into_iter())
+        });
+        (resid, None)
+    };
+
+    let settling_time_s = if holds.is_empty() || holds.iter().any(|h| h.settle_time.is_none()) {
+        None
+    } else {
+        holds
+            .iter()
+            .filter_map(|h| h.settle_time)
+            .fold(None, |a: Option<f64>, v| Some(a.map_or(v, |a| a.max(v))))
+    };
+    let overshoot_fraction = holds
+        .iter()
+        .map(|h| h.overshoot)
+        .fold(None, |a: Option<f64>, v| Some(a.map_or(v, |a| a.max(v))));
+    let jumps_unsettled = holds.iter().filter(|h| h.settle_time.is_none()).count();
+
+    let peak_command_n = max_abs(s.iter().map(|x| x.u));
+    let is_sat = |k: usize| {
+        let lim = u_max * (1.0 - 1e-9);
+        let raw = s[k].u_raw;
+        (raw.is_finite() && raw.abs() >= lim) || s[k].u.abs() >= lim || !s[k].u.is_finite()
+    };
+    let frac = |idx: &mut dyn Iterator<Item = usize>| {
+        let (mut n, mut m) = (0usize, 0usize);
+        for k in idx {
+            n += 1;
+            if is_sat(k) {
+                m += 1;
+            }
+        }
+        (n > 0).then(|| m as f64 / n as f64)
+    };
+    let saturated_fraction = frac(&mut (0..s.len()));
+    let saturated_fraction_after_start = frac(&mut after.iter().copied());
+
+    let u_after: Vec<f64> = after.iter().map(|&k| s[k].u).collect();
+    let chatter = if fs.is_finite() && first_mode_hz > 0.0 {
+        chatter(&u_after, fs, 3.0 * first_mode_hz)
+    } else {
+        None
+    };
+
+    Metrics {
+        reference: reference.name().to_string(),
+        t_start_s: t_start,
+        tip_rms_error_m,
+        tip_max_error_m,
+        tip_rms_error_settled_m,
+        residual_vibration_m,
+        residual_band_hz: band,
+        settling_time_s,
+        overshoot_fraction,
+        jumps_evaluated: holds.len(),
+        jumps_unsettled,
+        peak_command_n,
+        saturated_fraction,
+        saturated_fraction_after_start,
+        chatter_hz: chatter.map(|c| c.0),
+        chatter_amplitude_n: chatter.map(|c| c.1),
+        chatter_rms_n: chatter.map(|c| c.2),
+        stop: trace.stop.label().to_string(),
+        diverged_at_s: match trace.stop {
+            crate::sim::StopReason::Diverged { t, .. } => Some(t),
+            crate::sim::StopReason::Horizon => None,
+        },
+    }
+}
+
+/// One evaluated hold: samples `start..end` after a jump of `size` at `t_jump`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Hold {
+    /// Jump time, s.
+    pub t_jump: f64,
+    /// Jump size, m.
+    pub size: f64,
+    /// First sample of the hold.
+    pub start: usize,
+    /// One past the last sample of the hold.
+    pub end: usize,
+    /// First sample from which the error stays in the band (None: not settled).
+    pub settle_index: Option<usize>,
+    /// Settling time after the jump, s.
+    pub settle_time: Option<f64>,
+    /// Overshoot, fraction of `|size|`.
+    pub overshoot: f64,
+}
+
+/// The holds of `reference` whose whole interval lies inside the recorded run, with their
+/// settling and overshoot (see the module docs).
+pub fn evaluated_holds(trace: &Trace, reference: &Reference, settle_band: f64) -> Vec<Hold> {
+    let s = &trace.samples;
+    let dt = trace.sample_period;
+    if s.is_empty() || dt.is_nan() || dt <= 0.0 {
+        return Vec::new();
+    }
+    let t_end = s[s.len() - 1].t + dt;
+    // one period of look-ahead finds the jump that closes the last hold inside the run
+    let jumps = reference.jumps(t_end + 2.0 * (t_end - s[0].t).max(dt));
+    let eps = 1e-9 * dt.max(1.0);
+    let mut out = Vec::new();
+    for (j, &(t_jump, size)) in jumps.iter().enumerate() {
+        if t_jump > t_end || size == 0.0 || !size.is_finite() {
+            continue;
+        }
+        let t_next = match (jumps.get(j + 1), reference) {
+            (Some(&(tn, _)), _) => tn,
+            (None, Reference::Table { .. }) => t_end,
+            (None, _) => continue,
+        };
+        if t_next > t_end + eps {
+            continue;
+        }
+        let start = s.partition_point(|x| x.t < t_jump - eps);
+        let end = s.partition_point(|x| x.t < t_next - eps);
+        if end <= start {
+            continue;
+        }
+        let band = settle_band * size.abs();
+        let e = |k: usize| s[k].y - s[k].y_d;
+        let last_out = (start..end)
+            .rev()
+            .find(|&k| e(k).abs() > band || e(k).is_nan());
+        let settle_index = match last_out {
+            None => Some(start),
+            Some(k) if k + 1 < end => Some(k + 1),
+            Some(_) => None,
+        };
+        let settle_time = settle_index.map(|i| (s[i].t - t_jump).max(0.0));
+        let overshoot = (start..end)
+            .map(|k| (size.signum() * e(k)).max(0.0) / size.abs())
+            .fold(0.0, f64::max);
+        out.push(Hold {
+            t_jump,
+            size,
+            start,
+            end,
+            settle_index,
+            settle_time,
+            overshoot,
+        });
+    }
+    out
+}
+
+fn rms(it: impl Iterator<Item = f64>) -> Option<f64> {
+    let (mut n, mut s2) = (0usize, 0.0);
+    for v in it {
+        n += 1;
+        s2 += v * v;
+    }
+    (n > 0).then(|| (s2 / n as f64).sqrt())
+}
+
+fn max_abs(it: impl Iterator<Item = f64>) -> Option<f64> {
+    let mut m: Option<f64> = None;
+    for v in it {
+        // a NaN wins: a non-finite signal must not look small
+        let a = if v.is_nan() { f64::INFINITY } else { v.abs() };
+        m = Some(m.map_or(a, |m| m.max(a)));
+    }
+    m
+}
+
+/// `(frequency Hz, amplitude, rms)` of the dominant component of `u` minus its zero-phase
+/// low-pass at `f_slow`.
+fn chatter(u: &[f64], fs: f64, f_slow: f64) -> Option<(f64, f64, f64)> {
+    if u.len() < 16 || u.iter().any(|v| !v.is_finite()) {
+        return None;
+    }
+    let fast: Vec<f64> = if f_slow < 0.5 * fs {
+        let lp = ZeroPhase::lowpass(f_slow, fs, BAND_ORDER);
+        let slow = lp.filtfilt(u);
+        u.iter().zip(&slow).map(|(a, b)| a - b).collect()
+    } else {
+        let mean = u.iter().sum::<f64>() / u.len() as f64;
+        u.iter().map(|a| a - mean).collect()
+    };
+    let fast_rms = rms(fast.iter().copied())?;
+    let (f, a) = spectral_peak(&fast, fs)?;
+    Some((f, a, fast_rms))
+}
+
+/// Dominant sinusoid of `x` sampled at `fs`: `(frequency, amplitude)`, from a Hann-windowed FFT
+/// with the two-bin Hann interpolation (frequency and scalloping loss corrected). The DC bin is
+/// ignored. `None` for fewer than 4 samples or a zero signal.
+pub fn spectral_peak(x: &[f64], fs: f64) -> Option<(f64, f64)> {
+    let n = x.len();
+    if n < 4 || fs.is_nan() || fs <= 0.0 || x.iter().any(|v| !v.is_finite()) {
+        return None;
+    }
+    let wsum: f64;
+    let mut buf: Vec<f64> = {
+        let w: Vec<f64> = (0..n)
+            .map(|i| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / n as f64).cos())
+            .collect();
+        wsum = w.iter().sum();
+        x.iter().zip(&w).map(|(a, b)| a * b).collect()
+    };
+    let mut planner = realfft::RealFftPlanner::<f64>::new();
+    let fft = planner.plan_fft_forward(n);
+    let mut spec = fft.make_output_vec();
+    fft.process(&mut buf, &mut spec).ok()?;
+    let mag: Vec<f64> = spec.iter().map(|c| c.norm()).collect();
+    let (k, &peak) = mag
+        .iter()
+        .enumerate()
+        .skip(1)
+        .max_by(|a, b| a.1.total_cmp(b.1))?;
+    if peak.is_nan() || peak <= 0.0 {
+        return None;
+    }
+    // Hann two-bin interpolation: with alpha = |X(k+-1)| / |X(k)| on the larger neighbour's
+    // side, the offset is (2 alpha - 1) / (alpha + 1) bins
+    let left = if k > 1 { mag[k - 1] } else { 0.0 };
+    let right = mag.get(k + 1).copied().unwrap_or(0.0);
+    let (side, nb) = if right >= left {
+        (1.0, right)
+    } else {
+        (-1.0, left)
+    };
+    let alpha = nb / peak;
+    let delta = ((2.0 * alpha - 1.0) / (alpha + 1.0)).clamp(0.0, 1.0);
+    let d = side * delta;
+    // Hann window spectrum at an offset of d bins, relative to its centre: sinc(d) / (1 - d^2)
+    let gain = if delta < 1e-12 {
+        1.0
+    } else {
+        let pd = std::f64::consts::PI * delta;
+        (pd.sin() / pd) / (1.0 - delta * delta)
+    };
+    let amp = 2.0 * peak / (wsum * gain);
+    let f = (k as f64 + d) * fs / n as f64;
+    Some((f, amp))
+}
+
+/// One second-order section `b0 + b1 z^-1 + b2 z^-2 / (1 + a1 z^-1 + a2 z^-2)`, transposed
+/// direct form II.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Biquad {
+    /// Numerator `[b0, b1, b2]`.
+    pub b: [f64; 3],
+    /// Denominator `[a1, a2]` (`a0 = 1`).
+    pub a: [f64; 2],
+}
+
+impl Biquad {
+    /// DC gain `H(1)`.
+    pub fn dc_gain(&self) -> f64 {
+        (self.b[0] + self.b[1] + self.b[2]) / (1.0 + self.a[0] + self.a[1])
+    }
+}
+
+/// A zero-phase filter: Butterworth sections run forward then backward (`filtfilt`), so the
+/// magnitude is squared and the phase cancels.
+///
+/// Written here because no well-kept Rust crate offers a forward-backward filter with edge
+/// padding and steady-state initial conditions (the `scipy.signal.sosfiltfilt` behaviour the
+/// metric definitions rely on); the design is the textbook bilinear transform of the analogue
+/// Butterworth prototype, prewarped at the corner, one biquad per conjugate pole pair.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ZeroPhase {
+    sections: Vec<Biquad>,
+    /// Samples of odd-reflection padding at each end (clipped to the signal length).
+    pub pad: usize,
+}
+
+fn butter_sections(fc: f64, fs: f64, order: usize, high: bool) -> Vec<Biquad> {
+    let k = (std::f64::consts::PI * fc / fs).tan();
+    let pairs = order.div_ceil(2).max(1);
+    let n = 2 * pairs;
+    (0..pairs)
+        .map(|i| {
+            let theta = std::f64::consts::PI * (2 * i + 1) as f64 / (2 * n) as f64;
+            let q = 1.0 / (2.0 * theta.cos());
+            let norm = 1.0 / (1.0 + k / q + k * k);
+            let a = [2.0 * (k * k - 1.0) * norm, (1.0 - k / q + k * k) * norm];
+            let b = if high {
+                [norm, -2.0 * norm, norm]
+            } else {
+                let b0 = k * k * norm;
+                [b0, 2.0 * b0, b0]
+            };
+            Biquad { b, a }
+        })
+        .collect()
+}
+
+impl ZeroPhase {
+    /// Butterworth low-pass of (even-rounded) `order` at `fc` Hz, sample rate `fs`.
+    pub fn lowpass(fc: f64, fs: f64, order: usize) -> Self {
+        Self {
+            sections: butter_sections(fc, fs, order, false),
+            pad: pad_for(fc, fs),
+        }
+    }
+    /// Butterworth high-pass at `fc` Hz.
+    pub fn highpass(fc: f64, fs: f64, order: usize) -> Self {
+        Self {
+            sections: butter_sections(fc, fs, order, true),
+            pad: pad_for(fc, fs),
+        }
+    }
+    /// Band-pass `[f_lo, f_hi]`: a high-pass at `f_lo` cascaded with a low-pass at `f_hi`, each
+    /// of `order` (for bands as wide as an octave or more this is the practical equivalent of
+    /// the low-pass-to-band-pass transformed design). The low-pass is dropped when `f_hi` is at
+    /// or above Nyquist.
+    pub fn bandpass(f_lo: f64, f_hi: f64, fs: f64, order: usize) -> Self {
+        let mut sections = butter_sections(f_lo, fs, order, true);
+        if f_hi < 0.5 * fs {
+            sections.extend(butter_sections(f_hi, fs, order, false));
+        }
+        Self {
+            sections,
+            pad: pad_for(f_lo, fs),
+        }
+    }
+    /// The sections, in order.
+    pub fn sections(&self) -> &[Biquad] {
+        &self.sections
+    }
+
+    /// Forward-backward filtering of `x`, padded at each end by an autoregressive extrapolation
+    /// of the signal (odd reflection for short signals) and started from the steady state of the
+    /// first padded value at each pass, so the transients of the edges land in the padding.
+    ///
+    /// Why not scipy's odd reflection alone: it matches value and slope at the edge but shifts
+    /// the padded mean by twice the edge value of any oscillation, and a high-pass answers that
+    /// step with a ringing at its corner that lasts several of its time constants (15 % of a
+    /// 15 Hz sine's amplitude a period inside a 0.5 s segment). A Burg AR model continues a sum
+    /// of sinusoids and a smooth trend as they are.
+    pub fn filtfilt(&self, x: &[f64]) -> Vec<f64> {
+        let n = x.len();
+        if n == 0 {
+            return Vec::new();
+        }
+        if n == 1 || x.iter().any(|v| !v.is_finite()) {
+            let g: f64 = self.sections.iter().map(|s| s.dc_gain()).product();
+            if n == 1 {
+                return vec![x[0] * g * g];
+            }
+            // nothing meaningful to filter; keep the non-finite values visible
+            return x
+                .iter()
+                .map(|v| if v.is_finite() { 0.0 } else { *v })
+                .collect();
+        }
+        let p = self.pad;
+        let (left, right) = if n >= 4 * AR_ORDER {
+            let mut rev: Vec<f64> = x.to_vec();
+            rev.reverse();
+            let mut left = ar_extend(&rev, p);
+            left.reverse();
+            (left, ar_extend(x, p))
+        } else {
+            let p = p.min(n - 1);
+            (
+                (1..=p).rev().map(|i| 2.0 * x[0] - x[i]).collect(),
+                (1..=p).map(|i| 2.0 * x[n - 1] - x[n - 1 - i]).collect(),
+            )
+        };
+        let lp = left.len();
+        let mut ext = Vec::with_capacity(n + lp + right.len());
+        ext.extend_from_slice(&left);
+        ext.extend_from_slice(x);
+        ext.extend_from_slice(&right);
+        self.pass(&mut ext);
+        ext.reverse();
+        self.pass(&mut ext);
+        ext.reverse();
+        ext[lp..lp + n].to_vec()
+    }
+
+    fn pass(&self, x: &mut [f64]) {
+        let mut level = x[0];
+        for s in &self.sections {
+            // steady state for a constant input `level` (scipy's lfilter_zi for one section)
+            let g = s.dc_gain();
+            let mut z2 = (s.b[2] - s.a[1] * g) * level;
+            let mut z1 = (g - s.b[0]) * level;
+            for v in x.iter_mut() {
+                let xin = *v;
+                let y = s.b[0] * xin + z1;
+                z1 = s.b[1] * xin - s.a[0] * y + z2;
+                z2 = s.b[2] * xin - s.a[1] * y;
+                *v = y;
+            }
+            level *= g;
+        }
+    }
+}
+
+/// Order of the autoregressive model that extends a segment at its edges.
+const AR_ORDER: usize = 16;
+
+/// Burg's AR coefficients `a[0] = 1, a[1..=order]` of `x` (zero mean assumed):
+/// `x[n] ~ -sum a[k] x[n - k]`. Burg's recursion keeps every reflection coefficient within
+/// [-1, 1], so the model is stable and its extrapolation cannot blow up.
+fn burg(x: &[f64], order: usize) -> Vec<f64> {
+    let n = x.len();
+    let mut f = x.to_vec();
+    let mut b = x.to_vec();
+    let mut a = vec![1.0];
+    for m in 0..order.min(n.saturating_sub(1)) {
+        let (mut num, mut den) = (0.0, 0.0);
+        for i in (m + 1)..n {
+            num += f[i] * b[i - 1];
+            den += f[i] * f[i] + b[i - 1] * b[i - 1];
+        }
+        if den.is_nan() || den <= 0.0 {
+            break;
+        }
+        let k = -2.0 * num / den;
+        for i in ((m + 1)..n).rev() {
+            let (fi, bi) = (f[i], b[i - 1]);
+            f[i] = fi + k * bi;
+            b[i] = bi + k * fi;
+        }
+        a.push(0.0);
+        let old = a.clone();
+        for j in 1..=m + 1 {
+            a[j] = old[j] + k * old[m + 1 - j];
+        }
+    }
+    a
+}
+
+/// `len` samples continuing `x` past its end by its Burg AR model (around its mean).
+fn ar_extend(x: &[f64], len: usize) -> Vec<f64> {
+    let mean = x.iter().sum::<f64>() / x.len() as f64;
+    let z: Vec<f64> = x.iter().map(|v| v - mean).collect();
+    let a = burg(&z, AR_ORDER);
+    let mut hist: Vec<f64> = z;
+    hist.reserve(len);
+    for _ in 0..len {
+        let m = hist.len();
+        let next = -(1..a.len()).map(|k| a[k] * hist[m - k]).sum::<f64>();
+        hist.push(next);
+    }
+    hist[x.len()..].iter().map(|v| v + mean).collect()
+}
+
+fn pad_for(fc: f64, fs: f64) -> usize {
+    // three periods of the lowest corner: the slowest pole's transient (time constant about
+    // 1 / (0.38 * 2 pi fc) for order 4) has decayed by e^-7 by then
+    let p = (3.0 * fs / fc).ceil();
+    if p.is_finite() && p > 0.0 {
+        p.min(1e7) as usize
+    } else {
+        0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::{Sample, StopReason, Trace};
+    use std::f64::consts::PI;
+
+    const DT: f64 = 1e-3;
+
+    fn trace_from(n: usize, f: impl Fn(f64, &mut Sample)) -> Trace {
+        let samples = (0..n)
+            .map(|k| {
+                let mut s = Sample {
+                    t: k as f64 * DT,
+                    ..Default::default()
+                };
+                f(s.t, &mut s);
+                s
+            })
+            .collect();
+        Trace {
+            sample_period: DT,
+            samples,
+            stations: vec![],
+            stations_w: vec![],
+            stop: StopReason::Horizon,
+        }
+    }
+
+    fn harmonic() -> Reference {
+        Reference::Harmonic {
+            amplitude: 0.7,
+            omega: 4.398,
+        }
+    }
+
+    #[test]
+    fn sine_error_gives_amplitude_over_root_two() {
+        let a = 1e-3;
+        let tr = trace_from(10_000, |t, s| {
+            s.y_d = 0.7 * (4.398 * t).sin();
+            // an integer number of 5 Hz periods in [2, 10) s
+            s.y = s.y_d + a * (2.0 * PI * 5.0 * t).sin();
+        });
+        let m = compute(&tr, &harmonic(), &MetricOptions::default(), 15.67, 3000.0);
+        let rms = m.tip_rms_error_m.unwrap();
+        assert!((rms - a / 2f64.sqrt()).abs() < 1e-3 * a, "{rms}");
+        assert!((m.tip_max_error_m.unwrap() - a).abs() < 1e-6 * a);
+        assert_eq!(m.settling_time_s, None);
+        assert_eq!(m.overshoot_fraction, None);
+        assert_eq!(m.stop, "horizon");
+    }
+
+    #[test]
+    fn error_before_t_start_is_ignored() {
+        let tr = trace_from(5000, |t, s| s.y = if t < 2.0 { 1.0 } else { 0.0 });
+        let m = compute(&tr, &harmonic(), &MetricOptions::default(), 15.67, 3000.0);
+        assert_eq!(m.tip_rms_error_m, Some(0.0));
+    }
+
+    /// Unit step response of `w^2 / (s^2 + 2 z w s + w^2)`.
+    fn step2(z: f64, w: f64, t: f64) -> f64 {
+        if t < 0.0 {
+            return 0.0;
+        }
+        let wd = w * (1.0 - z * z).sqrt();
+        1.0 - (-z * w * t).exp() * ((wd * t).cos() + z / (1.0 - z * z).sqrt() * (wd * t).sin())
+    }
+
+    /// The exact 2 % settling time of `step2`: the last time the error is 0.02 (by bisection on
+    /// a fine grid, independent of the metric's sample loop).
+    fn exact_settling(z: f64, w: f64, horizon: f64) -> f64 {
+        let n = 2_000_000;
+        let h = horizon / n as f64;
+        let mut last = 0.0;
+        for i in 0..n {
+            let t = i as f64 * h;
+            if (step2(z, w, t) - 1.0).abs() > 0.02 {
+                last = t;
+            }
+        }
+        last
+    }
+
+    #[test]
+    fn second_order_step_overshoot_and_settling() {
+        let (z, w) = (0.5, 30.0);
+        let r = Reference::Rectangular {
+            amplitude: 0.7,
+            omega: 4.398,
+        };
+        let jumps = r.jumps(20.0);
+        let tr = trace_from(10_000, |t, s| {
+            s.y_d = r.value(t);
+            // superpose the step responses of every jump
+            s.y = jumps.iter().map(|&(tj, a)| a * step2(z, w, t - tj)).sum();
+        });
+        let m = compute(&tr, &r, &MetricOptions::default(), 15.67, 3000.0);
+        let os = m.overshoot_fraction.unwrap();
+        let os_exact = (-PI * z / (1.0 - z * z).sqrt()).exp();
+        assert!((os - os_exact).abs() < 2e-3, "{os} vs {os_exact}");
+        let ts = m.settling_time_s.unwrap();
+        let ts_exact = exact_settling(z, w, 0.7);
+        // sampled at 1 ms, the metric's settling sample is the first one after the exact time
+        assert!(
+            ts >= ts_exact - 1e-9 && ts <= ts_exact + 2e-3,
+            "{ts} vs {ts_exact}"
+        );
+        // holds [n p, (n + 1) p) that end by the end of the run (10 s): 13, the 14th would
+        // end at 10.0005 s
+        let p = PI / 4.398;
+        assert_eq!(m.jumps_evaluated, (10.0 / p).floor() as usize);
+        assert_eq!(m.jumps_evaluated, 13);
+        assert_eq!(m.jumps_unsettled, 0);
+        assert!(m.tip_rms_error_settled_m.unwrap() < 0.02 * 1.4);
+    }
+
+    #[test]
+    fn unsettled_jump_gives_null_settling() {
+        let r = Reference::Rectangular {
+            amplitude: 0.7,
+            omega: 4.398,
+        };
+        // the tip never moves
+        let tr = trace_from(3000, |t, s| s.y_d = r.value(t));
+        let m = compute(&tr, &r, &MetricOptions::default(), 15.67, 3000.0);
+        assert_eq!(m.settling_time_s, None);
+        assert!(m.jumps_unsettled > 0);
+        assert_eq!(m.overshoot_fraction, Some(0.0));
+    }
+
+    #[test]
+    fn residual_keeps_in_band_sine_and_rejects_slow_deflection() {
+        let a = 50e-6;
+        let tr = trace_from(10_000, |t, s| {
+            s.w = 1.4e-3 * (2.0 * PI * 0.7 * t).sin() + a * (2.0 * PI * 15.0 * t + 0.3).sin();
+        });
+        let m = compute(&tr, &harmonic(), &MetricOptions::default(), 15.67, 3000.0);
+        let r = m.residual_vibration_m.unwrap();
+        assert!((r - a).abs() < 0.02 * a, "{r} vs {a}");
+        // the slow component alone is 28 times the sine: without the filter it would dominate
+        let tr0 = trace_from(10_000, |t, s| s.w = 1.4e-3 * (2.0 * PI * 0.7 * t).sin());
+        let m0 = compute(&tr0, &harmonic(), &MetricOptions::default(), 15.67, 3000.0);
+        assert!(m0.residual_vibration_m.unwrap() < 1e-3 * a);
+    }
+
+    #[test]
+    fn residual_on_rectangle_ignores_jump_transients() {
+        let r = Reference::Rectangular {
+            amplitude: 0.7,
+            omega: 4.398,
+        };
+        let jumps = r.jumps(20.0);
+        let a = 20e-6;
+        let tr = trace_from(10_000, |t, s| {
+            s.y_d = r.value(t);
+            s.y = jumps
+                .iter()
+                .map(|&(tj, j)| j * step2(0.7, 40.0, t - tj))
+                .sum();
+            // large in-band ringing right after each jump (settles well before the band is
+            // reached) plus a small persistent 15 Hz vibration
+            let ring: f64 = jumps
+                .iter()
+                .filter(|&&(tj, _)| t >= tj)
+                .map(|&(tj, j)| {
+                    0.01 * j * (-(t - tj) / 0.01).exp() * (2.0 * PI * 15.7 * (t - tj)).sin()
+                })
+                .sum();
+            s.w = ring + a * (2.0 * PI * 15.0 * t).sin();
+            s.x = s.y - s.w;
+        });
+        let m = compute(&tr, &r, &MetricOptions::default(), 15.67, 3000.0);
+        let res = m.residual_vibration_m.unwrap();
+        assert!((res - a).abs() < 0.05 * a, "{res} vs {a}");
+    }
+
+    #[test]
+    fn chatter_found_at_its_frequency_and_amplitude() {
+        let (a, f) = (120.0, 100.0);
+        let tr = trace_from(10_000, |t, s| {
+            s.u = 500.0 * (4.398 * t).sin()
+                + 30.0 * (2.0 * PI * 15.67 * t).sin()
+                + a * (2.0 * PI * f * t).sin();
+            s.u_raw = s.u;
+        });
+        let m = compute(&tr, &harmonic(), &MetricOptions::default(), 15.67, 3000.0);
+        assert!(
+            (m.chatter_hz.unwrap() - f).abs() < 0.05,
+            "{:?}",
+            m.chatter_hz
+        );
+        let amp = m.chatter_amplitude_n.unwrap();
+        assert!((amp - a).abs() < 0.01 * a, "{amp}");
+        assert!((m.chatter_rms_n.unwrap() - a / 2f64.sqrt()).abs() < 0.02 * a);
+    }
+
+    #[test]
+    fn spectral_peak_between_bins() {
+        // 8 s at 1 kHz: bins are 0.125 Hz apart; 101.3 Hz sits 0.4 bin off
+        let x: Vec<f64> = (0..8000)
+            .map(|k| 7.0 * (2.0 * PI * 101.3 * k as f64 * DT).sin())
+            .collect();
+        let (f, a) = spectral_peak(&x, 1000.0).unwrap();
+        assert!((f - 101.3).abs() < 0.01, "{f}");
+        assert!((a - 7.0).abs() < 0.05, "{a}");
+    }
+
+    #[test]
+    fn saturation_counts_raw_and_clamped() {
+        let tr = trace_from(1000, |t, s| {
+            let k = (t / DT).round() as usize;
+            s.u_raw = if k % 10 == 0 { 5000.0 } else { 10.0 };
+            s.u = s.u_raw.clamp(-3000.0, 3000.0);
+        });
+        let m = compute(&tr, &harmonic(), &MetricOptions::default(), 15.67, 3000.0);
+        assert!((m.saturated_fraction.unwrap() - 0.1).abs() < 1e-12);
+        assert_eq!(m.peak_command_n, Some(3000.0));
+        // the window after t_start is empty in a 1 s run
+        assert_eq!(m.saturated_fraction_after_start, None);
+        assert_eq!(m.tip_rms_error_m, None);
+    }
+
+    #[test]
+    fn empty_and_diverged_traces_do_not_panic() {
+        let mut tr = trace_from(0, |_, _| {});
+        tr.stop = StopReason::Diverged {
+            t: 0.5,
+            state: [0.0; 6],
+        };
+        let m = compute(&tr, &harmonic(), &MetricOptions::default(), 15.67, 3000.0);
+        assert_eq!(m.stop, "diverged");
+        assert_eq!(m.diverged_at_s, Some(0.5));
+        assert_eq!(m.peak_command_n, None);
+        let j = serde_json::to_value(&m).unwrap();
+        assert!(j["tip_rms_error_m"].is_null());
+        let tr2 = trace_from(3000, |_, s| s.w = f64::NAN);
+        let m2 = compute(&tr2, &harmonic(), &MetricOptions::default(), -1.0, 3000.0);
+        assert_eq!(m2.residual_vibration_m, None);
+        assert_eq!(m2.chatter_hz, None);
+    }
+
+    #[test]
+    fn butterworth_corner_is_half_power_per_pass() {
+        let fs = 1000.0;
+        for (fc, high) in [(7.8, true), (47.0, false)] {
+            let secs = butter_sections(fc, fs, 4, high);
+            let z = num_complex_exp(2.0 * PI * fc / fs);
+            let mut h2 = 1.0;
+            for s in &secs {
+                h2 *= biquad_mag2(s, z);
+            }
+            assert!((h2 - 0.5).abs() < 1e-9, "fc {fc}: {h2}");
+        }
+    }
+
+    fn num_complex_exp(w: f64) -> (f64, f64) {
+        (w.cos(), w.sin())
+    }
+
+    fn biquad_mag2(s: &Biquad, (c, sn): (f64, f64)) -> f64 {
+        // evaluate at z^-1 = e^{-jw}
+        let (c2, s2) = (2.0 * c * c - 1.0, 2.0 * sn * c);
+        let num = (
+            s.b[0] + s.b[1] * c + s.b[2] * c2,
+            -(s.b[1] * sn + s.b[2] * s2),
+        );
+        let den = (1.0 + s.a[0] * c + s.a[1] * c2, -(s.a[0] * sn + s.a[1] * s2));
+        (num.0 * num.0 + num.1 * num.1) / (den.0 * den.0 + den.1 * den.1)
+    }
+}
