@@ -28,6 +28,16 @@ pub enum PlantKind {
     Fe,
 }
 
+impl PlantKind {
+    /// The name as on the command line.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            PlantKind::Rigid => "rigid",
+            PlantKind::Fe => "fe",
+        }
+    }
+}
+
 /// Which controller to run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -36,6 +46,16 @@ pub enum ControllerKind {
     Mmi,
     /// The PD baseline (cart from the tip reference).
     Pd,
+}
+
+impl ControllerKind {
+    /// The name as on the command line.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            ControllerKind::Mmi => "mmi",
+            ControllerKind::Pd => "pd",
+        }
+    }
 }
 
 /// Subcommands.

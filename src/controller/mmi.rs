@@ -36,6 +36,24 @@ pub struct MmiParams {
     pub second_derivative_tau: f64,
     /// The reference feed-forward is blended in over this time at the start, s.
     pub feedforward_ramp: f64,
+    /// What of `F_d`'s derivatives the force filter feeds forward: `none` (a plain low-pass),
+    /// `rate`, or `full` (rate and acceleration: the filter then imitates `F_d` exactly and
+    /// filters nothing).
+    #[serde(default)]
+    pub force_feedforward: Feedforward,
+}
+
+/// Feed-forward of an imitative filter's input derivatives.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Feedforward {
+    /// None: `z'' = -G(z - v, z')`.
+    None,
+    /// The rate: `z'' = -G(z - v, z' - v')`.
+    Rate,
+    /// Rate and acceleration: `z'' = v'' - G(z - v, z' - v')`.
+    #[default]
+    Full,
 }
 
 use super::generalized::{ab2, LowPassDerivative};
@@ -285,8 +303,15 @@ impl Controller for MmiController {
         let f_d = (par.base.proximity * s_x - a) / b;
 
         // 4. force reference through the actuator's imitative filter, clamped (P14-P15)
-        let f_d_rate = self.fd_rate.update(f_d);
-        let f_d_acc = self.fd_acc.update(f_d_rate);
+        let (f_d_rate, f_d_acc) = {
+            let r = self.fd_rate.update(f_d);
+            let a = self.fd_acc.update(r);
+            match par.force_feedforward {
+                Feedforward::None => (0.0, 0.0),
+                Feedforward::Rate => (r, 0.0),
+                Feedforward::Full => (r, a),
+            }
+        };
         let (f_f, f_f_rate) = (self.force.z, self.force.zd);
         let ef = f_f - f_d;
         let edf = f_f_rate - f_d_rate;

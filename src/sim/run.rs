@@ -1,6 +1,219 @@
-//! `mmi simulate`: one run from an experiment file to a folder of results.
+//! From an experiment to runs: the [`RunContext`] builds plants (rigid, or FE with the mode
+//! count chosen once on the nominal beam) and controllers, calibrates the gauges when asked,
+//! and `mmi simulate` writes one run to a folder.
+use crate::cli::{ControllerKind, PlantKind, SimulateArgs};
+use crate::config::{Experiment, TipSource};
+use crate::controller::mmi::MmiController;
+use crate::controller::pd::PdController;
+use crate::controller::{Controller, Reference};
+use crate::plant::fe::{calibrate_gauges_with, FeModel, FePlant, GaugeCalibration};
+use crate::plant::rigid::RigidPlant;
+use crate::plant::{PhysicalParams, Plant};
+use crate::sim::metrics::{self, Metrics};
+use crate::sim::{simulate, Pulse, SimSetup, Trace};
+use anyhow::Context as _;
+
+/// Stations recorded along the beam by default (m from the clamp, as fractions of the length).
+pub const STATION_FRACTIONS: [f64; 5] = [0.2, 0.4, 0.6, 0.8, 1.0];
+
+/// What every run of an experiment shares: the nominal FE model, the mode count, the gauge
+/// calibration.
+#[derive(Clone, Debug)]
+pub struct RunContext {
+    /// The experiment.
+    pub exp: Experiment,
+    /// The FE model of the nominal beam.
+    pub fe_model: FeModel,
+    /// Modes kept (chosen by convergence when `fe.modes = 0`).
+    pub modes: usize,
+    /// First natural frequency of the nominal FE beam, Hz.
+    pub first_mode_hz: f64,
+    /// Gauge calibration on the nominal FE beam (when the tip is estimated from the gauges, or
+    /// asked for).
+    pub gauges: Option<GaugeCalibration>,
+}
+
+impl RunContext {
+    /// Build the context; `calibrate` forces the gauge calibration even when the controller is
+    /// fed the true tip deflection.
+    pub fn new(exp: &Experiment, calibrate: bool) -> anyhow::Result<Self> {
+        let fe_model = FeModel::build(&exp.plant, &exp.fe).context("building the FE beam")?;
+        let modes = if exp.fe.modes == 0 {
+            crate::plant::fe::choose_modes(
+                &fe_model,
+                exp.fe.mode_tolerance,
+                exp.sim.sample_period,
+                exp.sim.substeps,
+            )
+            .context("choosing the FE mode count")?
+            .chosen
+        } else {
+            exp.fe.modes
+        };
+        let first_mode_hz = fe_model.frequencies_hz()[0];
+        let gauges = if calibrate || exp.sensors.tip == TipSource::Gauges {
+            Some(
+                calibrate_gauges_with(
+                    &fe_model,
+                    modes,
+                    exp.sim.sample_period,
+                    exp.sim.substeps,
+                    exp.seed,
+                )
+                .context("calibrating the strain gauges")?,
+            )
+        } else {
+            None
+        };
+        Ok(Self {
+            exp: exp.clone(),
+            fe_model,
+            modes,
+            first_mode_hz,
+            gauges,
+        })
+    }
+
+    /// A plant of `kind` with the actual parameters `actual` (the nominal FE model is reused
+    /// when `actual` is the nominal set).
+    pub fn plant(&self, kind: PlantKind, actual: &PhysicalParams) -> anyhow::Result<Box<dyn Plant>> {
+        let e = &self.exp;
+        let mut plant: Box<dyn Plant> = match kind {
+            PlantKind::Rigid => Box::new(RigidPlant::new(
+                actual.clone(),
+                e.sim.sample_period,
+                e.sim.substeps,
+            )),
+            PlantKind::Fe => {
+                let built;
+                let model = if actual == &e.plant {
+                    &self.fe_model
+                } else {
+                    built = FeModel::build(actual, &e.fe).context("building the FE beam of a draw")?;
+                    &built
+                };
+                Box::new(FePlant::from_model(
+                    model,
+                    self.modes,
+                    e.sim.sample_period,
+                    e.sim.substeps,
+                )?)
+            }
+        };
+        plant.reset(&e.sim.initial);
+        Ok(plant)
+    }
+
+    /// A controller of `kind` on the nominal model.
+    pub fn controller(&self, kind: ControllerKind) -> Box<dyn Controller> {
+        let e = &self.exp;
+        match kind {
+            ControllerKind::Mmi => Box::new(MmiController::new(
+                e.controller.mmi.clone(),
+                &e.plant,
+                e.sim.sample_period,
+            )),
+            ControllerKind::Pd => Box::new(PdController::new(
+                e.controller.pd,
+                e.plant.u_max,
+                e.sim.sample_period,
+            )),
+        }
+    }
+
+    /// The simulation setup of a run.
+    pub fn setup(&self, reference: Reference, pulses: Vec<Pulse>, noise_seed: u64) -> SimSetup {
+        let e = &self.exp;
+        SimSetup {
+            sample_period: e.sim.sample_period,
+            n_samples: e.n_samples(),
+            reference,
+            sensors: e.sensors,
+            gauge_coeffs: self.gauges.as_ref().map(|g| g.coeffs),
+            stations: STATION_FRACTIONS.iter().map(|f| f * e.plant.length).collect(),
+            pulses,
+            divergence_bound: e.sim.divergence_bound_m,
+            noise_seed,
+        }
+    }
+
+    /// Run one closed loop and compute its metrics.
+    pub fn run(
+        &self,
+        plant: PlantKind,
+        controller: ControllerKind,
+        actual: &PhysicalParams,
+        setup: &SimSetup,
+    ) -> anyhow::Result<(Trace, Metrics)> {
+        let mut p = self.plant(plant, actual)?;
+        let mut c = self.controller(controller);
+        let trace = simulate(p.as_mut(), c.as_mut(), setup);
+        let m = metrics::compute(
+            &trace,
+            &setup.reference,
+            &self.exp.metrics,
+            self.first_mode_hz,
+            self.exp.plant.u_max,
+        );
+        Ok((trace, m))
+    }
+}
 
 /// `mmi simulate`.
-pub fn run_simulate(_args: &crate::cli::SimulateArgs, _quiet: bool) -> anyhow::Result<()> {
-    anyhow::bail!("not yet")
+pub fn run_simulate(args: &SimulateArgs, quiet: bool) -> anyhow::Result<()> {
+    let exp = Experiment::load(&args.experiment)?;
+    let ctx = RunContext::new(&exp, args.plant == PlantKind::Fe)?;
+    let reference = exp.reference(args.reference)?;
+    let setup = ctx.setup(reference, Vec::new(), exp.seed);
+    let (trace, m) = ctx.run(args.plant, args.controller, &exp.plant, &setup)?;
+    let out = &args.out;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    crate::report::timeseries::write_timeseries(&out.join("timeseries.csv"), &trace)?;
+    let json = serde_json::json!({
+        "experiment": exp.name,
+        "hash": exp.hash,
+        "seed": exp.seed,
+        "plant": args.plant,
+        "controller": args.controller,
+        "modes": if args.plant == PlantKind::Fe { Some(ctx.modes) } else { None },
+        "metrics": m,
+        "tip_rms_error_m": m.tip_rms_error_m,
+        "tip_max_error_m": m.tip_max_error_m,
+        "residual_vibration_m": m.residual_vibration_m,
+        "settling_time_s": m.settling_time_s,
+        "overshoot_fraction": m.overshoot_fraction,
+        "peak_command_n": m.peak_command_n,
+        "saturated_fraction": m.saturated_fraction,
+        "stop": trace.stop,
+        "gauges": ctx.gauges.as_ref().map(|g| serde_json::json!({
+            "coeffs": g.coeffs, "fit": g.fit, "validation": g.validation })),
+    });
+    crate::io::write_json(&out.join("metrics.json"), &json)?;
+    if !args.no_figures {
+        crate::report::single_run_figures(out, &trace, &exp, ctx.gauges.as_ref())?;
+    }
+    if trace.stop.diverged() {
+        eprintln!("warning: the run {}", trace.stop);
+    }
+    if !quiet {
+        eprintln!("wrote {}", out.display());
+    }
+    println!(
+        "{} {} {}: tip RMS error {} residual {} settling {} overshoot {} peak |u| {} saturated {} stop {}",
+        args.plant.as_str(),
+        args.controller.as_str(),
+        setup.reference.name(),
+        fmt_opt(m.tip_rms_error_m, 1e3, "mm"),
+        fmt_opt(m.residual_vibration_m, 1e3, "mm"),
+        fmt_opt(m.settling_time_s, 1.0, "s"),
+        fmt_opt(m.overshoot_fraction, 100.0, "%"),
+        fmt_opt(m.peak_command_n, 1.0, "N"),
+        fmt_opt(m.saturated_fraction, 100.0, "%"),
+        trace.stop.label(),
+    );
+    Ok(())
+}
+
+fn fmt_opt(v: Option<f64>, scale: f64, unit: &str) -> String {
+    v.map_or("n/a".into(), |x| format!("{:.4} {unit}", x * scale))
 }
