@@ -9,7 +9,11 @@ fn main() {
     let exp0 = Experiment::load("experiments/paper.toml".as_ref()).unwrap();
     let ctx0 = RunContext::new(&exp0, false).unwrap();
     let n: usize = std::env::args().nth(1).map_or(200, |v| v.parse().unwrap());
-    let plant = if std::env::args().nth(2).as_deref() == Some("rigid") { PlantKind::Rigid } else { PlantKind::Fe };
+    let plant = if std::env::args().nth(2).as_deref() == Some("rigid") {
+        PlantKind::Rigid
+    } else {
+        PlantKind::Fe
+    };
     let mut res: Vec<(f64, String)> = (0..n).into_par_iter().map(|i| {
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(i as u64 + 1000);
         let mut ctx = ctx0.clone();
@@ -74,5 +78,7 @@ fn main() {
         (score, format!("{score:8.3} {desc} |{txt}"))
     }).collect();
     res.sort_by(|a, b| a.0.total_cmp(&b.0));
-    for r in res.iter().take(15) { println!("{}", r.1); }
+    for r in res.iter().take(15) {
+        println!("{}", r.1);
+    }
 }

@@ -318,16 +318,50 @@ pub(super) fn validate(raw: RawExperiment, path: &Path) -> Result<Experiment, Co
     c.positive("check.pulse_impulse", ck.pulse_impulse)?;
     c.non_negative("check.pulse_start", ck.pulse_start)?;
     if ck.pulse_start >= s.duration {
-        return Err(c.fail("check.pulse_start", ck.pulse_start, "must be shorter than sim.duration"));
+        return Err(c.fail(
+            "check.pulse_start",
+            ck.pulse_start,
+            "must be shorter than sim.duration",
+        ));
     }
-    c.range("check.decay_threshold", ck.decay_threshold, 1e-6, 1.0, "must lie in (0, 1]")?;
-    c.range("check.pass_level", ck.pass_level, 0.0, 1.0, "must lie in [0, 1]")?;
-    c.range("check.saturation_max", ck.saturation_max, 0.0, 1.0, "must lie in [0, 1]")?;
+    c.range(
+        "check.decay_threshold",
+        ck.decay_threshold,
+        1e-6,
+        1.0,
+        "must lie in (0, 1]",
+    )?;
+    c.range(
+        "check.pass_level",
+        ck.pass_level,
+        0.0,
+        1.0,
+        "must lie in [0, 1]",
+    )?;
+    c.range(
+        "check.saturation_max",
+        ck.saturation_max,
+        0.0,
+        1.0,
+        "must lie in [0, 1]",
+    )?;
     c.non_negative("check.startup", ck.startup)?;
-    c.positive("check.ground_truth.harmonic_rms_max_m", ck.ground_truth.harmonic_rms_max_m)?;
-    c.positive("check.ground_truth.settle_max_s", ck.ground_truth.settle_max_s)?;
-    c.positive("check.ground_truth.overshoot_max", ck.ground_truth.overshoot_max)?;
-    c.positive("check.ground_truth.residual_max_m", ck.ground_truth.residual_max_m)?;
+    c.positive(
+        "check.ground_truth.harmonic_rms_max_m",
+        ck.ground_truth.harmonic_rms_max_m,
+    )?;
+    c.positive(
+        "check.ground_truth.settle_max_s",
+        ck.ground_truth.settle_max_s,
+    )?;
+    c.positive(
+        "check.ground_truth.overshoot_max",
+        ck.ground_truth.overshoot_max,
+    )?;
+    c.positive(
+        "check.ground_truth.residual_max_m",
+        ck.ground_truth.residual_max_m,
+    )?;
 
     let hash = hash_raw(&raw);
     Ok(Experiment {

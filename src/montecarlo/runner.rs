@@ -53,7 +53,8 @@ pub fn draw(exp: &Experiment, sampler: &Sampler, base: &Reference, i: usize) -> 
                 _ => initial.w0 = v,
             },
             _ => match &mut reference {
-                Reference::Harmonic { amplitude, omega } | Reference::Rectangular { amplitude, omega } => {
+                Reference::Harmonic { amplitude, omega }
+                | Reference::Rectangular { amplitude, omega } => {
                     if name == "amplitude" {
                         *amplitude = v
                     } else {
@@ -129,14 +130,22 @@ pub fn saturated_fraction(trace: &Trace, u_max: f64, startup: f64) -> f64 {
 }
 
 /// Does a run meet the ground truth?
-pub fn meets_ground_truth(m: &Metrics, sat: f64, gt: &GroundTruth, sat_max: f64, has_jumps: bool) -> bool {
+pub fn meets_ground_truth(
+    m: &Metrics,
+    sat: f64,
+    gt: &GroundTruth,
+    sat_max: f64,
+    has_jumps: bool,
+) -> bool {
     if m.stop != "horizon" || sat > sat_max {
         return false;
     }
     let le = |v: Option<f64>, b: f64| v.is_some_and(|x| x <= b);
     let resid = le(m.residual_vibration_m, gt.residual_max_m);
     if has_jumps {
-        resid && le(m.settling_time_s, gt.settle_max_s) && le(m.overshoot_fraction, gt.overshoot_max)
+        resid
+            && le(m.settling_time_s, gt.settle_max_s)
+            && le(m.overshoot_fraction, gt.overshoot_max)
     } else {
         resid && le(m.tip_rms_error_m, gt.harmonic_rms_max_m)
     }
@@ -222,7 +231,8 @@ impl<'a> Batch<'a> {
         let saturation_pass = sat <= ck.saturation_max;
         let diverged = plain.stop.diverged() || pulsed.stop.diverged();
         let has_jumps = !d.reference.jumps(e.sim.duration).is_empty();
-        let ground_truth = !diverged && meets_ground_truth(&m, sat, &ck.ground_truth, ck.saturation_max, has_jumps);
+        let ground_truth = !diverged
+            && meets_ground_truth(&m, sat, &ck.ground_truth, ck.saturation_max, has_jumps);
         let decay_pass = [dec[0].pass, dec[1].pass, dec[2].pass];
         let record = RunRecord {
             index: i,

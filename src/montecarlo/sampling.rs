@@ -65,7 +65,13 @@ impl Sampler {
         } else {
             Vec::new()
         };
-        Self { kind, master, n, dim, strata }
+        Self {
+            kind,
+            master,
+            n,
+            dim,
+            strata,
+        }
     }
 
     /// The point of run `i` in `[0, 1)^dim`.

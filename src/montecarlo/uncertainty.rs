@@ -90,7 +90,9 @@ impl Dist {
                 let (a, b) = (n.cdf((lo - mean) / sd), n.cdf((hi - mean) / sd));
                 (mean + sd * n.inverse_cdf(a + (b - a) * u)).clamp(lo, hi)
             }
-            Dist::LogNormal { median, sigma } => median * (sigma * std_normal().inverse_cdf(u)).exp(),
+            Dist::LogNormal { median, sigma } => {
+                median * (sigma * std_normal().inverse_cdf(u)).exp()
+            }
         }
     }
 
@@ -108,7 +110,12 @@ impl Dist {
     }
 
     /// Validate a raw distribution for the quantity `field` with nominal value `nominal`.
-    pub fn from_raw(raw: &RawDist, nominal: f64, field: &str, file: &Path) -> Result<Self, ConfigError> {
+    pub fn from_raw(
+        raw: &RawDist,
+        nominal: f64,
+        field: &str,
+        file: &Path,
+    ) -> Result<Self, ConfigError> {
         let fail = |what: &str, value: String, reason: &str| ConfigError::Invalid {
             file: file.to_path_buf(),
             field: format!("{field}.{what}"),
@@ -121,7 +128,11 @@ impl Dist {
                 (None, Some(s)) if s.is_finite() && s > 0.0 => Ok(s),
                 (Some(p), None) => Err(fail("pct", p.to_string(), "must be > 0")),
                 (None, Some(s)) => Err(fail("sd", s.to_string(), "must be > 0")),
-                _ => Err(fail("sd", "(both or neither)".into(), "give exactly one of `pct` and `sd`")),
+                _ => Err(fail(
+                    "sd",
+                    "(both or neither)".into(),
+                    "give exactly one of `pct` and `sd`",
+                )),
             }
         };
         let d = match raw.dist.as_str() {
@@ -132,7 +143,10 @@ impl Dist {
                         return Err(fail("pct", p.to_string(), "must lie in (0, 100)"));
                     }
                     let h = p / 100.0 * nominal.abs();
-                    Dist::Uniform { lo: nominal - h, hi: nominal + h }
+                    Dist::Uniform {
+                        lo: nominal - h,
+                        hi: nominal + h,
+                    }
                 }
                 (None, Some(lo), Some(hi)) => {
                     if !(lo.is_finite() && hi.is_finite() && lo < hi) {
@@ -148,7 +162,10 @@ impl Dist {
                     ))
                 }
             },
-            "normal" => Dist::Normal { mean: nominal, sd: pct_sd(raw.pct, raw.sd)? },
+            "normal" => Dist::Normal {
+                mean: nominal,
+                sd: pct_sd(raw.pct, raw.sd)?,
+            },
             "truncated_normal" => {
                 let sd = pct_sd(raw.pct, raw.sd)?;
                 let (lo, hi) = match (raw.lo, raw.hi) {
@@ -161,16 +178,34 @@ impl Dist {
                         ))
                     }
                 };
-                Dist::TruncatedNormal { mean: nominal, sd, lo, hi }
+                Dist::TruncatedNormal {
+                    mean: nominal,
+                    sd,
+                    lo,
+                    hi,
+                }
             }
             "log_normal" => match raw.sigma {
                 Some(s) if s.is_finite() && s > 0.0 => {
                     if nominal <= 0.0 {
-                        return Err(fail("dist", raw.dist.clone(), "a log-normal needs a positive nominal"));
+                        return Err(fail(
+                            "dist",
+                            raw.dist.clone(),
+                            "a log-normal needs a positive nominal",
+                        ));
                     }
-                    Dist::LogNormal { median: nominal, sigma: s }
+                    Dist::LogNormal {
+                        median: nominal,
+                        sigma: s,
+                    }
                 }
-                s => return Err(fail("sigma", format!("{s:?}"), "a log-normal needs sigma > 0")),
+                s => {
+                    return Err(fail(
+                        "sigma",
+                        format!("{s:?}"),
+                        "a log-normal needs sigma > 0",
+                    ))
+                }
             },
             other => {
                 return Err(fail(
@@ -252,9 +287,17 @@ impl Uncertainty {
                 file: file.to_path_buf(),
                 field: field.clone(),
                 value: name.clone(),
-                reason: format!("not a plant parameter (one of {})", crate::plant::PhysicalParams::NAMES.join(", ")),
+                reason: format!(
+                    "not a plant parameter (one of {})",
+                    crate::plant::PhysicalParams::NAMES.join(", ")
+                ),
             })?;
-            push(&mut items, format!("plant.{name}"), nominal, Dist::from_raw(d, nominal, &field, file)?);
+            push(
+                &mut items,
+                format!("plant.{name}"),
+                nominal,
+                Dist::from_raw(d, nominal, &field, file)?,
+            );
         }
         for (name, d) in &raw.initial {
             let field = format!("uncertainty.initial.{name}");
@@ -271,7 +314,12 @@ impl Uncertainty {
                     })
                 }
             };
-            push(&mut items, format!("initial.{name}"), nominal, Dist::from_raw(d, nominal, &field, file)?);
+            push(
+                &mut items,
+                format!("initial.{name}"),
+                nominal,
+                Dist::from_raw(d, nominal, &field, file)?,
+            );
         }
         for (name, d) in &raw.reference {
             let field = format!("uncertainty.reference.{name}");
@@ -287,7 +335,12 @@ impl Uncertainty {
                     })
                 }
             };
-            push(&mut items, format!("reference.{name}"), nominal, Dist::from_raw(d, nominal, &field, file)?);
+            push(
+                &mut items,
+                format!("reference.{name}"),
+                nominal,
+                Dist::from_raw(d, nominal, &field, file)?,
+            );
         }
         if items.len() > 256 {
             return Err(ConfigError::Invalid {
@@ -297,7 +350,10 @@ impl Uncertainty {
                 reason: "at most 256 uncertain quantities".into(),
             });
         }
-        Ok(Self { sampler: raw.sampler, items })
+        Ok(Self {
+            sampler: raw.sampler,
+            items,
+        })
     }
 
     /// Number of unit-cube dimensions.
@@ -308,7 +364,11 @@ impl Uncertainty {
 
 fn push(items: &mut Vec<Uncertain>, name: String, nominal: f64, dist: Dist) {
     if dist != Dist::Fixed {
-        items.push(Uncertain { name, nominal, dist });
+        items.push(Uncertain {
+            name,
+            nominal,
+            dist,
+        });
     }
 }
 
@@ -322,10 +382,18 @@ mod tests {
         assert_eq!(u.at(0.25, 2.0), 1.5);
         let n = Dist::Normal { mean: 2.0, sd: 0.5 };
         assert!((n.at(0.841344746, 2.0) - 2.5).abs() < 1e-6);
-        let t = Dist::TruncatedNormal { mean: 0.0, sd: 1.0, lo: -1.0, hi: 1.0 };
+        let t = Dist::TruncatedNormal {
+            mean: 0.0,
+            sd: 1.0,
+            lo: -1.0,
+            hi: 1.0,
+        };
         assert!((t.at(0.5, 0.0)).abs() < 1e-9);
         assert!(t.at(1e-9, 0.0) >= -1.0 && t.at(1.0 - 1e-9, 0.0) <= 1.0);
-        let l = Dist::LogNormal { median: 2.0, sigma: 0.1 };
+        let l = Dist::LogNormal {
+            median: 2.0,
+            sigma: 0.1,
+        };
         assert!((l.at(0.5, 2.0) - 2.0).abs() < 1e-12);
         assert!((l.at(0.841344746, 2.0) - 2.0 * 0.1f64.exp()).abs() < 1e-6);
     }
@@ -333,11 +401,25 @@ mod tests {
     #[test]
     fn raw_distributions_are_checked() {
         let p = Path::new("e.toml");
-        let bad = RawDist { dist: "uniform".into(), pct: Some(150.0), ..Default::default() };
+        let bad = RawDist {
+            dist: "uniform".into(),
+            pct: Some(150.0),
+            ..Default::default()
+        };
         assert!(Dist::from_raw(&bad, 1.0, "x", p).is_err());
-        let bad = RawDist { dist: "gamma".into(), ..Default::default() };
+        let bad = RawDist {
+            dist: "gamma".into(),
+            ..Default::default()
+        };
         assert!(Dist::from_raw(&bad, 1.0, "x", p).is_err());
-        let ok = RawDist { dist: "uniform".into(), pct: Some(10.0), ..Default::default() };
-        assert_eq!(Dist::from_raw(&ok, 2.0, "x", p).unwrap(), Dist::Uniform { lo: 1.8, hi: 2.2 });
+        let ok = RawDist {
+            dist: "uniform".into(),
+            pct: Some(10.0),
+            ..Default::default()
+        };
+        assert_eq!(
+            Dist::from_raw(&ok, 2.0, "x", p).unwrap(),
+            Dist::Uniform { lo: 1.8, hi: 2.2 }
+        );
     }
 }

@@ -76,7 +76,11 @@ impl RunContext {
 
     /// A plant of `kind` with the actual parameters `actual` (the nominal FE model is reused
     /// when `actual` is the nominal set).
-    pub fn plant(&self, kind: PlantKind, actual: &PhysicalParams) -> anyhow::Result<Box<dyn Plant>> {
+    pub fn plant(
+        &self,
+        kind: PlantKind,
+        actual: &PhysicalParams,
+    ) -> anyhow::Result<Box<dyn Plant>> {
         let e = &self.exp;
         let mut plant: Box<dyn Plant> = match kind {
             PlantKind::Rigid => Box::new(RigidPlant::new(
@@ -89,7 +93,8 @@ impl RunContext {
                 let model = if actual == &e.plant {
                     &self.fe_model
                 } else {
-                    built = FeModel::build(actual, &e.fe).context("building the FE beam of a draw")?;
+                    built =
+                        FeModel::build(actual, &e.fe).context("building the FE beam of a draw")?;
                     &built
                 };
                 Box::new(FePlant::from_model(
@@ -130,7 +135,10 @@ impl RunContext {
             reference,
             sensors: e.sensors,
             gauge_coeffs: self.gauges.as_ref().map(|g| g.coeffs),
-            stations: STATION_FRACTIONS.iter().map(|f| f * e.plant.length).collect(),
+            stations: STATION_FRACTIONS
+                .iter()
+                .map(|f| f * e.plant.length)
+                .collect(),
             pulses,
             divergence_bound: e.sim.divergence_bound_m,
             noise_seed,
