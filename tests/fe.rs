@@ -450,3 +450,44 @@ fn plant_and_model_can_be_shared_with_rayon() {
     send::<FePlant>();
     send_sync::<FeModel>();
 }
+
+#[test]
+fn per_sample_form_equals_the_substep_path() {
+    // `advance` composes the substeps over a sample; `advance_substepwise` steps them one by
+    // one. Same scheme: equal to round-off, hard stop included (the fast path must fall back).
+    let mut p = paper().plant;
+    p.f_max = 600.0;
+    let model = FeModel::build(&p, &paper().fe).unwrap();
+    let mut a = FePlant::from_model(&model, 5, 1e-3, 10).unwrap();
+    let mut b = a.clone();
+    let ic = InitialConditions {
+        x0: 0.3,
+        v0: -0.5,
+        w0: 1e-3,
+    };
+    a.reset(&ic);
+    b.reset(&ic);
+    let (mut worst, mut clamped) = (0.0f64, 0usize);
+    for k in 0..3000 {
+        let t = k as f64 * 1e-3;
+        let o = a.outputs();
+        let u = 400.0 * (0.7 * (4.398 * t).sin() - o.x) - 120.0 * o.xd
+            + if k % 700 < 40 { 900.0 } else { 0.0 };
+        let f_ext = if k % 500 < 5 { 1.0 } else { 0.0 };
+        a.advance(u, f_ext);
+        b.advance_substepwise(u, f_ext);
+        let (oa, ob) = (a.outputs(), b.outputs());
+        clamped += (ob.f.abs() == p.f_max) as usize;
+        for (x, y, scale) in [
+            (oa.x, ob.x, 1.0),
+            (oa.xd, ob.xd, 1.0),
+            (oa.tip_deflection(), ob.tip_deflection(), 1e-3),
+            (oa.f, ob.f, 600.0),
+            (oa.xdd, ob.xdd, 100.0),
+        ] {
+            worst = worst.max((x - y).abs() / scale);
+        }
+    }
+    assert!(clamped > 0, "the hard stop must engage in this run");
+    assert!(worst < 1e-9, "per-sample vs substeps: {worst:e}");
+}

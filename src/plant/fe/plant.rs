@@ -18,17 +18,21 @@ pub struct FePlant {
     d: usize,
     dt: f64,
     substeps: usize,
-    /// Exact transition over one substep, row-major `d x d`.
-    phi: Vec<f64>,
+    /// Exact transition over one substep, column-major `d x d`.
+    phi_t: Vec<f64>,
     /// Response to a unit command held over the substep.
     g_u: Vec<f64>,
     /// Response to a unit cart force held over the substep.
     g_f: Vec<f64>,
     /// Response to a cart force rising linearly from 0 to 1 over the substep.
     g_ramp: Vec<f64>,
+    /// The same step composed over a whole sample (see [`SampleStep`]).
+    sample: SampleStep,
     s: Vec<f64>,
     scratch: Vec<f64>,
     held: Vec<f64>,
+    sample_rows: Vec<f64>,
+    sample_nodes: Vec<f64>,
     tip: Vec<f64>,
     gauge_rows: [Vec<f64>; 2],
     g: Vec<f64>,
@@ -164,10 +168,10 @@ impl FePlant {
         if !e.iter().all(|v| v.is_finite()) {
             return Err(FeError::Transition { dt });
         }
-        let mut phi = vec![0.0; d * d];
-        for i in 0..d {
-            for j in 0..d {
-                phi[i * d + j] = e[(i, j)];
+        let mut phi_t = vec![0.0; d * d];
+        for j in 0..d {
+            for i in 0..d {
+                phi_t[j * d + i] = e[(i, j)];
             }
         }
         let col = |c: usize| (0..d).map(|i| e[(i, c)]).collect::<Vec<f64>>();
@@ -175,6 +179,8 @@ impl FePlant {
         let g_f = col(cf);
         // the ramp column responds to a slope w (force rising as w t): scale to a 0..1 ramp
         let g_ramp: Vec<f64> = col(d + 3).iter().map(|v| v / dt).collect();
+        let ph = e.view((0, 0), (d, d)).into_owned();
+        let sample = SampleStep::new(&ph, &g_u, &g_f, &g_ramp, substeps, [ix, iv], i_f);
 
         let nf = model.dofs();
         let tip: Vec<f64> = (0..n).map(|i| model.shapes[(nf - 2, i)]).collect();
@@ -205,13 +211,16 @@ impl FePlant {
             d,
             dt,
             substeps,
-            phi,
+            phi_t,
+            sample,
             g_u,
             g_f,
             g_ramp,
             s: vec![0.0; d],
             scratch: vec![0.0; d],
             held: vec![0.0; d],
+            sample_rows: vec![0.0; 2 * substeps],
+            sample_nodes: vec![0.0; substeps + 1],
             tip,
             gauge_rows,
             g,
@@ -265,12 +274,111 @@ impl FePlant {
         0.5 * self.p.cart_mass * xd * xd + self.beam_energy()
     }
 
-    /// The nonlinear remainder of the cart force (the linear foundation terms are in the
-    /// transition): `-(k3 x^3 + c2 x'|x'| + c3 x^2 x') + D0 - D3 x'^3`.
-    #[inline]
-    fn nonlinear_force(&self, x: f64, xd: f64) -> f64 {
-        let p = &self.p;
-        -(p.k3 * x * x * x + p.c2 * xd * xd.abs() + p.c3 * x * x * xd) + p.disturbance(xd)
+    /// Reference path of [`Plant::advance`]: the same scheme stepped substep by substep (the
+    /// per-sample form is identical up to round-off; it falls back to this path whenever the
+    /// actuator's hard stop would engage within the sample).
+    pub fn advance_substepwise(&mut self, u: f64, f_ext: f64) {
+        let u_sat = u.clamp(-self.p.u_max, self.p.u_max);
+        self.u_applied = u_sat;
+        self.f_ext = f_ext;
+        self.advance_substeps(u_sat, f_ext);
+        self.xdd = self.compute_xdd();
+    }
+
+    fn advance_substeps(&mut self, u_sat: f64, f_ext: f64) {
+        let (n, d) = (self.n, self.d);
+        let (iv, i_f) = (n + 1, 2 * n + 2);
+        for i in 0..d {
+            self.held[i] = self.g_u[i] * u_sat + self.g_f[i] * f_ext;
+        }
+        let fmax = self.p.f_max;
+        // the force at a node is its predicted value, which also starts the next substep:
+        // the hold is continuous, and the per-sample form can compose it
+        let mut n0 = nonlinear_force(&self.p, self.s[0], self.s[iv]);
+        for _ in 0..self.substeps {
+            // base = Phi s + held inputs + the nonlinear force held at n0; its cart rows are
+            // the predictor for the force at the end of the substep
+            for ((b, h), g) in self.scratch.iter_mut().zip(&self.held).zip(&self.g_f) {
+                *b = h + g * n0;
+            }
+            // column-major axpy: independent lanes, so it vectorizes (a row dot product is a
+            // serial chain of additions)
+            for (col, &sj) in self.phi_t.chunks_exact(d).zip(&self.s) {
+                for (b, c) in self.scratch.iter_mut().zip(col) {
+                    *b += c * sj;
+                }
+            }
+            let n1 = nonlinear_force(&self.p, self.scratch[0], self.scratch[iv]);
+            let dn = n1 - n0;
+            for (b, g) in self.scratch.iter_mut().zip(&self.g_ramp) {
+                *b += g * dn;
+            }
+            n0 = n1;
+            std::mem::swap(&mut self.s, &mut self.scratch);
+            // hard stop of the actuator output: F held at the bound, F' := 0
+            if self.s[i_f].abs() > fmax {
+                self.s[i_f] = self.s[i_f].clamp(-fmax, fmax);
+                self.s[i_f + 1] = 0.0;
+            }
+        }
+    }
+
+    /// One whole sample in composed form; `false` (state untouched) if the actuator force
+    /// would cross its bound at a substep node, where the substep path must clamp it.
+    fn advance_sample(&mut self, u: f64, f_ext: f64) -> bool {
+        let st = &self.sample;
+        let (n, d, m) = (self.n, self.d, self.substeps);
+        let (iv, i_f) = (n + 1, 2 * n + 2);
+        let (f0, fd0) = (self.s[i_f], self.s[i_f + 1]);
+        let fmax = self.p.f_max;
+        if st
+            .force_rows
+            .iter()
+            .any(|r| (r[0] * f0 + r[1] * fd0 + r[2] * u).abs() > fmax)
+        {
+            return false;
+        }
+        // cart position and velocity at the substep nodes, without the nonlinear force
+        let rows = &mut self.sample_rows;
+        for (r, (gu, gf)) in rows.iter_mut().zip(st.node_gu.iter().zip(&st.node_gf)) {
+            *r = gu * u + gf * f_ext;
+        }
+        for (col, &sj) in st.node_phi_t.chunks_exact(2 * m).zip(&self.s) {
+            for (r, c) in rows.iter_mut().zip(col) {
+                *r += c * sj;
+            }
+        }
+        // the nonlinear force at the nodes, each predicted with the force held from the
+        // previous node, as the substep path does
+        let nodes = &mut self.sample_nodes;
+        nodes[0] = nonlinear_force(&self.p, self.s[0], self.s[iv]);
+        for j in 1..=m {
+            let mut xv = [rows[2 * (j - 1)], rows[2 * (j - 1) + 1]];
+            for (r, x) in xv.iter_mut().enumerate() {
+                let mut acc = st.first[r][j] * nodes[0] + st.lag0[r] * nodes[j - 1];
+                // lags j-1 down to 1 for nodes 1..j
+                for (nk, c) in nodes[1..j].iter().zip(st.lagged[r][1..j].iter().rev()) {
+                    acc += c * nk;
+                }
+                *x += acc;
+            }
+            nodes[j] = nonlinear_force(&self.p, xv[0], xv[1]);
+        }
+        for ((b, gu), gf) in self.scratch.iter_mut().zip(&st.gu_t).zip(&st.gf_t) {
+            *b = gu * u + gf * f_ext;
+        }
+        for (col, &sj) in st.phi_t.chunks_exact(d).zip(&self.s) {
+            for (b, c) in self.scratch.iter_mut().zip(col) {
+                *b += c * sj;
+            }
+        }
+        for (col, &nk) in st.node_inputs.chunks_exact(d).zip(nodes.iter()) {
+            for (b, c) in self.scratch.iter_mut().zip(col) {
+                *b += c * nk;
+            }
+        }
+        std::mem::swap(&mut self.s, &mut self.scratch);
+        true
     }
 
     fn compute_xdd(&self) -> f64 {
@@ -284,6 +392,13 @@ impl FePlant {
         let force = f + self.f_ext - self.p.foundation_force(x, xd) + self.p.disturbance(xd);
         (force + h) / self.m_eff
     }
+}
+
+/// The nonlinear remainder of the cart force (the linear foundation terms are in the
+/// transition): `-(k3 x^3 + c2 x'|x'| + c3 x^2 x') + D0 - D3 x'^3`.
+#[inline]
+fn nonlinear_force(p: &PhysicalParams, x: f64, xd: f64) -> f64 {
+    -(p.k3 * x * x * x + p.c2 * xd * xd.abs() + p.c3 * x * x * xd) + p.disturbance(xd)
 }
 
 #[inline]
@@ -316,31 +431,8 @@ impl Plant for FePlant {
         let u_sat = u.clamp(-self.p.u_max, self.p.u_max);
         self.u_applied = u_sat;
         self.f_ext = f_ext;
-        let (n, d) = (self.n, self.d);
-        let (iv, i_f) = (n + 1, 2 * n + 2);
-        for i in 0..d {
-            self.held[i] = self.g_u[i] * u_sat + self.g_f[i] * f_ext;
-        }
-        let fmax = self.p.f_max;
-        for _ in 0..self.substeps {
-            let n0 = self.nonlinear_force(self.s[0], self.s[iv]);
-            // predictor: cart position and velocity with the nonlinear force held
-            let xp = dot(&self.phi[..d], &self.s) + self.held[0] + self.g_f[0] * n0;
-            let vp =
-                dot(&self.phi[iv * d..(iv + 1) * d], &self.s) + self.held[iv] + self.g_f[iv] * n0;
-            let dn = self.nonlinear_force(xp, vp) - n0;
-            for i in 0..d {
-                self.scratch[i] = dot(&self.phi[i * d..(i + 1) * d], &self.s)
-                    + self.held[i]
-                    + self.g_f[i] * n0
-                    + self.g_ramp[i] * dn;
-            }
-            std::mem::swap(&mut self.s, &mut self.scratch);
-            // hard stop of the actuator output: F held at the bound, F' := 0
-            if self.s[i_f].abs() > fmax {
-                self.s[i_f] = self.s[i_f].clamp(-fmax, fmax);
-                self.s[i_f + 1] = 0.0;
-            }
+        if !self.advance_sample(u_sat, f_ext) {
+            self.advance_substeps(u_sat, f_ext);
         }
         self.xdd = self.compute_xdd();
     }
@@ -400,5 +492,130 @@ impl Plant for FePlant {
             e += 0.5 * qd[i] * qd[i] + 0.5 * w * w * q[i] * q[i];
         }
         e
+    }
+}
+
+/// The substep scheme composed over one sample of `m` substeps (exact in exact arithmetic):
+/// with `n_k` the nonlinear cart force at node `k` (time `k h`) and `P = Phi_h`,
+/// `s(T) = P^m s0 + Gamma_T (u, f) + sum_k N_k n_k`, where interval `k` contributes
+/// `(g_f - g_ramp) n_k + g_ramp n_{k+1}` propagated by `P^{m-1-k}`. The node forces need the
+/// cart position and velocity at the nodes, i.e. two rows of `P^j`, and a Toeplitz sum over
+/// the earlier nodes. One `d x d` product per sample instead of per substep.
+#[derive(Clone, Debug)]
+struct SampleStep {
+    /// `P^m`, column-major.
+    phi_t: Vec<f64>,
+    gu_t: Vec<f64>,
+    gf_t: Vec<f64>,
+    /// `N_k`, k = 0..=m, each a column of length d.
+    node_inputs: Vec<f64>,
+    /// Rows x, v of `P^j`, j = 1..=m, column-major `(2m) x d`: entry (2(j-1)+r, c).
+    node_phi_t: Vec<f64>,
+    /// Rows x, v of `Gamma_j` for the command and the cart force, interleaved like the rows.
+    node_gu: Vec<f64>,
+    node_gf: Vec<f64>,
+    /// Coefficient of `n_0` in node j's row r: `[P^{j-1} (g_f - g_ramp)]_r`.
+    first: [Vec<f64>; 2],
+    /// Coefficient of `n_k`, 1 <= k < j, at lag l = j - k: `[P^{l-1} (g_f - g_ramp) + P^l g_ramp]_r`.
+    lagged: [Vec<f64>; 2],
+    /// `[g_ramp]_r`: the predictor holds `n_j = n_{j-1}`.
+    lag0: [f64; 2],
+    /// Actuator force at node j as `[F0, F0', u]` coefficients (the actuator is autonomous).
+    force_rows: Vec<[f64; 3]>,
+}
+
+impl SampleStep {
+    fn new(
+        ph: &DMatrix<f64>,
+        g_u: &[f64],
+        g_f: &[f64],
+        g_ramp: &[f64],
+        m: usize,
+        cart_rows: [usize; 2],
+        i_f: usize,
+    ) -> Self {
+        use nalgebra::DVector;
+        let d = ph.nrows();
+        let gu = DVector::from_column_slice(g_u);
+        let gf = DVector::from_column_slice(g_f);
+        let gr = DVector::from_column_slice(g_ramp);
+        let ga = &gf - &gr;
+        let mut pow = vec![DMatrix::<f64>::identity(d, d)];
+        for j in 1..=m {
+            pow.push(ph * &pow[j - 1]);
+        }
+        // Gamma_j = sum_{k<j} P^k g
+        let mut gam_u = vec![DVector::<f64>::zeros(d)];
+        let mut gam_f = vec![DVector::<f64>::zeros(d)];
+        for j in 1..=m {
+            gam_u.push(&gam_u[j - 1] + &pow[j - 1] * &gu);
+            gam_f.push(&gam_f[j - 1] + &pow[j - 1] * &gf);
+        }
+        let pa: Vec<DVector<f64>> = pow.iter().map(|p| p * &ga).collect();
+        let pr: Vec<DVector<f64>> = pow.iter().map(|p| p * &gr).collect();
+        let mut node_inputs = vec![0.0; d * (m + 1)];
+        for k in 0..=m {
+            let mut v = DVector::<f64>::zeros(d);
+            if k < m {
+                v += &pa[m - 1 - k];
+            }
+            if k >= 1 {
+                v += &pr[m - k];
+            }
+            node_inputs[k * d..(k + 1) * d].copy_from_slice(v.as_slice());
+        }
+        let mut node_phi_t = vec![0.0; 2 * m * d];
+        let (mut node_gu, mut node_gf) = (vec![0.0; 2 * m], vec![0.0; 2 * m]);
+        for j in 1..=m {
+            for (r, &row) in cart_rows.iter().enumerate() {
+                let i = 2 * (j - 1) + r;
+                for c in 0..d {
+                    node_phi_t[c * 2 * m + i] = pow[j][(row, c)];
+                }
+                node_gu[i] = gam_u[j][row];
+                node_gf[i] = gam_f[j][row];
+            }
+        }
+        let coef = |r: usize| {
+            let row = cart_rows[r];
+            let first: Vec<f64> = (0..=m)
+                .map(|j| if j >= 1 { pa[j - 1][row] } else { 0.0 })
+                .collect();
+            let lagged: Vec<f64> = (0..=m)
+                .map(|l| {
+                    if l >= 1 {
+                        pa[l - 1][row] + pr[l][row]
+                    } else {
+                        0.0
+                    }
+                })
+                .collect();
+            (first, lagged)
+        };
+        let (f0, l0) = coef(0);
+        let (f1, l1) = coef(1);
+        let force_rows = (1..=m)
+            .map(|j| [pow[j][(i_f, i_f)], pow[j][(i_f, i_f + 1)], gam_u[j][i_f]])
+            .collect();
+        let pm = &pow[m];
+        let mut phi_t = vec![0.0; d * d];
+        for c in 0..d {
+            for r in 0..d {
+                phi_t[c * d + r] = pm[(r, c)];
+            }
+        }
+        Self {
+            phi_t,
+            gu_t: gam_u[m].as_slice().to_vec(),
+            gf_t: gam_f[m].as_slice().to_vec(),
+            node_inputs,
+            node_phi_t,
+            node_gu,
+            node_gf,
+            first: [f0, f1],
+            lagged: [l0, l1],
+            lag0: [g_ramp[cart_rows[0]], g_ramp[cart_rows[1]]],
+            force_rows,
+        }
     }
 }
