@@ -90,4 +90,7 @@ fn assert_send_sync() {
     fn is<T: Send + Sync>() {}
     is::<PhysicalParams>();
     is::<rigid::RigidPlant>();
+    is::<fe::FeModel>();
+    fn send<T: Send>() {}
+    send::<fe::FePlant>();
 }

@@ -349,20 +349,22 @@ impl FePlant {
             }
         }
         // the nonlinear force at the nodes, each predicted with the force held from the
-        // previous node, as the substep path does
+        // previous node, as the substep path does; each node's force is pushed into the later
+        // nodes' rows as soon as it is known, so the serial chain is one evaluation per node
         let nodes = &mut self.sample_nodes;
         nodes[0] = nonlinear_force(&self.p, self.s[0], self.s[iv]);
+        for (r, c) in rows.iter_mut().zip(&st.first_il) {
+            *r += c * nodes[0];
+        }
         for j in 1..=m {
-            let mut xv = [rows[2 * (j - 1)], rows[2 * (j - 1) + 1]];
-            for (r, x) in xv.iter_mut().enumerate() {
-                let mut acc = st.first[r][j] * nodes[0] + st.lag0[r] * nodes[j - 1];
-                // lags j-1 down to 1 for nodes 1..j
-                for (nk, c) in nodes[1..j].iter().zip(st.lagged[r][1..j].iter().rev()) {
-                    acc += c * nk;
-                }
-                *x += acc;
+            let prev = nodes[j - 1];
+            let x = rows[2 * (j - 1)] + st.lag0[0] * prev;
+            let v = rows[2 * (j - 1) + 1] + st.lag0[1] * prev;
+            let nj = nonlinear_force(&self.p, x, v);
+            nodes[j] = nj;
+            for (r, c) in rows[2 * j..].iter_mut().zip(&st.lagged_il) {
+                *r += c * nj;
             }
-            nodes[j] = nonlinear_force(&self.p, xv[0], xv[1]);
         }
         for ((b, gu), gf) in self.scratch.iter_mut().zip(&st.gu_t).zip(&st.gf_t) {
             *b = gu * u + gf * f_ext;
@@ -514,10 +516,12 @@ struct SampleStep {
     /// Rows x, v of `Gamma_j` for the command and the cart force, interleaved like the rows.
     node_gu: Vec<f64>,
     node_gf: Vec<f64>,
-    /// Coefficient of `n_0` in node j's row r: `[P^{j-1} (g_f - g_ramp)]_r`.
-    first: [Vec<f64>; 2],
-    /// Coefficient of `n_k`, 1 <= k < j, at lag l = j - k: `[P^{l-1} (g_f - g_ramp) + P^l g_ramp]_r`.
-    lagged: [Vec<f64>; 2],
+    /// Coefficient of `n_0` in node j's row r, `[P^{j-1} (g_f - g_ramp)]_r`, interleaved like
+    /// the rows (entry 2(j-1)+r).
+    first_il: Vec<f64>,
+    /// Coefficient of `n_k`, 1 <= k < j, at lag l = j - k,
+    /// `[P^{l-1} (g_f - g_ramp) + P^l g_ramp]_r`, interleaved (entry 2(l-1)+r).
+    lagged_il: Vec<f64>,
     /// `[g_ramp]_r`: the predictor holds `n_j = n_{j-1}`.
     lag0: [f64; 2],
     /// Actuator force at node j as `[F0, F0', u]` coefficients (the actuator is autonomous).
@@ -576,24 +580,13 @@ impl SampleStep {
                 node_gf[i] = gam_f[j][row];
             }
         }
-        let coef = |r: usize| {
-            let row = cart_rows[r];
-            let first: Vec<f64> = (0..=m)
-                .map(|j| if j >= 1 { pa[j - 1][row] } else { 0.0 })
-                .collect();
-            let lagged: Vec<f64> = (0..=m)
-                .map(|l| {
-                    if l >= 1 {
-                        pa[l - 1][row] + pr[l][row]
-                    } else {
-                        0.0
-                    }
-                })
-                .collect();
-            (first, lagged)
-        };
-        let (f0, l0) = coef(0);
-        let (f1, l1) = coef(1);
+        let (mut first_il, mut lagged_il) = (vec![0.0; 2 * m], vec![0.0; 2 * m]);
+        for l in 1..=m {
+            for (r, &row) in cart_rows.iter().enumerate() {
+                first_il[2 * (l - 1) + r] = pa[l - 1][row];
+                lagged_il[2 * (l - 1) + r] = pa[l - 1][row] + pr[l][row];
+            }
+        }
         let force_rows = (1..=m)
             .map(|j| [pow[j][(i_f, i_f)], pow[j][(i_f, i_f + 1)], gam_u[j][i_f]])
             .collect();
@@ -612,8 +605,8 @@ impl SampleStep {
             node_phi_t,
             node_gu,
             node_gf,
-            first: [f0, f1],
-            lagged: [l0, l1],
+            first_il,
+            lagged_il,
             lag0: [g_ramp[cart_rows[0]], g_ramp[cart_rows[1]]],
             force_rows,
         }
