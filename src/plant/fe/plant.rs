@@ -31,8 +31,10 @@ pub struct FePlant {
     s: Vec<f64>,
     scratch: Vec<f64>,
     held: Vec<f64>,
+    /// Composed-step inputs `[s, u, f_ext, n_0..n_m]`.
+    sample_in: Vec<f64>,
+    sample_out: Vec<f64>,
     sample_rows: Vec<f64>,
-    sample_nodes: Vec<f64>,
     tip: Vec<f64>,
     gauge_rows: [Vec<f64>; 2],
     g: Vec<f64>,
@@ -218,9 +220,10 @@ impl FePlant {
             g_ramp,
             s: vec![0.0; d],
             scratch: vec![0.0; d],
+            sample_out: vec![0.0; padded(d)],
             held: vec![0.0; d],
-            sample_rows: vec![0.0; 2 * substeps],
-            sample_nodes: vec![0.0; substeps + 1],
+            sample_in: vec![0.0; d + 2 + substeps + 1],
+            sample_rows: vec![0.0; padded(2 * substeps)],
             tip,
             gauge_rows,
             g,
@@ -338,20 +341,18 @@ impl FePlant {
         {
             return false;
         }
+        // inputs of the composed step: [s, u, f_ext] for the node rows, then the node forces
+        let xin = &mut self.sample_in;
+        xin[..d].copy_from_slice(&self.s);
+        xin[d] = u;
+        xin[d + 1] = f_ext;
         // cart position and velocity at the substep nodes, without the nonlinear force
         let rows = &mut self.sample_rows;
-        for (r, (gu, gf)) in rows.iter_mut().zip(st.node_gu.iter().zip(&st.node_gf)) {
-            *r = gu * u + gf * f_ext;
-        }
-        for (col, &sj) in st.node_phi_t.chunks_exact(2 * m).zip(&self.s) {
-            for (r, c) in rows.iter_mut().zip(col) {
-                *r += c * sj;
-            }
-        }
+        gemv(&st.node_cols, st.row_stride, &xin[..d + 2], rows);
         // the nonlinear force at the nodes, each predicted with the force held from the
         // previous node, as the substep path does; each node's force is pushed into the later
         // nodes' rows as soon as it is known, so the serial chain is one evaluation per node
-        let nodes = &mut self.sample_nodes;
+        let nodes = &mut xin[d + 2..];
         nodes[0] = nonlinear_force(&self.p, self.s[0], self.s[iv]);
         for (r, c) in rows.iter_mut().zip(&st.first_il) {
             *r += c * nodes[0];
@@ -366,20 +367,8 @@ impl FePlant {
                 *r += c * nj;
             }
         }
-        for ((b, gu), gf) in self.scratch.iter_mut().zip(&st.gu_t).zip(&st.gf_t) {
-            *b = gu * u + gf * f_ext;
-        }
-        for (col, &sj) in st.phi_t.chunks_exact(d).zip(&self.s) {
-            for (b, c) in self.scratch.iter_mut().zip(col) {
-                *b += c * sj;
-            }
-        }
-        for (col, &nk) in st.node_inputs.chunks_exact(d).zip(nodes.iter()) {
-            for (b, c) in self.scratch.iter_mut().zip(col) {
-                *b += c * nk;
-            }
-        }
-        std::mem::swap(&mut self.s, &mut self.scratch);
+        gemv(&st.final_cols, st.out_stride, xin, &mut self.sample_out);
+        self.s.copy_from_slice(&self.sample_out[..d]);
         true
     }
 
@@ -505,17 +494,15 @@ impl Plant for FePlant {
 /// the earlier nodes. One `d x d` product per sample instead of per substep.
 #[derive(Clone, Debug)]
 struct SampleStep {
-    /// `P^m`, column-major.
-    phi_t: Vec<f64>,
-    gu_t: Vec<f64>,
-    gf_t: Vec<f64>,
-    /// `N_k`, k = 0..=m, each a column of length d.
-    node_inputs: Vec<f64>,
-    /// Rows x, v of `P^j`, j = 1..=m, column-major `(2m) x d`: entry (2(j-1)+r, c).
-    node_phi_t: Vec<f64>,
-    /// Rows x, v of `Gamma_j` for the command and the cart force, interleaved like the rows.
-    node_gu: Vec<f64>,
-    node_gf: Vec<f64>,
+    /// Padded column length of the state-sized products.
+    out_stride: usize,
+    /// Columns `[P^m (d), Gamma_T u, Gamma_T f, N_0..N_m]`, each `out_stride` long, applied
+    /// to `[s, u, f_ext, n_0..n_m]`.
+    final_cols: Vec<f64>,
+    /// Padded column length of the node rows (`2m` rows: x, v of node j at 2(j-1), 2(j-1)+1).
+    row_stride: usize,
+    /// Columns `[rows x, v of P^j (d), of Gamma_j u, of Gamma_j f]`, applied to `[s, u, f_ext]`.
+    node_cols: Vec<f64>,
     /// Coefficient of `n_0` in node j's row r, `[P^{j-1} (g_f - g_ramp)]_r`, interleaved like
     /// the rows (entry 2(j-1)+r).
     first_il: Vec<f64>,
@@ -557,7 +544,16 @@ impl SampleStep {
         }
         let pa: Vec<DVector<f64>> = pow.iter().map(|p| p * &ga).collect();
         let pr: Vec<DVector<f64>> = pow.iter().map(|p| p * &gr).collect();
-        let mut node_inputs = vec![0.0; d * (m + 1)];
+        let out_stride = padded(d);
+        let mut final_cols = vec![0.0; out_stride * (d + 2 + m + 1)];
+        let mut put = |c: usize, v: &DVector<f64>| {
+            final_cols[c * out_stride..c * out_stride + d].copy_from_slice(v.as_slice())
+        };
+        for c in 0..d {
+            put(c, &pow[m].column(c).into_owned());
+        }
+        put(d, &gam_u[m]);
+        put(d + 1, &gam_f[m]);
         for k in 0..=m {
             let mut v = DVector::<f64>::zeros(d);
             if k < m {
@@ -566,18 +562,18 @@ impl SampleStep {
             if k >= 1 {
                 v += &pr[m - k];
             }
-            node_inputs[k * d..(k + 1) * d].copy_from_slice(v.as_slice());
+            put(d + 2 + k, &v);
         }
-        let mut node_phi_t = vec![0.0; 2 * m * d];
-        let (mut node_gu, mut node_gf) = (vec![0.0; 2 * m], vec![0.0; 2 * m]);
+        let row_stride = padded(2 * m);
+        let mut node_cols = vec![0.0; row_stride * (d + 2)];
         for j in 1..=m {
             for (r, &row) in cart_rows.iter().enumerate() {
                 let i = 2 * (j - 1) + r;
                 for c in 0..d {
-                    node_phi_t[c * 2 * m + i] = pow[j][(row, c)];
+                    node_cols[c * row_stride + i] = pow[j][(row, c)];
                 }
-                node_gu[i] = gam_u[j][row];
-                node_gf[i] = gam_f[j][row];
+                node_cols[d * row_stride + i] = gam_u[j][row];
+                node_cols[(d + 1) * row_stride + i] = gam_f[j][row];
             }
         }
         let (mut first_il, mut lagged_il) = (vec![0.0; 2 * m], vec![0.0; 2 * m]);
@@ -590,25 +586,57 @@ impl SampleStep {
         let force_rows = (1..=m)
             .map(|j| [pow[j][(i_f, i_f)], pow[j][(i_f, i_f + 1)], gam_u[j][i_f]])
             .collect();
-        let pm = &pow[m];
-        let mut phi_t = vec![0.0; d * d];
-        for c in 0..d {
-            for r in 0..d {
-                phi_t[c * d + r] = pm[(r, c)];
-            }
-        }
         Self {
-            phi_t,
-            gu_t: gam_u[m].as_slice().to_vec(),
-            gf_t: gam_f[m].as_slice().to_vec(),
-            node_inputs,
-            node_phi_t,
-            node_gu,
-            node_gf,
+            out_stride,
+            final_cols,
+            row_stride,
+            node_cols,
             first_il,
             lagged_il,
             lag0: [g_ramp[cart_rows[0]], g_ramp[cart_rows[1]]],
             force_rows,
         }
     }
+}
+
+/// Column length used for a product of `k` rows: small sizes are padded to a multiple of 8 so
+/// [`gemv`] can keep the accumulator in registers.
+fn padded(k: usize) -> usize {
+    if k <= 32 {
+        k.div_ceil(8) * 8
+    } else {
+        k
+    }
+}
+
+/// `out = sum_j cols[:, j] x[j]` over columns of length `stride` (the first `out.len()` rows
+/// kept). Dispatches to a fixed-size accumulator for the padded small sizes.
+#[inline]
+fn gemv(cols: &[f64], stride: usize, x: &[f64], out: &mut [f64]) {
+    match stride {
+        8 => gemv_fixed::<8>(cols, x, out),
+        16 => gemv_fixed::<16>(cols, x, out),
+        24 => gemv_fixed::<24>(cols, x, out),
+        32 => gemv_fixed::<32>(cols, x, out),
+        _ => {
+            out.iter_mut().for_each(|o| *o = 0.0);
+            for (col, &xj) in cols.chunks_exact(stride).zip(x) {
+                for (o, c) in out.iter_mut().zip(col) {
+                    *o += c * xj;
+                }
+            }
+        }
+    }
+}
+
+#[inline(always)]
+fn gemv_fixed<const P: usize>(cols: &[f64], x: &[f64], out: &mut [f64]) {
+    let mut acc = [0.0f64; P];
+    for (col, &xj) in cols.chunks_exact(P).zip(x) {
+        for (a, c) in acc.iter_mut().zip(col) {
+            *a += c * xj;
+        }
+    }
+    let n = out.len().min(P);
+    out[..n].copy_from_slice(&acc[..n]);
 }
