@@ -1,8 +1,21 @@
 //! The modal plant: the cart kept physical, the beam in `n` mass-normalized clamped modes,
-//! the actuator of the rigid plant. The linear part (cart on the linear foundation terms,
-//! modes, actuator) is stepped with its exact discrete transition, so the highest kept mode
-//! sets no step limit; only the small nonlinear base forces are approximated, by a
-//! first-order hold over each substep (predictor-corrector, second order).
+//! the actuator of the rigid plant:
+//!
+//! ```text
+//! [m_tot G^T; G I] [x''; q''] + [c_b(x, x') + k_b(x) - D(x'); 2 Z W q' + W^2 q] = [F + f_ext; 0]
+//! ```
+//!
+//! The linear part (cart on the linear foundation terms `k1 x + (c1 - c3 x_v^2) x'`, the
+//! modes, the actuator) is stepped with its exact discrete transition (matrix exponential of
+//! the coupled system, the mass matrix inverted through its Schur complement
+//! `m_tot - G^T G`), so the highest kept mode sets no step limit and the coupling is exact.
+//! Only the small nonlinear base forces (`k3 x^3`, `c2 x'|x'|`, `c3 x^2 x'`, `D`) are
+//! approximated: linear between the substep nodes, each node's value evaluated at the state
+//! predicted with the force held over the substep (second order in `dt`). The command and
+//! `f_ext` are held over the sample, exactly. Because everything but the node forces is
+//! linear, the `n_sub` substeps of a sample compose into one product per sample
+//! (`SampleStep`); the substep-by-substep form is kept as the reference and for samples in
+//! which the actuator's hard stop engages.
 use super::model::FeModel;
 use super::FeError;
 use crate::plant::{InitialConditions, PhysicalParams, Plant, PlantOutputs};
@@ -26,7 +39,7 @@ pub struct FePlant {
     g_f: Vec<f64>,
     /// Response to a cart force rising linearly from 0 to 1 over the substep.
     g_ramp: Vec<f64>,
-    /// The same step composed over a whole sample (see [`SampleStep`]).
+    /// The same step composed over a whole sample (see `SampleStep`).
     sample: SampleStep,
     s: Vec<f64>,
     scratch: Vec<f64>,
