@@ -491,3 +491,25 @@ fn per_sample_form_equals_the_substep_path() {
     assert!(clamped > 0, "the hard stop must engage in this run");
     assert!(worst < 1e-9, "per-sample vs substeps: {worst:e}");
 }
+
+#[test]
+fn deflection_along_the_span_ends_at_the_tip_and_starts_at_the_clamp() {
+    let exp = paper();
+    let model = FeModel::build(&exp.plant, &exp.fe).unwrap();
+    let mut plant = FePlant::from_model(&model, 5, 1e-3, 10).unwrap();
+    for k in 0..137 {
+        plant.advance(if k < 20 { 1500.0 } else { -300.0 }, 0.0);
+    }
+    let mut w = [0.0; 3];
+    plant.deflection_at(&[0.0, 0.5, exp.plant.length], &mut w);
+    let tip = plant.outputs().tip_deflection();
+    assert!(tip.abs() > 1e-4, "the beam must be deflected: {tip}");
+    assert_eq!(w[0], 0.0);
+    assert!(
+        (w[2] - tip).abs() < 1e-15 + 1e-12 * tip.abs(),
+        "{} vs {tip}",
+        w[2]
+    );
+    // mid-span between clamp and tip, on the same side as the tip for a first-mode-dominated shape
+    assert!(w[1] * tip > 0.0 && w[1].abs() < tip.abs());
+}
