@@ -1,8 +1,21 @@
 //! The modal plant: the cart kept physical, the beam in `n` mass-normalized clamped modes,
-//! the actuator of the rigid plant. The linear part (cart on the linear foundation terms,
-//! modes, actuator) is stepped with its exact discrete transition, so the highest kept mode
-//! sets no step limit; only the small nonlinear base forces are approximated, by a
-//! first-order hold over each substep (predictor-corrector, second order).
+//! the actuator of the rigid plant:
+//!
+//! ```text
+//! [m_tot G^T; G I] [x''; q''] + [c_b(x, x') + k_b(x) - D(x'); 2 Z W q' + W^2 q] = [F + f_ext; 0]
+//! ```
+//!
+//! The linear part (cart on the linear foundation terms `k1 x + (c1 - c3 x_v^2) x'`, the
+//! modes, the actuator) is stepped with its exact discrete transition (matrix exponential of
+//! the coupled system, the mass matrix inverted through its Schur complement
+//! `m_tot - G^T G`), so the highest kept mode sets no step limit and the coupling is exact.
+//! Only the small nonlinear base forces (`k3 x^3`, `c2 x'|x'|`, `c3 x^2 x'`, `D`) are
+//! approximated: linear between the substep nodes, each node's value evaluated at the state
+//! predicted with the force held over the substep (second order in `dt`). The command and
+//! `f_ext` are held over the sample, exactly. Because everything but the node forces is
+//! linear, the `n_sub` substeps of a sample compose into one product per sample
+//! (`SampleStep`); the substep-by-substep form is kept as the reference and for samples in
+//! which the actuator's hard stop engages.
 use super::model::FeModel;
 use super::FeError;
 use crate::plant::{InitialConditions, PhysicalParams, Plant, PlantOutputs};
@@ -18,17 +31,23 @@ pub struct FePlant {
     d: usize,
     dt: f64,
     substeps: usize,
-    /// Exact transition over one substep, row-major `d x d`.
-    phi: Vec<f64>,
+    /// Exact transition over one substep, column-major `d x d`.
+    phi_t: Vec<f64>,
     /// Response to a unit command held over the substep.
     g_u: Vec<f64>,
     /// Response to a unit cart force held over the substep.
     g_f: Vec<f64>,
     /// Response to a cart force rising linearly from 0 to 1 over the substep.
     g_ramp: Vec<f64>,
+    /// The same step composed over a whole sample (see `SampleStep`).
+    sample: SampleStep,
     s: Vec<f64>,
     scratch: Vec<f64>,
     held: Vec<f64>,
+    /// Composed-step inputs `[s, u, f_ext, n_0..n_m]`.
+    sample_in: Vec<f64>,
+    sample_out: Vec<f64>,
+    sample_rows: Vec<f64>,
     tip: Vec<f64>,
     gauge_rows: [Vec<f64>; 2],
     g: Vec<f64>,
@@ -164,10 +183,10 @@ impl FePlant {
         if !e.iter().all(|v| v.is_finite()) {
             return Err(FeError::Transition { dt });
         }
-        let mut phi = vec![0.0; d * d];
-        for i in 0..d {
-            for j in 0..d {
-                phi[i * d + j] = e[(i, j)];
+        let mut phi_t = vec![0.0; d * d];
+        for j in 0..d {
+            for i in 0..d {
+                phi_t[j * d + i] = e[(i, j)];
             }
         }
         let col = |c: usize| (0..d).map(|i| e[(i, c)]).collect::<Vec<f64>>();
@@ -175,6 +194,8 @@ impl FePlant {
         let g_f = col(cf);
         // the ramp column responds to a slope w (force rising as w t): scale to a 0..1 ramp
         let g_ramp: Vec<f64> = col(d + 3).iter().map(|v| v / dt).collect();
+        let ph = e.view((0, 0), (d, d)).into_owned();
+        let sample = SampleStep::new(&ph, &g_u, &g_f, &g_ramp, substeps, [ix, iv], i_f);
 
         let nf = model.dofs();
         let tip: Vec<f64> = (0..n).map(|i| model.shapes[(nf - 2, i)]).collect();
@@ -205,13 +226,17 @@ impl FePlant {
             d,
             dt,
             substeps,
-            phi,
+            phi_t,
+            sample,
             g_u,
             g_f,
             g_ramp,
             s: vec![0.0; d],
             scratch: vec![0.0; d],
+            sample_out: vec![0.0; padded(d)],
             held: vec![0.0; d],
+            sample_in: vec![0.0; d + 2 + substeps + 1],
+            sample_rows: vec![0.0; padded(2 * substeps)],
             tip,
             gauge_rows,
             g,
@@ -265,12 +290,99 @@ impl FePlant {
         0.5 * self.p.cart_mass * xd * xd + self.beam_energy()
     }
 
-    /// The nonlinear remainder of the cart force (the linear foundation terms are in the
-    /// transition): `-(k3 x^3 + c2 x'|x'| + c3 x^2 x') + D0 - D3 x'^3`.
-    #[inline]
-    fn nonlinear_force(&self, x: f64, xd: f64) -> f64 {
-        let p = &self.p;
-        -(p.k3 * x * x * x + p.c2 * xd * xd.abs() + p.c3 * x * x * xd) + p.disturbance(xd)
+    /// Reference path of [`Plant::advance`]: the same scheme stepped substep by substep (the
+    /// per-sample form is identical up to round-off; it falls back to this path whenever the
+    /// actuator's hard stop would engage within the sample).
+    pub fn advance_substepwise(&mut self, u: f64, f_ext: f64) {
+        let u_sat = u.clamp(-self.p.u_max, self.p.u_max);
+        self.u_applied = u_sat;
+        self.f_ext = f_ext;
+        self.advance_substeps(u_sat, f_ext);
+        self.xdd = self.compute_xdd();
+    }
+
+    fn advance_substeps(&mut self, u_sat: f64, f_ext: f64) {
+        let (n, d) = (self.n, self.d);
+        let (iv, i_f) = (n + 1, 2 * n + 2);
+        for i in 0..d {
+            self.held[i] = self.g_u[i] * u_sat + self.g_f[i] * f_ext;
+        }
+        let fmax = self.p.f_max;
+        // the force at a node is its predicted value, which also starts the next substep:
+        // the hold is continuous, and the per-sample form can compose it
+        let mut n0 = nonlinear_force(&self.p, self.s[0], self.s[iv]);
+        for _ in 0..self.substeps {
+            // base = Phi s + held inputs + the nonlinear force held at n0; its cart rows are
+            // the predictor for the force at the end of the substep
+            for ((b, h), g) in self.scratch.iter_mut().zip(&self.held).zip(&self.g_f) {
+                *b = h + g * n0;
+            }
+            // column-major axpy: independent lanes, so it vectorizes (a row dot product is a
+            // serial chain of additions)
+            for (col, &sj) in self.phi_t.chunks_exact(d).zip(&self.s) {
+                for (b, c) in self.scratch.iter_mut().zip(col) {
+                    *b += c * sj;
+                }
+            }
+            let n1 = nonlinear_force(&self.p, self.scratch[0], self.scratch[iv]);
+            let dn = n1 - n0;
+            for (b, g) in self.scratch.iter_mut().zip(&self.g_ramp) {
+                *b += g * dn;
+            }
+            n0 = n1;
+            std::mem::swap(&mut self.s, &mut self.scratch);
+            // hard stop of the actuator output: F held at the bound, F' := 0
+            if self.s[i_f].abs() > fmax {
+                self.s[i_f] = self.s[i_f].clamp(-fmax, fmax);
+                self.s[i_f + 1] = 0.0;
+            }
+        }
+    }
+
+    /// One whole sample in composed form; `false` (state untouched) if the actuator force
+    /// would cross its bound at a substep node, where the substep path must clamp it.
+    fn advance_sample(&mut self, u: f64, f_ext: f64) -> bool {
+        let st = &self.sample;
+        let (n, d, m) = (self.n, self.d, self.substeps);
+        let (iv, i_f) = (n + 1, 2 * n + 2);
+        let (f0, fd0) = (self.s[i_f], self.s[i_f + 1]);
+        let fmax = self.p.f_max;
+        if st
+            .force_rows
+            .iter()
+            .any(|r| (r[0] * f0 + r[1] * fd0 + r[2] * u).abs() > fmax)
+        {
+            return false;
+        }
+        // inputs of the composed step: [s, u, f_ext] for the node rows, then the node forces
+        let xin = &mut self.sample_in;
+        xin[..d].copy_from_slice(&self.s);
+        xin[d] = u;
+        xin[d + 1] = f_ext;
+        // cart position and velocity at the substep nodes, without the nonlinear force
+        let rows = &mut self.sample_rows;
+        gemv(&st.node_cols, st.row_stride, &xin[..d + 2], rows);
+        // the nonlinear force at the nodes, each predicted with the force held from the
+        // previous node, as the substep path does; each node's force is pushed into the later
+        // nodes' rows as soon as it is known, so the serial chain is one evaluation per node
+        let nodes = &mut xin[d + 2..];
+        nodes[0] = nonlinear_force(&self.p, self.s[0], self.s[iv]);
+        for (r, c) in rows.iter_mut().zip(&st.first_il) {
+            *r += c * nodes[0];
+        }
+        for j in 1..=m {
+            let prev = nodes[j - 1];
+            let x = rows[2 * (j - 1)] + st.lag0[0] * prev;
+            let v = rows[2 * (j - 1) + 1] + st.lag0[1] * prev;
+            let nj = nonlinear_force(&self.p, x, v);
+            nodes[j] = nj;
+            for (r, c) in rows[2 * j..].iter_mut().zip(&st.lagged_il) {
+                *r += c * nj;
+            }
+        }
+        gemv(&st.final_cols, st.out_stride, xin, &mut self.sample_out);
+        self.s.copy_from_slice(&self.sample_out[..d]);
+        true
     }
 
     fn compute_xdd(&self) -> f64 {
@@ -284,6 +396,13 @@ impl FePlant {
         let force = f + self.f_ext - self.p.foundation_force(x, xd) + self.p.disturbance(xd);
         (force + h) / self.m_eff
     }
+}
+
+/// The nonlinear remainder of the cart force (the linear foundation terms are in the
+/// transition): `-(k3 x^3 + c2 x'|x'| + c3 x^2 x') + D0 - D3 x'^3`.
+#[inline]
+fn nonlinear_force(p: &PhysicalParams, x: f64, xd: f64) -> f64 {
+    -(p.k3 * x * x * x + p.c2 * xd * xd.abs() + p.c3 * x * x * xd) + p.disturbance(xd)
 }
 
 #[inline]
@@ -316,31 +435,8 @@ impl Plant for FePlant {
         let u_sat = u.clamp(-self.p.u_max, self.p.u_max);
         self.u_applied = u_sat;
         self.f_ext = f_ext;
-        let (n, d) = (self.n, self.d);
-        let (iv, i_f) = (n + 1, 2 * n + 2);
-        for i in 0..d {
-            self.held[i] = self.g_u[i] * u_sat + self.g_f[i] * f_ext;
-        }
-        let fmax = self.p.f_max;
-        for _ in 0..self.substeps {
-            let n0 = self.nonlinear_force(self.s[0], self.s[iv]);
-            // predictor: cart position and velocity with the nonlinear force held
-            let xp = dot(&self.phi[..d], &self.s) + self.held[0] + self.g_f[0] * n0;
-            let vp =
-                dot(&self.phi[iv * d..(iv + 1) * d], &self.s) + self.held[iv] + self.g_f[iv] * n0;
-            let dn = self.nonlinear_force(xp, vp) - n0;
-            for i in 0..d {
-                self.scratch[i] = dot(&self.phi[i * d..(i + 1) * d], &self.s)
-                    + self.held[i]
-                    + self.g_f[i] * n0
-                    + self.g_ramp[i] * dn;
-            }
-            std::mem::swap(&mut self.s, &mut self.scratch);
-            // hard stop of the actuator output: F held at the bound, F' := 0
-            if self.s[i_f].abs() > fmax {
-                self.s[i_f] = self.s[i_f].clamp(-fmax, fmax);
-                self.s[i_f + 1] = 0.0;
-            }
+        if !self.advance_sample(u_sat, f_ext) {
+            self.advance_substeps(u_sat, f_ext);
         }
         self.xdd = self.compute_xdd();
     }
@@ -401,4 +497,159 @@ impl Plant for FePlant {
         }
         e
     }
+}
+
+/// The substep scheme composed over one sample of `m` substeps (exact in exact arithmetic):
+/// with `n_k` the nonlinear cart force at node `k` (time `k h`) and `P = Phi_h`,
+/// `s(T) = P^m s0 + Gamma_T (u, f) + sum_k N_k n_k`, where interval `k` contributes
+/// `(g_f - g_ramp) n_k + g_ramp n_{k+1}` propagated by `P^{m-1-k}`. The node forces need the
+/// cart position and velocity at the nodes, i.e. two rows of `P^j`, and a Toeplitz sum over
+/// the earlier nodes. One `d x d` product per sample instead of per substep.
+#[derive(Clone, Debug)]
+struct SampleStep {
+    /// Padded column length of the state-sized products.
+    out_stride: usize,
+    /// Columns `[P^m (d), Gamma_T u, Gamma_T f, N_0..N_m]`, each `out_stride` long, applied
+    /// to `[s, u, f_ext, n_0..n_m]`.
+    final_cols: Vec<f64>,
+    /// Padded column length of the node rows (`2m` rows: x, v of node j at 2(j-1), 2(j-1)+1).
+    row_stride: usize,
+    /// Columns `[rows x, v of P^j (d), of Gamma_j u, of Gamma_j f]`, applied to `[s, u, f_ext]`.
+    node_cols: Vec<f64>,
+    /// Coefficient of `n_0` in node j's row r, `[P^{j-1} (g_f - g_ramp)]_r`, interleaved like
+    /// the rows (entry 2(j-1)+r).
+    first_il: Vec<f64>,
+    /// Coefficient of `n_k`, 1 <= k < j, at lag l = j - k,
+    /// `[P^{l-1} (g_f - g_ramp) + P^l g_ramp]_r`, interleaved (entry 2(l-1)+r).
+    lagged_il: Vec<f64>,
+    /// `[g_ramp]_r`: the predictor holds `n_j = n_{j-1}`.
+    lag0: [f64; 2],
+    /// Actuator force at node j as `[F0, F0', u]` coefficients (the actuator is autonomous).
+    force_rows: Vec<[f64; 3]>,
+}
+
+impl SampleStep {
+    fn new(
+        ph: &DMatrix<f64>,
+        g_u: &[f64],
+        g_f: &[f64],
+        g_ramp: &[f64],
+        m: usize,
+        cart_rows: [usize; 2],
+        i_f: usize,
+    ) -> Self {
+        use nalgebra::DVector;
+        let d = ph.nrows();
+        let gu = DVector::from_column_slice(g_u);
+        let gf = DVector::from_column_slice(g_f);
+        let gr = DVector::from_column_slice(g_ramp);
+        let ga = &gf - &gr;
+        let mut pow = vec![DMatrix::<f64>::identity(d, d)];
+        for j in 1..=m {
+            pow.push(ph * &pow[j - 1]);
+        }
+        // Gamma_j = sum_{k<j} P^k g
+        let mut gam_u = vec![DVector::<f64>::zeros(d)];
+        let mut gam_f = vec![DVector::<f64>::zeros(d)];
+        for j in 1..=m {
+            gam_u.push(&gam_u[j - 1] + &pow[j - 1] * &gu);
+            gam_f.push(&gam_f[j - 1] + &pow[j - 1] * &gf);
+        }
+        let pa: Vec<DVector<f64>> = pow.iter().map(|p| p * &ga).collect();
+        let pr: Vec<DVector<f64>> = pow.iter().map(|p| p * &gr).collect();
+        let out_stride = padded(d);
+        let mut final_cols = vec![0.0; out_stride * (d + 2 + m + 1)];
+        let mut put = |c: usize, v: &DVector<f64>| {
+            final_cols[c * out_stride..c * out_stride + d].copy_from_slice(v.as_slice())
+        };
+        for c in 0..d {
+            put(c, &pow[m].column(c).into_owned());
+        }
+        put(d, &gam_u[m]);
+        put(d + 1, &gam_f[m]);
+        for k in 0..=m {
+            let mut v = DVector::<f64>::zeros(d);
+            if k < m {
+                v += &pa[m - 1 - k];
+            }
+            if k >= 1 {
+                v += &pr[m - k];
+            }
+            put(d + 2 + k, &v);
+        }
+        let row_stride = padded(2 * m);
+        let mut node_cols = vec![0.0; row_stride * (d + 2)];
+        for j in 1..=m {
+            for (r, &row) in cart_rows.iter().enumerate() {
+                let i = 2 * (j - 1) + r;
+                for c in 0..d {
+                    node_cols[c * row_stride + i] = pow[j][(row, c)];
+                }
+                node_cols[d * row_stride + i] = gam_u[j][row];
+                node_cols[(d + 1) * row_stride + i] = gam_f[j][row];
+            }
+        }
+        let (mut first_il, mut lagged_il) = (vec![0.0; 2 * m], vec![0.0; 2 * m]);
+        for l in 1..=m {
+            for (r, &row) in cart_rows.iter().enumerate() {
+                first_il[2 * (l - 1) + r] = pa[l - 1][row];
+                lagged_il[2 * (l - 1) + r] = pa[l - 1][row] + pr[l][row];
+            }
+        }
+        let force_rows = (1..=m)
+            .map(|j| [pow[j][(i_f, i_f)], pow[j][(i_f, i_f + 1)], gam_u[j][i_f]])
+            .collect();
+        Self {
+            out_stride,
+            final_cols,
+            row_stride,
+            node_cols,
+            first_il,
+            lagged_il,
+            lag0: [g_ramp[cart_rows[0]], g_ramp[cart_rows[1]]],
+            force_rows,
+        }
+    }
+}
+
+/// Column length used for a product of `k` rows: small sizes are padded to a multiple of 8 so
+/// [`gemv`] can keep the accumulator in registers.
+fn padded(k: usize) -> usize {
+    if k <= 32 {
+        k.div_ceil(8) * 8
+    } else {
+        k
+    }
+}
+
+/// `out = sum_j cols[:, j] x[j]` over columns of length `stride` (the first `out.len()` rows
+/// kept). Dispatches to a fixed-size accumulator for the padded small sizes.
+#[inline]
+fn gemv(cols: &[f64], stride: usize, x: &[f64], out: &mut [f64]) {
+    match stride {
+        8 => gemv_fixed::<8>(cols, x, out),
+        16 => gemv_fixed::<16>(cols, x, out),
+        24 => gemv_fixed::<24>(cols, x, out),
+        32 => gemv_fixed::<32>(cols, x, out),
+        _ => {
+            out.iter_mut().for_each(|o| *o = 0.0);
+            for (col, &xj) in cols.chunks_exact(stride).zip(x) {
+                for (o, c) in out.iter_mut().zip(col) {
+                    *o += c * xj;
+                }
+            }
+        }
+    }
+}
+
+#[inline(always)]
+fn gemv_fixed<const P: usize>(cols: &[f64], x: &[f64], out: &mut [f64]) {
+    let mut acc = [0.0f64; P];
+    for (col, &xj) in cols.chunks_exact(P).zip(x) {
+        for (a, c) in acc.iter_mut().zip(col) {
+            *a += c * xj;
+        }
+    }
+    let n = out.len().min(P);
+    out[..n].copy_from_slice(&acc[..n]);
 }
