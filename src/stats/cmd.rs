@@ -1,6 +1,264 @@
-//! `mmi kde`.
+//! `mmi kde`: read a sample (CSV with a header row, or `.npy`), estimate its 1-D or 2-D
+//! density, write `x,density` or `x,y,density` atomically, optionally print the bandwidth as
+//! JSON. Every problem with the input is an [`InputError`] naming the file, column or row.
+use super::bandwidth::BandwidthRule;
+use super::kde1::{kde1, GridSpec1, Kde1Options};
+use super::kde2::{kde2, GridSpec2, Kde2Options};
+use super::npy::read_npy;
+use crate::cli::{InputError, KdeArgs};
+use std::fmt::Write as _;
+use std::path::Path;
 
-/// `mmi kde` (placeholder until the engine lands).
-pub fn run_kde(_args: &crate::cli::KdeArgs) -> anyhow::Result<()> {
-    anyhow::bail!("mmi kde: the statistics engine is not built yet")
+/// The columns read from the input, with their names for messages.
+struct Sample {
+    names: Vec<String>,
+    cols: Vec<Vec<f64>>,
+    weights: Option<Vec<f64>>,
+}
+
+fn input_err(msg: String) -> anyhow::Error {
+    InputError(msg).into()
+}
+
+/// `mmi kde`.
+pub fn run_kde(args: &KdeArgs) -> anyhow::Result<()> {
+    let file = args.input.display().to_string();
+    let rule: BandwidthRule = args
+        .bandwidth
+        .parse()
+        .map_err(|e| input_err(format!("--bandwidth `{}`: {e}", args.bandwidth)))?;
+    if !(args.adjust.is_finite() && args.adjust > 0.0) {
+        return Err(input_err(format!(
+            "--adjust {}: must be finite and > 0",
+            args.adjust
+        )));
+    }
+    if args.grid < 2 {
+        return Err(input_err(format!(
+            "--grid {}: need at least 2 points",
+            args.grid
+        )));
+    }
+    if args.columns.len() > 2 {
+        return Err(input_err(format!(
+            "--columns: one or two columns, got {}",
+            args.columns.len()
+        )));
+    }
+    let s = load(&args.input, &args.columns, args.weights.as_deref())?;
+    let ws = s.weights.as_deref();
+    let what = || format!("{file} (columns {})", s.names.join(","));
+    let (csv, json) = match s.cols.len() {
+        1 => {
+            let opts = Kde1Options {
+                rule,
+                adjust: args.adjust,
+                ..Default::default()
+            };
+            let spec = GridSpec1 {
+                points: args.grid,
+                ..Default::default()
+            };
+            let k = kde1(&s.cols[0], ws, &opts, &spec)
+                .map_err(|e| input_err(format!("{}: {e}", what())))?;
+            let mut out = String::with_capacity(args.grid * 40);
+            out.push_str("x,density\n");
+            for (x, d) in k.grid().points().iter().zip(k.values()) {
+                let _ = writeln!(out, "{},{}", num(*x), num(d));
+            }
+            let b = k.bandwidth();
+            let mut j = serde_json::json!({"n": k.n(), "factor": b.factor, "h": b.h});
+            if ws.is_some() {
+                j["neff"] = k.neff().into();
+            }
+            (out, j)
+        }
+        _ => {
+            if rule == BandwidthRule::Isj {
+                return Err(input_err(
+                    "--bandwidth isj is defined for one column only".into(),
+                ));
+            }
+            let opts = Kde2Options {
+                rule,
+                adjust: args.adjust,
+                ..Default::default()
+            };
+            let spec = GridSpec2 {
+                points: args.grid,
+                ..Default::default()
+            };
+            let k = kde2(&s.cols[0], &s.cols[1], ws, &opts, &spec)
+                .map_err(|e| input_err(format!("{}: {e}", what())))?;
+            let g = k.grid();
+            let (xs, ys) = (g.x.points(), g.y.points());
+            let v = k.values();
+            let mut out = String::with_capacity(v.len() * 60);
+            out.push_str("x,y,density\n");
+            for (i, x) in xs.iter().enumerate() {
+                for (j, y) in ys.iter().enumerate() {
+                    let _ = writeln!(out, "{},{},{}", num(*x), num(*y), num(v[i * ys.len() + j]));
+                }
+            }
+            let b = k.bandwidth();
+            let mut j = serde_json::json!({"n": k.n(), "factor": b.factor, "H": b.cov});
+            if ws.is_some() {
+                j["neff"] = k.neff().into();
+            }
+            (out, j)
+        }
+    };
+    crate::io::write_atomic(&args.out, csv.as_bytes())
+        .map_err(|e| anyhow::anyhow!("{}: cannot write: {e}", args.out.display()))?;
+    if args.json {
+        println!("{json}");
+    }
+    Ok(())
+}
+
+/// Shortest round-trip decimal, in exponent form only where plain form would be long.
+fn num(v: f64) -> String {
+    let a = v.abs();
+    if v == 0.0 || (1e-4..1e15).contains(&a) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
+fn load(path: &Path, columns: &[String], weights: Option<&str>) -> anyhow::Result<Sample> {
+    let file = path.display().to_string();
+    if !path.exists() {
+        return Err(input_err(format!("{file}: no such file")));
+    }
+    if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("npy"))
+    {
+        load_npy(path, columns, weights)
+    } else {
+        load_csv(path, columns, weights)
+    }
+}
+
+fn load_npy(path: &Path, columns: &[String], weights: Option<&str>) -> anyhow::Result<Sample> {
+    let file = path.display().to_string();
+    if weights.is_some() {
+        return Err(input_err(format!(
+            "{file}: --weights is supported for CSV input only"
+        )));
+    }
+    let a = read_npy(path).map_err(|e| input_err(format!("{file}: {e}")))?;
+    let idx: Vec<usize> = if columns.is_empty() {
+        if a.cols > 2 {
+            return Err(input_err(format!(
+                "{file}: {} columns; choose one or two with --columns",
+                a.cols
+            )));
+        }
+        (0..a.cols).collect()
+    } else {
+        columns
+            .iter()
+            .map(|c| {
+                let i: usize = c.trim().parse().map_err(|_| {
+                    input_err(format!(
+                        "{file}: column `{c}`: .npy columns are indices (0, 1, ..)"
+                    ))
+                })?;
+                if i >= a.cols {
+                    return Err(input_err(format!(
+                        "{file}: no column {i} (the array has {} columns)",
+                        a.cols
+                    )));
+                }
+                Ok(i)
+            })
+            .collect::<anyhow::Result<_>>()?
+    };
+    let mut cols = Vec::new();
+    for &i in &idx {
+        let c = a.column(i).expect("index checked").to_vec();
+        if let Some(r) = c.iter().position(|v| !v.is_finite()) {
+            return Err(input_err(format!(
+                "{file}: row {r} (from 0), column {i}: value {} is not finite",
+                c[r]
+            )));
+        }
+        cols.push(c);
+    }
+    Ok(Sample {
+        names: idx.iter().map(|i| i.to_string()).collect(),
+        cols,
+        weights: None,
+    })
+}
+
+fn load_csv(path: &Path, columns: &[String], weights: Option<&str>) -> anyhow::Result<Sample> {
+    let file = path.display().to_string();
+    let mut rdr = csv::ReaderBuilder::new()
+        .has_headers(true)
+        .trim(csv::Trim::All)
+        .from_path(path)
+        .map_err(|e| input_err(format!("{file}: cannot read: {e}")))?;
+    let headers: Vec<String> = rdr
+        .headers()
+        .map_err(|e| input_err(format!("{file}: bad header row: {e}")))?
+        .iter()
+        .map(str::to_string)
+        .collect();
+    if headers.is_empty() || headers.iter().all(|h| h.is_empty()) {
+        return Err(input_err(format!("{file}: empty file or header row")));
+    }
+    let find = |name: &str| -> anyhow::Result<usize> {
+        headers.iter().position(|h| h == name).ok_or_else(|| {
+            input_err(format!(
+                "{file}: no column `{name}` (columns: {})",
+                headers.join(", ")
+            ))
+        })
+    };
+    let names: Vec<String> = if columns.is_empty() {
+        vec![headers[0].clone()]
+    } else {
+        columns.to_vec()
+    };
+    let mut idx = Vec::new();
+    for n in &names {
+        idx.push(find(n.trim())?);
+    }
+    let widx = weights.map(find).transpose()?;
+    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); idx.len()];
+    let mut ws = Vec::new();
+    for (r, rec) in rdr.records().enumerate() {
+        let row = r + 1;
+        let rec = rec.map_err(|e| input_err(format!("{file}: data row {row}: {e}")))?;
+        let cell = |i: usize, name: &str| -> anyhow::Result<f64> {
+            let s = rec.get(i).unwrap_or("");
+            match s.parse::<f64>() {
+                Ok(v) if v.is_finite() => Ok(v),
+                _ => Err(input_err(format!(
+                    "{file}: data row {row} (line {}), column `{name}`: `{s}` is not a finite number",
+                    rec.position().map_or(row as u64 + 1, |p| p.line())
+                ))),
+            }
+        };
+        for (c, (&i, n)) in cols.iter_mut().zip(idx.iter().zip(&names)) {
+            c.push(cell(i, n)?);
+        }
+        if let (Some(i), Some(n)) = (widx, weights) {
+            let w = cell(i, n)?;
+            if w < 0.0 {
+                return Err(input_err(format!(
+                    "{file}: data row {row}, weight column `{n}`: {w} is negative"
+                )));
+            }
+            ws.push(w);
+        }
+    }
+    Ok(Sample {
+        names,
+        cols,
+        weights: widx.map(|_| ws),
+    })
 }

@@ -1,0 +1,532 @@
+//! Mergeable accumulators: the linearly binned grid of a sample plus its exact moments, in
+//! integers, so that the sum over runs, threads and shards is bit-identical whatever the order
+//! or split. Memory depends on the grid only, never on the number of samples. The grid is fixed
+//! before any data arrives; samples outside it are counted (weight below and above) but not
+//! binned. Serialisable, so shards can write partial results and merge them later.
+use super::fixed::{
+    quantize_weight, validate_samples, validate_weights, Moments1, Moments2, WEIGHT_ONE,
+};
+use super::grid::{Grid1, Grid2};
+use super::StatsError;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// Linear binning of 1-D samples onto the nodes of a fixed grid, with moments.
+///
+/// A cell holds up to 2^32 units of weight (4.3e9 unit-weight samples); weights are quantised
+/// to multiples of 2^-32, so they should be of order one (normalise importance weights).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Accumulator1 {
+    grid: Grid1,
+    counts: Vec<u64>,
+    below: u128,
+    above: u128,
+    outside_n: u64,
+    moments: Moments1,
+}
+
+impl Accumulator1 {
+    /// An empty accumulator on `grid`; its moments are taken about the grid's centre.
+    pub fn new(grid: Grid1) -> Self {
+        Accumulator1 {
+            counts: vec![0; grid.nodes()],
+            below: 0,
+            above: 0,
+            outside_n: 0,
+            moments: Moments1::new(0.5 * (grid.lo() + grid.hi()), 0.5 * (grid.hi() - grid.lo())),
+            grid,
+        }
+    }
+
+    #[inline]
+    fn add_q(&mut self, x: f64, q: u64) {
+        self.moments.add_q(x, q);
+        let t = (x - self.grid.lo()) / self.grid.step();
+        let last = self.grid.nodes() - 1;
+        if t < 0.0 {
+            self.below = self.below.wrapping_add(q as u128);
+            self.outside_n += 1;
+        } else if t > last as f64 {
+            self.above = self.above.wrapping_add(q as u128);
+            self.outside_n += 1;
+        } else {
+            let i = (t as usize).min(last - 1);
+            let f = t - i as f64;
+            // Splitting the integer weight (not the float) keeps the total mass exact.
+            let hi = (q as f64 * f) as u64;
+            let hi = hi.min(q);
+            self.counts[i] = self.counts[i].wrapping_add(q - hi);
+            self.counts[i + 1] = self.counts[i + 1].wrapping_add(hi);
+        }
+    }
+
+    /// Add one unit-weight sample; non-finite samples are rejected.
+    pub fn add(&mut self, x: f64) -> Result<(), StatsError> {
+        self.add_weighted(x, 1.0)
+    }
+
+    /// Add one weighted sample.
+    pub fn add_weighted(&mut self, x: f64, w: f64) -> Result<(), StatsError> {
+        validate_samples(&[x])?;
+        validate_weights(&[w])?;
+        self.add_q(x, quantize_weight(w));
+        Ok(())
+    }
+
+    /// Add unit-weight samples (sequentially). Nothing is added if any sample is not finite.
+    pub fn extend(&mut self, xs: &[f64]) -> Result<(), StatsError> {
+        validate_samples(xs)?;
+        let q = quantize_weight(1.0);
+        for &x in xs {
+            self.add_q(x, q);
+        }
+        Ok(())
+    }
+
+    /// Add weighted samples (sequentially). Nothing is added on a bad sample or weight.
+    pub fn extend_weighted(&mut self, xs: &[f64], ws: &[f64]) -> Result<(), StatsError> {
+        check_len(xs.len(), ws.len())?;
+        validate_samples(xs)?;
+        validate_weights(ws)?;
+        for (&x, &w) in xs.iter().zip(ws) {
+            self.add_q(x, quantize_weight(w));
+        }
+        Ok(())
+    }
+
+    /// Add samples (optionally weighted) on all rayon threads; the result is bit-identical to
+    /// [`Accumulator1::extend`] because the merge is exact.
+    pub fn par_extend(&mut self, xs: &[f64], ws: Option<&[f64]>) -> Result<(), StatsError> {
+        if let Some(ws) = ws {
+            check_len(xs.len(), ws.len())?;
+            validate_weights(ws)?;
+        }
+        validate_samples(xs)?;
+        let chunk = chunk_len(xs.len());
+        let grid = self.grid;
+        let parts: Vec<Accumulator1> = xs
+            .par_chunks(chunk)
+            .enumerate()
+            .map(|(k, c)| {
+                let mut a = Accumulator1::new(grid);
+                match ws {
+                    Some(ws) => {
+                        for (&x, &w) in c.iter().zip(&ws[k * chunk..]) {
+                            a.add_q(x, quantize_weight(w));
+                        }
+                    }
+                    None => {
+                        let q = quantize_weight(1.0);
+                        for &x in c {
+                            a.add_q(x, q);
+                        }
+                    }
+                }
+                a
+            })
+            .collect();
+        for p in &parts {
+            self.merge(p)?;
+        }
+        Ok(())
+    }
+
+    /// Merge `other` into `self`: exact integer sums, so any order of merges gives the same
+    /// bits. The grids must be identical.
+    pub fn merge(&mut self, other: &Accumulator1) -> Result<(), StatsError> {
+        if self.grid != other.grid {
+            return Err(StatsError::GridMismatch {
+                left: self.grid.describe(),
+                right: other.grid.describe(),
+            });
+        }
+        self.moments.merge(&other.moments)?;
+        for (a, b) in self.counts.iter_mut().zip(&other.counts) {
+            *a = a.wrapping_add(*b);
+        }
+        self.below = self.below.wrapping_add(other.below);
+        self.above = self.above.wrapping_add(other.above);
+        self.outside_n += other.outside_n;
+        Ok(())
+    }
+
+    /// The grid.
+    pub fn grid(&self) -> &Grid1 {
+        &self.grid
+    }
+
+    /// The moments of every sample added (inside and outside the grid).
+    pub fn moments(&self) -> &Moments1 {
+        &self.moments
+    }
+
+    /// Number of samples added.
+    pub fn n(&self) -> u64 {
+        self.moments.n()
+    }
+
+    /// Number of samples that fell outside the grid.
+    pub fn outside_n(&self) -> u64 {
+        self.outside_n
+    }
+
+    /// Raw node weights in fixed-point units (`2^32` per unit weight).
+    pub fn raw_counts(&self) -> &[u64] {
+        &self.counts
+    }
+
+    /// Total weight (inside and outside the grid).
+    pub fn total_weight(&self) -> f64 {
+        self.moments.sum_weights()
+    }
+
+    /// Weight below and above the grid.
+    pub fn outside_weight(&self) -> (f64, f64) {
+        (
+            self.below as f64 / WEIGHT_ONE,
+            self.above as f64 / WEIGHT_ONE,
+        )
+    }
+
+    /// Node weights as fractions of the total weight.
+    pub fn masses(&self) -> Vec<f64> {
+        let t = self.moments.sum_weights() * WEIGHT_ONE;
+        self.counts.iter().map(|&c| c as f64 / t).collect()
+    }
+
+    /// Probability mass in `[a, b]`, each node's weight spread evenly over its cell
+    /// (`x_i -+ step / 2`, clipped to the grid); mass outside the grid is not included.
+    pub fn mass_between(&self, a: f64, b: f64) -> f64 {
+        let m = self.masses();
+        let (lo, hi, d) = (self.grid.lo(), self.grid.hi(), self.grid.step());
+        let mut s = 0.0;
+        for (i, mi) in m.iter().enumerate() {
+            let c = self.grid.x(i);
+            let l = (c - 0.5 * d).max(lo);
+            let r = (c + 0.5 * d).min(hi);
+            let ov = (r.min(b) - l.max(a)).max(0.0);
+            if ov > 0.0 {
+                s += mi * ov / (r - l);
+            }
+        }
+        s
+    }
+
+    /// The `p`-quantile of the binned distribution (mass below the grid counts as at `lo`,
+    /// above as at `hi`).
+    pub fn quantile(&self, p: f64) -> Result<f64, StatsError> {
+        if !(0.0..=1.0).contains(&p) {
+            return Err(StatsError::InvalidProbability(p));
+        }
+        let total = self.moments.sum_weights();
+        if total <= 0.0 {
+            return Err(StatsError::Empty);
+        }
+        let (below, _) = self.outside_weight();
+        let mut acc = below / total;
+        if p <= acc {
+            return Ok(self.grid.lo());
+        }
+        let m = self.masses();
+        let (lo, hi, d) = (self.grid.lo(), self.grid.hi(), self.grid.step());
+        for (i, mi) in m.iter().enumerate() {
+            if acc + mi >= p && *mi > 0.0 {
+                let c = self.grid.x(i);
+                let l = (c - 0.5 * d).max(lo);
+                let r = (c + 0.5 * d).min(hi);
+                return Ok(l + (r - l) * ((p - acc) / mi).clamp(0.0, 1.0));
+            }
+            acc += mi;
+        }
+        Ok(hi)
+    }
+
+    /// The `p`-quantile of `|x - center|` (for instance q90 of `|e|`), from the binned grid by
+    /// bisection on the mass of `[center - r, center + r]`. Mass outside the grid counts as
+    /// farther than any `r` on it.
+    pub fn abs_quantile(&self, p: f64, center: f64) -> Result<f64, StatsError> {
+        if !(0.0..=1.0).contains(&p) {
+            return Err(StatsError::InvalidProbability(p));
+        }
+        if self.moments.sum_weights() <= 0.0 {
+            return Err(StatsError::Empty);
+        }
+        let rmax = (self.grid.lo() - center)
+            .abs()
+            .max((self.grid.hi() - center).abs());
+        if self.mass_between(center - rmax, center + rmax) < p {
+            return Ok(rmax);
+        }
+        let (mut a, mut b) = (0.0, rmax);
+        for _ in 0..200 {
+            let m = 0.5 * (a + b);
+            if m <= a || m >= b {
+                break;
+            }
+            if self.mass_between(center - m, center + m) >= p {
+                b = m;
+            } else {
+                a = m;
+            }
+        }
+        Ok(b)
+    }
+}
+
+/// Linear (bilinear) binning of 2-D samples onto the nodes of a fixed grid, with moments.
+/// Same capacity and weight rules as [`Accumulator1`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Accumulator2 {
+    grid: Grid2,
+    counts: Vec<u64>,
+    outside: u128,
+    outside_n: u64,
+    moments: Moments2,
+}
+
+impl Accumulator2 {
+    /// An empty accumulator on `grid`.
+    pub fn new(grid: Grid2) -> Self {
+        let c = |g: &Grid1| 0.5 * (g.lo() + g.hi());
+        let s = |g: &Grid1| 0.5 * (g.hi() - g.lo());
+        Accumulator2 {
+            counts: vec![0; grid.len()],
+            outside: 0,
+            outside_n: 0,
+            moments: Moments2::new([c(&grid.x), c(&grid.y)], [s(&grid.x), s(&grid.y)]),
+            grid,
+        }
+    }
+
+    #[inline]
+    fn add_q(&mut self, x: f64, y: f64, q: u64) {
+        self.moments.add_q(x, y, q);
+        let tx = (x - self.grid.x.lo()) / self.grid.x.step();
+        let ty = (y - self.grid.y.lo()) / self.grid.y.step();
+        let lx = self.grid.x.nodes() - 1;
+        let ly = self.grid.y.nodes() - 1;
+        // `!(a && b)` also catches NaN, which cannot arrive here but costs nothing.
+        if !(tx >= 0.0 && ty >= 0.0 && tx <= lx as f64 && ty <= ly as f64) {
+            self.outside = self.outside.wrapping_add(q as u128);
+            self.outside_n += 1;
+            return;
+        }
+        let i = (tx as usize).min(lx - 1);
+        let j = (ty as usize).min(ly - 1);
+        let fx = tx - i as f64;
+        let fy = ty - j as f64;
+        let q1 = ((q as f64 * fx) as u64).min(q);
+        let q0 = q - q1;
+        let q01 = ((q0 as f64 * fy) as u64).min(q0);
+        let q11 = ((q1 as f64 * fy) as u64).min(q1);
+        let ny = ly + 1;
+        let k = i * ny + j;
+        let c = &mut self.counts;
+        c[k] = c[k].wrapping_add(q0 - q01);
+        c[k + 1] = c[k + 1].wrapping_add(q01);
+        c[k + ny] = c[k + ny].wrapping_add(q1 - q11);
+        c[k + ny + 1] = c[k + ny + 1].wrapping_add(q11);
+    }
+
+    /// Add one unit-weight sample.
+    pub fn add(&mut self, x: f64, y: f64) -> Result<(), StatsError> {
+        self.add_weighted(x, y, 1.0)
+    }
+
+    /// Add one weighted sample.
+    pub fn add_weighted(&mut self, x: f64, y: f64, w: f64) -> Result<(), StatsError> {
+        validate_samples(&[x, y])?;
+        validate_weights(&[w])?;
+        self.add_q(x, y, quantize_weight(w));
+        Ok(())
+    }
+
+    /// Add samples (`xs[i]`, `ys[i]`), optionally weighted, sequentially.
+    pub fn extend(&mut self, xs: &[f64], ys: &[f64], ws: Option<&[f64]>) -> Result<(), StatsError> {
+        validate2(xs, ys, ws)?;
+        self.extend_unchecked(xs, ys, ws, 0);
+        Ok(())
+    }
+
+    fn extend_unchecked(&mut self, xs: &[f64], ys: &[f64], ws: Option<&[f64]>, off: usize) {
+        match ws {
+            Some(ws) => {
+                for ((&x, &y), &w) in xs.iter().zip(ys).zip(&ws[off..]) {
+                    self.add_q(x, y, quantize_weight(w));
+                }
+            }
+            None => {
+                let q = quantize_weight(1.0);
+                for (&x, &y) in xs.iter().zip(ys) {
+                    self.add_q(x, y, q);
+                }
+            }
+        }
+    }
+
+    /// Add samples on all rayon threads; bit-identical to [`Accumulator2::extend`].
+    pub fn par_extend(
+        &mut self,
+        xs: &[f64],
+        ys: &[f64],
+        ws: Option<&[f64]>,
+    ) -> Result<(), StatsError> {
+        validate2(xs, ys, ws)?;
+        let chunk = chunk_len(xs.len());
+        let grid = self.grid;
+        let parts: Vec<Accumulator2> = xs
+            .par_chunks(chunk)
+            .zip(ys.par_chunks(chunk))
+            .enumerate()
+            .map(|(k, (cx, cy))| {
+                let mut a = Accumulator2::new(grid);
+                a.extend_unchecked(cx, cy, ws, k * chunk);
+                a
+            })
+            .collect();
+        for p in &parts {
+            self.merge(p)?;
+        }
+        Ok(())
+    }
+
+    /// Merge `other` into `self` (exact; grids must be identical).
+    pub fn merge(&mut self, other: &Accumulator2) -> Result<(), StatsError> {
+        if self.grid != other.grid {
+            return Err(StatsError::GridMismatch {
+                left: self.grid.describe(),
+                right: other.grid.describe(),
+            });
+        }
+        self.moments.merge(&other.moments)?;
+        for (a, b) in self.counts.iter_mut().zip(&other.counts) {
+            *a = a.wrapping_add(*b);
+        }
+        self.outside = self.outside.wrapping_add(other.outside);
+        self.outside_n += other.outside_n;
+        Ok(())
+    }
+
+    /// The grid.
+    pub fn grid(&self) -> &Grid2 {
+        &self.grid
+    }
+
+    /// The moments of every sample added.
+    pub fn moments(&self) -> &Moments2 {
+        &self.moments
+    }
+
+    /// Number of samples added.
+    pub fn n(&self) -> u64 {
+        self.moments.n()
+    }
+
+    /// Number of samples outside the grid.
+    pub fn outside_n(&self) -> u64 {
+        self.outside_n
+    }
+
+    /// Weight outside the grid.
+    pub fn outside_weight(&self) -> f64 {
+        self.outside as f64 / WEIGHT_ONE
+    }
+
+    /// Total weight.
+    pub fn total_weight(&self) -> f64 {
+        self.moments.sum_weights()
+    }
+
+    /// Raw node weights in fixed-point units, row-major (x slow).
+    pub fn raw_counts(&self) -> &[u64] {
+        &self.counts
+    }
+
+    /// Node weights as fractions of the total weight, row-major (x slow).
+    pub fn masses(&self) -> Vec<f64> {
+        let t = self.moments.sum_weights() * WEIGHT_ONE;
+        self.counts.iter().map(|&c| c as f64 / t).collect()
+    }
+}
+
+fn check_len(a: usize, b: usize) -> Result<(), StatsError> {
+    if a == b {
+        Ok(())
+    } else {
+        Err(StatsError::LengthMismatch { left: a, right: b })
+    }
+}
+
+fn validate2(xs: &[f64], ys: &[f64], ws: Option<&[f64]>) -> Result<(), StatsError> {
+    check_len(xs.len(), ys.len())?;
+    validate_samples(xs)?;
+    validate_samples(ys)?;
+    if let Some(ws) = ws {
+        check_len(xs.len(), ws.len())?;
+        validate_weights(ws)?;
+    }
+    Ok(())
+}
+
+/// One chunk per rayon thread (at least 4096 samples): fewer partial grids to allocate and merge.
+fn chunk_len(n: usize) -> usize {
+    n.div_ceil(rayon::current_num_threads().max(1)).max(4096)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn _assert_send_sync() {
+        fn f<T: Send + Sync>() {}
+        f::<Accumulator1>();
+        f::<Accumulator2>();
+    }
+
+    #[test]
+    fn linear_binning_preserves_mass_and_mean() {
+        let g = Grid1::new(0.0, 10.0, 11).unwrap();
+        let mut a = Accumulator1::new(g);
+        a.extend(&[2.25, 7.5, 10.0, 0.0, -1.0, 11.0]).unwrap();
+        let m = a.masses();
+        let inside: f64 = m.iter().sum();
+        assert!((inside - 4.0 / 6.0).abs() < 1e-15);
+        let mean: f64 = m.iter().enumerate().map(|(i, w)| w * g.x(i)).sum::<f64>() / inside;
+        assert!((mean - (2.25 + 7.5 + 10.0) / 4.0).abs() < 1e-12);
+        assert_eq!(a.outside_n(), 2);
+        assert_eq!(a.outside_weight(), (1.0, 1.0));
+    }
+
+    #[test]
+    fn rejects_nan_and_negative_weight() {
+        let mut a = Accumulator1::new(Grid1::new(0.0, 1.0, 3).unwrap());
+        assert!(matches!(
+            a.extend(&[0.5, f64::NAN]),
+            Err(StatsError::NonFinite { index: 1, .. })
+        ));
+        assert!(matches!(
+            a.extend_weighted(&[0.5], &[-1.0]),
+            Err(StatsError::InvalidWeight { index: 0, .. })
+        ));
+        assert_eq!(a.n(), 0);
+    }
+
+    #[test]
+    fn merge_rejects_other_grid() {
+        let mut a = Accumulator1::new(Grid1::new(0.0, 1.0, 3).unwrap());
+        let b = Accumulator1::new(Grid1::new(0.0, 1.0, 4).unwrap());
+        assert!(matches!(a.merge(&b), Err(StatsError::GridMismatch { .. })));
+    }
+
+    #[test]
+    fn quantiles_of_uniform() {
+        let g = Grid1::new(-1.0, 1.0, 2001).unwrap();
+        let mut a = Accumulator1::new(g);
+        let xs: Vec<f64> = (0..100_000)
+            .map(|i| -1.0 + 2.0 * (i as f64 + 0.5) / 1e5)
+            .collect();
+        a.extend(&xs).unwrap();
+        assert!((a.quantile(0.25).unwrap() + 0.5).abs() < 2e-3);
+        assert!((a.abs_quantile(0.9, 0.0).unwrap() - 0.9).abs() < 2e-3);
+    }
+}

@@ -1,0 +1,333 @@
+//! Fixed-point accumulation: weights and moments held as integers so that sums are exact and
+//! therefore independent of order, thread count and shard split (floating-point sums are not
+//! associative; integer sums are, even when they wrap). A weight is stored in units of 2^-32,
+//! moment terms in units of 2^-52 of the reference scale.
+use super::StatsError;
+use serde::{Deserialize, Serialize};
+
+/// Fixed-point units per unit of weight: a unit weight is exactly `2^32`.
+pub const WEIGHT_ONE: f64 = 4_294_967_296.0;
+const MOMENT_ONE: f64 = 4_503_599_627_370_496.0; // 2^52
+const I64_SAFE: f64 = 4.611_686_018_427_388e18; // 2^62
+
+/// A weight in fixed-point units (rounded to nearest, saturating for absurdly large weights).
+#[inline]
+pub fn quantize_weight(w: f64) -> u64 {
+    (w * WEIGHT_ONE + 0.5) as u64
+}
+
+/// A moment term in fixed-point units; the i64 fast path covers every in-grid sample and the
+/// i128 conversion (a slow library call) only the rare far-outside one.
+#[inline]
+fn fx(v: f64) -> i128 {
+    let s = v * MOMENT_ONE;
+    if s.abs() < I64_SAFE {
+        s as i64 as i128
+    } else {
+        s as i128
+    }
+}
+
+#[inline]
+fn check_weight(index: usize, w: f64) -> Result<(), StatsError> {
+    if w.is_finite() && w >= 0.0 {
+        Ok(())
+    } else {
+        Err(StatsError::InvalidWeight { index, weight: w })
+    }
+}
+
+pub(crate) fn validate_weights(ws: &[f64]) -> Result<(), StatsError> {
+    match ws.iter().position(|w| !(w.is_finite() && *w >= 0.0)) {
+        Some(i) => check_weight(i, ws[i]),
+        None => Ok(()),
+    }
+}
+
+pub(crate) fn validate_samples(xs: &[f64]) -> Result<(), StatsError> {
+    match xs.iter().position(|x| !x.is_finite()) {
+        Some(i) => Err(StatsError::NonFinite {
+            index: i,
+            value: xs[i],
+        }),
+        None => Ok(()),
+    }
+}
+
+/// Weighted moments of 1-D data about a fixed reference (`u = (x - center) / scale`), merged
+/// exactly. Variance follows `numpy.cov(x, aweights=w)`, as scipy's `gaussian_kde` does.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Moments1 {
+    center: FixedF64,
+    scale: FixedF64,
+    n: u64,
+    sw: u128,
+    sw2: u128,
+    su: i128,
+    suu: i128,
+}
+
+/// An `f64` compared and hashed by its bits, so that moments can be `Eq`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(transparent)]
+struct FixedF64(#[serde(with = "f64_bits")] u64);
+
+mod f64_bits {
+    use serde::{Deserialize, Deserializer, Serializer};
+    pub fn serialize<S: Serializer>(b: &u64, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_f64(f64::from_bits(*b))
+    }
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<u64, D::Error> {
+        Ok(f64::deserialize(d)?.to_bits())
+    }
+}
+
+impl FixedF64 {
+    fn get(self) -> f64 {
+        f64::from_bits(self.0)
+    }
+}
+
+impl Moments1 {
+    /// Empty moments about `center`, scaled by `scale` (choose the data's rough centre and
+    /// half-range so that in-range terms keep full precision).
+    pub fn new(center: f64, scale: f64) -> Self {
+        let scale = if scale.is_finite() && scale > 0.0 {
+            scale
+        } else {
+            1.0
+        };
+        let center = if center.is_finite() { center } else { 0.0 };
+        Moments1 {
+            center: FixedF64(center.to_bits()),
+            scale: FixedF64(scale.to_bits()),
+            n: 0,
+            sw: 0,
+            sw2: 0,
+            su: 0,
+            suu: 0,
+        }
+    }
+
+    /// Add one sample with its fixed-point weight (from [`quantize_weight`]).
+    #[inline]
+    pub fn add_q(&mut self, x: f64, q: u64) {
+        let u = (x - self.center.get()) / self.scale.get();
+        let w = q as f64 / WEIGHT_ONE;
+        self.n += 1;
+        self.sw = self.sw.wrapping_add(q as u128);
+        self.sw2 = self.sw2.wrapping_add((q as u128).wrapping_mul(q as u128));
+        self.su = self.su.wrapping_add(fx(w * u));
+        self.suu = self.suu.wrapping_add(fx(w * u * u));
+    }
+
+    /// Merge `other` (same reference) into `self`; exact, so order never matters.
+    pub fn merge(&mut self, other: &Moments1) -> Result<(), StatsError> {
+        if self.center != other.center || self.scale != other.scale {
+            return Err(StatsError::GridMismatch {
+                left: format!("moments about {} / {}", self.center.get(), self.scale.get()),
+                right: format!(
+                    "moments about {} / {}",
+                    other.center.get(),
+                    other.scale.get()
+                ),
+            });
+        }
+        self.n += other.n;
+        self.sw = self.sw.wrapping_add(other.sw);
+        self.sw2 = self.sw2.wrapping_add(other.sw2);
+        self.su = self.su.wrapping_add(other.su);
+        self.suu = self.suu.wrapping_add(other.suu);
+        Ok(())
+    }
+
+    /// Number of samples.
+    pub fn n(&self) -> u64 {
+        self.n
+    }
+
+    /// Sum of weights.
+    pub fn sum_weights(&self) -> f64 {
+        self.sw as f64 / WEIGHT_ONE
+    }
+
+    /// Effective sample size `(sum w)^2 / sum w^2` (equal to `n` for unit weights).
+    pub fn neff(&self) -> f64 {
+        let sw = self.sw as f64 / WEIGHT_ONE;
+        let sw2 = self.sw2 as f64 / (WEIGHT_ONE * WEIGHT_ONE);
+        if sw2 > 0.0 {
+            sw * sw / sw2
+        } else {
+            0.0
+        }
+    }
+
+    /// Weighted mean.
+    pub fn mean(&self) -> f64 {
+        let sw = self.sum_weights();
+        self.center.get() + self.scale.get() * (self.su as f64 / MOMENT_ONE) / sw
+    }
+
+    /// Weighted, bias-corrected variance (`numpy.cov` with `aweights`: divisor
+    /// `sum w - sum w^2 / sum w`, which is `n - 1` for unit weights).
+    pub fn variance(&self) -> f64 {
+        let sw = self.sum_weights();
+        let sw2 = self.sw2 as f64 / (WEIGHT_ONE * WEIGHT_ONE);
+        let su = self.su as f64 / MOMENT_ONE;
+        let suu = self.suu as f64 / MOMENT_ONE;
+        let ss = suu - su * su / sw;
+        let s = self.scale.get();
+        s * s * ss / (sw - sw2 / sw)
+    }
+}
+
+/// Weighted moments of 2-D data about a fixed reference, merged exactly (see [`Moments1`]).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Moments2 {
+    center: [FixedF64; 2],
+    scale: [FixedF64; 2],
+    n: u64,
+    sw: u128,
+    sw2: u128,
+    su: i128,
+    sv: i128,
+    suu: i128,
+    svv: i128,
+    suv: i128,
+}
+
+impl Moments2 {
+    /// Empty moments about `center`, scaled by `scale`, per axis.
+    pub fn new(center: [f64; 2], scale: [f64; 2]) -> Self {
+        let f = |c: f64| FixedF64(if c.is_finite() { c } else { 0.0 }.to_bits());
+        let g = |s: f64| FixedF64(if s.is_finite() && s > 0.0 { s } else { 1.0 }.to_bits());
+        Moments2 {
+            center: [f(center[0]), f(center[1])],
+            scale: [g(scale[0]), g(scale[1])],
+            n: 0,
+            sw: 0,
+            sw2: 0,
+            su: 0,
+            sv: 0,
+            suu: 0,
+            svv: 0,
+            suv: 0,
+        }
+    }
+
+    /// Add one sample with its fixed-point weight.
+    #[inline]
+    pub fn add_q(&mut self, x: f64, y: f64, q: u64) {
+        let u = (x - self.center[0].get()) / self.scale[0].get();
+        let v = (y - self.center[1].get()) / self.scale[1].get();
+        let w = q as f64 / WEIGHT_ONE;
+        self.n += 1;
+        self.sw = self.sw.wrapping_add(q as u128);
+        self.sw2 = self.sw2.wrapping_add((q as u128).wrapping_mul(q as u128));
+        let wu = w * u;
+        let wv = w * v;
+        self.su = self.su.wrapping_add(fx(wu));
+        self.sv = self.sv.wrapping_add(fx(wv));
+        self.suu = self.suu.wrapping_add(fx(wu * u));
+        self.svv = self.svv.wrapping_add(fx(wv * v));
+        self.suv = self.suv.wrapping_add(fx(wu * v));
+    }
+
+    /// Merge `other` (same reference) into `self`; exact.
+    pub fn merge(&mut self, other: &Moments2) -> Result<(), StatsError> {
+        if self.center != other.center || self.scale != other.scale {
+            return Err(StatsError::GridMismatch {
+                left: "2-D moments reference".into(),
+                right: "a different reference".into(),
+            });
+        }
+        self.n += other.n;
+        self.sw = self.sw.wrapping_add(other.sw);
+        self.sw2 = self.sw2.wrapping_add(other.sw2);
+        self.su = self.su.wrapping_add(other.su);
+        self.sv = self.sv.wrapping_add(other.sv);
+        self.suu = self.suu.wrapping_add(other.suu);
+        self.svv = self.svv.wrapping_add(other.svv);
+        self.suv = self.suv.wrapping_add(other.suv);
+        Ok(())
+    }
+
+    /// Number of samples.
+    pub fn n(&self) -> u64 {
+        self.n
+    }
+
+    /// Sum of weights.
+    pub fn sum_weights(&self) -> f64 {
+        self.sw as f64 / WEIGHT_ONE
+    }
+
+    /// Effective sample size `(sum w)^2 / sum w^2`.
+    pub fn neff(&self) -> f64 {
+        let sw = self.sum_weights();
+        let sw2 = self.sw2 as f64 / (WEIGHT_ONE * WEIGHT_ONE);
+        if sw2 > 0.0 {
+            sw * sw / sw2
+        } else {
+            0.0
+        }
+    }
+
+    /// Weighted mean `[x, y]`.
+    pub fn mean(&self) -> [f64; 2] {
+        let sw = self.sum_weights();
+        [
+            self.center[0].get() + self.scale[0].get() * (self.su as f64 / MOMENT_ONE) / sw,
+            self.center[1].get() + self.scale[1].get() * (self.sv as f64 / MOMENT_ONE) / sw,
+        ]
+    }
+
+    /// Weighted, bias-corrected covariance matrix (as `numpy.cov` with `aweights`).
+    pub fn covariance(&self) -> [[f64; 2]; 2] {
+        let sw = self.sum_weights();
+        let sw2 = self.sw2 as f64 / (WEIGHT_ONE * WEIGHT_ONE);
+        let su = self.su as f64 / MOMENT_ONE;
+        let sv = self.sv as f64 / MOMENT_ONE;
+        let suu = self.suu as f64 / MOMENT_ONE;
+        let svv = self.svv as f64 / MOMENT_ONE;
+        let suv = self.suv as f64 / MOMENT_ONE;
+        let d = sw - sw2 / sw;
+        let (s0, s1) = (self.scale[0].get(), self.scale[1].get());
+        let cxx = s0 * s0 * (suu - su * su / sw) / d;
+        let cyy = s1 * s1 * (svv - sv * sv / sw) / d;
+        let cxy = s0 * s1 * (suv - su * sv / sw) / d;
+        [[cxx, cxy], [cxy, cyy]]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn moments_match_two_pass() {
+        let xs: Vec<f64> = (0..1000)
+            .map(|i| ((i * 7919) % 1000) as f64 * 0.01 - 3.0)
+            .collect();
+        let mut m = Moments1::new(2.0, 5.0);
+        for &x in &xs {
+            m.add_q(x, quantize_weight(1.0));
+        }
+        let n = xs.len() as f64;
+        let mean = xs.iter().sum::<f64>() / n;
+        let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+        assert!((m.mean() - mean).abs() < 1e-13, "{} {}", m.mean(), mean);
+        assert!((m.variance() / var - 1.0).abs() < 1e-13);
+        assert_eq!(m.neff(), n);
+    }
+
+    #[test]
+    fn moments_survive_json() {
+        let mut m = Moments2::new([0.5, -1.0], [3.0, 2.0]);
+        m.add_q(1.0, 2.0, quantize_weight(0.25));
+        m.add_q(-1e9, 2.0, quantize_weight(3.0));
+        let s = serde_json::to_string(&m).unwrap();
+        let back: Moments2 = serde_json::from_str(&s).unwrap();
+        assert_eq!(back, m);
+    }
+}

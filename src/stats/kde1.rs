@@ -1,0 +1,433 @@
+//! 1-D Gaussian kernel density estimate: the binned grid of an [`Accumulator1`] convolved by
+//! FFT with the Gaussian kernel sampled on the grid, cut at 8 standard deviations. For a sample
+//! in memory, [`kde1`] picks an internal grid with spacing at most `h / 8` whose every k-th node
+//! is a point of the requested output grid, so the output needs no interpolation.
+//!
+//! Linear binning blurs each sample by a variance of `step^2 / 6` on average; the kernel is
+//! narrowed by exactly that, which removes the leading binning error (`O(step^2)` becomes
+//! `O(step^4)`).
+use super::accum::Accumulator1;
+use super::bandwidth::{bandwidth1, isj, Bandwidth1, BandwidthRule};
+use super::fft::convolve1;
+use super::fixed::{quantize_weight, validate_samples, validate_weights, Moments1, WEIGHT_ONE};
+use super::grid::Grid1;
+use super::StatsError;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// Known limits of the data, where the density is reflected (a saturated quantity cannot
+/// exceed its bound). The estimate is `f(x) + f(2a - x) + f(2b - x)` inside, zero outside.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Bounds {
+    /// Lower limit.
+    pub lower: Option<f64>,
+    /// Upper limit.
+    pub upper: Option<f64>,
+}
+
+/// How the 1-D estimate is made.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Kde1Options {
+    /// The bandwidth rule.
+    pub rule: BandwidthRule,
+    /// Multiplier applied to the rule's bandwidth.
+    pub adjust: f64,
+    /// Reflection limits.
+    pub bounds: Bounds,
+}
+
+impl Default for Kde1Options {
+    fn default() -> Self {
+        Kde1Options {
+            rule: BandwidthRule::Scott,
+            adjust: 1.0,
+            bounds: Bounds::default(),
+        }
+    }
+}
+
+/// The output grid of [`kde1`].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GridSpec1 {
+    /// Number of output points.
+    pub points: usize,
+    /// Margin beyond the data, in bandwidths (5 keeps all but 3e-7 of the mass on the grid).
+    pub cut: f64,
+    /// Fixed limits instead of the data range plus margin.
+    pub range: Option<(f64, f64)>,
+}
+
+impl Default for GridSpec1 {
+    fn default() -> Self {
+        GridSpec1 {
+            points: 512,
+            cut: 5.0,
+            range: None,
+        }
+    }
+}
+
+/// Kernel cut-off in standard deviations.
+const KERNEL_CUT: f64 = 8.0;
+/// Largest internal grid of the data path.
+const MAX_FINE_NODES: usize = 1 << 22;
+/// Nodes of the grid on which ISJ is computed (Botev's choice).
+const ISJ_NODES: usize = 1 << 14;
+
+/// A 1-D density estimate on its internal grid, with the bandwidth used.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Kde1 {
+    fine: Grid1,
+    density: Vec<f64>,
+    out: Grid1,
+    stride: usize,
+    bandwidth: Bandwidth1,
+    n: u64,
+    neff: f64,
+    bounds: Bounds,
+}
+
+impl Kde1 {
+    /// Estimate from an accumulator, the bandwidth chosen from its merged moments (or, for
+    /// ISJ, from its binned grid). Output on the accumulator's grid.
+    pub fn from_accumulator(acc: &Accumulator1, opts: &Kde1Options) -> Result<Kde1, StatsError> {
+        let bw = match opts.rule {
+            BandwidthRule::Isj => isj(acc, opts.adjust)?,
+            r => bandwidth1(acc.moments(), r, opts.adjust)?,
+        };
+        Self::with_bandwidth(acc, bw, opts.bounds)
+    }
+
+    /// Estimate from an accumulator with a given bandwidth. Reflection bounds must be the
+    /// grid's limits.
+    pub fn with_bandwidth(
+        acc: &Accumulator1,
+        bw: Bandwidth1,
+        bounds: Bounds,
+    ) -> Result<Kde1, StatsError> {
+        if !(bw.h.is_finite() && bw.h > 0.0) {
+            return Err(StatsError::InvalidBandwidth {
+                what: "h",
+                value: bw.h,
+            });
+        }
+        let g = *acc.grid();
+        for (b, edge) in [(bounds.lower, g.lo()), (bounds.upper, g.hi())] {
+            if let Some(b) = b {
+                if b != edge {
+                    return Err(StatsError::InvalidBound {
+                        bound: b,
+                        reason: format!("reflection needs the bound at the grid edge {edge}"),
+                    });
+                }
+            }
+        }
+        let total = acc.total_weight() * WEIGHT_ONE;
+        if total <= 0.0 {
+            return Err(StatsError::Empty);
+        }
+        let m = g.nodes();
+        let d = g.step();
+        let s2 = bw.h * bw.h;
+        // The binning correction (module docs); skipped when the grid is too coarse for it.
+        let s2k = if s2 > 2.0 * d * d / 6.0 {
+            s2 - d * d / 6.0
+        } else {
+            s2
+        };
+        let r = ((KERNEL_CUT * bw.h / d).ceil() as usize).clamp(1, m);
+        let mut k: Vec<f64> = (0..=2 * r)
+            .map(|i| {
+                let x = (i as f64 - r as f64) * d;
+                (-0.5 * x * x / s2k).exp()
+            })
+            .collect();
+        // Normalising the sampled kernel keeps the mass exact even on a coarse grid.
+        let ks: f64 = k.iter().sum::<f64>();
+        for v in &mut k {
+            *v /= ks * total * d;
+        }
+        let c: Vec<f64> = acc.raw_counts().iter().map(|&v| v as f64).collect();
+        let y = convolve1(&c, &k, r);
+        let mut dens: Vec<f64> = y[r..r + m].to_vec();
+        if bounds.lower.is_some() {
+            // f(lo + i d) += f(lo - i d), extended index r - i; the bound node doubles.
+            for (i, v) in dens.iter_mut().enumerate().take(r + 1) {
+                *v += y[r - i];
+            }
+        }
+        if bounds.upper.is_some() {
+            for i in 0..=r.min(m - 1) {
+                dens[m - 1 - i] += y[r + m - 1 + i];
+            }
+        }
+        for v in &mut dens {
+            *v = v.max(0.0);
+        }
+        Ok(Kde1 {
+            fine: g,
+            density: dens,
+            out: g,
+            stride: 1,
+            bandwidth: bw,
+            n: acc.n(),
+            neff: acc.moments().neff(),
+            bounds,
+        })
+    }
+
+    /// The bandwidth used.
+    pub fn bandwidth(&self) -> &Bandwidth1 {
+        &self.bandwidth
+    }
+
+    /// Number of samples.
+    pub fn n(&self) -> u64 {
+        self.n
+    }
+
+    /// Effective sample size used by the rules.
+    pub fn neff(&self) -> f64 {
+        self.neff
+    }
+
+    /// The output grid (the requested one for [`kde1`], the accumulator's otherwise).
+    pub fn grid(&self) -> &Grid1 {
+        &self.out
+    }
+
+    /// The density at the output grid's points.
+    pub fn values(&self) -> Vec<f64> {
+        self.density.iter().step_by(self.stride).copied().collect()
+    }
+
+    /// The internal grid and the density on it.
+    pub fn fine(&self) -> (&Grid1, &[f64]) {
+        (&self.fine, &self.density)
+    }
+
+    /// Bandwidth over internal grid spacing; at least 8 for full accuracy.
+    pub fn resolution(&self) -> f64 {
+        self.bandwidth.h / self.fine.step()
+    }
+
+    /// The density at `x`, by cubic (Catmull-Rom) interpolation on the internal grid; zero
+    /// outside it.
+    pub fn eval(&self, x: f64) -> f64 {
+        cubic_at(&self.fine, &self.density, x)
+    }
+
+    /// The density on another grid, by [`Kde1::eval`].
+    pub fn resample(&self, g: &Grid1) -> Vec<f64> {
+        (0..g.nodes()).map(|i| self.eval(g.x(i))).collect()
+    }
+
+    /// Probability mass in `[a, b]` (trapezoid rule on the internal grid).
+    pub fn mass(&self, a: f64, b: f64) -> f64 {
+        let g = &self.fine;
+        let (a, b) = (a.max(g.lo()), b.min(g.hi()));
+        if a >= b {
+            return 0.0;
+        }
+        let d = g.step();
+        let ia = ((a - g.lo()) / d).ceil() as usize;
+        let ib = (((b - g.lo()) / d).floor() as usize).min(g.nodes() - 1);
+        if ia > ib {
+            return 0.5 * (self.eval(a) + self.eval(b)) * (b - a);
+        }
+        let mut s = 0.0;
+        for i in ia..ib {
+            s += 0.5 * (self.density[i] + self.density[i + 1]) * d;
+        }
+        s += 0.5 * (self.eval(a) + self.density[ia]) * (g.x(ia) - a);
+        s += 0.5 * (self.eval(b) + self.density[ib]) * (b - g.x(ib));
+        s
+    }
+
+    /// The reflection bounds used.
+    pub fn bounds(&self) -> Bounds {
+        self.bounds
+    }
+}
+
+pub(crate) fn cubic_at(g: &Grid1, v: &[f64], x: f64) -> f64 {
+    if !(x >= g.lo() && x <= g.hi()) {
+        return 0.0;
+    }
+    let t = (x - g.lo()) / g.step();
+    let m = v.len();
+    let i = (t as usize).min(m - 2);
+    let f = t - i as f64;
+    let at = |k: isize| v[k.clamp(0, m as isize - 1) as usize];
+    let (p0, p1, p2, p3) = (
+        at(i as isize - 1),
+        at(i as isize),
+        at(i as isize + 1),
+        at(i as isize + 2),
+    );
+    let r = p1
+        + 0.5
+            * f
+            * (p2 - p0
+                + f * (2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3 + f * (3.0 * (p1 - p2) + p3 - p0)));
+    r.max(0.0)
+}
+
+pub(crate) fn min_max(xs: &[f64]) -> (f64, f64) {
+    xs.par_chunks(1 << 16)
+        .map(|c| {
+            c.iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                    (a.min(x), b.max(x))
+                })
+        })
+        .reduce(
+            || (f64::INFINITY, f64::NEG_INFINITY),
+            |(a, b), (c, d)| (a.min(c), b.max(d)),
+        )
+}
+
+fn moments_of(xs: &[f64], ws: Option<&[f64]>, center: f64, scale: f64) -> Moments1 {
+    const CH: usize = 1 << 16;
+    let parts: Vec<Moments1> = xs
+        .par_chunks(CH)
+        .enumerate()
+        .map(|(k, c)| {
+            let mut m = Moments1::new(center, scale);
+            match ws {
+                Some(ws) => c
+                    .iter()
+                    .zip(&ws[k * CH..])
+                    .for_each(|(&x, &w)| m.add_q(x, quantize_weight(w))),
+                None => c.iter().for_each(|&x| m.add_q(x, quantize_weight(1.0))),
+            }
+            m
+        })
+        .collect();
+    let mut m = Moments1::new(center, scale);
+    for p in &parts {
+        // Same reference by construction.
+        let _ = m.merge(p);
+    }
+    m
+}
+
+/// A 1-D estimate of a sample in memory: moments, bandwidth, then the grid (data range plus
+/// `cut` bandwidths, or `spec.range`, clipped to the bounds), binning onto an internal grid
+/// `k` times finer (spacing <= h / 8) and convolution.
+pub fn kde1(
+    xs: &[f64],
+    ws: Option<&[f64]>,
+    opts: &Kde1Options,
+    spec: &GridSpec1,
+) -> Result<Kde1, StatsError> {
+    validate_samples(xs)?;
+    if let Some(ws) = ws {
+        if ws.len() != xs.len() {
+            return Err(StatsError::LengthMismatch {
+                left: xs.len(),
+                right: ws.len(),
+            });
+        }
+        validate_weights(ws)?;
+    }
+    if xs.len() < 2 {
+        return Err(StatsError::TooFewSamples {
+            n: xs.len() as u64,
+            needed: 2,
+        });
+    }
+    let (lo, hi) = min_max(xs);
+    if lo == hi {
+        return Err(StatsError::ZeroVariance {
+            axis: 0,
+            variance: 0.0,
+        });
+    }
+    if let Some(l) = opts.bounds.lower.filter(|&l| lo < l) {
+        return Err(StatsError::InvalidBound {
+            bound: l,
+            reason: format!("a sample ({lo}) lies below it"),
+        });
+    }
+    if let Some(u) = opts.bounds.upper.filter(|&u| hi > u) {
+        return Err(StatsError::InvalidBound {
+            bound: u,
+            reason: format!("a sample ({hi}) lies above it"),
+        });
+    }
+    let bw = match opts.rule {
+        BandwidthRule::Isj => {
+            let r = hi - lo;
+            let g = Grid1::new(lo - r / 10.0, hi + r / 10.0, ISJ_NODES)?;
+            let mut acc = Accumulator1::new(g);
+            acc.par_extend(xs, ws)?;
+            isj(&acc, opts.adjust)?
+        }
+        r => {
+            let m = moments_of(xs, ws, 0.5 * (lo + hi), 0.5 * (hi - lo));
+            if m.sum_weights() <= 0.0 {
+                return Err(StatsError::Empty);
+            }
+            bandwidth1(&m, r, opts.adjust)?
+        }
+    };
+    let h = bw.h;
+    let (mut a, mut b) = spec.range.unwrap_or((lo - spec.cut * h, hi + spec.cut * h));
+    if let Some(l) = opts.bounds.lower {
+        a = a.max(l);
+    }
+    if let Some(u) = opts.bounds.upper {
+        b = b.min(u);
+    }
+    let out = Grid1::new(a, b, spec.points)?;
+    let k = ((8.0 * out.step() / h).ceil() as usize).max(1);
+    let k = k.min(((MAX_FINE_NODES - 1) / (spec.points - 1)).max(1));
+    let fine = out.refine(k);
+    let mut acc = Accumulator1::new(fine);
+    acc.par_extend(xs, ws)?;
+    let bounds = Bounds {
+        lower: opts.bounds.lower.filter(|&l| l == a),
+        upper: opts.bounds.upper.filter(|&u| u == b),
+    };
+    let mut kde = Kde1::with_bandwidth(&acc, bw, bounds)?;
+    kde.out = out;
+    kde.stride = k;
+    Ok(kde)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reflection_keeps_mass_inside() {
+        let xs: Vec<f64> = (0..2000).map(|i| (i as f64 / 2000.0).powi(2)).collect();
+        let opts = Kde1Options {
+            bounds: Bounds {
+                lower: Some(0.0),
+                upper: None,
+            },
+            ..Default::default()
+        };
+        let k = kde1(&xs, None, &opts, &GridSpec1::default()).unwrap();
+        assert_eq!(k.grid().lo(), 0.0);
+        let m = k.mass(0.0, k.grid().hi());
+        assert!((m - 1.0).abs() < 1e-6, "{m}");
+        // Without reflection a third of the kernel mass of the points near 0 would be lost.
+        assert!(k.eval(0.0) > k.eval(0.2));
+    }
+
+    #[test]
+    fn sample_beyond_bound_is_rejected() {
+        let opts = Kde1Options {
+            bounds: Bounds {
+                lower: Some(0.0),
+                upper: None,
+            },
+            ..Default::default()
+        };
+        let r = kde1(&[-0.1, 0.5, 1.0], None, &opts, &GridSpec1::default());
+        assert!(matches!(r, Err(StatsError::InvalidBound { .. })));
+    }
+}

@@ -1,0 +1,513 @@
+//! 2-D Gaussian kernel density estimate with a full bandwidth matrix `H`: the bilinearly
+//! binned grid of an [`Accumulator2`] convolved by FFT with the correlated Gaussian sampled on
+//! the grid (cut at 8 standard deviations per axis). [`kde2`] bins a sample in memory on a grid
+//! 2 to 4 times finer than the output grid, aligned so that output points are internal nodes.
+//! As in 1-D, the kernel is narrowed by the binning blur (`step^2 / 6` per axis).
+//!
+//! Also: probability mass in a box or quadrant, and highest-density regions (the level that
+//! holds a given mass, and the area of that region per quadrant).
+use super::accum::Accumulator2;
+use super::bandwidth::{bandwidth2, Bandwidth2, BandwidthRule};
+use super::fft::convolve2;
+use super::fixed::{quantize_weight, validate_samples, validate_weights, Moments2, WEIGHT_ONE};
+use super::grid::{Grid1, Grid2};
+use super::kde1::{cubic_at, min_max, Bounds};
+use super::StatsError;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// How the 2-D estimate is made.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Kde2Options {
+    /// The bandwidth rule (not ISJ).
+    pub rule: BandwidthRule,
+    /// Multiplier applied to the factor.
+    pub adjust: f64,
+    /// Reflection limits for x and y.
+    pub bounds: [Bounds; 2],
+}
+
+impl Default for Kde2Options {
+    fn default() -> Self {
+        Kde2Options {
+            rule: BandwidthRule::Scott,
+            adjust: 1.0,
+            bounds: [Bounds::default(); 2],
+        }
+    }
+}
+
+/// The output grid of [`kde2`].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GridSpec2 {
+    /// Points per axis (`points x points` output).
+    pub points: usize,
+    /// Margin beyond the data, in kernel standard deviations per axis.
+    pub cut: f64,
+    /// Fixed limits `[(x0, x1), (y0, y1)]` instead of the data range plus margin.
+    pub range: Option<[(f64, f64); 2]>,
+}
+
+impl Default for GridSpec2 {
+    fn default() -> Self {
+        GridSpec2 {
+            points: 256,
+            cut: 5.0,
+            range: None,
+        }
+    }
+}
+
+const KERNEL_CUT: f64 = 8.0;
+
+/// A 2-D density estimate on its internal grid, with the bandwidth used.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Kde2 {
+    fine: Grid2,
+    density: Vec<f64>,
+    out: Grid2,
+    stride: [usize; 2],
+    bandwidth: Bandwidth2,
+    n: u64,
+    neff: f64,
+}
+
+impl Kde2 {
+    /// Estimate from an accumulator, `H` from its merged moments; output on its grid.
+    pub fn from_accumulator(acc: &Accumulator2, opts: &Kde2Options) -> Result<Kde2, StatsError> {
+        if opts.rule == BandwidthRule::Isj {
+            return Err(StatsError::IsjIn2d);
+        }
+        let bw = bandwidth2(acc.moments(), opts.rule, opts.adjust)?;
+        Self::with_bandwidth(acc, bw, opts.bounds)
+    }
+
+    /// Estimate from an accumulator with a given bandwidth matrix. Reflection bounds must be
+    /// the grid's limits.
+    pub fn with_bandwidth(
+        acc: &Accumulator2,
+        bw: Bandwidth2,
+        bounds: [Bounds; 2],
+    ) -> Result<Kde2, StatsError> {
+        let h = bw.cov;
+        let det = h[0][0] * h[1][1] - h[0][1] * h[1][0];
+        if !(h[0][0] > 0.0 && h[1][1] > 0.0 && det > 0.0 && det.is_finite()) {
+            return Err(StatsError::SingularCovariance { det });
+        }
+        let g = *acc.grid();
+        for (axis, gg) in [g.x, g.y].iter().enumerate() {
+            for (b, edge) in [(bounds[axis].lower, gg.lo()), (bounds[axis].upper, gg.hi())] {
+                if let Some(b) = b.filter(|&b| b != edge) {
+                    return Err(StatsError::InvalidBound {
+                        bound: b,
+                        reason: format!("reflection needs the bound at the grid edge {edge}"),
+                    });
+                }
+            }
+        }
+        let total = acc.total_weight() * WEIGHT_ONE;
+        if total <= 0.0 {
+            return Err(StatsError::Empty);
+        }
+        let (mx, my) = (g.x.nodes(), g.y.nodes());
+        let (dx, dy) = (g.x.step(), g.y.step());
+        // Binning correction (module docs), when the corrected matrix stays well inside H.
+        let (cx, cy) = (dx * dx / 6.0, dy * dy / 6.0);
+        let s = if h[0][0] > 2.0 * cx && h[1][1] > 2.0 * cy {
+            let s = [[h[0][0] - cx, h[0][1]], [h[1][0], h[1][1] - cy]];
+            let d = s[0][0] * s[1][1] - s[0][1] * s[1][0];
+            if d > 0.5 * det {
+                s
+            } else {
+                h
+            }
+        } else {
+            h
+        };
+        let sd = s[0][0] * s[1][1] - s[0][1] * s[1][0];
+        let (ia, ib, ic) = (s[1][1] / sd, -s[0][1] / sd, s[0][0] / sd);
+        let rx = ((KERNEL_CUT * h[0][0].sqrt() / dx).ceil() as usize).clamp(1, mx);
+        let ry = ((KERNEL_CUT * h[1][1].sqrt() / dy).ceil() as usize).clamp(1, my);
+        let ky = 2 * ry + 1;
+        let mut k = vec![0.0; (2 * rx + 1) * ky];
+        k.par_chunks_mut(ky).enumerate().for_each(|(p, row)| {
+            let u = (p as f64 - rx as f64) * dx;
+            for (q, v) in row.iter_mut().enumerate() {
+                let w = (q as f64 - ry as f64) * dy;
+                *v = (-0.5 * (ia * u * u + 2.0 * ib * u * w + ic * w * w)).exp();
+            }
+        });
+        let ks: f64 = k.iter().sum();
+        let norm = 1.0 / (ks * total * dx * dy);
+        let c: Vec<f64> = acc
+            .raw_counts()
+            .par_iter()
+            .map(|&v| v as f64 * norm)
+            .collect();
+        let mut y = convolve2(&c, mx, my, &k, rx, ry);
+        let oy = my + 2 * ry;
+        // Fold the reflections: x first over every extended row, then y.
+        // The bound row doubles (i = 0): f(a) + f(2a - a).
+        if bounds[0].lower.is_some() {
+            for i in 0..=rx.min(mx - 1) {
+                for q in 0..oy {
+                    let v = y[(rx - i) * oy + q];
+                    y[(rx + i) * oy + q] += v;
+                }
+            }
+        }
+        if bounds[0].upper.is_some() {
+            for i in 0..=rx.min(mx - 1) {
+                for q in 0..oy {
+                    let v = y[(rx + mx - 1 + i) * oy + q];
+                    y[(rx + mx - 1 - i) * oy + q] += v;
+                }
+            }
+        }
+        let mut dens = vec![0.0; mx * my];
+        dens.par_chunks_mut(my).enumerate().for_each(|(i, row)| {
+            let src = &y[(rx + i) * oy..(rx + i + 1) * oy];
+            for (j, v) in row.iter_mut().enumerate() {
+                let mut d = src[ry + j];
+                if bounds[1].lower.is_some() && j <= ry {
+                    d += src[ry - j];
+                }
+                if bounds[1].upper.is_some() && my - 1 - j <= ry {
+                    d += src[ry + my - 1 + (my - 1 - j)];
+                }
+                *v = d.max(0.0);
+            }
+        });
+        Ok(Kde2 {
+            fine: g,
+            density: dens,
+            out: g,
+            stride: [1, 1],
+            bandwidth: bw,
+            n: acc.n(),
+            neff: acc.moments().neff(),
+        })
+    }
+
+    /// The bandwidth used.
+    pub fn bandwidth(&self) -> &Bandwidth2 {
+        &self.bandwidth
+    }
+
+    /// Number of samples.
+    pub fn n(&self) -> u64 {
+        self.n
+    }
+
+    /// Effective sample size used by the rules.
+    pub fn neff(&self) -> f64 {
+        self.neff
+    }
+
+    /// The output grid.
+    pub fn grid(&self) -> &Grid2 {
+        &self.out
+    }
+
+    /// The density at the output grid's points, row-major (x slow).
+    pub fn values(&self) -> Vec<f64> {
+        let my = self.fine.y.nodes();
+        let mut v = Vec::with_capacity(self.out.len());
+        for i in (0..self.fine.x.nodes()).step_by(self.stride[0]) {
+            for j in (0..my).step_by(self.stride[1]) {
+                v.push(self.density[i * my + j]);
+            }
+        }
+        v
+    }
+
+    /// The internal grid and the density on it.
+    pub fn fine(&self) -> (&Grid2, &[f64]) {
+        (&self.fine, &self.density)
+    }
+
+    /// The density at `(x, y)` by bicubic (Catmull-Rom) interpolation; zero off the grid.
+    pub fn eval(&self, x: f64, y: f64) -> f64 {
+        let g = &self.fine;
+        if !(x >= g.x.lo() && x <= g.x.hi() && y >= g.y.lo() && y <= g.y.hi()) {
+            return 0.0;
+        }
+        let mx = g.x.nodes();
+        let my = g.y.nodes();
+        let t = (x - g.x.lo()) / g.x.step();
+        let i = (t as usize).min(mx - 2) as isize;
+        let mut col = [0.0; 4];
+        for (c, di) in col.iter_mut().zip(-1..=2isize) {
+            let ii = (i + di).clamp(0, mx as isize - 1) as usize;
+            *c = cubic_at(&g.y, &self.density[ii * my..(ii + 1) * my], y);
+        }
+        let f = t - i as f64;
+        let (p0, p1, p2, p3) = (col[0], col[1], col[2], col[3]);
+        let r = p1
+            + 0.5
+                * f
+                * (p2 - p0
+                    + f * (2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3 + f * (3.0 * (p1 - p2) + p3 - p0)));
+        r.max(0.0)
+    }
+
+    /// Node weights for integration: the node's density times the area of its cell
+    /// (`x_i -+ dx/2`, `y_j -+ dy/2`) intersected with the box and the grid.
+    fn integrate(&self, x0: f64, x1: f64, y0: f64, y1: f64) -> f64 {
+        let g = &self.fine;
+        let my = g.y.nodes();
+        let ox = overlaps(&g.x, x0, x1);
+        let oy = overlaps(&g.y, y0, y1);
+        ox.par_iter()
+            .enumerate()
+            .filter(|(_, a)| **a > 0.0)
+            .map(|(i, a)| {
+                let row = &self.density[i * my..(i + 1) * my];
+                row.iter()
+                    .zip(&oy)
+                    .filter(|(_, b)| **b > 0.0)
+                    .map(|(d, b)| d * b)
+                    .sum::<f64>()
+                    * a
+            })
+            .sum()
+    }
+
+    /// Probability mass in the box `[x0, x1] x [y0, y1]`.
+    pub fn mass_in_box(&self, x0: f64, x1: f64, y0: f64, y1: f64) -> f64 {
+        self.integrate(x0, x1, y0, y1)
+    }
+
+    /// Masses of the four quadrants about `(cx, cy)`, counter-clockwise from `x > cx, y > cy`:
+    /// `[++, -+, --, +-]`.
+    pub fn quadrant_masses(&self, cx: f64, cy: f64) -> [f64; 4] {
+        let inf = f64::INFINITY;
+        [
+            self.mass_in_box(cx, inf, cy, inf),
+            self.mass_in_box(-inf, cx, cy, inf),
+            self.mass_in_box(-inf, cx, -inf, cy),
+            self.mass_in_box(cx, inf, -inf, cy),
+        ]
+    }
+
+    /// The highest-density level `lambda` such that the region `{f >= lambda}` holds
+    /// probability `p`.
+    pub fn hdr_level(&self, p: f64) -> Result<f64, StatsError> {
+        if !(0.0..=1.0).contains(&p) {
+            return Err(StatsError::InvalidProbability(p));
+        }
+        let g = &self.fine;
+        let ax = overlaps(&g.x, f64::NEG_INFINITY, f64::INFINITY);
+        let ay = overlaps(&g.y, f64::NEG_INFINITY, f64::INFINITY);
+        let my = g.y.nodes();
+        let mut cells: Vec<(f64, f64)> = self
+            .density
+            .iter()
+            .enumerate()
+            .map(|(k, &d)| (d, d * ax[k / my] * ay[k % my]))
+            .collect();
+        cells.par_sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
+        let mut acc = 0.0;
+        for w in cells.windows(2) {
+            acc += w[0].1;
+            if acc >= p {
+                return Ok(w[0].0);
+            }
+        }
+        Ok(cells.last().map_or(0.0, |c| c.0))
+    }
+
+    /// The area of the highest-density region holding probability `p`, per quadrant about
+    /// `(cx, cy)` (order as [`Kde2::quadrant_masses`]), and the level.
+    pub fn hdr_area_by_quadrant(
+        &self,
+        p: f64,
+        cx: f64,
+        cy: f64,
+    ) -> Result<([f64; 4], f64), StatsError> {
+        let level = self.hdr_level(p)?;
+        let g = &self.fine;
+        let my = g.y.nodes();
+        let inf = f64::INFINITY;
+        let boxes = [
+            (cx, inf, cy, inf),
+            (-inf, cx, cy, inf),
+            (-inf, cx, -inf, cy),
+            (cx, inf, -inf, cy),
+        ];
+        let mut out = [0.0; 4];
+        for (o, (x0, x1, y0, y1)) in out.iter_mut().zip(boxes) {
+            let ox = overlaps(&g.x, x0, x1);
+            let oy = overlaps(&g.y, y0, y1);
+            *o = ox
+                .iter()
+                .enumerate()
+                .filter(|(_, a)| **a > 0.0)
+                .map(|(i, a)| {
+                    self.density[i * my..(i + 1) * my]
+                        .iter()
+                        .zip(&oy)
+                        .filter(|(d, _)| **d >= level)
+                        .map(|(_, b)| b)
+                        .sum::<f64>()
+                        * a
+                })
+                .sum();
+        }
+        Ok((out, level))
+    }
+}
+
+/// Length of each node's cell (`x_i -+ step/2`, clipped to the grid) inside `[a, b]`.
+fn overlaps(g: &Grid1, a: f64, b: f64) -> Vec<f64> {
+    let d = g.step();
+    (0..g.nodes())
+        .map(|i| {
+            let c = g.x(i);
+            let l = (c - 0.5 * d).max(g.lo()).max(a);
+            let r = (c + 0.5 * d).min(g.hi()).min(b);
+            (r - l).max(0.0)
+        })
+        .collect()
+}
+
+fn moments_of(xs: &[f64], ys: &[f64], ws: Option<&[f64]>, c: [f64; 2], s: [f64; 2]) -> Moments2 {
+    const CH: usize = 1 << 16;
+    let parts: Vec<Moments2> = xs
+        .par_chunks(CH)
+        .zip(ys.par_chunks(CH))
+        .enumerate()
+        .map(|(k, (a, b))| {
+            let mut m = Moments2::new(c, s);
+            match ws {
+                Some(ws) => a
+                    .iter()
+                    .zip(b)
+                    .zip(&ws[k * CH..])
+                    .for_each(|((&x, &y), &w)| m.add_q(x, y, quantize_weight(w))),
+                None => a
+                    .iter()
+                    .zip(b)
+                    .for_each(|(&x, &y)| m.add_q(x, y, quantize_weight(1.0))),
+            }
+            m
+        })
+        .collect();
+    let mut m = Moments2::new(c, s);
+    for p in &parts {
+        let _ = m.merge(p);
+    }
+    m
+}
+
+/// A 2-D estimate of a sample in memory: moments, `H`, the grid (data range plus `cut`
+/// kernel standard deviations per axis, or `spec.range`, clipped to the bounds), binning on an
+/// internal grid 2 to 4 times finer, convolution.
+pub fn kde2(
+    xs: &[f64],
+    ys: &[f64],
+    ws: Option<&[f64]>,
+    opts: &Kde2Options,
+    spec: &GridSpec2,
+) -> Result<Kde2, StatsError> {
+    if xs.len() != ys.len() {
+        return Err(StatsError::LengthMismatch {
+            left: xs.len(),
+            right: ys.len(),
+        });
+    }
+    validate_samples(xs)?;
+    validate_samples(ys)?;
+    if let Some(ws) = ws {
+        if ws.len() != xs.len() {
+            return Err(StatsError::LengthMismatch {
+                left: xs.len(),
+                right: ws.len(),
+            });
+        }
+        validate_weights(ws)?;
+    }
+    if opts.rule == BandwidthRule::Isj {
+        return Err(StatsError::IsjIn2d);
+    }
+    if xs.len() < 2 {
+        return Err(StatsError::TooFewSamples {
+            n: xs.len() as u64,
+            needed: 2,
+        });
+    }
+    let ranges = [min_max(xs), min_max(ys)];
+    for (axis, (lo, hi)) in ranges.iter().enumerate() {
+        if lo == hi {
+            return Err(StatsError::ZeroVariance {
+                axis,
+                variance: 0.0,
+            });
+        }
+        let b = opts.bounds[axis];
+        if let Some(l) = b.lower.filter(|&l| *lo < l) {
+            return Err(StatsError::InvalidBound {
+                bound: l,
+                reason: format!("a sample ({lo}) lies below it"),
+            });
+        }
+        if let Some(u) = b.upper.filter(|&u| *hi > u) {
+            return Err(StatsError::InvalidBound {
+                bound: u,
+                reason: format!("a sample ({hi}) lies above it"),
+            });
+        }
+    }
+    let c = [
+        0.5 * (ranges[0].0 + ranges[0].1),
+        0.5 * (ranges[1].0 + ranges[1].1),
+    ];
+    let s = [
+        0.5 * (ranges[0].1 - ranges[0].0),
+        0.5 * (ranges[1].1 - ranges[1].0),
+    ];
+    let m = moments_of(xs, ys, ws, c, s);
+    if m.sum_weights() <= 0.0 {
+        return Err(StatsError::Empty);
+    }
+    let bw = bandwidth2(&m, opts.rule, opts.adjust)?;
+    let mut axes = [None, None];
+    let mut strides = [1, 1];
+    for axis in 0..2 {
+        let h = bw.cov[axis][axis].sqrt();
+        let (lo, hi) = ranges[axis];
+        let (mut a, mut b) = match spec.range {
+            Some(r) => r[axis],
+            None => (lo - spec.cut * h, hi + spec.cut * h),
+        };
+        if let Some(l) = opts.bounds[axis].lower {
+            a = a.max(l);
+        }
+        if let Some(u) = opts.bounds[axis].upper {
+            b = b.min(u);
+        }
+        let out = Grid1::new(a, b, spec.points)?;
+        // Spacing at most h / 3 where the output allows it; 2 to 4 times finer than the output.
+        let k = ((3.0 * out.step() / h).ceil() as usize).clamp(2, 4);
+        strides[axis] = k;
+        axes[axis] = Some((out, out.refine(k)));
+    }
+    let (ox, fx) = axes[0].expect("set above");
+    let (oy, fy) = axes[1].expect("set above");
+    let mut acc = Accumulator2::new(Grid2::new(fx, fy));
+    acc.par_extend(xs, ys, ws)?;
+    let bounds = [
+        Bounds {
+            lower: opts.bounds[0].lower.filter(|&l| l == ox.lo()),
+            upper: opts.bounds[0].upper.filter(|&u| u == ox.hi()),
+        },
+        Bounds {
+            lower: opts.bounds[1].lower.filter(|&l| l == oy.lo()),
+            upper: opts.bounds[1].upper.filter(|&u| u == oy.hi()),
+        },
+    ];
+    let mut kde = Kde2::with_bandwidth(&acc, bw, bounds)?;
+    kde.out = Grid2::new(ox, oy);
+    kde.stride = strides;
+    Ok(kde)
+}
