@@ -38,26 +38,31 @@ impl Accumulator1 {
         }
     }
 
-    #[inline]
-    fn add_q(&mut self, x: f64, q: u64) {
-        self.moments.add_q(x, q);
-        let t = (x - self.grid.lo()) / self.grid.step();
-        let last = self.grid.nodes() - 1;
-        if t < 0.0 {
-            self.below = self.below.wrapping_add(q as u128);
-            self.outside_n += 1;
-        } else if t > last as f64 {
-            self.above = self.above.wrapping_add(q as u128);
-            self.outside_n += 1;
-        } else {
-            let i = (t as usize).min(last - 1);
-            let f = t - i as f64;
-            // Splitting the integer weight (not the float) keeps the total mass exact.
-            let hi = (q as f64 * f) as u64;
-            let hi = hi.min(q);
-            self.counts[i] = self.counts[i].wrapping_add(q - hi);
-            self.counts[i + 1] = self.counts[i + 1].wrapping_add(hi);
+    /// Bin a slice (samples and weights already validated); moments too unless the caller
+    /// supplies them.
+    fn bin_slice(&mut self, xs: &[f64], ws: Option<&[f64]>, moments: bool) {
+        if moments {
+            self.moments.add_slice(xs, ws);
         }
+        let b = Bin1::new(&self.grid);
+        let mut out = Outside::default();
+        let c = &mut self.counts[..];
+        match ws {
+            None => {
+                let q = quantize_weight(1.0);
+                for &x in xs {
+                    b.put(c, &mut out, x, q);
+                }
+            }
+            Some(ws) => {
+                for (&x, &w) in xs.iter().zip(ws) {
+                    b.put(c, &mut out, x, quantize_weight(w));
+                }
+            }
+        }
+        self.below = self.below.wrapping_add(out.below);
+        self.above = self.above.wrapping_add(out.above);
+        self.outside_n += out.n;
     }
 
     /// Add one unit-weight sample; non-finite samples are rejected.
@@ -69,17 +74,14 @@ impl Accumulator1 {
     pub fn add_weighted(&mut self, x: f64, w: f64) -> Result<(), StatsError> {
         validate_samples(&[x])?;
         validate_weights(&[w])?;
-        self.add_q(x, quantize_weight(w));
+        self.bin_slice(&[x], Some(&[w]), true);
         Ok(())
     }
 
     /// Add unit-weight samples (sequentially). Nothing is added if any sample is not finite.
     pub fn extend(&mut self, xs: &[f64]) -> Result<(), StatsError> {
         validate_samples(xs)?;
-        let q = quantize_weight(1.0);
-        for &x in xs {
-            self.add_q(x, q);
-        }
+        self.bin_slice(xs, None, true);
         Ok(())
     }
 
@@ -88,9 +90,7 @@ impl Accumulator1 {
         check_len(xs.len(), ws.len())?;
         validate_samples(xs)?;
         validate_weights(ws)?;
-        for (&x, &w) in xs.iter().zip(ws) {
-            self.add_q(x, quantize_weight(w));
-        }
+        self.bin_slice(xs, Some(ws), true);
         Ok(())
     }
 
@@ -102,6 +102,10 @@ impl Accumulator1 {
             validate_weights(ws)?;
         }
         validate_samples(xs)?;
+        self.par_bin(xs, ws, true)
+    }
+
+    fn par_bin(&mut self, xs: &[f64], ws: Option<&[f64]>, moments: bool) -> Result<(), StatsError> {
         let chunk = chunk_len(xs.len());
         let grid = self.grid;
         let parts: Vec<Accumulator1> = xs
@@ -109,25 +113,26 @@ impl Accumulator1 {
             .enumerate()
             .map(|(k, c)| {
                 let mut a = Accumulator1::new(grid);
-                match ws {
-                    Some(ws) => {
-                        for (&x, &w) in c.iter().zip(&ws[k * chunk..]) {
-                            a.add_q(x, quantize_weight(w));
-                        }
-                    }
-                    None => {
-                        let q = quantize_weight(1.0);
-                        for &x in c {
-                            a.add_q(x, q);
-                        }
-                    }
-                }
+                a.bin_slice(c, ws.map(|w| &w[k * chunk..k * chunk + c.len()]), moments);
                 a
             })
             .collect();
         for p in &parts {
             self.merge(p)?;
         }
+        Ok(())
+    }
+
+    /// Bin validated samples in parallel and take `moments` as theirs (computed by the
+    /// caller's earlier pass, which fixed the grid): the data path of [`crate::stats::kde1`].
+    pub(crate) fn par_bin_with_moments(
+        &mut self,
+        xs: &[f64],
+        ws: Option<&[f64]>,
+        moments: Moments1,
+    ) -> Result<(), StatsError> {
+        self.par_bin(xs, ws, false)?;
+        self.moments = moments;
         Ok(())
     }
 
@@ -298,34 +303,49 @@ impl Accumulator2 {
         }
     }
 
-    #[inline]
-    fn add_q(&mut self, x: f64, y: f64, q: u64) {
-        self.moments.add_q(x, y, q);
-        let tx = (x - self.grid.x.lo()) / self.grid.x.step();
-        let ty = (y - self.grid.y.lo()) / self.grid.y.step();
-        let lx = self.grid.x.nodes() - 1;
-        let ly = self.grid.y.nodes() - 1;
-        // `!(a && b)` also catches NaN, which cannot arrive here but costs nothing.
-        if !(tx >= 0.0 && ty >= 0.0 && tx <= lx as f64 && ty <= ly as f64) {
-            self.outside = self.outside.wrapping_add(q as u128);
-            self.outside_n += 1;
-            return;
+    fn bin_slice(&mut self, xs: &[f64], ys: &[f64], ws: Option<&[f64]>, moments: bool) {
+        if moments {
+            self.moments.add_slice(xs, ys, ws);
         }
-        let i = (tx as usize).min(lx - 1);
-        let j = (ty as usize).min(ly - 1);
-        let fx = tx - i as f64;
-        let fy = ty - j as f64;
-        let q1 = ((q as f64 * fx) as u64).min(q);
-        let q0 = q - q1;
-        let q01 = ((q0 as f64 * fy) as u64).min(q0);
-        let q11 = ((q1 as f64 * fy) as u64).min(q1);
-        let ny = ly + 1;
-        let k = i * ny + j;
-        let c = &mut self.counts;
-        c[k] = c[k].wrapping_add(q0 - q01);
-        c[k + 1] = c[k + 1].wrapping_add(q01);
-        c[k + ny] = c[k + ny].wrapping_add(q1 - q11);
-        c[k + ny + 1] = c[k + ny + 1].wrapping_add(q11);
+        let bx = Bin1::new(&self.grid.x);
+        let by = Bin1::new(&self.grid.y);
+        let ny = self.grid.y.nodes();
+        let c = &mut self.counts[..];
+        let (mut out_w, mut out_n) = (0u128, 0u64);
+        let mut put = |x: f64, y: f64, q: u64| {
+            let (Some((i, fx)), Some((j, fy))) = (bx.locate(x), by.locate(y)) else {
+                out_w = out_w.wrapping_add(q as u128);
+                out_n += 1;
+                return;
+            };
+            // Split the integer weight, so the four parts sum exactly to it.
+            // Through i64: one instruction each way. A weight above 2^31 would wrap, but the
+            // `min` still keeps each part within the whole, so mass stays exact.
+            let q1 = (((q as i64 as f64) * fx) as i64 as u64).min(q);
+            let q0 = q - q1;
+            let q01 = (((q0 as i64 as f64) * fy) as i64 as u64).min(q0);
+            let q11 = (((q1 as i64 as f64) * fy) as i64 as u64).min(q1);
+            let k = i * ny + j;
+            c[k] = c[k].wrapping_add(q0 - q01);
+            c[k + 1] = c[k + 1].wrapping_add(q01);
+            c[k + ny] = c[k + ny].wrapping_add(q1 - q11);
+            c[k + ny + 1] = c[k + ny + 1].wrapping_add(q11);
+        };
+        match ws {
+            None => {
+                let q = quantize_weight(1.0);
+                for (&x, &y) in xs.iter().zip(ys) {
+                    put(x, y, q);
+                }
+            }
+            Some(ws) => {
+                for ((&x, &y), &w) in xs.iter().zip(ys).zip(ws) {
+                    put(x, y, quantize_weight(w));
+                }
+            }
+        }
+        self.outside = self.outside.wrapping_add(out_w);
+        self.outside_n += out_n;
     }
 
     /// Add one unit-weight sample.
@@ -337,31 +357,15 @@ impl Accumulator2 {
     pub fn add_weighted(&mut self, x: f64, y: f64, w: f64) -> Result<(), StatsError> {
         validate_samples(&[x, y])?;
         validate_weights(&[w])?;
-        self.add_q(x, y, quantize_weight(w));
+        self.bin_slice(&[x], &[y], Some(&[w]), true);
         Ok(())
     }
 
     /// Add samples (`xs[i]`, `ys[i]`), optionally weighted, sequentially.
     pub fn extend(&mut self, xs: &[f64], ys: &[f64], ws: Option<&[f64]>) -> Result<(), StatsError> {
         validate2(xs, ys, ws)?;
-        self.extend_unchecked(xs, ys, ws, 0);
+        self.bin_slice(xs, ys, ws, true);
         Ok(())
-    }
-
-    fn extend_unchecked(&mut self, xs: &[f64], ys: &[f64], ws: Option<&[f64]>, off: usize) {
-        match ws {
-            Some(ws) => {
-                for ((&x, &y), &w) in xs.iter().zip(ys).zip(&ws[off..]) {
-                    self.add_q(x, y, quantize_weight(w));
-                }
-            }
-            None => {
-                let q = quantize_weight(1.0);
-                for (&x, &y) in xs.iter().zip(ys) {
-                    self.add_q(x, y, q);
-                }
-            }
-        }
     }
 
     /// Add samples on all rayon threads; bit-identical to [`Accumulator2::extend`].
@@ -372,6 +376,16 @@ impl Accumulator2 {
         ws: Option<&[f64]>,
     ) -> Result<(), StatsError> {
         validate2(xs, ys, ws)?;
+        self.par_bin(xs, ys, ws, true)
+    }
+
+    fn par_bin(
+        &mut self,
+        xs: &[f64],
+        ys: &[f64],
+        ws: Option<&[f64]>,
+        moments: bool,
+    ) -> Result<(), StatsError> {
         let chunk = chunk_len(xs.len());
         let grid = self.grid;
         let parts: Vec<Accumulator2> = xs
@@ -380,13 +394,31 @@ impl Accumulator2 {
             .enumerate()
             .map(|(k, (cx, cy))| {
                 let mut a = Accumulator2::new(grid);
-                a.extend_unchecked(cx, cy, ws, k * chunk);
+                a.bin_slice(
+                    cx,
+                    cy,
+                    ws.map(|w| &w[k * chunk..k * chunk + cx.len()]),
+                    moments,
+                );
                 a
             })
             .collect();
         for p in &parts {
             self.merge(p)?;
         }
+        Ok(())
+    }
+
+    /// As [`Accumulator1`]'s: bin validated samples, take the caller's moments.
+    pub(crate) fn par_bin_with_moments(
+        &mut self,
+        xs: &[f64],
+        ys: &[f64],
+        ws: Option<&[f64]>,
+        moments: Moments2,
+    ) -> Result<(), StatsError> {
+        self.par_bin(xs, ys, ws, false)?;
+        self.moments = moments;
         Ok(())
     }
 
@@ -446,6 +478,66 @@ impl Accumulator2 {
     pub fn masses(&self) -> Vec<f64> {
         let t = self.moments.sum_weights() * WEIGHT_ONE;
         self.counts.iter().map(|&c| c as f64 / t).collect()
+    }
+}
+
+/// Where a sample falls on one axis: constants hoisted out of the loop (a multiply, not a
+/// divide, per sample; every shard computes the same constants from the same grid).
+struct Bin1 {
+    lo: f64,
+    hi: f64,
+    inv: f64,
+    last: usize,
+}
+
+#[derive(Default)]
+struct Outside {
+    below: u128,
+    above: u128,
+    n: u64,
+}
+
+impl Bin1 {
+    fn new(g: &Grid1) -> Self {
+        let last = g.nodes() - 1;
+        Bin1 {
+            lo: g.lo(),
+            hi: g.hi(),
+            inv: last as f64 / (g.hi() - g.lo()),
+            last,
+        }
+    }
+
+    /// Left node and fraction towards the right one, or `None` off the grid. Conversions go
+    /// through i64, one instruction each way on x86-64 (u64 needs a multi-step sequence).
+    #[inline(always)]
+    fn locate(&self, x: f64) -> Option<(usize, f64)> {
+        if !(x >= self.lo && x <= self.hi) {
+            return None;
+        }
+        let t = (x - self.lo) * self.inv;
+        let i = (t as i64).min(self.last as i64 - 1);
+        Some((i as usize, t - i as f64))
+    }
+
+    #[inline(always)]
+    fn put(&self, c: &mut [u64], out: &mut Outside, x: f64, q: u64) {
+        match self.locate(x) {
+            Some((i, f)) => {
+                // Splitting the integer weight (not the float) keeps the total mass exact.
+                let hi = (((q as i64 as f64) * f) as i64 as u64).min(q);
+                c[i] = c[i].wrapping_add(q - hi);
+                c[i + 1] = c[i + 1].wrapping_add(hi);
+            }
+            None if x < self.lo => {
+                out.below = out.below.wrapping_add(q as u128);
+                out.n += 1;
+            }
+            None => {
+                out.above = out.above.wrapping_add(q as u128);
+                out.n += 1;
+            }
+        }
     }
 }
 

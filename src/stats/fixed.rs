@@ -109,16 +109,47 @@ impl Moments1 {
         }
     }
 
-    /// Add one sample with its fixed-point weight (from [`quantize_weight`]).
-    #[inline]
-    pub fn add_q(&mut self, x: f64, q: u64) {
-        let u = (x - self.center.get()) / self.scale.get();
-        let w = q as f64 / WEIGHT_ONE;
-        self.n += 1;
-        self.sw = self.sw.wrapping_add(q as u128);
-        self.sw2 = self.sw2.wrapping_add((q as u128).wrapping_mul(q as u128));
-        self.su = self.su.wrapping_add(fx(w * u));
-        self.suu = self.suu.wrapping_add(fx(w * u * u));
+    /// Add one sample of weight `w` (assumed finite and >= 0; see the accumulators for checks).
+    pub fn add(&mut self, x: f64, w: f64) {
+        self.add_slice(&[x], Some(&[w]));
+    }
+
+    /// Add samples, optionally weighted (weights assumed valid). Each term is quantised on
+    /// its own, so the sums do not depend on how samples are split into slices.
+    pub fn add_slice(&mut self, xs: &[f64], ws: Option<&[f64]>) {
+        let c = self.center.get();
+        let inv = 1.0 / self.scale.get();
+        let (mut su, mut suu) = (0i128, 0i128);
+        match ws {
+            None => {
+                for &x in xs {
+                    let u = (x - c) * inv;
+                    su = su.wrapping_add(fx(u));
+                    suu = suu.wrapping_add(fx(u * u));
+                }
+                let q = quantize_weight(1.0) as u128;
+                let n = xs.len() as u128;
+                self.sw = self.sw.wrapping_add(q * n);
+                self.sw2 = self.sw2.wrapping_add(q * q * n);
+            }
+            Some(ws) => {
+                let (mut sw, mut sw2) = (0u128, 0u128);
+                for (&x, &w) in xs.iter().zip(ws) {
+                    let q = quantize_weight(w);
+                    let w = q as f64 / WEIGHT_ONE;
+                    let u = (x - c) * inv;
+                    sw = sw.wrapping_add(q as u128);
+                    sw2 = sw2.wrapping_add((q as u128).wrapping_mul(q as u128));
+                    su = su.wrapping_add(fx(w * u));
+                    suu = suu.wrapping_add(fx(w * u * u));
+                }
+                self.sw = self.sw.wrapping_add(sw);
+                self.sw2 = self.sw2.wrapping_add(sw2);
+            }
+        }
+        self.n += xs.len() as u64;
+        self.su = self.su.wrapping_add(su);
+        self.suu = self.suu.wrapping_add(suu);
     }
 
     /// Merge `other` (same reference) into `self`; exact, so order never matters.
@@ -215,22 +246,59 @@ impl Moments2 {
         }
     }
 
-    /// Add one sample with its fixed-point weight.
-    #[inline]
-    pub fn add_q(&mut self, x: f64, y: f64, q: u64) {
-        let u = (x - self.center[0].get()) / self.scale[0].get();
-        let v = (y - self.center[1].get()) / self.scale[1].get();
-        let w = q as f64 / WEIGHT_ONE;
-        self.n += 1;
-        self.sw = self.sw.wrapping_add(q as u128);
-        self.sw2 = self.sw2.wrapping_add((q as u128).wrapping_mul(q as u128));
-        let wu = w * u;
-        let wv = w * v;
-        self.su = self.su.wrapping_add(fx(wu));
-        self.sv = self.sv.wrapping_add(fx(wv));
-        self.suu = self.suu.wrapping_add(fx(wu * u));
-        self.svv = self.svv.wrapping_add(fx(wv * v));
-        self.suv = self.suv.wrapping_add(fx(wu * v));
+    /// Add one sample of weight `w` (assumed finite and >= 0).
+    pub fn add(&mut self, x: f64, y: f64, w: f64) {
+        self.add_slice(&[x], &[y], Some(&[w]));
+    }
+
+    /// Add pairs `(xs[i], ys[i])`, optionally weighted (weights assumed valid); each term is
+    /// quantised on its own.
+    pub fn add_slice(&mut self, xs: &[f64], ys: &[f64], ws: Option<&[f64]>) {
+        let (cx, cy) = (self.center[0].get(), self.center[1].get());
+        let (ix, iy) = (1.0 / self.scale[0].get(), 1.0 / self.scale[1].get());
+        let (mut su, mut sv, mut suu, mut svv, mut suv) = (0i128, 0i128, 0i128, 0i128, 0i128);
+        let n = xs.len().min(ys.len());
+        match ws {
+            None => {
+                for (&x, &y) in xs.iter().zip(ys) {
+                    let u = (x - cx) * ix;
+                    let v = (y - cy) * iy;
+                    su = su.wrapping_add(fx(u));
+                    sv = sv.wrapping_add(fx(v));
+                    suu = suu.wrapping_add(fx(u * u));
+                    svv = svv.wrapping_add(fx(v * v));
+                    suv = suv.wrapping_add(fx(u * v));
+                }
+                let q = quantize_weight(1.0) as u128;
+                self.sw = self.sw.wrapping_add(q * n as u128);
+                self.sw2 = self.sw2.wrapping_add(q * q * n as u128);
+            }
+            Some(ws) => {
+                let (mut sw, mut sw2) = (0u128, 0u128);
+                for ((&x, &y), &w) in xs.iter().zip(ys).zip(ws) {
+                    let q = quantize_weight(w);
+                    let w = q as f64 / WEIGHT_ONE;
+                    let u = (x - cx) * ix;
+                    let v = (y - cy) * iy;
+                    sw = sw.wrapping_add(q as u128);
+                    sw2 = sw2.wrapping_add((q as u128).wrapping_mul(q as u128));
+                    let (wu, wv) = (w * u, w * v);
+                    su = su.wrapping_add(fx(wu));
+                    sv = sv.wrapping_add(fx(wv));
+                    suu = suu.wrapping_add(fx(wu * u));
+                    svv = svv.wrapping_add(fx(wv * v));
+                    suv = suv.wrapping_add(fx(wu * v));
+                }
+                self.sw = self.sw.wrapping_add(sw);
+                self.sw2 = self.sw2.wrapping_add(sw2);
+            }
+        }
+        self.n += n as u64;
+        self.su = self.su.wrapping_add(su);
+        self.sv = self.sv.wrapping_add(sv);
+        self.suu = self.suu.wrapping_add(suu);
+        self.svv = self.svv.wrapping_add(svv);
+        self.suv = self.suv.wrapping_add(suv);
     }
 
     /// Merge `other` (same reference) into `self`; exact.
@@ -311,7 +379,7 @@ mod tests {
             .collect();
         let mut m = Moments1::new(2.0, 5.0);
         for &x in &xs {
-            m.add_q(x, quantize_weight(1.0));
+            m.add(x, 1.0);
         }
         let n = xs.len() as f64;
         let mean = xs.iter().sum::<f64>() / n;
@@ -324,8 +392,8 @@ mod tests {
     #[test]
     fn moments_survive_json() {
         let mut m = Moments2::new([0.5, -1.0], [3.0, 2.0]);
-        m.add_q(1.0, 2.0, quantize_weight(0.25));
-        m.add_q(-1e9, 2.0, quantize_weight(3.0));
+        m.add(1.0, 2.0, 0.25);
+        m.add(-1e9, 2.0, 3.0);
         let s = serde_json::to_string(&m).unwrap();
         let back: Moments2 = serde_json::from_str(&s).unwrap();
         assert_eq!(back, m);

@@ -9,7 +9,7 @@
 use super::accum::Accumulator1;
 use super::bandwidth::{bandwidth1, isj, Bandwidth1, BandwidthRule};
 use super::fft::convolve1;
-use super::fixed::{quantize_weight, validate_samples, validate_weights, Moments1, WEIGHT_ONE};
+use super::fixed::{validate_samples, validate_weights, Moments1, WEIGHT_ONE};
 use super::grid::Grid1;
 use super::StatsError;
 use rayon::prelude::*;
@@ -294,13 +294,7 @@ fn moments_of(xs: &[f64], ws: Option<&[f64]>, center: f64, scale: f64) -> Moment
         .enumerate()
         .map(|(k, c)| {
             let mut m = Moments1::new(center, scale);
-            match ws {
-                Some(ws) => c
-                    .iter()
-                    .zip(&ws[k * CH..])
-                    .for_each(|(&x, &w)| m.add_q(x, quantize_weight(w))),
-                None => c.iter().for_each(|&x| m.add_q(x, quantize_weight(1.0))),
-            }
+            m.add_slice(c, ws.map(|w| &w[k * CH..k * CH + c.len()]));
             m
         })
         .collect();
@@ -356,6 +350,7 @@ pub fn kde1(
             reason: format!("a sample ({hi}) lies above it"),
         });
     }
+    let mut moments = None;
     let bw = match opts.rule {
         BandwidthRule::Isj => {
             let r = hi - lo;
@@ -369,7 +364,9 @@ pub fn kde1(
             if m.sum_weights() <= 0.0 {
                 return Err(StatsError::Empty);
             }
-            bandwidth1(&m, r, opts.adjust)?
+            let bw = bandwidth1(&m, r, opts.adjust)?;
+            moments = Some(m);
+            bw
         }
     };
     let h = bw.h;
@@ -385,7 +382,10 @@ pub fn kde1(
     let k = k.min(((MAX_FINE_NODES - 1) / (spec.points - 1)).max(1));
     let fine = out.refine(k);
     let mut acc = Accumulator1::new(fine);
-    acc.par_extend(xs, ws)?;
+    match moments {
+        Some(m) => acc.par_bin_with_moments(xs, ws, m)?,
+        None => acc.par_extend(xs, ws)?,
+    }
     let bounds = Bounds {
         lower: opts.bounds.lower.filter(|&l| l == a),
         upper: opts.bounds.upper.filter(|&u| u == b),

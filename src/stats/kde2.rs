@@ -9,7 +9,7 @@
 use super::accum::Accumulator2;
 use super::bandwidth::{bandwidth2, Bandwidth2, BandwidthRule};
 use super::fft::convolve2;
-use super::fixed::{quantize_weight, validate_samples, validate_weights, Moments2, WEIGHT_ONE};
+use super::fixed::{validate_samples, validate_weights, Moments2, WEIGHT_ONE};
 use super::grid::{Grid1, Grid2};
 use super::kde1::{cubic_at, min_max, Bounds};
 use super::StatsError;
@@ -379,17 +379,7 @@ fn moments_of(xs: &[f64], ys: &[f64], ws: Option<&[f64]>, c: [f64; 2], s: [f64; 
         .enumerate()
         .map(|(k, (a, b))| {
             let mut m = Moments2::new(c, s);
-            match ws {
-                Some(ws) => a
-                    .iter()
-                    .zip(b)
-                    .zip(&ws[k * CH..])
-                    .for_each(|((&x, &y), &w)| m.add_q(x, y, quantize_weight(w))),
-                None => a
-                    .iter()
-                    .zip(b)
-                    .for_each(|(&x, &y)| m.add_q(x, y, quantize_weight(1.0))),
-            }
+            m.add_slice(a, b, ws.map(|w| &w[k * CH..k * CH + a.len()]));
             m
         })
         .collect();
@@ -495,7 +485,7 @@ pub fn kde2(
     let (ox, fx) = axes[0].expect("set above");
     let (oy, fy) = axes[1].expect("set above");
     let mut acc = Accumulator2::new(Grid2::new(fx, fy));
-    acc.par_extend(xs, ys, ws)?;
+    acc.par_bin_with_moments(xs, ys, ws, m)?;
     let bounds = [
         Bounds {
             lower: opts.bounds[0].lower.filter(|&l| l == ox.lo()),
