@@ -1,0 +1,176 @@
+//! `mmi kde` end to end: CSV in 1-D, `.npy` in 2-D, and bad input mapped to exit code 2 with a
+//! message naming the file, column or row.
+use mmi_workbench::stats::npy::encode_npy;
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn mmi(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mmi"))
+        .args(args)
+        .output()
+        .expect("run mmi")
+}
+
+/// Deterministic, roughly normal samples without an RNG dependency: sums of 12 uniforms.
+fn samples(n: usize, seed: u64) -> Vec<f64> {
+    let mut s = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    let mut u = move || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    };
+    (0..n)
+        .map(|_| (0..12).map(|_| u()).sum::<f64>() - 6.0)
+        .collect()
+}
+
+fn read_rows(p: &Path) -> (String, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(p).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap().to_string();
+    let rows = lines
+        .map(|l| l.split(',').map(|c| c.parse::<f64>().unwrap()).collect())
+        .collect();
+    (header, rows)
+}
+
+#[test]
+fn csv_1d() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("e.csv");
+    let xs = samples(2000, 1);
+    let mut csv = String::from("t,e\n");
+    for (i, x) in xs.iter().enumerate() {
+        csv.push_str(&format!("{i},{x}\n"));
+    }
+    std::fs::write(&input, csv).unwrap();
+    let out = dir.path().join("kde.csv");
+    let o = mmi(&[
+        "kde",
+        "--input",
+        input.to_str().unwrap(),
+        "--columns",
+        "e",
+        "--grid",
+        "200",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(j["n"], 2000);
+    let n = 2000f64;
+    let mean = xs.iter().sum::<f64>() / n;
+    let sd = (xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+    let f = j["factor"].as_f64().unwrap();
+    assert!((f / n.powf(-0.2) - 1.0).abs() < 1e-12);
+    assert!((j["h"].as_f64().unwrap() / (f * sd) - 1.0).abs() < 1e-12);
+    let (header, rows) = read_rows(&out);
+    assert_eq!(header, "x,density");
+    assert_eq!(rows.len(), 200);
+    let dx = rows[1][0] - rows[0][0];
+    let mass: f64 = rows.iter().map(|r| r[1]).sum::<f64>() * dx;
+    assert!((mass - 1.0).abs() < 1e-6, "{mass}");
+}
+
+#[test]
+fn npy_2d() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("ee.npy");
+    let a = samples(3000, 2);
+    let b = samples(3000, 3);
+    let mut v = Vec::new();
+    for (x, y) in a.iter().zip(&b) {
+        v.push(*x);
+        v.push(0.5 * x + y);
+    }
+    std::fs::write(&input, encode_npy(&v, 3000, Some(2))).unwrap();
+    let out = dir.path().join("kde2.csv");
+    let o = mmi(&[
+        "kde",
+        "--input",
+        input.to_str().unwrap(),
+        "--grid",
+        "40",
+        "--bandwidth",
+        "silverman",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(j["n"], 3000);
+    let h = &j["H"];
+    assert_eq!(h[0][1], h[1][0]);
+    assert!(
+        h[0][1].as_f64().unwrap() > 0.0,
+        "correlated data give a tilted kernel: {h}"
+    );
+    let (header, rows) = read_rows(&out);
+    assert_eq!(header, "x,y,density");
+    assert_eq!(rows.len(), 1600);
+    let dx = rows[40][0] - rows[0][0];
+    let dy = rows[1][1] - rows[0][1];
+    let mass: f64 = rows.iter().map(|r| r[2]).sum::<f64>() * dx * dy;
+    assert!((mass - 1.0).abs() < 1e-3, "{mass}");
+}
+
+#[test]
+fn bad_input_exits_2_with_a_clear_message() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = dir.path().join("g.csv");
+    std::fs::write(&good, "a,b\n1,2\n2,3\n4,1\n").unwrap();
+    let text = dir.path().join("t.csv");
+    std::fs::write(&text, "a\n1\n2\nabc\n4\n").unwrap();
+    let one = dir.path().join("one.csv");
+    std::fs::write(&one, "a\n1\n").unwrap();
+    let flat = dir.path().join("flat.csv");
+    std::fs::write(&flat, "a\n3\n3\n3\n").unwrap();
+    let out = dir.path().join("o.csv");
+    let o = out.to_str().unwrap();
+    let p = |x: &Path| x.to_str().unwrap().to_string();
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (vec![p(&dir.path().join("missing.csv"))], "no such file"),
+        (
+            vec![p(&good), "--columns".into(), "c".into()],
+            "no column `c`",
+        ),
+        (vec![p(&text)], "data row 3"),
+        (vec![p(&one)], "too few samples"),
+        (vec![p(&flat)], "zero variance"),
+        (
+            vec![p(&good), "--bandwidth".into(), "wide".into()],
+            "unknown bandwidth",
+        ),
+        (
+            vec![
+                p(&good),
+                "--columns".into(),
+                "a,b".into(),
+                "--bandwidth".into(),
+                "isj".into(),
+            ],
+            "isj",
+        ),
+    ];
+    for (args, want) in cases {
+        let mut all = vec!["kde".to_string(), "--input".into()];
+        all.extend(args);
+        all.extend(["--out".to_string(), o.to_string()]);
+        let refs: Vec<&str> = all.iter().map(|s| s.as_str()).collect();
+        let r = mmi(&refs);
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "{all:?}: {err}");
+        assert!(
+            err.to_lowercase().contains(&want.to_lowercase()),
+            "{all:?}: {err}"
+        );
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    assert!(!out.exists(), "no output on error");
+}
