@@ -22,4 +22,5 @@ pub mod io;
 pub mod plant;
 pub mod report;
 pub mod sim;
+pub mod stability;
 pub mod stats;

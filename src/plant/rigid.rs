@@ -37,6 +37,16 @@ impl RigidPlant {
         }
     }
 
+    /// The state `[x, x', y, y', F, F']` (closed-loop finite differences, Theorem 2 level B).
+    pub fn state(&self) -> [f64; 6] {
+        self.s
+    }
+
+    /// Put the plant in the state `[x, x', y, y', F, F']` (closed-loop finite differences).
+    pub fn set_state(&mut self, s: [f64; 6]) {
+        self.s = s;
+    }
+
     /// The state derivative with the command `u_sat` (already saturated) and cart force `f_ext`.
     #[inline]
     fn rhs(&self, s: &[f64; 6], u_sat: f64, f_ext: f64) -> [f64; 6] {

@@ -1,0 +1,423 @@
+//! Theorem 2 at level A, the paper's: each sliding module alone, its input applied as
+//! designed, the plant step being the controller's own two-step Adams-Bashforth (AB2) map with
+//! the true parameters `p`. The map is written in coordinates where `s(k)` is a state variable
+//! (`e' = s - L e`), so `s(k+1) = alpha(p, z) s(k) + beta(p, z)` splits uniquely: `alpha` is
+//! the closed form of `docs/theorem2.md`, `beta` everything else, with the model mismatch, the
+//! ignored disturbance, the reference-prediction remainder, the input deviation (actuator lag
+//! for the base, the saturation piece for the actuator) and the AB2 / zero-order-hold remainder
+//! of the true plant as explicit terms.
+//!
+//! The module states `z` are taken from recorded traces ([`base_states`],
+//! [`actuator_states`]); on the trace of a draw with parameters `p`, `alpha(p, z_k) s(k) +
+//! beta(p, z_k)` reproduces the recorded `s(k+1)` to rounding (tested), so the empirical
+//! residual `|s(k+1) - alpha s(k)|` is `|beta|` on that draw's own states.
+use super::robust::RobustError;
+use crate::controller::generalized::{ab2, LowPassDerivative};
+use crate::controller::mmi::MmiParams;
+use crate::plant::PhysicalParams;
+use crate::sim::Trace;
+use serde::{Deserialize, Serialize};
+
+/// A discrete sliding module's design: slope `L`, proximity `rho`, sample period `T`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Design {
+    /// Slope `L` of `s = e' + L e`, 1/s.
+    pub slope: f64,
+    /// Proximity coefficient `rho`.
+    pub proximity: f64,
+    /// Sample period `T`, s.
+    pub t: f64,
+}
+
+impl Design {
+    /// The base module's design of an MMI parameter set.
+    pub fn base(par: &MmiParams, t: f64) -> Self {
+        Self {
+            slope: par.base.slope,
+            proximity: par.base.proximity,
+            t,
+        }
+    }
+    /// The actuator module's design of an MMI parameter set.
+    pub fn actuator(par: &MmiParams, t: f64) -> Self {
+        Self {
+            slope: par.actuator.slope,
+            proximity: par.actuator.proximity,
+            t,
+        }
+    }
+}
+
+/// The base module's state at sample k in sliding coordinates (`x' = x_d' + s - L e`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct BaseState {
+    /// `s_x(k)`.
+    pub s: f64,
+    /// `e_x(k) = x - x_d`, m.
+    pub e: f64,
+    /// Cart position `x(k)`, m.
+    pub x: f64,
+    /// Tip position `y(k)`, m.
+    pub y: f64,
+    /// Tip velocity `y'(k)`, m/s.
+    pub yd: f64,
+    /// `x(k-1)`, m.
+    pub x_prev: f64,
+    /// `x'(k-1)`, m/s.
+    pub xd_prev: f64,
+    /// `y(k-1)`, m.
+    pub y_prev: f64,
+    /// `y'(k-1)`, m/s.
+    pub yd_prev: f64,
+    /// Actuator force `F(k-1)`, N.
+    pub f_prev: f64,
+    /// `x_d'(k)`, m/s.
+    pub x_d_rate: f64,
+    /// `x_d''(k)` (the controller's low-pass second derivative), m/s^2.
+    pub x_d_acc: f64,
+    /// `x_d'(k-1)`, m/s.
+    pub x_d_rate_prev: f64,
+    /// `x_d''(k-1)`, m/s^2.
+    pub x_d_acc_prev: f64,
+    /// Reference-prediction remainder: the AB2 predictions of `x_d`, `x_d'` against the
+    /// reference the controller actually produces at k+1, `(x^_d' - x_d') + L (x^_d - x_d)`.
+    pub ref_rem: f64,
+    /// Input deviation `F(k) - F_d(k)` (the actuator does not deliver `F_d` within a sample), N.
+    pub input_dev: f64,
+    /// AB2 / zero-order-hold remainder of the true plant over the sample.
+    pub hold_rem: f64,
+}
+
+/// The actuator module's state at sample k in sliding coordinates (`F' = F_f' + s - L e`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ActuatorState {
+    /// `s_F(k)`.
+    pub s: f64,
+    /// `e_F(k) = F - F_f`, N.
+    pub e: f64,
+    /// Force `F(k)`, N.
+    pub f: f64,
+    /// `F(k-1)`, N.
+    pub f_prev: f64,
+    /// `F'(k-1)`, N/s.
+    pub fd_prev: f64,
+    /// Command `u(k-1)` as issued, N.
+    pub u_prev: f64,
+    /// `F_f'(k)`, N/s.
+    pub f_f_rate: f64,
+    /// `F_f(k+1)` (exactly known to the controller: its own filter), N.
+    pub f_f_next: f64,
+    /// `F_f'(k+1)`, N/s.
+    pub f_f_rate_next: f64,
+    /// Saturation piece `u - u_raw`, N (the command applied minus the one designed).
+    pub sat_dev: f64,
+    /// AB2 / zero-order-hold remainder of the true actuator over the sample.
+    pub hold_rem: f64,
+}
+
+macro_rules! coords {
+    ($t:ty, $n:expr, [$($f:ident),*]) => {
+        impl $t {
+            /// Number of coordinates.
+            pub const N: usize = $n;
+            /// Coordinate names, in the order of [`Self::to_array`].
+            pub const NAMES: [&'static str; $n] = [$(stringify!($f)),*];
+            /// The coordinates as an array (envelope boxes).
+            pub fn to_array(&self) -> [f64; $n] {
+                [$(self.$f),*]
+            }
+            /// The state from its coordinates (inverse of [`Self::to_array`]).
+            pub fn from_array(a: &[f64]) -> Self {
+                let mut it = a.iter().copied();
+                Self { $($f: it.next().unwrap_or(0.0)),* }
+            }
+        }
+    };
+}
+coords!(
+    BaseState,
+    17,
+    [
+        s,
+        e,
+        x,
+        y,
+        yd,
+        x_prev,
+        xd_prev,
+        y_prev,
+        yd_prev,
+        f_prev,
+        x_d_rate,
+        x_d_acc,
+        x_d_rate_prev,
+        x_d_acc_prev,
+        ref_rem,
+        input_dev,
+        hold_rem
+    ]
+);
+coords!(
+    ActuatorState,
+    11,
+    [
+        s,
+        e,
+        f,
+        f_prev,
+        fd_prev,
+        u_prev,
+        f_f_rate,
+        f_f_next,
+        f_f_rate_next,
+        sat_dev,
+        hold_rem
+    ]
+);
+
+/// Forces on the base other than the actuator's: beam, minus foundation, plus the disturbance
+/// when `with_disturbance` (the controller's model has none).
+#[inline]
+fn base_forces(p: &PhysicalParams, x: f64, xd: f64, y: f64, yd: f64, with_dist: bool) -> f64 {
+    let d = y - x;
+    let beam = p.k_e() * d + p.c_e() * (yd - xd) + p.k_e3 * d * d * d;
+    let dist = if with_dist { p.disturbance(xd) } else { 0.0 };
+    beam - p.foundation_force(x, xd) + dist
+}
+
+/// `d/dx'` of [`base_forces`].
+#[inline]
+fn base_forces_dxd(p: &PhysicalParams, x: f64, xd: f64, with_dist: bool) -> f64 {
+    let found = p.c1 + 2.0 * p.c2 * xd.abs() + p.c3 * (x * x - p.x_v * p.x_v);
+    let dist = if with_dist {
+        -3.0 * p.d3 * xd * xd
+    } else {
+        0.0
+    };
+    -p.c_e() - found + dist
+}
+
+/// Cart velocity of a base state with `s(k) = s`.
+#[inline]
+fn base_velocity(d: &Design, z: &BaseState, s: f64) -> f64 {
+    z.x_d_rate + s - d.slope * z.e
+}
+
+/// The base module's one-step map `s(k+1)` at level A: the controller's force `F_d` (nominal
+/// `p0`) plus the held input deviation, applied to the AB2 map of the true base `p`, plus the
+/// explicit remainders.
+pub fn base_map(p: &PhysicalParams, p0: &PhysicalParams, d: &Design, z: &BaseState, s: f64) -> f64 {
+    let (l, t) = (d.slope, d.t);
+    let (m_b0, m_b) = (p0.m_b(), p.m_b());
+    let xd = base_velocity(d, z, s);
+    let rest0 = base_forces(p0, z.x, xd, z.y, z.yd, false) / m_b0;
+    let ax_prev0 =
+        (base_forces(p0, z.x_prev, z.xd_prev, z.y_prev, z.yd_prev, false) + z.f_prev) / m_b0;
+    // x(k+1) - x^_d(k+1), both predicted by AB2
+    let e_next = z.e + t * (1.5 * (xd - z.x_d_rate) - 0.5 * (z.xd_prev - z.x_d_rate_prev));
+    let x_d_rate_next = ab2(z.x_d_rate, z.x_d_acc, z.x_d_acc_prev, t);
+    let a = xd + t * (1.5 * rest0 - 0.5 * ax_prev0) - x_d_rate_next + l * e_next;
+    let f_d = (d.proximity * s - a) / (1.5 * t / m_b0);
+    let acc = (f_d + z.input_dev + base_forces(p, z.x, xd, z.y, z.yd, true)) / m_b;
+    let acc_prev =
+        (z.f_prev + base_forces(p, z.x_prev, z.xd_prev, z.y_prev, z.yd_prev, true)) / m_b;
+    let xd_next = ab2(xd, acc, acc_prev, t);
+    xd_next - x_d_rate_next + l * e_next + z.ref_rem + z.hold_rem
+}
+
+/// Closed form of the base's `alpha = d s(k+1) / d s(k)` at level A (docs/theorem2.md, (A3)):
+/// `1 - (1 - rho) mu + 1.5 L T (1 - mu) + 1.5 T (g_p' - g_0') / m_b`, `mu = m_b0 / m_b`, `g'`
+/// the velocity derivative of the non-actuator base forces (true with the disturbance, nominal
+/// without).
+pub fn base_alpha(p: &PhysicalParams, p0: &PhysicalParams, d: &Design, z: &BaseState) -> f64 {
+    let (l, t) = (d.slope, d.t);
+    let m_b = p.m_b();
+    let mu = p0.m_b() / m_b;
+    let xd = base_velocity(d, z, z.s);
+    let dg = base_forces_dxd(p, z.x, xd, true) - base_forces_dxd(p0, z.x, xd, false);
+    1.0 - (1.0 - d.proximity) * mu + 1.5 * l * t * (1.0 - mu) + 1.5 * t * dg / m_b
+}
+
+/// The SPEC's base form for an ideal actuator and a forward-Euler step, velocity-independent
+/// forces and the slope term dropped: `1 - (1 - rho) m_b0 / m_b`.
+pub fn base_alpha_euler(p: &PhysicalParams, p0: &PhysicalParams, rho: f64) -> f64 {
+    1.0 - (1.0 - rho) * p0.m_b() / p.m_b()
+}
+
+/// `beta = s(k+1) - alpha s(k)` of the base at level A.
+pub fn base_beta(p: &PhysicalParams, p0: &PhysicalParams, d: &Design, z: &BaseState) -> f64 {
+    base_map(p, p0, d, z, z.s) - base_alpha(p, p0, d, z) * z.s
+}
+
+/// The actuator module's one-step map `s(k+1)` at level A: the controller's `u_raw` (nominal
+/// `wa0`, `za0`) plus the held saturation piece, applied to the AB2 map of the true actuator.
+pub fn actuator_map(
+    p: &PhysicalParams,
+    p0: &PhysicalParams,
+    d: &Design,
+    z: &ActuatorState,
+    s: f64,
+) -> f64 {
+    let (l, t) = (d.slope, d.t);
+    let (wa0, za0, wa, za) = (p0.act_omega, p0.act_zeta, p.act_omega, p.act_zeta);
+    let fd = z.f_f_rate + s - l * z.e;
+    let f_next = ab2(z.f, fd, z.fd_prev, t);
+    let fdd_free0 = -wa0 * wa0 * z.f - 2.0 * za0 * wa0 * fd;
+    let fdd_prev0 = -wa0 * wa0 * z.f_prev - 2.0 * za0 * wa0 * z.fd_prev + wa0 * wa0 * z.u_prev;
+    let a_f =
+        fd + t * (1.5 * fdd_free0 - 0.5 * fdd_prev0) - z.f_f_rate_next + l * (f_next - z.f_f_next);
+    let u_raw = (d.proximity * s - a_f) / (1.5 * t * wa0 * wa0);
+    let u = u_raw + z.sat_dev;
+    let fdd = wa * wa * (u - z.f) - 2.0 * za * wa * fd;
+    let u_prev = z.u_prev.clamp(-p.u_max, p.u_max);
+    let fdd_prev = wa * wa * (u_prev - z.f_prev) - 2.0 * za * wa * z.fd_prev;
+    let fd_next = ab2(fd, fdd, fdd_prev, t);
+    fd_next - z.f_f_rate_next + l * (f_next - z.f_f_next) + z.hold_rem
+}
+
+/// Closed form of the actuator's `alpha` at level A (docs/theorem2.md, (B3)):
+/// `1 - (1 - rho) nu + 1.5 L T (1 - nu) + 3 T (za0 wa0 nu - za wa)`, `nu = wa^2 / wa0^2`.
+pub fn actuator_alpha(p: &PhysicalParams, p0: &PhysicalParams, d: &Design) -> f64 {
+    let (l, t) = (d.slope, d.t);
+    let (wa0, za0, wa, za) = (p0.act_omega, p0.act_zeta, p.act_omega, p.act_zeta);
+    let nu = (wa / wa0).powi(2);
+    1.0 - (1.0 - d.proximity) * nu + 1.5 * l * t * (1.0 - nu) + 3.0 * t * (za0 * wa0 * nu - za * wa)
+}
+
+/// `beta = s(k+1) - alpha s(k)` of the actuator at level A.
+pub fn actuator_beta(
+    p: &PhysicalParams,
+    p0: &PhysicalParams,
+    d: &Design,
+    z: &ActuatorState,
+) -> f64 {
+    actuator_map(p, p0, d, z, z.s) - actuator_alpha(p, p0, d) * z.s
+}
+
+fn check_trace(trace: &Trace) -> Result<(), RobustError> {
+    if trace.samples.len() < 4 {
+        return Err(RobustError::TraceTooShort {
+            len: trace.samples.len(),
+            need: 4,
+        });
+    }
+    Ok(())
+}
+
+/// The base states of a trace recorded with the MMI controller `par` on a plant with the true
+/// parameters `p` (which fix the hold remainder), for samples `k` in `[2, n-2]` with
+/// `t_k >= t_from`, every `stride`-th.
+pub fn base_states(
+    trace: &Trace,
+    par: &MmiParams,
+    p: &PhysicalParams,
+    t_from: f64,
+    stride: usize,
+) -> Result<Vec<BaseState>, RobustError> {
+    check_trace(trace)?;
+    let t = trace.sample_period;
+    let l = par.base.slope;
+    let sm = &trace.samples;
+    // the controller's x_d'' is the low-pass derivative of its x_d': replayed exactly
+    let mut acc = LowPassDerivative::new(par.second_derivative_tau, t);
+    let x_d_acc: Vec<f64> = sm.iter().map(|s| acc.update(s.x_d_rate)).collect();
+    let m_b = p.m_b();
+    let accel = |k: usize| {
+        let s = &sm[k];
+        (s.f + base_forces(p, s.x, s.xd, s.y, s.yd, true)) / m_b
+    };
+    let mut out = Vec::new();
+    for k in (2..sm.len() - 1).step_by(stride.max(1)) {
+        let (c, pr, nx) = (&sm[k], &sm[k - 1], &sm[k + 1]);
+        if c.t < t_from {
+            continue;
+        }
+        let x_d_next = ab2(c.x_d, c.x_d_rate, pr.x_d_rate, t);
+        let x_d_rate_next = ab2(c.x_d_rate, x_d_acc[k], x_d_acc[k - 1], t);
+        let x_next = ab2(c.x, c.xd, pr.xd, t);
+        let xd_next = ab2(c.xd, accel(k), accel(k - 1), t);
+        out.push(BaseState {
+            s: c.s_x,
+            e: c.x - c.x_d,
+            x: c.x,
+            y: c.y,
+            yd: c.yd,
+            x_prev: pr.x,
+            xd_prev: pr.xd,
+            y_prev: pr.y,
+            yd_prev: pr.yd,
+            f_prev: pr.f,
+            x_d_rate: c.x_d_rate,
+            x_d_acc: x_d_acc[k],
+            x_d_rate_prev: pr.x_d_rate,
+            x_d_acc_prev: x_d_acc[k - 1],
+            ref_rem: (x_d_rate_next - nx.x_d_rate) + l * (x_d_next - nx.x_d),
+            input_dev: c.f - c.f_d,
+            hold_rem: (nx.xd - xd_next) + l * (nx.x - x_next),
+        });
+    }
+    Ok(out)
+}
+
+/// The actuator states of a trace (see [`base_states`]).
+pub fn actuator_states(
+    trace: &Trace,
+    par: &MmiParams,
+    p: &PhysicalParams,
+    t_from: f64,
+    stride: usize,
+) -> Result<Vec<ActuatorState>, RobustError> {
+    check_trace(trace)?;
+    let t = trace.sample_period;
+    let l = par.actuator.slope;
+    let sm = &trace.samples;
+    let (wa, za) = (p.act_omega, p.act_zeta);
+    let applied = |k: usize| sm[k].u.clamp(-p.u_max, p.u_max);
+    let fdd = |k: usize| wa * wa * (applied(k) - sm[k].f) - 2.0 * za * wa * sm[k].fd;
+    let mut out = Vec::new();
+    for k in (2..sm.len() - 1).step_by(stride.max(1)) {
+        let (c, pr, nx) = (&sm[k], &sm[k - 1], &sm[k + 1]);
+        if c.t < t_from {
+            continue;
+        }
+        let f_next = ab2(c.f, c.fd, pr.fd, t);
+        let fd_next = ab2(c.fd, fdd(k), fdd(k - 1), t);
+        out.push(ActuatorState {
+            s: c.s_f,
+            e: c.f - c.f_f,
+            f: c.f,
+            f_prev: pr.f,
+            fd_prev: pr.fd,
+            u_prev: pr.u,
+            f_f_rate: c.f_f_rate,
+            f_f_next: nx.f_f,
+            f_f_rate_next: nx.f_f_rate,
+            sat_dev: applied(k) - c.u_raw,
+            hold_rem: (nx.fd - fd_next) + l * (nx.f - f_next),
+        });
+    }
+    Ok(out)
+}
+
+/// `s(k+1)` recorded after each state of [`base_states`] / [`actuator_states`] with the same
+/// `t_from` and `stride` (for residuals): `(s(k), s(k+1))` pairs of the module.
+pub fn s_pairs(
+    trace: &Trace,
+    module: super::robust::Module,
+    t_from: f64,
+    stride: usize,
+) -> Vec<(f64, f64)> {
+    let sm = &trace.samples;
+    if sm.len() < 4 {
+        return Vec::new();
+    }
+    let pick = |k: usize| match module {
+        super::robust::Module::Base => sm[k].s_x,
+        super::robust::Module::Actuator => sm[k].s_f,
+    };
+    (2..sm.len() - 1)
+        .step_by(stride.max(1))
+        .filter(|&k| sm[k].t >= t_from)
+        .map(|k| (pick(k), pick(k + 1)))
+        .collect()
+}

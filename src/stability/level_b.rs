@@ -1,0 +1,295 @@
+//! Theorem 2 at level B: one full closed-loop step from the whole plant-and-controller state.
+//! The state is cloned, `s(k)` perturbed by perturbing the plant state consistently (the cart
+//! velocity for the base, the force rate for the actuator), the controller stepped, the true
+//! plant integrated over `T`, the controller stepped again; `alpha_B = d s(k+1) / d s(k)` by a
+//! central difference, `beta_B = s(k+1) - alpha_B s(k)` of the unperturbed step.
+//!
+//! Evaluated over the uncertainty box at states of a nominal run ([`nominal_snapshots`],
+//! [`alpha_b_with_params`]) and per run on the run's own states ([`run_alpha_b`]). Only the
+//! rigid design plant is supported: the finite difference needs to set the plant state.
+use super::robust::RobustError;
+use crate::config::TipSource;
+use crate::controller::mmi::MmiController;
+use crate::controller::{Controller, Measurement, Reference};
+use crate::plant::rigid::RigidPlant;
+use crate::plant::{PhysicalParams, Plant};
+use crate::sim::{SimSetup, Trace};
+use serde::{Deserialize, Serialize};
+
+/// Finite-difference steps and how the plant is rebuilt for other parameters.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LevelBOptions {
+    /// Cart-velocity perturbation for the base, m/s.
+    pub eps_velocity: f64,
+    /// Force-rate perturbation for the actuator, N/s.
+    pub eps_force_rate: f64,
+    /// Plant substeps per sample (as the run).
+    pub substeps: usize,
+}
+
+impl Default for LevelBOptions {
+    fn default() -> Self {
+        Self {
+            eps_velocity: 1e-6,
+            eps_force_rate: 1e-2,
+            substeps: 10,
+        }
+    }
+}
+
+/// One level-B step at a state: both modules' `alpha_B` and the unperturbed `s(k)`, `s(k+1)`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct StepB {
+    /// Base `alpha_B`.
+    pub alpha_x: f64,
+    /// Actuator `alpha_B`.
+    pub alpha_f: f64,
+    /// `s_x(k)`, `s_x(k+1)`.
+    pub s_x: (f64, f64),
+    /// `s_F(k)`, `s_F(k+1)`.
+    pub s_f: (f64, f64),
+}
+
+impl StepB {
+    /// Base `beta_B = s_x(k+1) - alpha_B s_x(k)`.
+    pub fn beta_x(&self) -> f64 {
+        self.s_x.1 - self.alpha_x * self.s_x.0
+    }
+    /// Actuator `beta_B`.
+    pub fn beta_f(&self) -> f64 {
+        self.s_f.1 - self.alpha_f * self.s_f.0
+    }
+}
+
+/// A closed-loop state: the plant state and the controller just before its step `k`.
+#[derive(Clone, Debug)]
+pub struct Snapshot {
+    /// Sample index.
+    pub k: usize,
+    /// Plant state `[x, x', y, y', F, F']`.
+    pub state: [f64; 6],
+    /// The controller before step `k`.
+    pub controller: MmiController,
+}
+
+fn measure(plant: &RigidPlant, t: f64) -> Measurement {
+    let o = plant.outputs();
+    Measurement {
+        t,
+        x: o.x,
+        xd: o.xd,
+        w: o.tip_deflection(),
+        wd: o.tip_deflection_rate(),
+        f: o.f,
+        fd: o.fd,
+    }
+}
+
+/// Step k and k+1 from the given plant and controller with the plant state shifted by `ds`:
+/// `(s_x(k), s_F(k), s_x(k+1), s_F(k+1))`.
+fn two_steps(
+    plant: &RigidPlant,
+    ctrl: &MmiController,
+    k: usize,
+    r: &Reference,
+    t_s: f64,
+    ds: [f64; 6],
+) -> [f64; 4] {
+    let mut pl = plant.clone();
+    let mut st = pl.state();
+    for (a, b) in st.iter_mut().zip(ds) {
+        *a += b;
+    }
+    pl.set_state(st);
+    let mut c = ctrl.clone();
+    let u = c.step(k, &measure(&pl, k as f64 * t_s), r);
+    let s0 = c.signals();
+    pl.advance(u, 0.0);
+    c.step(k + 1, &measure(&pl, (k + 1) as f64 * t_s), r);
+    let s1 = c.signals();
+    [s0.s_x, s0.s_f, s1.s_x, s1.s_f]
+}
+
+/// `alpha_B` of both modules at the closed-loop state (plant, controller before step `k`).
+pub fn alpha_b(
+    plant: &RigidPlant,
+    ctrl: &MmiController,
+    k: usize,
+    r: &Reference,
+    t_s: f64,
+    opts: &LevelBOptions,
+) -> StepB {
+    let base = two_steps(plant, ctrl, k, r, t_s, [0.0; 6]);
+    let dv = opts.eps_velocity;
+    let df = opts.eps_force_rate;
+    let xp = two_steps(plant, ctrl, k, r, t_s, [0.0, dv, 0.0, 0.0, 0.0, 0.0]);
+    let xm = two_steps(plant, ctrl, k, r, t_s, [0.0, -dv, 0.0, 0.0, 0.0, 0.0]);
+    let fp = two_steps(plant, ctrl, k, r, t_s, [0.0, 0.0, 0.0, 0.0, 0.0, df]);
+    let fm = two_steps(plant, ctrl, k, r, t_s, [0.0, 0.0, 0.0, 0.0, 0.0, -df]);
+    StepB {
+        alpha_x: (xp[2] - xm[2]) / (xp[0] - xm[0]),
+        alpha_f: (fp[3] - fm[3]) / (fp[1] - fm[1]),
+        s_x: (base[0], base[2]),
+        s_f: (base[1], base[3]),
+    }
+}
+
+/// `alpha_B` at a nominal-run snapshot with the plant's parameters replaced by `p`.
+pub fn alpha_b_with_params(
+    p: &PhysicalParams,
+    snap: &Snapshot,
+    r: &Reference,
+    t_s: f64,
+    opts: &LevelBOptions,
+) -> StepB {
+    let mut plant = RigidPlant::new(p.clone(), t_s, opts.substeps);
+    plant.set_state(snap.state);
+    alpha_b(&plant, &snap.controller, snap.k, r, t_s, opts)
+}
+
+fn check_setup(setup: &SimSetup) -> Result<(), RobustError> {
+    let n = setup.sensors.noise;
+    let q = setup.sensors.quantization;
+    let any = [
+        n.x, n.xd, n.w, n.wd, n.f, n.fd, q.x, q.xd, q.w, q.wd, q.f, q.fd,
+    ]
+    .iter()
+    .any(|&v| v != 0.0);
+    if any || setup.sensors.tip != TipSource::True {
+        return Err(RobustError::UnsupportedSensors);
+    }
+    Ok(())
+}
+
+/// Replay the closed loop of `setup` from the plant and controller given (the plant at its
+/// initial state), calling `visit(k, plant, controller)` before every step `k < n`; returns the
+/// number of steps replayed. Stops early where `trace` (when given) ended or diverged, and
+/// checks the replay against it.
+fn replay<V: FnMut(usize, &RigidPlant, &MmiController) -> Result<(), RobustError>>(
+    plant: &RigidPlant,
+    controller: &MmiController,
+    setup: &SimSetup,
+    trace: Option<&Trace>,
+    mut visit: V,
+) -> Result<usize, RobustError> {
+    check_setup(setup)?;
+    let t_s = setup.sample_period;
+    let n = trace.map_or(setup.n_samples, |tr| tr.samples.len());
+    let mut pl = plant.clone();
+    let mut c = controller.clone();
+    c.reset();
+    for k in 0..n {
+        let t = k as f64 * t_s;
+        let m = measure(&pl, t);
+        if let Some(tr) = trace {
+            let rec = &tr.samples[k];
+            let tol = 1e-9 * (1.0 + rec.x.abs() + rec.xd.abs());
+            if (rec.x - m.x).abs() > tol || (rec.xd - m.xd).abs() > tol {
+                return Err(RobustError::ReplayMismatch {
+                    t,
+                    recorded: rec.xd,
+                    replayed: m.xd,
+                });
+            }
+        }
+        visit(k, &pl, &c)?;
+        let u = c.step(k, &m, &setup.reference);
+        let f_ext: f64 = setup
+            .pulses
+            .iter()
+            .filter(|p| t >= p.t - 1e-12 && t < p.t + p.duration - 1e-12)
+            .map(|p| p.force)
+            .sum();
+        pl.advance(u, f_ext);
+        if !pl.outputs().is_finite() {
+            return Ok(k + 1);
+        }
+    }
+    Ok(n)
+}
+
+/// Snapshots of a run (typically the nominal one) at every `stride`-th sample with
+/// `t >= t_from`: the envelope `Z` of level B.
+pub fn nominal_snapshots(
+    plant: &RigidPlant,
+    controller: &MmiController,
+    setup: &SimSetup,
+    t_from: f64,
+    stride: usize,
+) -> Result<Vec<Snapshot>, RobustError> {
+    let mut out = Vec::new();
+    let n = setup.n_samples;
+    let stride = stride.max(1);
+    replay(plant, controller, setup, None, |k, pl, c| {
+        if k >= 2 && k + 1 < n && k % stride == 0 && k as f64 * setup.sample_period >= t_from {
+            out.push(Snapshot {
+                k,
+                state: pl.state(),
+                controller: c.clone(),
+            });
+        }
+        Ok(())
+    })?;
+    Ok(out)
+}
+
+/// Level B on one run's own states.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct RunB {
+    /// Instants evaluated.
+    pub instants: usize,
+    /// `[min, max]` of the base `alpha_B`.
+    pub alpha_x: (f64, f64),
+    /// `[min, max]` of the actuator `alpha_B`.
+    pub alpha_f: (f64, f64),
+    /// Time of the base's max `alpha_B`, s.
+    pub t_alpha_x_max: f64,
+    /// Max of the base's `|s(k+1) - alpha_B s(k)|` over the instants.
+    pub resid_x_max: f64,
+    /// Max of the actuator's `|s(k+1) - alpha_B s(k)|` over the instants.
+    pub resid_f_max: f64,
+}
+
+/// Level B on a run's own states: the loop of `setup` replayed from `plant` (its true
+/// parameters, at the initial state) and `controller`, checked against `trace`, `alpha_B` at
+/// every `stride`-th sample with `t >= t_from`.
+pub fn run_alpha_b(
+    plant: &RigidPlant,
+    controller: &MmiController,
+    setup: &SimSetup,
+    trace: &Trace,
+    t_from: f64,
+    stride: usize,
+    opts: &LevelBOptions,
+) -> Result<RunB, RobustError> {
+    let t_s = setup.sample_period;
+    let stride = stride.max(1);
+    let n = trace.samples.len();
+    let mut r = RunB {
+        alpha_x: (f64::INFINITY, f64::NEG_INFINITY),
+        alpha_f: (f64::INFINITY, f64::NEG_INFINITY),
+        ..RunB::default()
+    };
+    replay(plant, controller, setup, Some(trace), |k, pl, c| {
+        if k >= 2 && k + 1 < n && k % stride == 0 && k as f64 * t_s >= t_from {
+            let st = alpha_b(pl, c, k, &setup.reference, t_s, opts);
+            if st.alpha_x.is_finite() && st.alpha_f.is_finite() {
+                r.instants += 1;
+                if st.alpha_x > r.alpha_x.1 {
+                    r.t_alpha_x_max = k as f64 * t_s;
+                }
+                r.alpha_x = (r.alpha_x.0.min(st.alpha_x), r.alpha_x.1.max(st.alpha_x));
+                r.alpha_f = (r.alpha_f.0.min(st.alpha_f), r.alpha_f.1.max(st.alpha_f));
+                r.resid_x_max = r.resid_x_max.max(st.beta_x().abs());
+                r.resid_f_max = r.resid_f_max.max(st.beta_f().abs());
+            }
+        }
+        Ok(())
+    })?;
+    if r.instants == 0 {
+        return Err(RobustError::EmptyEnvelope {
+            what: "run instants",
+        });
+    }
+    Ok(r)
+}

@@ -1,0 +1,947 @@
+//! The Theorem 2 analysis (SPEC section 4): the uncertainty box, the typed errors, the result
+//! types that `mmi check` writes into `check.json` (`robust`), and the drivers that evaluate
+//! both levels over the box: `[inf alpha, sup alpha]`, `sup |beta|`, the ultimate bound
+//! `r_ult = sup |beta| / (1 - sup |alpha|)`, the verdict `-1 < inf alpha <= sup alpha < 1`, the
+//! empirical residual beside it, the robustness margin and the worst-case parameters.
+use super::level_a::{self, ActuatorState, BaseState, Design};
+use super::level_b::{self, LevelBOptions, RunB, Snapshot};
+use super::search::{self, Margin, SearchOptions, SearchResult};
+use crate::controller::mmi::{MmiController, MmiParams};
+use crate::plant::rigid::RigidPlant;
+use crate::plant::PhysicalParams;
+use crate::sim::{SimSetup, Trace};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// Errors of the robust-stability analysis, with the numbers that caused them.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum RobustError {
+    /// A parameter name that [`PhysicalParams`] does not have.
+    #[error("unknown physical parameter `{name}`")]
+    UnknownParameter {
+        /// The name given.
+        name: String,
+    },
+    /// A box bound that is not finite or not ordered `lo <= nominal <= hi`.
+    #[error("bad bound for `{name}`: lo = {lo}, hi = {hi} (need finite lo <= nominal <= hi)")]
+    BadBound {
+        /// Parameter or coordinate.
+        name: String,
+        /// Lower bound.
+        lo: f64,
+        /// Upper bound.
+        hi: f64,
+    },
+    /// Vectors whose lengths must agree.
+    #[error("{what}: expected length {expected}, got {got}")]
+    LengthMismatch {
+        /// What was compared.
+        what: &'static str,
+        /// Expected length.
+        expected: usize,
+        /// Length given.
+        got: usize,
+    },
+    /// A scaling factor that is negative or not finite.
+    #[error("bad box scaling factor {factor} (need finite and >= 0)")]
+    BadFactor {
+        /// The factor given.
+        factor: f64,
+    },
+    /// Every objective evaluation returned NaN or infinity.
+    #[error("no finite objective value in {evaluations} evaluations")]
+    NoFiniteValue {
+        /// Evaluations made.
+        evaluations: usize,
+    },
+    /// A trace too short for the one-step maps.
+    #[error("trace has {len} samples, need at least {need}")]
+    TraceTooShort {
+        /// Samples in the trace.
+        len: usize,
+        /// Samples needed.
+        need: usize,
+    },
+    /// No state to evaluate.
+    #[error("empty envelope: no {what} to evaluate (check t_from and the run length)")]
+    EmptyEnvelope {
+        /// What was empty.
+        what: &'static str,
+    },
+    /// Level B replays the loop and needs noise-free true-state sensors.
+    #[error("level B needs noise-free, unquantized sensors with the true tip deflection")]
+    UnsupportedSensors,
+    /// The replayed loop left the recorded trace.
+    #[error(
+        "replay differs from the trace at t = {t} s: x' recorded {recorded}, replayed {replayed}"
+    )]
+    ReplayMismatch {
+        /// Time, s.
+        t: f64,
+        /// Recorded cart velocity, m/s.
+        recorded: f64,
+        /// Replayed cart velocity, m/s.
+        replayed: f64,
+    },
+}
+
+/// The uncertainty box `P`: per uncertain physical parameter its nominal value and bounds.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ParamBox {
+    /// Parameter names (as in [`PhysicalParams::NAMES`]).
+    pub names: Vec<String>,
+    /// Nominal values (the controller's).
+    pub nominal: Vec<f64>,
+    /// Lower bounds.
+    pub lo: Vec<f64>,
+    /// Upper bounds.
+    pub hi: Vec<f64>,
+}
+
+impl ParamBox {
+    /// A box from explicit bounds, validated.
+    pub fn new(
+        names: Vec<String>,
+        nominal: Vec<f64>,
+        lo: Vec<f64>,
+        hi: Vec<f64>,
+    ) -> Result<Self, RobustError> {
+        let b = Self {
+            names,
+            nominal,
+            lo,
+            hi,
+        };
+        b.validate()?;
+        Ok(b)
+    }
+
+    /// `nominal * (1 +- percent / 100)` for every `(name, percent)`, nominal from `base`.
+    pub fn from_percent(base: &PhysicalParams, spec: &[(&str, f64)]) -> Result<Self, RobustError> {
+        let mut names = Vec::new();
+        let (mut nominal, mut lo, mut hi) = (Vec::new(), Vec::new(), Vec::new());
+        for &(name, pct) in spec {
+            let v = base
+                .get(name)
+                .ok_or_else(|| RobustError::UnknownParameter {
+                    name: name.to_string(),
+                })?;
+            let w = (v * pct / 100.0).abs();
+            names.push(name.to_string());
+            nominal.push(v);
+            lo.push(v - w);
+            hi.push(v + w);
+        }
+        Self::new(names, nominal, lo, hi)
+    }
+
+    /// The same percentage on every name.
+    pub fn uniform_percent(
+        base: &PhysicalParams,
+        names: &[&str],
+        pct: f64,
+    ) -> Result<Self, RobustError> {
+        let spec: Vec<(&str, f64)> = names.iter().map(|&n| (n, pct)).collect();
+        Self::from_percent(base, &spec)
+    }
+
+    /// Check names, lengths and `lo <= nominal <= hi`, all finite.
+    pub fn validate(&self) -> Result<(), RobustError> {
+        let n = self.names.len();
+        for (what, len) in [
+            ("box nominal", self.nominal.len()),
+            ("box lo", self.lo.len()),
+            ("box hi", self.hi.len()),
+        ] {
+            if len != n {
+                return Err(RobustError::LengthMismatch {
+                    what,
+                    expected: n,
+                    got: len,
+                });
+            }
+        }
+        let probe = PhysicalParams::NAMES;
+        for i in 0..n {
+            if !probe.contains(&self.names[i].as_str()) {
+                return Err(RobustError::UnknownParameter {
+                    name: self.names[i].clone(),
+                });
+            }
+            let (l, v, h) = (self.lo[i], self.nominal[i], self.hi[i]);
+            if !(l.is_finite() && v.is_finite() && h.is_finite() && l <= v && v <= h) {
+                return Err(RobustError::BadBound {
+                    name: self.names[i].clone(),
+                    lo: l,
+                    hi: h,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Dimension.
+    pub fn dim(&self) -> usize {
+        self.names.len()
+    }
+
+    /// The box scaled about its nominal point by `factor` (0: the point, 1: the box itself).
+    pub fn scaled(&self, factor: f64) -> Result<Self, RobustError> {
+        if !(factor.is_finite() && factor >= 0.0) {
+            return Err(RobustError::BadFactor { factor });
+        }
+        let lo = (0..self.dim())
+            .map(|i| self.nominal[i] - factor * (self.nominal[i] - self.lo[i]))
+            .collect();
+        let hi = (0..self.dim())
+            .map(|i| self.nominal[i] + factor * (self.hi[i] - self.nominal[i]))
+            .collect();
+        Ok(Self {
+            lo,
+            hi,
+            ..self.clone()
+        })
+    }
+
+    /// The largest scaling that keeps every bound on the nominal value's side of zero (a mass
+    /// or stiffness scaled through zero is no longer a plant).
+    pub fn sign_preserving_limit(&self) -> f64 {
+        let mut lim = f64::INFINITY;
+        for i in 0..self.dim() {
+            let v = self.nominal[i];
+            let w = if v > 0.0 {
+                v - self.lo[i]
+            } else {
+                self.hi[i] - v
+            };
+            if v != 0.0 && w > 0.0 {
+                lim = lim.min(v.abs() / w);
+            }
+        }
+        lim
+    }
+
+    /// `base` with the box's parameters set to `x`.
+    pub fn apply(&self, base: &PhysicalParams, x: &[f64]) -> PhysicalParams {
+        let mut p = base.clone();
+        for (name, &v) in self.names.iter().zip(x) {
+            if let Some(slot) = p.get_mut(name) {
+                *slot = v;
+            }
+        }
+        p
+    }
+
+    /// The named parameter point `x` (worst cases).
+    pub fn point(&self, x: &[f64]) -> BTreeMap<String, f64> {
+        self.names.iter().cloned().zip(x.iter().copied()).collect()
+    }
+
+    /// Is `p` inside the box (every named parameter within its bounds)?
+    pub fn contains(&self, p: &PhysicalParams) -> bool {
+        (0..self.dim()).all(|i| {
+            p.get(&self.names[i])
+                .is_some_and(|v| v >= self.lo[i] && v <= self.hi[i])
+        })
+    }
+}
+
+/// A sliding module.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Module {
+    /// The base sliding mode (P8-P13).
+    Base,
+    /// The actuator sliding mode (P16-P17).
+    Actuator,
+}
+
+/// Theorem 2's numbers for one sliding module at one level.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ModuleBound {
+    /// `inf alpha` over P x Z.
+    pub alpha_inf: f64,
+    /// `sup alpha` over P x Z.
+    pub alpha_sup: f64,
+    /// `sup |beta|` over P x Z (Z: the visited nominal states).
+    pub beta_sup: f64,
+    /// Ultimate bound `sup |beta| / (1 - sup |alpha|)`; `None` when `sup |alpha| >= 1`.
+    pub bound: Option<f64>,
+    /// Empirical Monte Carlo maximum of `|s(k+1) - alpha s(k)|` over the given traces.
+    pub empirical_max: Option<f64>,
+    /// `-1 < inf alpha <= sup alpha < 1`.
+    pub pass: bool,
+    /// `sup |beta|` over P x (the per-coordinate box of Z), when computed.
+    pub beta_sup_box: Option<f64>,
+    /// Ultimate bound with [`Self::beta_sup_box`].
+    pub bound_box: Option<f64>,
+    /// `sup |s|` over the visited nominal states (the envelope's extent along `s`).
+    pub s_envelope: f64,
+    /// Does the `r_ult` ball lie inside the envelope (`bound <= sup |s|` visited)?
+    pub ball_inside: Option<bool>,
+    /// Parameters where `|alpha|` comes closest to 1 (the binding side).
+    pub worst_case: BTreeMap<String, f64>,
+    /// `alpha` there.
+    pub worst_alpha: f64,
+    /// Random-sampling alone for `sup alpha`, `inf alpha` (the search is never below it).
+    pub sampling_alpha: (f64, f64),
+}
+
+/// Both sliding modules at one level.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ModuleBounds {
+    /// Base sliding mode.
+    pub base: ModuleBound,
+    /// Actuator sliding mode.
+    pub actuator: ModuleBound,
+}
+
+/// Robustness margins: the largest box scaling for which each module's verdict still holds.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ModuleMargins {
+    /// Base.
+    pub base: Margin,
+    /// Actuator.
+    pub actuator: Margin,
+}
+
+/// Margins at both levels (level B only when asked: each step is a full box search).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Margins {
+    /// Level A.
+    pub level_a: ModuleMargins,
+    /// Level B over the nominal states.
+    pub level_b: Option<ModuleMargins>,
+}
+
+/// The overall worst case: the level and module whose `|alpha|` comes closest to 1.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct WorstCase {
+    /// `"level_a"` or `"level_b"`.
+    pub level: String,
+    /// Module.
+    pub module: Module,
+    /// `alpha` there.
+    pub alpha: f64,
+    /// The parameters.
+    pub params: BTreeMap<String, f64>,
+}
+
+/// The per-coordinate box of the visited states of one module.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CoordBox {
+    /// Coordinate names.
+    pub names: Vec<String>,
+    /// Lower ends.
+    pub lo: Vec<f64>,
+    /// Upper ends.
+    pub hi: Vec<f64>,
+}
+
+/// The envelope `Z`: what states the bounds hold over.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Envelope {
+    /// Level-A states (visited nominal samples) per module.
+    pub level_a_states: usize,
+    /// Level-B snapshots of the nominal run.
+    pub level_b_states: usize,
+    /// From this time on, s.
+    pub t_from: f64,
+    /// Per-coordinate box of the base's level-A states.
+    pub base_box: CoordBox,
+    /// Per-coordinate box of the actuator's level-A states.
+    pub actuator_box: CoordBox,
+    /// Draws whose level-A states stayed in the per-coordinate boxes (base, actuator).
+    pub draws_in_box: (usize, usize),
+}
+
+/// Level B per run: its own states.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LevelBRuns {
+    /// One entry per draw, in order.
+    pub runs: Vec<RunB>,
+    /// Draws whose base `max alpha_B < 1`.
+    pub base_pass: usize,
+    /// Draws whose actuator `max alpha_B < 1`.
+    pub actuator_pass: usize,
+}
+
+/// The whole Theorem 2 result (`robust` in `check.json`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RobustReport {
+    /// Level A, the paper's: each module alone.
+    pub level_a: ModuleBounds,
+    /// Level B: the closed loop over P at the nominal states.
+    pub level_b: ModuleBounds,
+    /// Level B on each draw's own states (empty without draws).
+    pub level_b_runs: LevelBRuns,
+    /// Robustness margins.
+    pub margin: Margins,
+    /// The overall worst case.
+    pub worst_case: WorstCase,
+    /// The envelope.
+    pub envelope: Envelope,
+    /// Both levels pass over P at the nominal states.
+    pub pass: bool,
+}
+
+/// Options of the analysis.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RobustOptions {
+    /// Search options of every sup and inf.
+    pub search: SearchOptions,
+    /// Lighter search options for level B (each evaluation is a closed-loop step per state).
+    pub search_b: SearchOptions,
+    /// States from this time on, s (after the start-up transient).
+    pub t_from: f64,
+    /// Level-A states: every this many samples.
+    pub stride_a: usize,
+    /// Level-B nominal snapshots: every this many samples.
+    pub stride_b: usize,
+    /// Level B per run: every this many samples.
+    pub stride_run_b: usize,
+    /// Finite-difference options of level B.
+    pub level_b: LevelBOptions,
+    /// Largest box scaling tried by the margin bisection (clipped to the sign-preserving one).
+    pub margin_max: f64,
+    /// Relative tolerance of the margin.
+    pub margin_tol: f64,
+    /// Also bound `beta` over the per-coordinate box of Z (a joint search, costlier).
+    pub box_envelope: bool,
+    /// Also bisect the level-B margins.
+    pub level_b_margin: bool,
+}
+
+impl Default for RobustOptions {
+    fn default() -> Self {
+        Self {
+            search: SearchOptions::default(),
+            search_b: SearchOptions {
+                starts: 6,
+                evals_per_start: 120,
+                max_vertex_dim: 8,
+                samples: 256,
+                ..SearchOptions::default()
+            },
+            t_from: 0.5,
+            stride_a: 10,
+            stride_b: 100,
+            stride_run_b: 20,
+            level_b: LevelBOptions::default(),
+            margin_max: 8.0,
+            margin_tol: 1e-3,
+            box_envelope: true,
+            level_b_margin: false,
+        }
+    }
+}
+
+/// `sup |beta| / (1 - sup |alpha|)` when the contraction holds.
+pub fn ultimate_bound(alpha_inf: f64, alpha_sup: f64, beta_sup: f64) -> Option<f64> {
+    let a = alpha_inf.abs().max(alpha_sup.abs());
+    (a < 1.0).then(|| beta_sup / (1.0 - a))
+}
+
+/// The verdict `-1 < inf alpha <= sup alpha < 1`.
+pub fn verdict(alpha_inf: f64, alpha_sup: f64) -> bool {
+    -1.0 < alpha_inf && alpha_inf <= alpha_sup && alpha_sup < 1.0
+}
+
+/// `[inf, sup]` of `f` over the box, with both search results.
+pub fn alpha_range<F: Fn(&[f64]) -> f64 + Sync>(
+    f: &F,
+    pbox: &ParamBox,
+    opts: &SearchOptions,
+) -> Result<(SearchResult, SearchResult), RobustError> {
+    let inf = search::minimize(f, &pbox.lo, &pbox.hi, opts)?;
+    let sup = search::maximize(f, &pbox.lo, &pbox.hi, opts)?;
+    Ok((inf, sup))
+}
+
+/// Level-A `alpha` of a module at box point `x`, extreme over the states (`max` or `min`).
+fn alpha_a(
+    module: Module,
+    pbox: &ParamBox,
+    p0: &PhysicalParams,
+    d: &Design,
+    base: &[BaseState],
+    x: &[f64],
+    take_max: bool,
+) -> f64 {
+    let p = pbox.apply(p0, x);
+    let pick = |a: f64, b: f64| if take_max { a.max(b) } else { a.min(b) };
+    let init = if take_max {
+        f64::NEG_INFINITY
+    } else {
+        f64::INFINITY
+    };
+    match module {
+        Module::Base => base
+            .iter()
+            .map(|z| level_a::base_alpha(&p, p0, d, z))
+            .fold(init, pick),
+        Module::Actuator => level_a::actuator_alpha(&p, p0, d),
+    }
+}
+
+/// Level-A margin of a module: bisection on the box scaling.
+pub fn level_a_margin(
+    module: Module,
+    pbox: &ParamBox,
+    p0: &PhysicalParams,
+    d: &Design,
+    base: &[BaseState],
+    opts: &RobustOptions,
+) -> Result<Margin, RobustError> {
+    let cap = opts.margin_max.min(0.999 * pbox.sign_preserving_limit());
+    search::bisect_margin(
+        |factor| {
+            let b = pbox.scaled(factor)?;
+            let inf = search::minimize(
+                &|x: &[f64]| alpha_a(module, &b, p0, d, base, x, false),
+                &b.lo,
+                &b.hi,
+                &opts.search,
+            )?;
+            let sup = search::maximize(
+                &|x: &[f64]| alpha_a(module, &b, p0, d, base, x, true),
+                &b.lo,
+                &b.hi,
+                &opts.search,
+            )?;
+            Ok(verdict(inf.value, sup.value))
+        },
+        cap,
+        opts.margin_tol,
+    )
+}
+
+fn coord_box<const N: usize>(names: [&str; N], pts: &[[f64; N]]) -> CoordBox {
+    let mut lo = vec![f64::INFINITY; N];
+    let mut hi = vec![f64::NEG_INFINITY; N];
+    for p in pts {
+        for i in 0..N {
+            lo[i] = lo[i].min(p[i]);
+            hi[i] = hi[i].max(p[i]);
+        }
+    }
+    CoordBox {
+        names: names.iter().map(|s| s.to_string()).collect(),
+        lo,
+        hi,
+    }
+}
+
+fn in_box(b: &CoordBox, a: &[f64]) -> bool {
+    a.iter()
+        .enumerate()
+        .all(|(i, &v)| v >= b.lo[i] - 1e-12 * b.lo[i].abs() && v <= b.hi[i] + 1e-12 * b.hi[i].abs())
+}
+
+/// The binding side of `[inf, sup]`: the search result whose `|alpha|` is nearest 1.
+fn binding<'a>(inf: &'a SearchResult, sup: &'a SearchResult) -> &'a SearchResult {
+    if 1.0 + inf.value < 1.0 - sup.value {
+        inf
+    } else {
+        sup
+    }
+}
+
+/// A nominal run and the Monte Carlo draws the analysis reads.
+pub struct Runs<'a> {
+    /// Nominal parameters (the controller's model).
+    pub p0: &'a PhysicalParams,
+    /// The MMI parameter set.
+    pub mmi: &'a MmiParams,
+    /// The loop's setup (reference, sample period, sensors).
+    pub setup: &'a SimSetup,
+    /// The plant's initial conditions.
+    pub initial: crate::plant::InitialConditions,
+    /// The nominal run's trace.
+    pub nominal: &'a Trace,
+    /// Draws: their true parameters and traces (same setup).
+    pub draws: &'a [(PhysicalParams, Trace)],
+}
+
+/// Level A for both modules over the box (with the states of the nominal run as `Z`).
+pub fn level_a(
+    pbox: &ParamBox,
+    runs: &Runs,
+    opts: &RobustOptions,
+) -> Result<(ModuleBounds, ModuleMargins, Envelope), RobustError> {
+    let p0 = runs.p0;
+    let t_s = runs.setup.sample_period;
+    let db = Design::base(runs.mmi, t_s);
+    let da = Design::actuator(runs.mmi, t_s);
+    let zb = level_a::base_states(runs.nominal, runs.mmi, p0, opts.t_from, opts.stride_a)?;
+    let za = level_a::actuator_states(runs.nominal, runs.mmi, p0, opts.t_from, opts.stride_a)?;
+    if zb.is_empty() || za.is_empty() {
+        return Err(RobustError::EmptyEnvelope {
+            what: "level-A states",
+        });
+    }
+    let bb: Vec<[f64; BaseState::N]> = zb.iter().map(|z| z.to_array()).collect();
+    let ba: Vec<[f64; ActuatorState::N]> = za.iter().map(|z| z.to_array()).collect();
+    let base_box = coord_box(BaseState::NAMES, &bb);
+    let actuator_box = coord_box(ActuatorState::NAMES, &ba);
+
+    // draws: residuals on their own states, and whether those stayed in the envelope box
+    let mut emp = (None::<f64>, None::<f64>);
+    let mut in_env = (0usize, 0usize);
+    for (p, tr) in runs.draws {
+        let sb = level_a::base_states(tr, runs.mmi, p, opts.t_from, opts.stride_a)?;
+        let sa = level_a::actuator_states(tr, runs.mmi, p, opts.t_from, opts.stride_a)?;
+        let rb = sb
+            .iter()
+            .map(|z| (z.s_next_residual(p, p0, &db)).abs())
+            .fold(0.0, f64::max);
+        let ra = sa
+            .iter()
+            .map(|z| (z.s_next_residual(p, p0, &da)).abs())
+            .fold(0.0, f64::max);
+        emp.0 = Some(emp.0.unwrap_or(0.0).max(rb));
+        emp.1 = Some(emp.1.unwrap_or(0.0).max(ra));
+        in_env.0 += usize::from(sb.iter().all(|z| in_box(&base_box, &z.to_array())));
+        in_env.1 += usize::from(sa.iter().all(|z| in_box(&actuator_box, &z.to_array())));
+    }
+
+    let mut out = Vec::new();
+    for module in [Module::Base, Module::Actuator] {
+        let d = if module == Module::Base { db } else { da };
+        let (inf, sup) = (
+            search::minimize(
+                &|x: &[f64]| alpha_a(module, pbox, p0, &d, &zb, x, false),
+                &pbox.lo,
+                &pbox.hi,
+                &opts.search,
+            )?,
+            search::maximize(
+                &|x: &[f64]| alpha_a(module, pbox, p0, &d, &zb, x, true),
+                &pbox.lo,
+                &pbox.hi,
+                &opts.search,
+            )?,
+        );
+        let beta_at = |p: &PhysicalParams| -> f64 {
+            match module {
+                Module::Base => zb
+                    .iter()
+                    .map(|z| level_a::base_beta(p, p0, &d, z).abs())
+                    .fold(0.0, f64::max),
+                Module::Actuator => za
+                    .iter()
+                    .map(|z| level_a::actuator_beta(p, p0, &d, z).abs())
+                    .fold(0.0, f64::max),
+            }
+        };
+        let beta = search::maximize(
+            &|x: &[f64]| beta_at(&pbox.apply(p0, x)),
+            &pbox.lo,
+            &pbox.hi,
+            &opts.search,
+        )?;
+        let beta_box = if opts.box_envelope {
+            let cb = if module == Module::Base {
+                &base_box
+            } else {
+                &actuator_box
+            };
+            let np = pbox.dim();
+            let lo: Vec<f64> = pbox.lo.iter().chain(&cb.lo).copied().collect();
+            let hi: Vec<f64> = pbox.hi.iter().chain(&cb.hi).copied().collect();
+            let f = |x: &[f64]| -> f64 {
+                let p = pbox.apply(p0, &x[..np]);
+                match module {
+                    Module::Base => {
+                        level_a::base_beta(&p, p0, &d, &BaseState::from_array(&x[np..])).abs()
+                    }
+                    Module::Actuator => {
+                        level_a::actuator_beta(&p, p0, &d, &ActuatorState::from_array(&x[np..]))
+                            .abs()
+                    }
+                }
+            };
+            // never below the visited states: they lie in the box
+            Some(
+                search::maximize(&f, &lo, &hi, &opts.search)?
+                    .value
+                    .max(beta.value),
+            )
+        } else {
+            None
+        };
+        let s_env = match module {
+            Module::Base => zb.iter().map(|z| z.s.abs()).fold(0.0, f64::max),
+            Module::Actuator => za.iter().map(|z| z.s.abs()).fold(0.0, f64::max),
+        };
+        let bound = ultimate_bound(inf.value, sup.value, beta.value);
+        let w = binding(&inf, &sup);
+        out.push(ModuleBound {
+            alpha_inf: inf.value,
+            alpha_sup: sup.value,
+            beta_sup: beta.value,
+            bound,
+            empirical_max: if module == Module::Base { emp.0 } else { emp.1 },
+            pass: verdict(inf.value, sup.value),
+            beta_sup_box: beta_box,
+            bound_box: beta_box.and_then(|b| ultimate_bound(inf.value, sup.value, b)),
+            s_envelope: s_env,
+            ball_inside: bound.map(|r| r <= s_env),
+            worst_case: pbox.point(&w.argmax),
+            worst_alpha: w.value,
+            sampling_alpha: (inf.sampling_value, sup.sampling_value),
+        });
+    }
+    let actuator = out
+        .pop()
+        .ok_or(RobustError::EmptyEnvelope { what: "modules" })?;
+    let base = out
+        .pop()
+        .ok_or(RobustError::EmptyEnvelope { what: "modules" })?;
+    let margins = ModuleMargins {
+        base: level_a_margin(Module::Base, pbox, p0, &db, &zb, opts)?,
+        actuator: level_a_margin(Module::Actuator, pbox, p0, &da, &zb, opts)?,
+    };
+    let env = Envelope {
+        level_a_states: zb.len(),
+        level_b_states: 0,
+        t_from: opts.t_from,
+        base_box,
+        actuator_box,
+        draws_in_box: in_env,
+    };
+    Ok((ModuleBounds { base, actuator }, margins, env))
+}
+
+impl BaseState {
+    /// `s(k+1) - alpha(p, z) s(k)` with `s(k+1)` from the level-A map (equal to the recorded
+    /// one on the draw's own states).
+    pub fn s_next_residual(&self, p: &PhysicalParams, p0: &PhysicalParams, d: &Design) -> f64 {
+        level_a::base_beta(p, p0, d, self)
+    }
+}
+
+impl ActuatorState {
+    /// `s(k+1) - alpha(p) s(k)` (see [`BaseState::s_next_residual`]).
+    pub fn s_next_residual(&self, p: &PhysicalParams, p0: &PhysicalParams, d: &Design) -> f64 {
+        level_a::actuator_beta(p, p0, d, self)
+    }
+}
+
+/// Level-B extreme of a module over the snapshots at box point `x`.
+fn alpha_b_extreme(
+    module: Module,
+    p: &PhysicalParams,
+    snaps: &[Snapshot],
+    setup: &SimSetup,
+    lb: &LevelBOptions,
+    take_max: bool,
+) -> f64 {
+    let mut v = if take_max {
+        f64::NEG_INFINITY
+    } else {
+        f64::INFINITY
+    };
+    for s in snaps {
+        let st = level_b::alpha_b_with_params(p, s, &setup.reference, setup.sample_period, lb);
+        let a = if module == Module::Base {
+            st.alpha_x
+        } else {
+            st.alpha_f
+        };
+        v = if take_max { v.max(a) } else { v.min(a) };
+    }
+    v
+}
+
+fn beta_b_max(
+    module: Module,
+    p: &PhysicalParams,
+    snaps: &[Snapshot],
+    setup: &SimSetup,
+    lb: &LevelBOptions,
+) -> f64 {
+    snaps
+        .iter()
+        .map(|s| {
+            let st = level_b::alpha_b_with_params(p, s, &setup.reference, setup.sample_period, lb);
+            if module == Module::Base {
+                st.beta_x().abs()
+            } else {
+                st.beta_f().abs()
+            }
+        })
+        .fold(0.0, f64::max)
+}
+
+/// Level B for both modules: over the box at the nominal run's snapshots, and per draw.
+pub fn level_b(
+    pbox: &ParamBox,
+    runs: &Runs,
+    opts: &RobustOptions,
+) -> Result<(ModuleBounds, LevelBRuns, Option<ModuleMargins>, usize), RobustError> {
+    let p0 = runs.p0;
+    let t_s = runs.setup.sample_period;
+    let lb = opts.level_b;
+    let mut plant0 = RigidPlant::new(p0.clone(), t_s, lb.substeps);
+    crate::plant::Plant::reset(&mut plant0, &runs.initial);
+    let ctrl = MmiController::new(runs.mmi.clone(), p0, t_s);
+    let snaps = level_b::nominal_snapshots(&plant0, &ctrl, runs.setup, opts.t_from, opts.stride_b)?;
+    if snaps.is_empty() {
+        return Err(RobustError::EmptyEnvelope {
+            what: "level-B snapshots",
+        });
+    }
+    // per run, on its own states
+    let per_run: Vec<Result<RunB, RobustError>> = runs
+        .draws
+        .par_iter()
+        .map(|(p, tr)| {
+            let mut pl = RigidPlant::new(p.clone(), t_s, lb.substeps);
+            crate::plant::Plant::reset(&mut pl, &runs.initial);
+            level_b::run_alpha_b(
+                &pl,
+                &ctrl,
+                runs.setup,
+                tr,
+                opts.t_from,
+                opts.stride_run_b,
+                &lb,
+            )
+        })
+        .collect();
+    let mut runs_b = Vec::with_capacity(per_run.len());
+    for r in per_run {
+        runs_b.push(r?);
+    }
+    let emp_x = runs_b.iter().map(|r| r.resid_x_max).reduce(f64::max);
+    let emp_f = runs_b.iter().map(|r| r.resid_f_max).reduce(f64::max);
+
+    let bound_for = |module: Module,
+                     b: &ParamBox|
+     -> Result<(SearchResult, SearchResult), RobustError> {
+        let inf = search::minimize(
+            &|x: &[f64]| alpha_b_extreme(module, &b.apply(p0, x), &snaps, runs.setup, &lb, false),
+            &b.lo,
+            &b.hi,
+            &opts.search_b,
+        )?;
+        let sup = search::maximize(
+            &|x: &[f64]| alpha_b_extreme(module, &b.apply(p0, x), &snaps, runs.setup, &lb, true),
+            &b.lo,
+            &b.hi,
+            &opts.search_b,
+        )?;
+        Ok((inf, sup))
+    };
+    let mut out = Vec::new();
+    for module in [Module::Base, Module::Actuator] {
+        let (inf, sup) = bound_for(module, pbox)?;
+        let beta = search::maximize(
+            &|x: &[f64]| beta_b_max(module, &pbox.apply(p0, x), &snaps, runs.setup, &lb),
+            &pbox.lo,
+            &pbox.hi,
+            &opts.search_b,
+        )?;
+        let s_env = snaps
+            .iter()
+            .map(|s| {
+                let st = level_b::alpha_b_with_params(p0, s, &runs.setup.reference, t_s, &lb);
+                if module == Module::Base {
+                    st.s_x.0.abs()
+                } else {
+                    st.s_f.0.abs()
+                }
+            })
+            .fold(0.0, f64::max);
+        let bound = ultimate_bound(inf.value, sup.value, beta.value);
+        let w = binding(&inf, &sup);
+        out.push(ModuleBound {
+            alpha_inf: inf.value,
+            alpha_sup: sup.value,
+            beta_sup: beta.value,
+            bound,
+            empirical_max: if module == Module::Base { emp_x } else { emp_f },
+            pass: verdict(inf.value, sup.value),
+            beta_sup_box: None,
+            bound_box: None,
+            s_envelope: s_env,
+            ball_inside: bound.map(|r| r <= s_env),
+            worst_case: pbox.point(&w.argmax),
+            worst_alpha: w.value,
+            sampling_alpha: (inf.sampling_value, sup.sampling_value),
+        });
+    }
+    let actuator = out
+        .pop()
+        .ok_or(RobustError::EmptyEnvelope { what: "modules" })?;
+    let base = out
+        .pop()
+        .ok_or(RobustError::EmptyEnvelope { what: "modules" })?;
+    let margins = if opts.level_b_margin {
+        let cap = opts.margin_max.min(0.999 * pbox.sign_preserving_limit());
+        let mut m = Vec::new();
+        for module in [Module::Base, Module::Actuator] {
+            m.push(search::bisect_margin(
+                |f| {
+                    let (i, s) = bound_for(module, &pbox.scaled(f)?)?;
+                    Ok(verdict(i.value, s.value))
+                },
+                cap,
+                opts.margin_tol.max(1e-2),
+            )?);
+        }
+        Some(ModuleMargins {
+            base: m[0],
+            actuator: m[1],
+        })
+    } else {
+        None
+    };
+    let lbr = LevelBRuns {
+        base_pass: runs_b.iter().filter(|r| r.alpha_x.1 < 1.0).count(),
+        actuator_pass: runs_b.iter().filter(|r| r.alpha_f.1 < 1.0).count(),
+        runs: runs_b,
+    };
+    Ok((ModuleBounds { base, actuator }, lbr, margins, snaps.len()))
+}
+
+/// The whole Theorem 2 analysis of a nominal run and its draws over the box `pbox`.
+pub fn analyze(
+    pbox: &ParamBox,
+    runs: &Runs,
+    opts: &RobustOptions,
+) -> Result<RobustReport, RobustError> {
+    pbox.validate()?;
+    let (a, ma, mut env) = level_a(pbox, runs, opts)?;
+    let (b, runs_b, mb, nb) = level_b(pbox, runs, opts)?;
+    env.level_b_states = nb;
+    let mut worst: Option<WorstCase> = None;
+    for (level, mb_) in [("level_a", &a), ("level_b", &b)] {
+        for (module, m) in [(Module::Base, &mb_.base), (Module::Actuator, &mb_.actuator)] {
+            let closeness = m.worst_alpha.abs();
+            if worst.as_ref().is_none_or(|w| closeness > w.alpha.abs()) {
+                worst = Some(WorstCase {
+                    level: level.to_string(),
+                    module,
+                    alpha: m.worst_alpha,
+                    params: m.worst_case.clone(),
+                });
+            }
+        }
+    }
+    let pass = a.base.pass && a.actuator.pass && b.base.pass && b.actuator.pass;
+    Ok(RobustReport {
+        level_a: a,
+        level_b: b,
+        level_b_runs: runs_b,
+        margin: Margins {
+            level_a: ma,
+            level_b: mb,
+        },
+        worst_case: worst.ok_or(RobustError::EmptyEnvelope { what: "modules" })?,
+        envelope: env,
+        pass,
+    })
+}

@@ -1,0 +1,345 @@
+//! Bounded global search for the sup and inf of Theorem 2: multi-start projected coordinate
+//! search from Latin-hypercube starts, every vertex of the box when its dimension allows, and
+//! dense random sampling as a cross-check (the result is the best of all three, so the search
+//! never reports less than sampling found). Also the bisection of the robustness margin.
+//!
+//! Why not a crate: argmin (0.11) is well kept, but its derivative-free solvers (Nelder-Mead,
+//! particle swarm) are unconstrained or need a hand-made projection, and its executor wants an
+//! owned problem type per call; the objectives here are cheap, non-smooth at the box faces
+//! (saturation, `|x'|`), and their optima sit on vertices or faces, where a projected
+//! coordinate search with step halving is simple, exact on faces and deterministic.
+use super::robust::RobustError;
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64Mcg;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// Options of [`maximize`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SearchOptions {
+    /// Number of Latin-hypercube starts of the local search.
+    pub starts: usize,
+    /// Local-search evaluation budget per start.
+    pub evals_per_start: usize,
+    /// Enumerate every vertex when the dimension is at most this (`2^d` evaluations).
+    pub max_vertex_dim: usize,
+    /// Number of uniform random samples of the cross-check.
+    pub samples: usize,
+    /// The local search stops when every step is below this fraction of the box width.
+    pub step_tol: f64,
+    /// Seed of the starts and the samples.
+    pub seed: u64,
+}
+
+impl Default for SearchOptions {
+    fn default() -> Self {
+        Self {
+            starts: 16,
+            evals_per_start: 400,
+            max_vertex_dim: 12,
+            samples: 4096,
+            step_tol: 1e-4,
+            seed: 0x5eed_7402,
+        }
+    }
+}
+
+/// The result of a bounded maximization.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SearchResult {
+    /// The best value found (max of the local searches, the vertices and the samples).
+    pub value: f64,
+    /// Where it was found.
+    pub argmax: Vec<f64>,
+    /// Best of the local searches alone (vertex-started one included).
+    pub search_value: f64,
+    /// Best vertex (NaN when vertices were not enumerated).
+    pub vertex_value: f64,
+    /// Best random sample alone.
+    pub sampling_value: f64,
+    /// Objective evaluations used.
+    pub evaluations: usize,
+    /// Evaluations that returned a non-finite value (ignored).
+    pub non_finite: usize,
+}
+
+fn check_box(lo: &[f64], hi: &[f64]) -> Result<(), RobustError> {
+    if lo.len() != hi.len() {
+        return Err(RobustError::LengthMismatch {
+            what: "search bounds",
+            expected: lo.len(),
+            got: hi.len(),
+        });
+    }
+    for (i, (&l, &h)) in lo.iter().zip(hi).enumerate() {
+        if !(l.is_finite() && h.is_finite() && l <= h) {
+            return Err(RobustError::BadBound {
+                name: format!("coordinate {i}"),
+                lo: l,
+                hi: h,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Latin-hypercube points in `[lo, hi]`: each coordinate's range cut in `n` strata, each
+/// stratum used once.
+pub fn latin_hypercube(lo: &[f64], hi: &[f64], n: usize, rng: &mut Pcg64Mcg) -> Vec<Vec<f64>> {
+    let d = lo.len();
+    let mut pts = vec![vec![0.0; d]; n];
+    for j in 0..d {
+        let mut perm: Vec<usize> = (0..n).collect();
+        for i in (1..n).rev() {
+            let k = rng.random_range(0..=i);
+            perm.swap(i, k);
+        }
+        for (i, p) in pts.iter_mut().enumerate() {
+            let u: f64 = rng.random();
+            p[j] = lo[j] + (hi[j] - lo[j]) * (perm[i] as f64 + u) / n as f64;
+        }
+    }
+    pts
+}
+
+/// Non-finite values lose every comparison (a NaN objective must never become the sup).
+#[inline]
+fn score(v: f64) -> f64 {
+    if v.is_finite() {
+        v
+    } else {
+        f64::NEG_INFINITY
+    }
+}
+
+/// Projected coordinate search from `x0`: try `x +- h_i e_i` clamped to the box, keep any
+/// improvement, halve the steps when a sweep improves nothing.
+fn local_search<F: Fn(&[f64]) -> f64>(
+    f: &F,
+    lo: &[f64],
+    hi: &[f64],
+    x0: Vec<f64>,
+    budget: usize,
+    tol: f64,
+) -> (f64, Vec<f64>, usize, usize) {
+    let d = lo.len();
+    let mut x = x0;
+    let mut fx = f(&x);
+    let mut evals = 1;
+    let mut bad = usize::from(!fx.is_finite());
+    fx = score(fx);
+    let mut h: Vec<f64> = (0..d).map(|i| 0.25 * (hi[i] - lo[i])).collect();
+    let floor: Vec<f64> = (0..d).map(|i| tol * (hi[i] - lo[i])).collect();
+    while evals < budget {
+        let mut improved = false;
+        for i in 0..d {
+            if h[i] <= floor[i] {
+                continue;
+            }
+            for dir in [1.0, -1.0] {
+                let old = x[i];
+                let cand = (old + dir * h[i]).clamp(lo[i], hi[i]);
+                if cand == old {
+                    continue;
+                }
+                x[i] = cand;
+                let v = f(&x);
+                evals += 1;
+                bad += usize::from(!v.is_finite());
+                let v = score(v);
+                if v > fx {
+                    fx = v;
+                    improved = true;
+                    break;
+                }
+                x[i] = old;
+            }
+            if evals >= budget {
+                break;
+            }
+        }
+        if !improved {
+            let mut any = false;
+            for (hi_, fl) in h.iter_mut().zip(&floor) {
+                *hi_ *= 0.5;
+                any |= *hi_ > *fl;
+            }
+            if !any {
+                break;
+            }
+        }
+    }
+    (fx, x, evals, bad)
+}
+
+/// The vertex with index bits `bits` (bit i set: coordinate i at its upper bound).
+fn vertex(lo: &[f64], hi: &[f64], bits: u64) -> Vec<f64> {
+    (0..lo.len())
+        .map(|i| if bits >> i & 1 == 1 { hi[i] } else { lo[i] })
+        .collect()
+}
+
+/// Maximize `f` over the box `[lo, hi]`. Deterministic for a given seed whatever the thread
+/// count: every start and sample chunk has its own seed and results are reduced in index order.
+pub fn maximize<F: Fn(&[f64]) -> f64 + Sync>(
+    f: &F,
+    lo: &[f64],
+    hi: &[f64],
+    opts: &SearchOptions,
+) -> Result<SearchResult, RobustError> {
+    check_box(lo, hi)?;
+    let d = lo.len();
+    let mut rng = Pcg64Mcg::seed_from_u64(opts.seed);
+    let mut starts = latin_hypercube(lo, hi, opts.starts, &mut rng);
+    // the centre is the nominal point for a box built about it: always searched from
+    starts.push((0..d).map(|i| 0.5 * (lo[i] + hi[i])).collect());
+
+    let mut evals = 0usize;
+    let mut bad = 0usize;
+    // vertices first: the best one becomes one more start of the local search
+    let mut vertex_best = (f64::NAN, Vec::new());
+    if d <= opts.max_vertex_dim && d < 63 {
+        let vals: Vec<(f64, u64)> = (0..1u64 << d)
+            .into_par_iter()
+            .map(|b| (f(&vertex(lo, hi, b)), b))
+            .collect();
+        evals += vals.len();
+        let mut best = (f64::NEG_INFINITY, 0u64);
+        for &(v, b) in &vals {
+            bad += usize::from(!v.is_finite());
+            if score(v) > best.0 {
+                best = (score(v), b);
+            }
+        }
+        vertex_best = (best.0, vertex(lo, hi, best.1));
+        starts.push(vertex_best.1.clone());
+    }
+
+    let locals: Vec<(f64, Vec<f64>, usize, usize)> = starts
+        .into_par_iter()
+        .map(|x0| local_search(f, lo, hi, x0, opts.evals_per_start.max(1), opts.step_tol))
+        .collect();
+    let mut search_best = (f64::NEG_INFINITY, Vec::new());
+    for (v, x, e, b) in locals {
+        evals += e;
+        bad += b;
+        if v > search_best.0 || search_best.1.is_empty() {
+            search_best = (v, x);
+        }
+    }
+
+    const CHUNK: usize = 256;
+    let n_chunks = opts.samples.div_ceil(CHUNK);
+    let chunks: Vec<(f64, Vec<f64>, usize)> = (0..n_chunks)
+        .into_par_iter()
+        .map(|c| {
+            let mut r = Pcg64Mcg::seed_from_u64(opts.seed ^ (0x9e37_79b9_7f4a_7c15 ^ c as u64));
+            let n = CHUNK.min(opts.samples - c * CHUNK);
+            let mut best = (f64::NEG_INFINITY, Vec::new(), 0usize);
+            let mut x = vec![0.0; d];
+            for _ in 0..n {
+                for i in 0..d {
+                    x[i] = lo[i] + (hi[i] - lo[i]) * r.random::<f64>();
+                }
+                let v = f(&x);
+                best.2 += usize::from(!v.is_finite());
+                if score(v) > best.0 || best.1.is_empty() {
+                    best = (score(v), x.clone(), best.2);
+                }
+            }
+            best
+        })
+        .collect();
+    evals += opts.samples;
+    let mut sample_best = (f64::NEG_INFINITY, Vec::new());
+    for (v, x, b) in chunks {
+        bad += b;
+        if v > sample_best.0 || sample_best.1.is_empty() {
+            sample_best = (v, x);
+        }
+    }
+
+    let mut best = search_best.clone();
+    if vertex_best.0 > best.0 {
+        best = vertex_best.clone();
+    }
+    if sample_best.0 > best.0 {
+        best = sample_best.clone();
+    }
+    if !best.0.is_finite() {
+        return Err(RobustError::NoFiniteValue { evaluations: evals });
+    }
+    Ok(SearchResult {
+        value: best.0,
+        argmax: best.1,
+        search_value: search_best.0,
+        vertex_value: vertex_best.0,
+        sampling_value: sample_best.0,
+        evaluations: evals,
+        non_finite: bad,
+    })
+}
+
+/// Minimize `f` over the box (the maximization of `-f`, values returned with their own sign).
+pub fn minimize<F: Fn(&[f64]) -> f64 + Sync>(
+    f: &F,
+    lo: &[f64],
+    hi: &[f64],
+    opts: &SearchOptions,
+) -> Result<SearchResult, RobustError> {
+    let r = maximize(&|x: &[f64]| -f(x), lo, hi, opts)?;
+    Ok(SearchResult {
+        value: -r.value,
+        search_value: -r.search_value,
+        vertex_value: -r.vertex_value,
+        sampling_value: -r.sampling_value,
+        ..r
+    })
+}
+
+/// The robustness margin: the largest box scaling for which a verdict holds.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Margin {
+    /// Largest scaling factor found to pass (1 = the box as given).
+    pub factor: f64,
+    /// The verdict still held at the largest scaling tried (`factor` is a lower bound only).
+    pub capped: bool,
+    /// Verdict evaluations used.
+    pub evaluations: usize,
+}
+
+/// Bisection on the box scaling `factor in [0, max_factor]` of a verdict assumed monotone in
+/// the scaling (a bigger box holds every smaller one). `verdict(factor)` says whether the
+/// condition holds for the box scaled by `factor`.
+pub fn bisect_margin<V: FnMut(f64) -> Result<bool, RobustError>>(
+    mut verdict: V,
+    max_factor: f64,
+    rel_tol: f64,
+) -> Result<Margin, RobustError> {
+    if !(max_factor.is_finite() && max_factor > 0.0) {
+        return Err(RobustError::BadFactor { factor: max_factor });
+    }
+    let mut evaluations = 1;
+    if verdict(max_factor)? {
+        return Ok(Margin {
+            factor: max_factor,
+            capped: true,
+            evaluations,
+        });
+    }
+    let (mut ok, mut bad) = (0.0, max_factor);
+    while bad - ok > rel_tol * bad.max(1e-12) && evaluations < 200 {
+        let mid = 0.5 * (ok + bad);
+        evaluations += 1;
+        if verdict(mid)? {
+            ok = mid;
+        } else {
+            bad = mid;
+        }
+    }
+    Ok(Margin {
+        factor: ok,
+        capped: false,
+        evaluations,
+    })
+}
