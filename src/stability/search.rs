@@ -53,8 +53,8 @@ pub struct SearchResult {
     pub argmax: Vec<f64>,
     /// Best of the local searches alone (vertex-started one included).
     pub search_value: f64,
-    /// Best vertex (NaN when vertices were not enumerated).
-    pub vertex_value: f64,
+    /// Best vertex (`None` when vertices were not enumerated).
+    pub vertex_value: Option<f64>,
     /// Best random sample alone.
     pub sampling_value: f64,
     /// Objective evaluations used.
@@ -197,7 +197,7 @@ pub fn maximize<F: Fn(&[f64]) -> f64 + Sync>(
     let mut evals = 0usize;
     let mut bad = 0usize;
     // vertices first: the best one becomes one more start of the local search
-    let mut vertex_best = (f64::NAN, Vec::new());
+    let mut vertex_best: Option<(f64, Vec<f64>)> = None;
     if d <= opts.max_vertex_dim && d < 63 {
         let vals: Vec<(f64, u64)> = (0..1u64 << d)
             .into_par_iter()
@@ -211,8 +211,9 @@ pub fn maximize<F: Fn(&[f64]) -> f64 + Sync>(
                 best = (score(v), b);
             }
         }
-        vertex_best = (best.0, vertex(lo, hi, best.1));
-        starts.push(vertex_best.1.clone());
+        let v = vertex(lo, hi, best.1);
+        starts.push(v.clone());
+        vertex_best = Some((best.0, v));
     }
 
     let locals: Vec<(f64, Vec<f64>, usize, usize)> = starts
@@ -260,8 +261,10 @@ pub fn maximize<F: Fn(&[f64]) -> f64 + Sync>(
     }
 
     let mut best = search_best.clone();
-    if vertex_best.0 > best.0 {
-        best = vertex_best.clone();
+    if let Some(vb) = &vertex_best {
+        if vb.0 > best.0 {
+            best = vb.clone();
+        }
     }
     if sample_best.0 > best.0 {
         best = sample_best.clone();
@@ -273,7 +276,7 @@ pub fn maximize<F: Fn(&[f64]) -> f64 + Sync>(
         value: best.0,
         argmax: best.1,
         search_value: search_best.0,
-        vertex_value: vertex_best.0,
+        vertex_value: vertex_best.map(|v| v.0),
         sampling_value: sample_best.0,
         evaluations: evals,
         non_finite: bad,
@@ -291,7 +294,7 @@ pub fn minimize<F: Fn(&[f64]) -> f64 + Sync>(
     Ok(SearchResult {
         value: -r.value,
         search_value: -r.search_value,
-        vertex_value: -r.vertex_value,
+        vertex_value: r.vertex_value.map(|v| -v),
         sampling_value: -r.sampling_value,
         ..r
     })

@@ -1,0 +1,505 @@
+//! Theorem 2 (SPEC section 4) against known answers: the search on cases with an analytic worst
+//! case and never below sampling, the margin against the closed forms of docs/theorem2.md, the
+//! level-A closed forms against finite differences of the implemented maps, the level-A split
+//! reproducing recorded traces, and level B on the rigid design plant.
+use mmi_workbench::config::{Experiment, ReferenceKind};
+use mmi_workbench::controller::mmi::{MmiController, MmiParams};
+use mmi_workbench::plant::rigid::RigidPlant;
+use mmi_workbench::plant::{PhysicalParams, Plant};
+use mmi_workbench::sim::{simulate, SimSetup, Trace};
+use mmi_workbench::stability::level_a::{self, BaseState, Design};
+use mmi_workbench::stability::level_b::{self, LevelBOptions};
+use mmi_workbench::stability::robust::{self, Module, RobustOptions, Runs};
+use mmi_workbench::stability::search::{self, SearchOptions};
+use mmi_workbench::stability::{ParamBox, RobustError};
+use rand::{Rng, SeedableRng};
+use std::path::Path;
+
+const UNCERTAIN: [&str; 14] = [
+    "cart_mass",
+    "tip_mass",
+    "beam_mass",
+    "youngs_modulus",
+    "beam_damping",
+    "k1",
+    "k3",
+    "c1",
+    "c2",
+    "c3",
+    "d0",
+    "d3",
+    "act_zeta",
+    "act_omega",
+];
+
+fn paper() -> Experiment {
+    Experiment::load(Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/experiments/paper.toml"
+    )))
+    .expect("paper.toml loads")
+}
+
+fn setup(exp: &Experiment, duration: f64) -> SimSetup {
+    SimSetup {
+        sample_period: exp.sim.sample_period,
+        n_samples: (duration / exp.sim.sample_period).round() as usize,
+        reference: exp.reference(ReferenceKind::Harmonic).unwrap(),
+        sensors: exp.sensors,
+        gauge_coeffs: None,
+        stations: vec![],
+        pulses: vec![],
+        divergence_bound: 50.0,
+        noise_seed: 1,
+    }
+}
+
+fn run(exp: &Experiment, p: &PhysicalParams, mmi: &MmiParams, su: &SimSetup) -> Trace {
+    let mut plant = RigidPlant::new(p.clone(), exp.sim.sample_period, exp.sim.substeps);
+    plant.reset(&exp.sim.initial);
+    let mut c = MmiController::new(mmi.clone(), &exp.plant, exp.sim.sample_period);
+    simulate(&mut plant, &mut c, su)
+}
+
+fn draw(exp: &Experiment, pct: f64, rng: &mut rand_pcg::Pcg64Mcg) -> PhysicalParams {
+    let mut p = exp.plant.clone();
+    for n in UNCERTAIN {
+        *p.get_mut(n).unwrap() *= 1.0 + rng.random_range(-pct..pct);
+    }
+    p
+}
+
+fn quick() -> SearchOptions {
+    SearchOptions {
+        starts: 8,
+        evals_per_start: 300,
+        max_vertex_dim: 0,
+        samples: 2048,
+        ..SearchOptions::default()
+    }
+}
+
+// A monotone objective (increasing in some coordinates, decreasing in others, nonlinear) has
+// its max on a known vertex: the local search alone, vertices off, must find it.
+#[test]
+fn search_finds_the_analytic_vertex() {
+    let lo = [-1.0, 0.0, 2.0, -3.0, 0.5, -0.2];
+    let hi = [1.0, 4.0, 3.0, -1.0, 0.9, 0.7];
+    let f =
+        |x: &[f64]| x[0].exp() - x[1].powi(3) + x[2] * 2.0 - (x[3] * 0.1).atan() + x[4].ln() - x[5];
+    let want = [hi[0], lo[1], hi[2], lo[3], hi[4], lo[5]];
+    let r = search::maximize(&f, &lo, &hi, &quick()).unwrap();
+    assert_eq!(r.argmax, want.to_vec(), "argmax {:?}", r.argmax);
+    assert!((r.search_value - f(&want)).abs() < 1e-12);
+    // sampling alone does not reach a vertex in 6 dimensions: the search does the work
+    assert!(r.sampling_value < f(&want) - 1e-3);
+    // and the minimum sits on the opposite vertex
+    let m = search::minimize(&f, &lo, &hi, &quick()).unwrap();
+    let opp = [lo[0], hi[1], lo[2], hi[3], lo[4], hi[5]];
+    assert_eq!(m.argmax, opp.to_vec());
+    assert!((m.value - f(&opp)).abs() < 1e-12);
+}
+
+// With vertices enumerated, an affine objective's max is exactly the best vertex.
+#[test]
+fn vertex_enumeration_is_exact_on_affine() {
+    let lo = [0.0; 5];
+    let hi = [1.0; 5];
+    let c = [0.3, -2.0, 1.5, -0.1, 0.7];
+    let f = |x: &[f64]| x.iter().zip(c).map(|(a, b)| a * b).sum::<f64>();
+    let opts = SearchOptions {
+        max_vertex_dim: 8,
+        ..quick()
+    };
+    let r = search::maximize(&f, &lo, &hi, &opts).unwrap();
+    assert!((r.vertex_value.unwrap() - 2.5).abs() < 1e-15);
+    assert!((r.value - 2.5).abs() < 1e-15);
+}
+
+// The search never reports less than dense random sampling, also sampling it did not see
+// (another seed, more points) on a multimodal objective.
+#[test]
+fn search_never_below_sampling() {
+    let lo = [-2.0; 4];
+    let hi = [2.0; 4];
+    let f = |x: &[f64]| {
+        x.iter()
+            .map(|v| (3.0 * v).sin() * (-0.2 * v * v).exp())
+            .sum::<f64>()
+            + 0.3 * (x[0] * x[1]).cos()
+    };
+    let r = search::maximize(&f, &lo, &hi, &quick()).unwrap();
+    assert!(r.value >= r.sampling_value);
+    assert!(r.value >= r.search_value);
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(99);
+    let mut best = f64::NEG_INFINITY;
+    for _ in 0..200_000 {
+        let x: Vec<f64> = (0..4).map(|i| rng.random_range(lo[i]..hi[i])).collect();
+        best = best.max(f(&x));
+    }
+    assert!(
+        r.value >= best - 1e-9,
+        "search {} < sampling {best}",
+        r.value
+    );
+}
+
+// Determinism: the same seed gives the same result whatever the thread schedule.
+#[test]
+fn search_is_deterministic() {
+    let f = |x: &[f64]| (x[0] * 5.0).sin() + x[1] * x[2];
+    let lo = [0.0, -1.0, -1.0];
+    let hi = [1.0, 1.0, 1.0];
+    let a = search::maximize(&f, &lo, &hi, &quick()).unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let b = pool.install(|| search::maximize(&f, &lo, &hi, &quick()).unwrap());
+    assert_eq!(a, b);
+}
+
+#[test]
+fn search_rejects_bad_bounds_and_nan() {
+    let f = |_: &[f64]| 0.0;
+    assert!(matches!(
+        search::maximize(&f, &[1.0], &[0.0], &quick()),
+        Err(RobustError::BadBound { .. })
+    ));
+    assert!(matches!(
+        search::maximize(&f, &[0.0, 0.0], &[1.0], &quick()),
+        Err(RobustError::LengthMismatch { .. })
+    ));
+    assert!(matches!(
+        search::maximize(&|_: &[f64]| f64::NAN, &[0.0], &[1.0], &quick()),
+        Err(RobustError::NoFiniteValue { .. })
+    ));
+}
+
+#[test]
+fn param_box_rules() {
+    let exp = paper();
+    let b = ParamBox::uniform_percent(&exp.plant, &["cart_mass", "act_omega"], 10.0).unwrap();
+    assert_eq!(b.lo, vec![0.9, 157.079 * 0.9]);
+    let s = b.scaled(2.5).unwrap();
+    assert!((s.lo[0] - 0.75).abs() < 1e-12 && (s.hi[0] - 1.25).abs() < 1e-12);
+    assert!((b.sign_preserving_limit() - 10.0).abs() < 1e-9);
+    assert!(matches!(
+        ParamBox::uniform_percent(&exp.plant, &["no_such"], 10.0),
+        Err(RobustError::UnknownParameter { .. })
+    ));
+    assert!(matches!(b.scaled(-1.0), Err(RobustError::BadFactor { .. })));
+    assert!(matches!(
+        ParamBox::new(vec!["k1".into()], vec![3.0], vec![3.5], vec![4.0]),
+        Err(RobustError::BadBound { .. })
+    ));
+    assert!(matches!(
+        ParamBox::new(vec!["k1".into()], vec![3.0], vec![], vec![4.0]),
+        Err(RobustError::LengthMismatch { .. })
+    ));
+    let json = serde_json::to_string(&b).unwrap();
+    assert_eq!(serde_json::from_str::<ParamBox>(&json).unwrap(), b);
+}
+
+/// The nominal plant without velocity-dependent forces: the base's alpha is then
+/// state-independent and the closed forms of docs/theorem2.md are exact.
+fn undamped(p: &PhysicalParams) -> PhysicalParams {
+    let mut q = p.clone();
+    q.beam_damping = 0.0;
+    q.c1 = 0.0;
+    q.c2 = 0.0;
+    q.c3 = 0.0;
+    q.d3 = 0.0;
+    q
+}
+
+// Margin of the base at level A against its closed form (A5): alpha reaches -1 when m_b has
+// dropped by the fraction (1 + rho) / (2 + 1.5 L T); with the SPEC's Euler form (L T -> 0,
+// here L = 0) by (1 + rho) / 2. Cart and beam mass both +-f, so m_b scales with them.
+#[test]
+fn base_margin_matches_closed_form() {
+    let exp = paper();
+    let p0 = undamped(&exp.plant);
+    let f = 0.1;
+    let pbox =
+        ParamBox::uniform_percent(&p0, &["cart_mass", "beam_mass", "k1", "d0"], 100.0 * f).unwrap();
+    let opts = RobustOptions {
+        search: SearchOptions {
+            max_vertex_dim: 4,
+            ..quick()
+        },
+        margin_tol: 1e-6,
+        ..RobustOptions::default()
+    };
+    let z = [BaseState::default()];
+    for slope in [exp.controller.mmi.base.slope, 0.0] {
+        let d = Design {
+            slope,
+            proximity: exp.controller.mmi.base.proximity,
+            t: exp.sim.sample_period,
+        };
+        let c = 1.5 * slope * d.t;
+        let want = (1.0 + d.proximity) / (2.0 + c) / f;
+        let m = robust::level_a_margin(Module::Base, &pbox, &p0, &d, &z, &opts).unwrap();
+        assert!(!m.capped);
+        assert!(
+            (m.factor - want).abs() < 1e-4 * want,
+            "L = {slope}: margin {} vs closed form {want}",
+            m.factor
+        );
+        if slope == 0.0 {
+            // and there the SPEC's form itself reaches -1
+            let q = pbox.apply(&p0, &pbox.scaled(want).unwrap().lo);
+            assert!((level_a::base_alpha_euler(&q, &p0, d.proximity) + 1.0).abs() < 1e-9);
+        }
+    }
+}
+
+// Actuator margin: alpha_F(wa, za) of (B3) reaches +-1 where a 1-D root search on the closed
+// form says (wa only uncertain, za nominal: alpha_F is a quadratic in wa / wa0).
+#[test]
+fn actuator_margin_matches_closed_form() {
+    let exp = paper();
+    let p0 = exp.plant.clone();
+    let d = Design::actuator(&exp.controller.mmi, exp.sim.sample_period);
+    let f = 0.1;
+    let pbox = ParamBox::uniform_percent(&p0, &["act_omega"], 100.0 * f).unwrap();
+    // alpha(r) = 1 - (1 - rho) r^2 + c (1 - r^2) + 3 T za0 wa0 (r^2 - r), r = wa / wa0
+    let (rho, c, k) = (
+        d.proximity,
+        1.5 * d.slope * d.t,
+        3.0 * d.t * p0.act_zeta * p0.act_omega,
+    );
+    let alpha = |r: f64| 1.0 - (1.0 - rho) * r * r + c * (1.0 - r * r) + k * (r * r - r);
+    // r > 1 drives alpha down to -1 first (the small-r side is bounded by r > 0)
+    let (mut a, mut b) = (1.0, 5.0);
+    for _ in 0..200 {
+        let m = 0.5 * (a + b);
+        if alpha(m) > -1.0 {
+            a = m
+        } else {
+            b = m
+        }
+    }
+    let r_hi = a;
+    let mut lo_fail = f64::INFINITY;
+    // does alpha reach +1 for r in (0, 1)? alpha(0) = 1 + c > 1, so yes, at the root below 1
+    let (mut a2, mut b2) = (1e-9, 1.0);
+    if alpha(a2) >= 1.0 {
+        for _ in 0..200 {
+            let m = 0.5 * (a2 + b2);
+            if alpha(m) >= 1.0 {
+                a2 = m
+            } else {
+                b2 = m
+            }
+        }
+        lo_fail = (1.0 - b2) / f;
+    }
+    let want = ((r_hi - 1.0) / f).min(lo_fail);
+    let opts = RobustOptions {
+        search: SearchOptions {
+            max_vertex_dim: 4,
+            ..quick()
+        },
+        margin_tol: 1e-7,
+        ..RobustOptions::default()
+    };
+    let m = robust::level_a_margin(Module::Actuator, &pbox, &p0, &d, &[], &opts).unwrap();
+    assert!(
+        (m.factor - want).abs() < 1e-4 * want,
+        "margin {} vs {want}",
+        m.factor
+    );
+}
+
+// The level-A closed forms (A3), (B3) against central differences of the implemented maps,
+// at recorded states of a +-10 % draw and at parameters elsewhere in the box.
+#[test]
+fn level_a_alpha_closed_forms_match_finite_differences() {
+    let exp = paper();
+    let su = setup(&exp, 1.0);
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(3);
+    let p_run = draw(&exp, 0.1, &mut rng);
+    let tr = run(&exp, &p_run, &exp.controller.mmi, &su);
+    let t = exp.sim.sample_period;
+    let db = Design::base(&exp.controller.mmi, t);
+    let da = Design::actuator(&exp.controller.mmi, t);
+    let zb = level_a::base_states(&tr, &exp.controller.mmi, &p_run, 0.2, 37).unwrap();
+    let za = level_a::actuator_states(&tr, &exp.controller.mmi, &p_run, 0.2, 37).unwrap();
+    assert!(zb.len() > 10 && za.len() > 10);
+    for i in 0..8 {
+        let p = draw(&exp, 0.3, &mut rng);
+        for z in zb.iter().skip(i).step_by(3) {
+            let h = 1e-4 * (1.0 + z.s.abs());
+            let fd = (level_a::base_map(&p, &exp.plant, &db, z, z.s + h)
+                - level_a::base_map(&p, &exp.plant, &db, z, z.s - h))
+                / (2.0 * h);
+            let cf = level_a::base_alpha(&p, &exp.plant, &db, z);
+            assert!((fd - cf).abs() < 1e-7, "base: fd {fd} closed {cf}");
+        }
+        let a0 = level_a::actuator_alpha(&p, &exp.plant, &da);
+        for z in za.iter().skip(i).step_by(3) {
+            let h = 1e-3 * (1.0 + z.s.abs());
+            let fd = (level_a::actuator_map(&p, &exp.plant, &da, z, z.s + h)
+                - level_a::actuator_map(&p, &exp.plant, &da, z, z.s - h))
+                / (2.0 * h);
+            assert!((fd - a0).abs() < 1e-7, "actuator: fd {fd} closed {a0}");
+        }
+    }
+    // at the nominal point alpha is the designed proximity, plus for the base the disturbance
+    // the controller ignores: 1.5 T (-3 D3 x'^2) / m_b
+    for z in &zb {
+        let xd = z.x_d_rate + z.s - db.slope * z.e;
+        let want = db.proximity - 4.5 * t * exp.plant.d3 * xd * xd / exp.plant.m_b();
+        assert!((level_a::base_alpha(&exp.plant, &exp.plant, &db, z) - want).abs() < 1e-12);
+    }
+    assert!((level_a::actuator_alpha(&exp.plant, &exp.plant, &da) - da.proximity).abs() < 1e-12);
+}
+
+// The split is exact on a draw's own states: alpha s(k) + beta reproduces the recorded
+// s(k+1) (with the explicit remainders), for both modules.
+#[test]
+fn level_a_split_reproduces_the_trace() {
+    let exp = paper();
+    let su = setup(&exp, 1.0);
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(11);
+    let p = draw(&exp, 0.1, &mut rng);
+    let tr = run(&exp, &p, &exp.controller.mmi, &su);
+    let t = exp.sim.sample_period;
+    let db = Design::base(&exp.controller.mmi, t);
+    let da = Design::actuator(&exp.controller.mmi, t);
+    let zb = level_a::base_states(&tr, &exp.controller.mmi, &p, 0.0, 1).unwrap();
+    let za = level_a::actuator_states(&tr, &exp.controller.mmi, &p, 0.0, 1).unwrap();
+    let pb = level_a::s_pairs(&tr, Module::Base, 0.0, 1);
+    let pa = level_a::s_pairs(&tr, Module::Actuator, 0.0, 1);
+    assert_eq!(zb.len(), pb.len());
+    let (mut wb, mut wa) = (0.0f64, 0.0f64);
+    for (z, &(s, s1)) in zb.iter().zip(&pb) {
+        assert_eq!(z.s, s);
+        let pred = level_a::base_alpha(&p, &exp.plant, &db, z) * s
+            + level_a::base_beta(&p, &exp.plant, &db, z);
+        wb = wb.max((pred - s1).abs() / (1.0 + s1.abs()));
+    }
+    for (z, &(s, s1)) in za.iter().zip(&pa) {
+        let pred = level_a::actuator_alpha(&p, &exp.plant, &da) * s
+            + level_a::actuator_beta(&p, &exp.plant, &da, z);
+        wa = wa.max((pred - s1).abs() / (1.0 + s1.abs()));
+    }
+    assert!(wb < 1e-8, "base split error {wb}");
+    assert!(wa < 1e-8, "actuator split error {wa}");
+}
+
+// Level B on the rigid design plant at the nominal parameters: alpha_B inside (-1, 1) at the
+// nominal run's states, and the replay of a run matches its trace.
+#[test]
+fn level_b_nominal_inside_unit_interval() {
+    let exp = paper();
+    let su = setup(&exp, 1.5);
+    let t = exp.sim.sample_period;
+    let lb = LevelBOptions {
+        substeps: exp.sim.substeps,
+        ..LevelBOptions::default()
+    };
+    let mut plant = RigidPlant::new(exp.plant.clone(), t, exp.sim.substeps);
+    plant.reset(&exp.sim.initial);
+    let ctrl = MmiController::new(exp.controller.mmi.clone(), &exp.plant, t);
+    let snaps = level_b::nominal_snapshots(&plant, &ctrl, &su, 0.5, 25).unwrap();
+    assert!(snaps.len() >= 30);
+    for s in &snaps {
+        let st = level_b::alpha_b_with_params(&exp.plant, s, &su.reference, t, &lb);
+        assert!(
+            st.alpha_x > -1.0 && st.alpha_x < 1.0,
+            "alpha_x {} at k {}",
+            st.alpha_x,
+            s.k
+        );
+        assert!(
+            st.alpha_f > -1.0 && st.alpha_f < 1.0,
+            "alpha_f {} at k {}",
+            st.alpha_f,
+            s.k
+        );
+    }
+    let tr = run(&exp, &exp.plant, &exp.controller.mmi, &su);
+    let r = level_b::run_alpha_b(&plant, &ctrl, &su, &tr, 0.5, 25, &lb).unwrap();
+    assert!(r.instants >= 30);
+    assert!(r.alpha_x.1 < 1.0 && r.alpha_x.0 > -1.0);
+    // a replay with a different plant is caught, not silently analysed
+    let mut other = RigidPlant::new(
+        draw(&exp, 0.1, &mut rand_pcg::Pcg64Mcg::seed_from_u64(5)),
+        t,
+        10,
+    );
+    other.reset(&exp.sim.initial);
+    assert!(matches!(
+        level_b::run_alpha_b(&other, &ctrl, &su, &tr, 0.5, 25, &lb),
+        Err(RobustError::ReplayMismatch { .. })
+    ));
+}
+
+// The whole analysis on a short run with a few draws: every number finite, the nominal
+// verdicts pass, the report serialises, the empirical residual is what beta bounds.
+#[test]
+fn analyze_small() {
+    let exp = paper();
+    let su = setup(&exp, 1.2);
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(21);
+    let nominal = run(&exp, &exp.plant, &exp.controller.mmi, &su);
+    let draws: Vec<(PhysicalParams, Trace)> = (0..3)
+        .map(|_| {
+            let p = draw(&exp, 0.1, &mut rng);
+            let tr = run(&exp, &p, &exp.controller.mmi, &su);
+            (p, tr)
+        })
+        .collect();
+    let pbox = ParamBox::uniform_percent(&exp.plant, &UNCERTAIN, 10.0).unwrap();
+    let opts = RobustOptions {
+        search: SearchOptions {
+            starts: 4,
+            evals_per_start: 150,
+            samples: 256,
+            ..SearchOptions::default()
+        },
+        search_b: SearchOptions {
+            starts: 2,
+            evals_per_start: 30,
+            samples: 16,
+            ..SearchOptions::default()
+        },
+        t_from: 0.5,
+        stride_a: 20,
+        stride_b: 200,
+        stride_run_b: 100,
+        margin_tol: 1e-2,
+        level_b: LevelBOptions {
+            substeps: exp.sim.substeps,
+            ..LevelBOptions::default()
+        },
+        ..RobustOptions::default()
+    };
+    let runs = Runs {
+        p0: &exp.plant,
+        mmi: &exp.controller.mmi,
+        setup: &su,
+        initial: exp.sim.initial,
+        nominal: &nominal,
+        draws: &draws,
+    };
+    let r = robust::analyze(&pbox, &runs, &opts).unwrap();
+    for m in [
+        &r.level_a.base,
+        &r.level_a.actuator,
+        &r.level_b.base,
+        &r.level_b.actuator,
+    ] {
+        assert!(m.alpha_inf.is_finite() && m.alpha_sup.is_finite() && m.beta_sup.is_finite());
+        assert!(m.alpha_inf <= m.alpha_sup);
+        assert!(m.alpha_sup >= m.sampling_alpha.1 && m.alpha_inf <= m.sampling_alpha.0);
+    }
+    assert!(r.level_a.base.pass && r.level_a.actuator.pass);
+    assert!(r.margin.level_a.base.factor > 1.0);
+    assert_eq!(r.level_b_runs.runs.len(), 3);
+    let v = serde_json::to_value(&r).unwrap();
+    assert!(v["level_a"]["base"]["alpha_sup"].is_number());
+}
