@@ -268,8 +268,15 @@ pub struct ModuleBound {
     pub beta_sup: f64,
     /// Ultimate bound `sup |beta| / (1 - sup |alpha|)`; `None` when `sup |alpha| >= 1`.
     pub bound: Option<f64>,
-    /// Empirical Monte Carlo maximum of `|s(k+1) - alpha s(k)|` over the given traces.
+    /// Empirical Monte Carlo maximum of `|s(k+1) - alpha s(k)|` over the draws whose states
+    /// stayed in the envelope (level A: the per-coordinate box of Z widened by
+    /// [`RobustOptions::envelope_slack`]; level B: every draw), the number `beta_sup` and
+    /// `beta_sup_box` must dominate.
     pub empirical_max: Option<f64>,
+    /// The same over every draw (chattering and saturated ones included).
+    pub empirical_max_all: Option<f64>,
+    /// Draws counted in [`Self::empirical_max`].
+    pub draws_in_envelope: usize,
     /// `-1 < inf alpha <= sup alpha < 1`.
     pub pass: bool,
     /// `sup |beta|` over P x (the per-coordinate box of Z), when computed.
@@ -352,8 +359,10 @@ pub struct Envelope {
     pub base_box: CoordBox,
     /// Per-coordinate box of the actuator's level-A states.
     pub actuator_box: CoordBox,
-    /// Draws whose level-A states stayed in the per-coordinate boxes (base, actuator).
+    /// Draws whose level-A states stayed in the (widened) per-coordinate boxes (base, actuator).
     pub draws_in_box: (usize, usize),
+    /// Per draw, in order: did it stay in the base's and the actuator's envelope?
+    pub draw_in_envelope: Vec<(bool, bool)>,
 }
 
 /// Level B per run: its own states.
@@ -411,6 +420,10 @@ pub struct RobustOptions {
     pub box_envelope: bool,
     /// Also bisect the level-B margins.
     pub level_b_margin: bool,
+    /// A draw stays in the level-A envelope when each of its state coordinates lies in the
+    /// nominal per-coordinate box widened by this fraction of the box width on each side (a
+    /// strict box rejects every draw: some coordinate always moves a little).
+    pub envelope_slack: f64,
 }
 
 impl Default for RobustOptions {
@@ -433,6 +446,7 @@ impl Default for RobustOptions {
             margin_tol: 1e-3,
             box_envelope: true,
             level_b_margin: false,
+            envelope_slack: 0.25,
         }
     }
 }
@@ -533,10 +547,11 @@ fn coord_box<const N: usize>(names: [&str; N], pts: &[[f64; N]]) -> CoordBox {
     }
 }
 
-fn in_box(b: &CoordBox, a: &[f64]) -> bool {
-    a.iter()
-        .enumerate()
-        .all(|(i, &v)| v >= b.lo[i] - 1e-12 * b.lo[i].abs() && v <= b.hi[i] + 1e-12 * b.hi[i].abs())
+fn in_box(b: &CoordBox, a: &[f64], slack: f64) -> bool {
+    a.iter().enumerate().all(|(i, &v)| {
+        let w = slack * (b.hi[i] - b.lo[i]) + 1e-12 * (b.lo[i].abs() + b.hi[i].abs());
+        v >= b.lo[i] - w && v <= b.hi[i] + w
+    })
 }
 
 /// The binding side of `[inf, sup]`: the search result whose `|alpha|` is nearest 1.
@@ -587,8 +602,10 @@ pub fn level_a(
     let actuator_box = coord_box(ActuatorState::NAMES, &ba);
 
     // draws: residuals on their own states, and whether those stayed in the envelope box
-    let mut emp = (None::<f64>, None::<f64>);
+    // (in envelope, all) per module
+    let mut emp = [(None::<f64>, None::<f64>); 2];
     let mut in_env = (0usize, 0usize);
+    let mut flags = Vec::with_capacity(runs.draws.len());
     for (p, tr) in runs.draws {
         let sb = level_a::base_states(tr, runs.mmi, p, opts.t_from, opts.stride_a)?;
         let sa = level_a::actuator_states(tr, runs.mmi, p, opts.t_from, opts.stride_a)?;
@@ -600,10 +617,22 @@ pub fn level_a(
             .iter()
             .map(|z| (z.s_next_residual(p, p0, &da)).abs())
             .fold(0.0, f64::max);
-        emp.0 = Some(emp.0.unwrap_or(0.0).max(rb));
-        emp.1 = Some(emp.1.unwrap_or(0.0).max(ra));
-        in_env.0 += usize::from(sb.iter().all(|z| in_box(&base_box, &z.to_array())));
-        in_env.1 += usize::from(sa.iter().all(|z| in_box(&actuator_box, &z.to_array())));
+        let slack = opts.envelope_slack;
+        let ib = sb.iter().all(|z| in_box(&base_box, &z.to_array(), slack));
+        let ia = sa
+            .iter()
+            .all(|z| in_box(&actuator_box, &z.to_array(), slack));
+        let upd = |e: &mut (Option<f64>, Option<f64>), r: f64, inside: bool| {
+            e.1 = Some(e.1.unwrap_or(0.0).max(r));
+            if inside {
+                e.0 = Some(e.0.unwrap_or(0.0).max(r));
+            }
+        };
+        upd(&mut emp[0], rb, ib);
+        upd(&mut emp[1], ra, ia);
+        flags.push((ib, ia));
+        in_env.0 += usize::from(ib);
+        in_env.1 += usize::from(ia);
     }
 
     let mut out = Vec::new();
@@ -682,7 +711,13 @@ pub fn level_a(
             alpha_sup: sup.value,
             beta_sup: beta.value,
             bound,
-            empirical_max: if module == Module::Base { emp.0 } else { emp.1 },
+            empirical_max: emp[usize::from(module == Module::Actuator)].0,
+            empirical_max_all: emp[usize::from(module == Module::Actuator)].1,
+            draws_in_envelope: if module == Module::Base {
+                in_env.0
+            } else {
+                in_env.1
+            },
             pass: verdict(inf.value, sup.value),
             beta_sup_box: beta_box,
             bound_box: beta_box.and_then(|b| ultimate_bound(inf.value, sup.value, b)),
@@ -710,6 +745,7 @@ pub fn level_a(
         base_box,
         actuator_box,
         draws_in_box: in_env,
+        draw_in_envelope: flags,
     };
     Ok((ModuleBounds { base, actuator }, margins, env))
 }
@@ -776,10 +812,14 @@ fn beta_b_max(
 }
 
 /// Level B for both modules: over the box at the nominal run's snapshots, and per draw.
+///
+/// `in_envelope` (per draw: base, actuator), when given, restricts
+/// [`ModuleBound::empirical_max`] to the draws that stayed in the envelope (level A's).
 pub fn level_b(
     pbox: &ParamBox,
     runs: &Runs,
     opts: &RobustOptions,
+    in_envelope: Option<&[(bool, bool)]>,
 ) -> Result<(ModuleBounds, LevelBRuns, Option<ModuleMargins>, usize), RobustError> {
     let p0 = runs.p0;
     let t_s = runs.setup.sample_period;
@@ -815,8 +855,26 @@ pub fn level_b(
     for r in per_run {
         runs_b.push(r?);
     }
-    let emp_x = runs_b.iter().map(|r| r.resid_x_max).reduce(f64::max);
-    let emp_f = runs_b.iter().map(|r| r.resid_f_max).reduce(f64::max);
+    let inside = |i: usize, m: Module| {
+        in_envelope.is_none_or(|f| {
+            f.get(i)
+                .is_some_and(|&(b, a)| if m == Module::Base { b } else { a })
+        })
+    };
+    let emp = |m: Module, only_inside: bool| {
+        runs_b
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| !only_inside || inside(*i, m))
+            .map(|(_, r)| {
+                if m == Module::Base {
+                    r.resid_x_max
+                } else {
+                    r.resid_f_max
+                }
+            })
+            .reduce(f64::max)
+    };
 
     let bound_for = |module: Module,
                      b: &ParamBox|
@@ -862,7 +920,9 @@ pub fn level_b(
             alpha_sup: sup.value,
             beta_sup: beta.value,
             bound,
-            empirical_max: if module == Module::Base { emp_x } else { emp_f },
+            empirical_max: emp(module, true),
+            empirical_max_all: emp(module, false),
+            draws_in_envelope: (0..runs.draws.len()).filter(|&i| inside(i, module)).count(),
             pass: verdict(inf.value, sup.value),
             beta_sup_box: None,
             bound_box: None,
@@ -915,7 +975,7 @@ pub fn analyze(
 ) -> Result<RobustReport, RobustError> {
     pbox.validate()?;
     let (a, ma, mut env) = level_a(pbox, runs, opts)?;
-    let (b, runs_b, mb, nb) = level_b(pbox, runs, opts)?;
+    let (b, runs_b, mb, nb) = level_b(pbox, runs, opts, Some(&env.draw_in_envelope))?;
     env.level_b_states = nb;
     let mut worst: Option<WorstCase> = None;
     for (level, mb_) in [("level_a", &a), ("level_b", &b)] {
