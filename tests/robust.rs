@@ -503,3 +503,86 @@ fn analyze_small() {
     let v = serde_json::to_value(&r).unwrap();
     assert!(v["level_a"]["base"]["alpha_sup"].is_number());
 }
+
+// Level B per run separates the chattering draws from the clean ones (SPEC section 4: 1.18-1.27
+// against 0.82-0.97): the paper.toml controller on eight +-10 % draws (examples/robust50.rs's
+// seed 7, of which the 1st, 2nd and 7th chatter), full 10 s runs.
+#[test]
+fn level_b_per_run_separates_chattering_draws() {
+    let exp = paper();
+    let su = setup(&exp, exp.sim.duration);
+    let t = exp.sim.sample_period;
+    let lb = LevelBOptions {
+        substeps: exp.sim.substeps,
+        ..LevelBOptions::default()
+    };
+    let ctrl = MmiController::new(exp.controller.mmi.clone(), &exp.plant, t);
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(7);
+    let (mut n_chat, mut n_clean) = (0, 0);
+    for i in 0..8 {
+        let p = draw(&exp, 0.1, &mut rng);
+        let tr = run(&exp, &p, &exp.controller.mmi, &su);
+        let sat = tr
+            .samples
+            .iter()
+            .filter(|s| s.t > 0.5 && s.u_raw.abs() >= exp.plant.u_max)
+            .count() as f64
+            / tr.samples.len() as f64;
+        let mut plant = RigidPlant::new(p, t, exp.sim.substeps);
+        plant.reset(&exp.sim.initial);
+        let r = level_b::run_alpha_b(&plant, &ctrl, &su, &tr, 0.5, 40, &lb).unwrap();
+        let chatters = sat > 0.01;
+        assert_eq!(
+            chatters,
+            r.alpha_x.1 > 1.0,
+            "draw {i}: saturated {sat:.3}, max alpha_B {:.3}",
+            r.alpha_x.1
+        );
+        if chatters {
+            n_chat += 1;
+        } else {
+            n_clean += 1;
+        }
+    }
+    assert!(
+        n_chat >= 2 && n_clean >= 2,
+        "{n_chat} chattering, {n_clean} clean"
+    );
+}
+
+// The level-B central difference is converged: a ten times smaller step changes alpha_B by
+// less than 1e-4 at every nominal snapshot.
+#[test]
+fn level_b_finite_difference_converged() {
+    let exp = paper();
+    let su = setup(&exp, 1.5);
+    let t = exp.sim.sample_period;
+    let lb = LevelBOptions {
+        substeps: exp.sim.substeps,
+        ..LevelBOptions::default()
+    };
+    let small = LevelBOptions {
+        eps_velocity: lb.eps_velocity / 10.0,
+        eps_force_rate: lb.eps_force_rate / 10.0,
+        ..lb
+    };
+    let mut plant = RigidPlant::new(exp.plant.clone(), t, exp.sim.substeps);
+    plant.reset(&exp.sim.initial);
+    let ctrl = MmiController::new(exp.controller.mmi.clone(), &exp.plant, t);
+    for s in level_b::nominal_snapshots(&plant, &ctrl, &su, 0.5, 50).unwrap() {
+        let a = level_b::alpha_b_with_params(&exp.plant, &s, &su.reference, t, &lb);
+        let b = level_b::alpha_b_with_params(&exp.plant, &s, &su.reference, t, &small);
+        assert!(
+            (a.alpha_x - b.alpha_x).abs() < 1e-4,
+            "{} vs {}",
+            a.alpha_x,
+            b.alpha_x
+        );
+        assert!(
+            (a.alpha_f - b.alpha_f).abs() < 1e-4,
+            "{} vs {}",
+            a.alpha_f,
+            b.alpha_f
+        );
+    }
+}

@@ -149,7 +149,8 @@ fn paper_theorem2() {
     );
 }
 
-// Debug helper: per-draw level-A residuals.
+// Diagnostics: per draw, the level-A residual max of both modules and the actuator's parts
+// (hold remainder, saturation piece): where the empirical residual comes from.
 #[test]
 #[ignore = "slow: diagnostics"]
 fn paper_level_a_residuals() {
