@@ -23,4 +23,5 @@ pub mod montecarlo;
 pub mod plant;
 pub mod report;
 pub mod sim;
+pub mod stability;
 pub mod stats;
