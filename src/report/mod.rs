@@ -1,2 +1,57 @@
 //! Figures (plotters, generic over the drawing backend, PNG and SVG), the HTML index and the
 //! JSON summaries. The report layer only reads result types.
+//!
+//! - [`plot`]: the bundled font, the colour meaning shared by every figure, [`plot::Figure`]
+//!   and [`plot::save_both`] (one figure, written atomically as PNG and SVG);
+//! - [`figures`]: the paper's figures of one run (2, 6, 7, 8);
+//! - [`timeseries`]: `timeseries.csv` of a run;
+//! - [`run`]: everything `mmi simulate` writes for one run, in one call.
+pub mod figures;
+pub mod plot;
+pub mod run;
+pub mod timeseries;
+
+use std::path::PathBuf;
+
+/// What can go wrong while writing a report.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    /// The plotting backend failed.
+    #[error("drawing failed: {0}")]
+    Draw(String),
+    /// A file could not be written.
+    #[error("cannot write {path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The input holds nothing to draw (empty trace, no finite values, no stations ...).
+    #[error("nothing to plot in {figure}: {reason}")]
+    NoData {
+        /// Which figure.
+        figure: &'static str,
+        /// Why.
+        reason: String,
+    },
+    /// A parameter of a figure is out of range.
+    #[error("invalid {what} = {value}: {reason}")]
+    Invalid {
+        /// The parameter.
+        what: &'static str,
+        /// Its value, printed.
+        value: String,
+        /// Why it was rejected.
+        reason: &'static str,
+    },
+    /// The bundled font could not be registered.
+    #[error("the bundled font DejaVuSans.ttf could not be loaded")]
+    Font,
+    /// CSV encoding failed.
+    #[error("csv: {0}")]
+    Csv(#[from] csv::Error),
+    /// JSON encoding failed.
+    #[error("json: {0}")]
+    Json(#[from] serde_json::Error),
+}

@@ -1,0 +1,265 @@
+//! What every figure shares: the bundled font, the colour meaning, axis ranges, decimation of
+//! long series, and [`save_both`], which writes one [`Figure`] as PNG and SVG atomically.
+//!
+//! Colour meaning, the same in every figure: stable samples [`STABLE`] blue, unstable
+//! [`UNSTABLE`] red; prescribed references [`REFERENCE`] black dashed, filtered references
+//! [`FILTERED`] grey dashed; saturation bounds [`BOUND`] dark grey long dashes; responses in
+//! the [`RESPONSE`] colours (neither blue nor red, so they never read as a stability class).
+use super::ReportError;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::{Path, PathBuf};
+use std::sync::Once;
+
+/// DejaVu Sans (open licence, `assets/fonts/DejaVu-LICENSE.txt`), compiled in so that text is
+/// drawn by `ab_glyph` on a machine without system fonts or fontconfig.
+static FONT_BYTES: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+static FONT_ONCE: Once = Once::new();
+static FONT_OK: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// The font family every figure uses (registered from the bundled font).
+pub const FONT: &str = "sans-serif";
+
+/// Register the bundled font under [`FONT`] (once per process). Every drawing function calls
+/// it, because plotters needs the font to measure text even on the SVG backend.
+pub fn ensure_font() -> Result<(), ReportError> {
+    FONT_ONCE.call_once(|| {
+        let ok = plotters::style::register_font(FONT, FontStyle::Normal, FONT_BYTES).is_ok();
+        FONT_OK.store(ok, std::sync::atomic::Ordering::SeqCst);
+    });
+    if FONT_OK.load(std::sync::atomic::Ordering::SeqCst) {
+        Ok(())
+    } else {
+        Err(ReportError::Font)
+    }
+}
+
+/// Stable samples (attraction).
+pub const STABLE: RGBColor = RGBColor(0, 90, 200);
+/// Unstable samples (repulsion).
+pub const UNSTABLE: RGBColor = RGBColor(210, 30, 30);
+/// Prescribed references, drawn dashed.
+pub const REFERENCE: RGBColor = RGBColor(0, 0, 0);
+/// Filtered (feasible) references, drawn dashed.
+pub const FILTERED: RGBColor = RGBColor(120, 120, 120);
+/// Saturation bounds, drawn with long dashes.
+pub const BOUND: RGBColor = RGBColor(70, 70, 70);
+/// Responses, in order (Okabe-Ito without its blue and vermillion).
+pub const RESPONSE: [RGBColor; 5] = [
+    RGBColor(0, 158, 115),
+    RGBColor(230, 159, 0),
+    RGBColor(204, 121, 167),
+    RGBColor(86, 180, 233),
+    RGBColor(130, 80, 20),
+];
+
+/// `i` of `n` along a light-to-dark purple ramp: a family of curves (beam nodes, instants).
+pub fn ramp(i: usize, n: usize) -> RGBColor {
+    let f = if n <= 1 {
+        1.0
+    } else {
+        i as f64 / (n - 1) as f64
+    };
+    let lerp = |a: f64, b: f64| (a + (b - a) * f).round() as u8;
+    RGBColor(lerp(215.0, 70.0), lerp(160.0, 0.0), lerp(230.0, 110.0))
+}
+
+/// Caption font size, px.
+pub const CAPTION_PX: u32 = 22;
+/// Axis description font size, px.
+pub const LABEL_PX: u32 = 17;
+/// Tick label font size, px.
+pub const TICK_PX: u32 = 14;
+
+/// A figure that can be drawn on any plotters backend (STYLE habit 8: tests draw it into an
+/// SVG string).
+pub trait Figure {
+    /// Draw onto `root` (already filled white).
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), ReportError>;
+}
+
+/// Map a plotters error into ours.
+pub fn de<E: std::error::Error + Send + Sync>(e: DrawingAreaErrorKind<E>) -> ReportError {
+    ReportError::Draw(e.to_string())
+}
+
+/// The two files written by [`save_both`].
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Saved {
+    /// `DIR/STEM.png`.
+    pub png: PathBuf,
+    /// `DIR/STEM.svg`.
+    pub svg: PathBuf,
+}
+
+/// Largest accepted figure side, px.
+pub const MAX_SIDE: u32 = 8192;
+
+/// Render `fig` into an SVG string of `size` (the testable path).
+pub fn render_svg<F: Figure>(fig: &F, size: (u32, u32)) -> Result<String, ReportError> {
+    check_size(size)?;
+    ensure_font()?;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        root.fill(&WHITE).map_err(de)?;
+        fig.draw(&root)?;
+        root.present().map_err(de)?;
+    }
+    Ok(svg)
+}
+
+/// Write `fig` as `dir/stem.png` and `dir/stem.svg`, each atomically: the SVG is rendered in
+/// memory and written through [`crate::io::write_atomic`]; the PNG backend writes to a path,
+/// so it renders to a hidden temporary name in `dir` that is renamed into place.
+pub fn save_both<F: Figure>(
+    dir: &Path,
+    stem: &str,
+    size: (u32, u32),
+    fig: &F,
+) -> Result<Saved, ReportError> {
+    if stem.is_empty() || stem.contains(['/', '\\']) || stem.starts_with('.') {
+        return Err(ReportError::Invalid {
+            what: "figure stem",
+            value: stem.to_string(),
+            reason: "must be a plain, non-hidden file name",
+        });
+    }
+    check_size(size)?;
+    ensure_font()?;
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| ReportError::Io { path, source }
+    };
+    std::fs::create_dir_all(dir).map_err(io(dir))?;
+    let svg_path = dir.join(format!("{stem}.svg"));
+    let png_path = dir.join(format!("{stem}.png"));
+
+    let svg = render_svg(fig, size)?;
+    crate::io::write_atomic(&svg_path, svg.as_bytes()).map_err(io(&svg_path))?;
+
+    // the extension must stay `.png`: the bitmap backend picks the encoder from it
+    let tmp = dir.join(format!(".{stem}.{}.tmp.png", std::process::id()));
+    let drawn = (|| {
+        let root = BitMapBackend::new(&tmp, size).into_drawing_area();
+        root.fill(&WHITE).map_err(de)?;
+        fig.draw(&root)?;
+        root.present().map_err(de)
+    })();
+    if let Err(e) = drawn {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e);
+    }
+    std::fs::rename(&tmp, &png_path).map_err(io(&png_path))?;
+    Ok(Saved {
+        png: png_path,
+        svg: svg_path,
+    })
+}
+
+fn check_size((w, h): (u32, u32)) -> Result<(), ReportError> {
+    if !(64..=MAX_SIDE).contains(&w) || !(64..=MAX_SIDE).contains(&h) {
+        return Err(ReportError::Invalid {
+            what: "figure size",
+            value: format!("{w}x{h}"),
+            reason: "each side must be 64..=8192 px",
+        });
+    }
+    Ok(())
+}
+
+/// A padded `[lo, hi]` range covering the finite values of `values` (`None` if there are none).
+/// A flat series gets a range of +-(10 % of its value, or 1e-9) so that the axis still has ticks.
+pub fn padded_range(values: impl IntoIterator<Item = f64>, pad: f64) -> Option<(f64, f64)> {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values {
+        if v.is_finite() {
+            lo = lo.min(v);
+            hi = hi.max(v);
+        }
+    }
+    if lo > hi {
+        return None;
+    }
+    if hi - lo <= 1e-12 * hi.abs().max(lo.abs()).max(1e-300) {
+        let d = (0.1 * hi.abs()).max(1e-9);
+        return Some((lo - d, hi + d));
+    }
+    let d = pad * (hi - lo);
+    Some((lo - d, hi + d))
+}
+
+/// Min-max decimation to at most about `max_points` points: each bucket of consecutive samples
+/// keeps its minimum and maximum in time order, so a chattering signal keeps its envelope and
+/// an SVG of a 10 s run stays small. Non-finite points are dropped.
+pub fn decimate(points: &[(f64, f64)], max_points: usize) -> Vec<(f64, f64)> {
+    let finite = |p: &&(f64, f64)| p.0.is_finite() && p.1.is_finite();
+    if points.len() <= max_points.max(4) {
+        return points.iter().filter(finite).copied().collect();
+    }
+    let buckets = (max_points / 2).max(2);
+    let size = points.len().div_ceil(buckets);
+    let mut out = Vec::with_capacity(2 * buckets);
+    for chunk in points.chunks(size) {
+        let mut lo: Option<(usize, f64)> = None;
+        let mut hi: Option<(usize, f64)> = None;
+        for (i, p) in chunk.iter().enumerate().filter(|(_, p)| finite(p)) {
+            if lo.is_none_or(|(_, v)| p.1 < v) {
+                lo = Some((i, p.1));
+            }
+            if hi.is_none_or(|(_, v)| p.1 > v) {
+                hi = Some((i, p.1));
+            }
+        }
+        if let (Some((il, _)), Some((ih, _))) = (lo, hi) {
+            let (a, b) = if il <= ih { (il, ih) } else { (ih, il) };
+            out.push(chunk[a]);
+            if b != a {
+                out.push(chunk[b]);
+            }
+        }
+    }
+    out
+}
+
+/// A solid line style of `width` px.
+pub fn line(c: RGBColor, width: u32) -> ShapeStyle {
+    c.stroke_width(width)
+}
+
+/// Dash length and gap (px) of references.
+pub const REF_DASH: (u32, u32) = (6, 4);
+/// Dash length and gap (px) of bounds.
+pub const BOUND_DASH: (u32, u32) = (12, 6);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn decimation_keeps_extremes_and_bounds_size() {
+        let pts: Vec<(f64, f64)> = (0..10_000)
+            .map(|k| (k as f64, if k == 4321 { 100.0 } else { (k % 7) as f64 }))
+            .collect();
+        let d = decimate(&pts, 500);
+        assert!(d.len() <= 502, "{}", d.len());
+        assert!(d.contains(&(4321.0, 100.0)));
+        assert!(d.windows(2).all(|w| w[0].0 < w[1].0));
+        let small = decimate(&pts[..10], 500);
+        assert_eq!(small.len(), 10);
+    }
+
+    #[test]
+    fn padded_range_handles_flat_and_empty() {
+        assert_eq!(padded_range([f64::NAN], 0.05), None);
+        let (lo, hi) = padded_range([2.0, 2.0], 0.05).unwrap();
+        assert!(lo < 2.0 && hi > 2.0);
+        let (lo, hi) = padded_range([0.0, 10.0], 0.1).unwrap();
+        assert_eq!((lo, hi), (-1.0, 11.0));
+    }
+
+    #[test]
+    fn font_registers() {
+        ensure_font().unwrap();
+    }
+}
