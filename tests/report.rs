@@ -248,6 +248,21 @@ fn fig7_overlay_and_scatter() {
     // one dot per sample up to the scatter cap
     let dots = count(&svg, "circle");
     assert!((2000..=3100).contains(&dots), "{dots} circles");
+    // calibration data without a clock: against the sample index
+    let fig = Fig7Gauge {
+        data: GaugeSeries {
+            t: &[],
+            w_true: &w,
+            w_gauge: &wg,
+        },
+        opts: Fig7Options {
+            scatter: false,
+            title: String::new(),
+        },
+    };
+    let svg = render_svg(&fig, (800, 600)).unwrap();
+    assert_labels(&svg, &["sample index", "tip deflection (mm)"]);
+    assert_eq!(count(&svg, "circle"), 0);
     let short = &wg[..10];
     let bad = Fig7Gauge {
         data: GaugeSeries {

@@ -427,7 +427,7 @@ impl Figure for Fig6Span<'_> {
 /// estimate, sampled at `t` (any source: a run, or the FE calibration data).
 #[derive(Clone, Copy, Debug)]
 pub struct GaugeSeries<'a> {
-    /// Time, s.
+    /// Time, s; empty to plot against the sample index (calibration data without a clock).
     pub t: &'a [f64],
     /// True tip deflection, m.
     pub w_true: &'a [f64],
@@ -513,14 +513,21 @@ pub fn fig7_gauge<DB: DrawingBackend>(
     opts: &Fig7Options,
 ) -> Result<(), ReportError> {
     ensure_font()?;
-    let n = data.t.len();
-    if data.w_true.len() != n || data.w_gauge.len() != n {
+    let n = data.w_true.len();
+    if data.w_gauge.len() != n || !(data.t.is_empty() || data.t.len() == n) {
         return Err(ReportError::Invalid {
             what: "gauge series lengths",
-            value: format!("{n}, {}, {}", data.w_true.len(), data.w_gauge.len()),
-            reason: "t, w_true and w_gauge must have the same length",
+            value: format!("{}, {n}, {}", data.t.len(), data.w_gauge.len()),
+            reason: "w_true and w_gauge must have the same length, and t too unless empty",
         });
     }
+    let index: Vec<f64>;
+    let (t, x_desc) = if data.t.is_empty() {
+        index = (0..n).map(|i| i as f64).collect();
+        (index.as_slice(), "sample index")
+    } else {
+        (data.t, "time t (s)")
+    };
     let fit = gauge_fit(data.w_true, data.w_gauge)
         .ok_or_else(|| no_data("figure 7", "no sample with a finite true and gauge value"))?;
     let root = titled(root, &opts.title)?;
@@ -532,14 +539,14 @@ pub fn fig7_gauge<DB: DrawingBackend>(
         (root.clone(), None)
     };
     let mm = |v: f64| v * 1e3;
-    let tr = padded_range(data.t.iter().copied(), 0.0)
+    let tr = padded_range(t.iter().copied(), 0.0)
         .ok_or_else(|| no_data("figure 7", "no finite time"))?;
     let both = || data.w_true.iter().chain(data.w_gauge).map(|&v| mm(v));
     let yr = padded_range(both(), 0.05).ok_or_else(|| no_data("figure 7", "no finite value"))?;
     let mut c = chart(&left, "tip deflection: gauge estimate and truth", tr, yr)?;
-    mesh(&mut c, "time t (s)", "tip deflection (mm)")?;
+    mesh(&mut c, x_desc, "tip deflection (mm)")?;
     let pts = |v: &[f64]| {
-        let p: Vec<(f64, f64)> = data.t.iter().zip(v).map(|(&t, &w)| (t, mm(w))).collect();
+        let p: Vec<(f64, f64)> = t.iter().zip(v).map(|(&t, &w)| (t, mm(w))).collect();
         decimate(&p, MAX_POINTS)
     };
     solid(&mut c, pts(data.w_true), RESPONSE[0], 3, "true w = y - x")?;

@@ -122,7 +122,7 @@ pub fn compute(
 
     let holds = evaluated_holds(trace, reference, opts.settle_band);
     let t_end = s.last().map_or(0.0, |x| x.t + dt.max(0.0));
-    let has_jumps = !reference.jumps(t_end).is_empty();
+    let has_jumps = !jumps_bounded(reference, t_end, s.len()).is_empty();
 
     let (residual_vibration_m, tip_rms_error_settled_m) = if has_jumps {
         let mut resid: Option<f64> = None;
@@ -246,7 +246,7 @@ pub fn evaluated_holds(trace: &Trace, reference: &Reference, settle_band: f64) -
     }
     let t_end = s[s.len() - 1].t + dt;
     // one period of look-ahead finds the jump that closes the last hold inside the run
-    let jumps = reference.jumps(t_end + 2.0 * (t_end - s[0].t).max(dt));
+    let jumps = jumps_bounded(reference, t_end + 2.0 * (t_end - s[0].t).max(dt), s.len());
     let eps = 1e-9 * dt.max(1.0);
     let mut out = Vec::new();
     for (j, &(t_jump, size)) in jumps.iter().enumerate() {
@@ -291,6 +291,22 @@ pub fn evaluated_holds(trace: &Trace, reference: &Reference, settle_band: f64) -
         });
     }
     out
+}
+
+/// The jumps up to `horizon`, or none when there would be more than about four per sample (a
+/// rectangle faster than the sampling has no hold to evaluate, and listing its jumps could
+/// exhaust the memory).
+fn jumps_bounded(reference: &Reference, horizon: f64, n_samples: usize) -> Vec<(f64, f64)> {
+    if let Reference::Rectangular { omega, .. } = reference {
+        let count = horizon * omega.abs() / std::f64::consts::PI;
+        if !count.is_finite() || count > 4.0 * n_samples as f64 + 16.0 {
+            return Vec::new();
+        }
+    }
+    if !horizon.is_finite() {
+        return Vec::new();
+    }
+    reference.jumps(horizon)
 }
 
 fn rms(it: impl Iterator<Item = f64>) -> Option<f64> {
@@ -840,6 +856,58 @@ mod tests {
         let m2 = compute(&tr2, &harmonic(), &MetricOptions::default(), -1.0, 3000.0);
         assert_eq!(m2.residual_vibration_m, None);
         assert_eq!(m2.chatter_hz, None);
+    }
+
+    #[test]
+    fn absurd_rectangle_frequency_is_not_enumerated() {
+        let r = Reference::Rectangular {
+            amplitude: 0.7,
+            omega: 1e12,
+        };
+        let tr = trace_from(3000, |_, _| {});
+        let m = compute(&tr, &r, &MetricOptions::default(), 15.67, 3000.0);
+        assert_eq!(m.jumps_evaluated, 0);
+        assert_eq!(m.settling_time_s, None);
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(48))]
+        /// Whatever the samples hold (NaN and infinities included), `compute` returns and its
+        /// fractions stay fractions.
+        #[test]
+        fn compute_is_total(
+            vals in proptest::collection::vec(
+                proptest::prop_oneof![
+                    -1e3f64..1e3,
+                    proptest::strategy::Just(f64::NAN),
+                    proptest::strategy::Just(f64::INFINITY),
+                ],
+                0..64,
+            ),
+            n in 0usize..3000,
+            rect in proptest::bool::ANY,
+            mode in -5.0f64..100.0,
+        ) {
+            let tr = trace_from(n, |t, s| {
+                let k = (t / DT).round() as usize;
+                let v = if vals.is_empty() { 0.0 } else { vals[k % vals.len()] };
+                s.y = v;
+                s.w = v * 1e-3;
+                s.u = v;
+                s.u_raw = v;
+            });
+            let r = if rect {
+                Reference::Rectangular { amplitude: 0.7, omega: 4.398 }
+            } else {
+                harmonic()
+            };
+            let m = compute(&tr, &r, &MetricOptions { t_start: 0.5, settle_band: 0.02 }, mode, 3000.0);
+            for f in [m.saturated_fraction, m.saturated_fraction_after_start].into_iter().flatten() {
+                proptest::prop_assert!((0.0..=1.0).contains(&f));
+            }
+            proptest::prop_assert!(m.jumps_unsettled <= m.jumps_evaluated);
+            proptest::prop_assert!(serde_json::to_string(&m).is_ok());
+        }
     }
 
     #[test]
