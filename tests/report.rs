@@ -156,11 +156,24 @@ fn fig8_svg_has_labels_and_series() {
             "command u",
             "actuator force F",
             "bounds ±u_max",
+            "deflection w (mm)",
+            "tip w = y - x",
             "nominal",
         ],
     );
-    // 4 nodes + tip + cart + force + command as solid curves (the references are dashed)
-    assert_eq!(curves(&svg, 50), 8);
+    // 4 nodes + tip + cart + force + command as solid curves (the references are dashed),
+    // then 4 nodes + tip in the deflection panel
+    assert_eq!(curves(&svg, 50), 13);
+    let two = Fig8Time {
+        trace: &tr,
+        opts: Fig8Options {
+            deflection_panel: false,
+            ..Default::default()
+        },
+    };
+    let svg2 = render_svg(&two, (1200, 900)).unwrap();
+    assert_eq!(curves(&svg2, 50), 8);
+    assert!(!texts(&svg2).iter().any(|x| x == "deflection w (mm)"));
     // decimation bounds each series: 8 series of 4000 samples must not produce 32000 points
     assert!(svg.len() < 2_000_000, "svg of {} bytes", svg.len());
 }

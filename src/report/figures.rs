@@ -161,6 +161,9 @@ pub struct Fig8Options {
     pub t_range: Option<(f64, f64)>,
     /// At most this many beam nodes (stations other than the clamp), evenly spread.
     pub max_nodes: usize,
+    /// Add a panel (c) with the deflection relative to the cart (tip and nodes, mm): at the
+    /// metre scale of (a) the beam's millimetres are invisible.
+    pub deflection_panel: bool,
     /// Figure title (none if empty).
     pub title: String,
 }
@@ -171,6 +174,7 @@ impl Default for Fig8Options {
             u_max: 3000.0,
             t_range: None,
             max_nodes: 4,
+            deflection_panel: true,
             title: String::new(),
         }
     }
@@ -195,7 +199,7 @@ pub fn pick_stations(stations: &[f64], max: usize) -> Vec<usize> {
 
 /// The paper's Figure 8: (a) tip `y`, cart `x`, prescribed `y_d`, filtered `y_f` and the absolute
 /// position `x + w(s)` of several beam nodes; (b) actuator force `F` and command `u` with the
-/// `+-u_max` bounds.
+/// `+-u_max` bounds; optionally (c) the tip and node deflections relative to the cart.
 pub fn fig8_time<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     trace: &Trace,
@@ -223,7 +227,14 @@ pub fn fig8_time<DB: DrawingBackend>(
 
     let root = titled(root, &opts.title)?;
     let (_, h) = root.dim_in_pixel();
-    let (top, bottom) = root.split_vertically(h / 2);
+    let (top, bottom, third) = if opts.deflection_panel {
+        let (a, rest) = root.split_vertically(h * 2 / 5);
+        let (b, c) = rest.split_vertically(h * 3 / 10);
+        (a, b, Some(c))
+    } else {
+        let (a, b) = root.split_vertically(h / 2);
+        (a, b, None)
+    };
 
     // (a) positions
     let mut vals: Vec<f64> = Vec::with_capacity(idx.len() * (4 + nodes.len()));
@@ -234,19 +245,20 @@ pub fn fig8_time<DB: DrawingBackend>(
     let yr = padded_range(vals, 0.05).ok_or_else(|| no_data("figure 8", "no finite position"))?;
     let mut c = chart(&top, "(a) tip, cart and beam nodes", (t0, t1), yr)?;
     mesh(&mut c, "time t (s)", "position (m)")?;
-    dashed(
-        &mut c,
-        series(trace, &idx, |k| s[k].y_d),
-        REFERENCE,
-        REF_DASH,
-        "prescribed y_d",
-    )?;
+    // the prescribed reference after the filtered one, so it shows where they coincide
     dashed(
         &mut c,
         series(trace, &idx, |k| s[k].y_f),
         FILTERED,
         REF_DASH,
         "filtered y_f",
+    )?;
+    dashed(
+        &mut c,
+        series(trace, &idx, |k| s[k].y_d),
+        REFERENCE,
+        REF_DASH,
+        "prescribed y_d",
     )?;
     for (i, &j) in nodes.iter().enumerate() {
         let label = format!("node at s = {:.2} m", trace.stations[j]);
@@ -303,6 +315,32 @@ pub fn fig8_time<DB: DrawingBackend>(
         dashed(&mut c, vec![(t0, -b), (t1, -b)], BOUND, BOUND_DASH, "")?;
     }
     legend(&mut c, SeriesLabelPosition::UpperRight)?;
+
+    // (c) deflection relative to the cart
+    if let Some(area) = third {
+        let mm = 1e3;
+        let mut vals: Vec<f64> = idx.iter().map(|&k| s[k].w * mm).collect();
+        for &j in &nodes {
+            vals.extend(idx.iter().map(|&k| trace.stations_w[k * n_st + j] * mm));
+        }
+        let yr =
+            padded_range(vals, 0.05).ok_or_else(|| no_data("figure 8", "no finite deflection"))?;
+        let mut c = chart(&area, "(c) deflection relative to the cart", (t0, t1), yr)?;
+        mesh(&mut c, "time t (s)", "deflection w (mm)")?;
+        for (i, &j) in nodes.iter().enumerate() {
+            let label = format!("node at s = {:.2} m", trace.stations[j]);
+            let pts = series(trace, &idx, |k| trace.stations_w[k * n_st + j] * mm);
+            solid(&mut c, pts, ramp(i, nodes.len()), 1, &label)?;
+        }
+        solid(
+            &mut c,
+            series(trace, &idx, |k| s[k].w * mm),
+            RESPONSE[0],
+            2,
+            "tip w = y - x",
+        )?;
+        legend(&mut c, SeriesLabelPosition::UpperRight)?;
+    }
     Ok(())
 }
 
