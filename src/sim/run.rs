@@ -176,30 +176,47 @@ pub fn run_simulate(args: &SimulateArgs, quiet: bool) -> anyhow::Result<()> {
     let (trace, m) = ctx.run(args.plant, args.controller, &exp.plant, &setup)?;
     let out = &args.out;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    crate::report::timeseries::write_timeseries(&out.join("timeseries.csv"), &trace)?;
-    let json = serde_json::json!({
-        "experiment": exp.name,
-        "hash": exp.hash,
-        "seed": exp.seed,
-        "plant": args.plant,
-        "controller": args.controller,
-        "modes": if args.plant == PlantKind::Fe { Some(ctx.modes) } else { None },
-        "metrics": m,
-        "tip_rms_error_m": m.tip_rms_error_m,
-        "tip_max_error_m": m.tip_max_error_m,
-        "residual_vibration_m": m.residual_vibration_m,
-        "settling_time_s": m.settling_time_s,
-        "overshoot_fraction": m.overshoot_fraction,
-        "peak_command_n": m.peak_command_n,
-        "saturated_fraction": m.saturated_fraction,
-        "stop": trace.stop,
-        "gauges": ctx.gauges.as_ref().map(|g| serde_json::json!({
-            "coeffs": g.coeffs, "fit": g.fit, "validation": g.validation })),
-    });
-    crate::io::write_json(&out.join("metrics.json"), &json)?;
-    if !args.no_figures {
-        crate::report::single_run_figures(out, &trace, &exp, ctx.gauges.as_ref())?;
+    if args.no_figures {
+        crate::report::timeseries::write_timeseries_csv(&out.join("timeseries.csv"), &trace)?;
+    } else {
+        let title = format!(
+            "{} / {} / {}",
+            args.plant.as_str(),
+            args.controller.as_str(),
+            setup.reference.name()
+        );
+        crate::report::run::write_run(
+            out,
+            &crate::report::run::RunReport {
+                trace: &trace,
+                metrics: &m,
+                u_max: exp.plant.u_max,
+                fig2_lam: 1.0,
+                title,
+                size: (1200, 800),
+            },
+        )?;
     }
+    // metrics.json: the metrics at the top level, plus what produced them
+    let mut json = serde_json::to_value(&m)?;
+    if let Some(obj) = json.as_object_mut() {
+        obj.insert("experiment".into(), exp.name.clone().into());
+        obj.insert("hash".into(), exp.hash.clone().into());
+        obj.insert("seed".into(), exp.seed.into());
+        obj.insert("plant".into(), args.plant.as_str().into());
+        obj.insert("controller".into(), args.controller.as_str().into());
+        obj.insert("stop_detail".into(), serde_json::to_value(&trace.stop)?);
+        if args.plant == PlantKind::Fe {
+            obj.insert("modes".into(), ctx.modes.into());
+        }
+        if let Some(g) = &ctx.gauges {
+            obj.insert(
+                "gauges".into(),
+                serde_json::json!({ "coeffs": g.coeffs, "fit": g.fit, "validation": g.validation }),
+            );
+        }
+    }
+    crate::io::write_json(&out.join("metrics.json"), &json)?;
     if trace.stop.diverged() {
         eprintln!("warning: the run {}", trace.stop);
     }
