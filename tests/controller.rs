@@ -123,8 +123,10 @@ fn ab2_increment_is_the_formula() {
     assert_eq!(ab2(1.0, 2.0, 4.0, 0.5), 1.0 + 0.5 * (3.0 - 2.0));
 }
 
+/// The SPEC's nominal-optimal prototype set: on the rigid plant it must reproduce the Python
+/// prototype's published numbers (0.031 mm harmonic RMS, 0.39 s settling, 0 % overshoot).
 fn paper() -> Experiment {
-    Experiment::load(Path::new("experiments/paper.toml")).unwrap()
+    Experiment::load(Path::new("experiments/prototype.toml")).unwrap()
 }
 
 fn run_rigid(exp: &Experiment, kind: ReferenceKind, c: &mut dyn Controller) -> Trace {
@@ -166,7 +168,10 @@ fn mmi_tracks_the_harmonic_on_the_rigid_model() {
     assert!(!tr.stop.diverged());
     let rms = rms_after(&tr, 2.0);
     // the Python prototype reached 0.031 mm on this plant (SPEC section 2)
-    assert!(rms < 1e-4, "harmonic tip RMS error {rms}");
+    assert!(
+        (2.5e-5..3.7e-5).contains(&rms),
+        "harmonic tip RMS error {rms}"
+    );
     let umax = tr.samples.iter().map(|s| s.u.abs()).fold(0.0, f64::max);
     assert!(umax < exp.plant.u_max, "peak command {umax}");
     let mut pd = PdController::new(exp.controller.pd, exp.plant.u_max, exp.sim.sample_period);
@@ -208,7 +213,10 @@ fn mmi_settles_the_rectangle_without_overshoot_on_the_rigid_model() {
             .iter()
             .map(|s| (s.y - level) * size.signum())
             .fold(0.0, f64::max);
-        assert!(last_out < 0.45, "jump at {tj}: settled after {last_out} s");
+        assert!(
+            (0.35..0.43).contains(&last_out),
+            "jump at {tj}: settled after {last_out} s (prototype 0.39 s)"
+        );
         assert!(
             over < 0.005 * size.abs(),
             "jump at {tj}: overshoot {over} m"

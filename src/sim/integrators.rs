@@ -70,9 +70,10 @@ mod tests {
         (f, exact)
     }
 
-    fn measured_order(step: impl Fn(f64, usize) -> f64, exact: f64) -> f64 {
-        let e1 = (step(0.01, 200) - exact).abs();
-        let e2 = (step(0.005, 400) - exact).abs();
+    fn measured_order(step: impl Fn(f64, usize) -> f64, exact: f64, dt: f64) -> f64 {
+        let n = (2.0 / dt).round() as usize;
+        let e1 = (step(dt, n) - exact).abs();
+        let e2 = (step(dt / 2.0, 2 * n) - exact).abs();
         (e1 / e2).log2()
     }
 
@@ -85,24 +86,27 @@ mod tests {
                 ab2_integrate(&mut f, 0.0, [1.0, 0.0], dt, n)[0]
             },
             exact(2.0),
+            0.01,
         );
         assert!((1.9..=2.1).contains(&p), "AB2 measured order {p}");
     }
 
     #[test]
     fn rk4_is_fourth_order() {
-        let (_, exact) = oscillator();
-        let p = measured_order(
-            |dt, n| {
-                let (mut f, _) = oscillator();
-                let mut y = [1.0, 0.0];
-                for k in 0..n {
-                    rk4_step(&mut f, k as f64 * dt, &mut y, dt);
-                }
-                y[0]
-            },
-            exact(2.0),
-        );
+        // the max error over the trajectory, so that a sign change of the error at one instant
+        // cannot fake an order
+        let max_err = |dt: f64| {
+            let (mut f, exact) = oscillator();
+            let mut y = [1.0, 0.0];
+            let n = (2.0 / dt).round() as usize;
+            let mut e = 0.0f64;
+            for k in 0..n {
+                rk4_step(&mut f, k as f64 * dt, &mut y, dt);
+                e = e.max((y[0] - exact((k + 1) as f64 * dt)).abs());
+            }
+            e
+        };
+        let p = (max_err(0.02) / max_err(0.01)).log2();
         assert!((3.8..=4.2).contains(&p), "RK4 measured order {p}");
     }
 }
