@@ -7,5 +7,6 @@ pub mod level_a;
 pub mod level_b;
 pub mod robust;
 pub mod search;
+pub mod theorem1;
 
 pub use robust::{ModuleBound, ModuleBounds, ParamBox, RobustError, RobustReport};
