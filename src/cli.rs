@@ -19,7 +19,7 @@ pub struct Cli {
 }
 
 /// Which plant to simulate.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum PlantKind {
     /// The rigid three-module equivalent the controller is designed on.
@@ -39,7 +39,7 @@ impl PlantKind {
 }
 
 /// Which controller to run.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ControllerKind {
     /// The multimodule imitative controller.
@@ -67,6 +67,64 @@ pub enum Command {
     Simulate(SimulateArgs),
     /// Kernel density estimate of a sample file (CSV or .npy), 1-D or 2-D.
     Kde(KdeArgs),
+    /// Monte Carlo check of Theorem 1 (and Theorem 2): `check.json`, `runs.csv`, figures.
+    Check(CheckArgs),
+    /// Merge the partial results of `--shard` runs into exactly what one machine produces.
+    Merge(MergeArgs),
+}
+
+/// `mmi check`.
+#[derive(Debug, Args)]
+pub struct CheckArgs {
+    /// The experiment file (TOML).
+    pub experiment: PathBuf,
+    /// Monte Carlo runs (default: `check.runs` of the experiment).
+    #[arg(long)]
+    pub runs: Option<usize>,
+    /// The plant: `rigid` or `fe`.
+    #[arg(long, value_enum, default_value_t = PlantKind::Fe)]
+    pub plant: PlantKind,
+    /// The reference (one per call): `harmonic` or `rectangular`.
+    #[arg(long, value_enum, default_value_t = ReferenceKind::Harmonic)]
+    pub reference: ReferenceKind,
+    /// Run only shard `i/n` (numbered from 0) and write `DIR/part-i-of-n.json` for `mmi merge`.
+    #[arg(long)]
+    pub shard: Option<String>,
+    /// Output folder.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Skip the figures.
+    #[arg(long)]
+    pub no_figures: bool,
+}
+
+/// `mmi merge`.
+#[derive(Debug, Args)]
+pub struct MergeArgs {
+    /// The partial results (`part-i-of-n.json`), every shard exactly once.
+    #[arg(required = true)]
+    pub parts: Vec<PathBuf>,
+    /// Output folder.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Skip the figures.
+    #[arg(long)]
+    pub no_figures: bool,
+}
+
+/// A progress bar on stderr, hidden under `--quiet` or when stderr is not a terminal.
+pub fn progress_bar(len: u64, what: &str, show: bool) -> indicatif::ProgressBar {
+    use std::io::IsTerminal;
+    if !show || !std::io::stderr().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let pb = indicatif::ProgressBar::new(len);
+    if let Ok(style) = indicatif::ProgressStyle::with_template(&format!(
+        "{{bar:40}} {{pos}}/{{len}} {what} {{elapsed_precise}} (eta {{eta}})"
+    )) {
+        pb.set_style(style);
+    }
+    pb
 }
 
 /// `mmi modes`.
@@ -175,5 +233,7 @@ pub fn run(cli: &Cli) -> anyhow::Result<()> {
         Command::Modes(a) => crate::plant::fe::run_modes(a),
         Command::Simulate(a) => crate::sim::run::run_simulate(a, cli.quiet),
         Command::Kde(a) => crate::stats::cmd::run_kde(a),
+        Command::Check(a) => crate::montecarlo::cmd::run_check(a, cli.quiet),
+        Command::Merge(a) => crate::montecarlo::cmd::run_merge(a, cli.quiet),
     }
 }

@@ -112,6 +112,11 @@ pub struct RunRecord {
     pub decay_pass: [bool; 3],
     /// No sustained saturation (SPEC 3c).
     pub saturation_pass: bool,
+    /// The paper's criteria on this run's own samples, per module (see
+    /// [`crate::stability::theorem1::run_criteria`]).
+    pub paper_module_pass: [bool; 3],
+    /// All three modules pass the paper's criteria on this run.
+    pub paper_pass: bool,
     /// The decisive Theorem 1 verdict of this run: every module's transients decay and no
     /// sustained saturation (and no divergence).
     pub theorem1: bool,
@@ -177,6 +182,8 @@ pub struct RunOutput {
     pub plain: Trace,
     /// Per-module decay results.
     pub decay: [ModuleDecay; 3],
+    /// The reference of this run (randomized references differ per run).
+    pub reference: Reference,
 }
 
 impl<'a> Batch<'a> {
@@ -234,6 +241,13 @@ impl<'a> Batch<'a> {
         let ground_truth = !diverged
             && meets_ground_truth(&m, sat, &ck.ground_truth, ck.saturation_max, has_jumps);
         let decay_pass = [dec[0].pass, dec[1].pass, dec[2].pass];
+        let paper_module_pass = crate::stability::theorem1::run_criteria(
+            &plain,
+            ck.window,
+            &d.reference,
+            ck.ground_truth.settle_max_s,
+            e.metrics.t_start,
+        );
         let record = RunRecord {
             index: i,
             seed: d.seed,
@@ -252,6 +266,8 @@ impl<'a> Batch<'a> {
             decay_ratio_max: [dec[0].max_ratio, dec[1].max_ratio, dec[2].max_ratio],
             decay_pass,
             saturation_pass,
+            paper_module_pass,
+            paper_pass: paper_module_pass.iter().all(|&p| p),
             theorem1: !diverged && saturation_pass && decay_pass.iter().all(|&p| p),
             ground_truth,
         };
@@ -259,6 +275,7 @@ impl<'a> Batch<'a> {
             record,
             plain,
             decay: dec,
+            reference: d.reference,
         })
     }
 }

@@ -55,3 +55,12 @@ pub enum ReportError {
     #[error("json: {0}")]
     Json(#[from] serde_json::Error),
 }
+
+/// The figures of a check (Figures 3 and 9 per module). Placeholder until the statistical
+/// figures land: writes nothing.
+pub fn check_figures(
+    _out: &std::path::Path,
+    _crits: &[crate::stability::theorem1::ModuleCriteria],
+) -> anyhow::Result<()> {
+    Ok(())
+}

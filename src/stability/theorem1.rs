@@ -6,7 +6,9 @@
 use crate::config::Window;
 use crate::controller::Reference;
 use crate::sim::{Trace, MODULES};
-use crate::stats::{Accumulator1, Accumulator2, Grid1, Grid2, Kde1, Kde1Options, Kde2, Kde2Options, StatsError};
+use crate::stats::{
+    Accumulator1, Accumulator2, Grid1, Grid2, Kde1, Kde1Options, Kde2, Kde2Options, StatsError,
+};
 use serde::{Deserialize, Serialize};
 
 /// Nodes of the 1-D grids (odd: 0 is a node).
@@ -25,7 +27,14 @@ pub struct ModuleLimits {
 
 /// The limits of every module, from a deterministic pilot (the largest values seen, times a
 /// margin, so that every shard computes the same grid).
-pub fn pilot_limits(traces: &[&Trace], window: Window, reference: &Reference, settle: f64, t_start: f64, margin: f64) -> [ModuleLimits; 3] {
+pub fn pilot_limits(
+    traces: &[&Trace],
+    window: Window,
+    reference: &Reference,
+    settle: f64,
+    t_start: f64,
+    margin: f64,
+) -> [ModuleLimits; 3] {
     std::array::from_fn(|m| {
         let (mut e_max, mut r_max) = (0.0f64, 0.0f64);
         for tr in traces {
@@ -48,11 +57,21 @@ pub fn pilot_limits(traces: &[&Trace], window: Window, reference: &Reference, se
 }
 
 /// Is sample `k` of `tr` in the window?
-pub fn in_window(tr: &Trace, k: usize, window: Window, reference: &Reference, settle: f64, t_start: f64) -> bool {
+pub fn in_window(
+    tr: &Trace,
+    k: usize,
+    window: Window,
+    reference: &Reference,
+    settle: f64,
+    t_start: f64,
+) -> bool {
     let t = tr.samples[k].t;
     let transient = match reference {
         Reference::Harmonic { .. } => t < t_start,
-        _ => reference.jumps(t + 1e-12).iter().any(|&(tj, _)| t >= tj && t < tj + settle),
+        _ => reference
+            .jumps(t + 1e-12)
+            .iter()
+            .any(|&(tj, _)| t >= tj && t < tj + settle),
     };
     match window {
         Window::All => true,
@@ -130,13 +149,23 @@ impl Pooled {
     /// Empty.
     pub fn new(limits: [ModuleLimits; 3]) -> Result<Self, StatsError> {
         Ok(Self {
-            modules: limits.iter().map(|&l| ModuleAccum::new(l)).collect::<Result<_, _>>()?,
+            modules: limits
+                .iter()
+                .map(|&l| ModuleAccum::new(l))
+                .collect::<Result<_, _>>()?,
             limits,
         })
     }
 
     /// Add the windowed samples of a run.
-    pub fn add_trace(&mut self, tr: &Trace, window: Window, reference: &Reference, settle: f64, t_start: f64) -> Result<(), StatsError> {
+    pub fn add_trace(
+        &mut self,
+        tr: &Trace,
+        window: Window,
+        reference: &Reference,
+        settle: f64,
+        t_start: f64,
+    ) -> Result<(), StatsError> {
         for k in 0..tr.samples.len() {
             if !in_window(tr, k, window, reference, settle, t_start) {
                 continue;
@@ -419,7 +448,13 @@ pub fn criteria(acc: &ModuleAccum, hdr_mass: f64) -> Result<ModuleCriteria, Stat
 /// The per-run version of the paper's criteria (for the confusion table): spread ratios from
 /// the run's own sample quantiles and the quadrant-mass test in place of the HDR areas (a KDE
 /// per run and module would cost more than the run).
-pub fn run_criteria(tr: &Trace, window: Window, reference: &Reference, settle: f64, t_start: f64) -> [bool; 3] {
+pub fn run_criteria(
+    tr: &Trace,
+    window: Window,
+    reference: &Reference,
+    settle: f64,
+    t_start: f64,
+) -> [bool; 3] {
     std::array::from_fn(|m| {
         let (mut es, mut eu, mut rs, mut ru) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for k in 0..tr.samples.len() {
