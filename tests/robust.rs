@@ -422,7 +422,7 @@ fn level_b_nominal_inside_unit_interval() {
         );
     }
     let tr = run(&exp, &exp.plant, &exp.controller.mmi, &su);
-    let r = level_b::run_alpha_b(&plant, &ctrl, &su, &tr, 0.5, 25, &lb).unwrap();
+    let r = level_b::run_alpha_b(&plant, &ctrl, &su, Some(&tr), 0.5, 25, &lb).unwrap();
     assert!(r.instants >= 30);
     assert!(r.alpha_x.1 < 1.0 && r.alpha_x.0 > -1.0);
     // a replay with a different plant is caught, not silently analysed
@@ -433,7 +433,7 @@ fn level_b_nominal_inside_unit_interval() {
     );
     other.reset(&exp.sim.initial);
     assert!(matches!(
-        level_b::run_alpha_b(&other, &ctrl, &su, &tr, 0.5, 25, &lb),
+        level_b::run_alpha_b(&other, &ctrl, &su, Some(&tr), 0.5, 25, &lb),
         Err(RobustError::ReplayMismatch { .. })
     ));
 }
@@ -485,6 +485,7 @@ fn analyze_small() {
         initial: exp.sim.initial,
         nominal: &nominal,
         draws: &draws,
+        rigid_traces: true,
     };
     let r = robust::analyze(&pbox, &runs, &opts).unwrap();
     for m in [
@@ -530,7 +531,7 @@ fn level_b_per_run_separates_chattering_draws() {
             / tr.samples.len() as f64;
         let mut plant = RigidPlant::new(p, t, exp.sim.substeps);
         plant.reset(&exp.sim.initial);
-        let r = level_b::run_alpha_b(&plant, &ctrl, &su, &tr, 0.5, 40, &lb).unwrap();
+        let r = level_b::run_alpha_b(&plant, &ctrl, &su, Some(&tr), 0.5, 40, &lb).unwrap();
         let chatters = sat > 0.01;
         assert_eq!(
             chatters,
@@ -585,4 +586,15 @@ fn level_b_finite_difference_converged() {
             b.alpha_f
         );
     }
+}
+
+#[test]
+fn verdict_and_bound_edges() {
+    assert!(robust::verdict(-0.99, 0.99));
+    assert!(!robust::verdict(-1.0, 0.5));
+    assert!(!robust::verdict(0.2, 1.0));
+    assert!(!robust::verdict(0.6, 0.5));
+    assert_eq!(robust::ultimate_bound(-0.5, 0.75, 2.0), Some(8.0));
+    assert!((robust::ultimate_bound(-0.8, 0.5, 2.0).unwrap() - 10.0).abs() < 1e-12);
+    assert_eq!(robust::ultimate_bound(0.0, 1.0, 2.0), None);
 }

@@ -101,6 +101,7 @@ fn paper_theorem2() {
         initial: exp.sim.initial,
         nominal: &nominal,
         draws: &draws,
+        rigid_traces: true,
     };
     let t1 = std::time::Instant::now();
     let r = robust::analyze(&pbox, &runs, &opts).unwrap();
@@ -139,9 +140,16 @@ fn paper_theorem2() {
     let mut pl = RigidPlant::new(pw.clone(), t, exp.sim.substeps);
     pl.reset(&exp.sim.initial);
     let c = MmiController::new(exp.controller.mmi.clone(), &exp.plant, t);
-    let rb =
-        mmi_workbench::stability::level_b::run_alpha_b(&pl, &c, &su, &trw, 0.5, 20, &opts.level_b)
-            .unwrap();
+    let rb = mmi_workbench::stability::level_b::run_alpha_b(
+        &pl,
+        &c,
+        &su,
+        Some(&trw),
+        0.5,
+        20,
+        &opts.level_b,
+    )
+    .unwrap();
     println!(
         "level-B worst case simulated: saturated fraction {satw:.3}, own-state max alpha_B base {:.3}, stop {}",
         rb.alpha_x.1,

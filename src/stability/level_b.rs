@@ -251,26 +251,28 @@ pub struct RunB {
 }
 
 /// Level B on a run's own states: the loop of `setup` replayed from `plant` (its true
-/// parameters, at the initial state) and `controller`, checked against `trace`, `alpha_B` at
-/// every `stride`-th sample with `t >= t_from`.
+/// parameters, at the initial state) and `controller`, `alpha_B` at every `stride`-th sample
+/// with `t >= t_from`. With `trace` (a rigid-plant run of the same draw) the replay is checked
+/// against it and stops where it stopped; without (the draw was run on another plant, e.g.
+/// the FE beam), the rigid loop of the draw is replayed over `setup.n_samples`.
 pub fn run_alpha_b(
     plant: &RigidPlant,
     controller: &MmiController,
     setup: &SimSetup,
-    trace: &Trace,
+    trace: Option<&Trace>,
     t_from: f64,
     stride: usize,
     opts: &LevelBOptions,
 ) -> Result<RunB, RobustError> {
     let t_s = setup.sample_period;
     let stride = stride.max(1);
-    let n = trace.samples.len();
+    let n = trace.map_or(setup.n_samples, |tr| tr.samples.len());
     let mut r = RunB {
         alpha_x: (f64::INFINITY, f64::NEG_INFINITY),
         alpha_f: (f64::INFINITY, f64::NEG_INFINITY),
         ..RunB::default()
     };
-    replay(plant, controller, setup, Some(trace), |k, pl, c| {
+    replay(plant, controller, setup, trace, |k, pl, c| {
         if k >= 2 && k + 1 < n && k % stride == 0 && k as f64 * t_s >= t_from {
             let st = alpha_b(pl, c, k, &setup.reference, t_s, opts);
             if st.alpha_x.is_finite() && st.alpha_f.is_finite() {

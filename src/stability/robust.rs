@@ -72,6 +72,12 @@ pub enum RobustError {
     /// Level B replays the loop and needs noise-free true-state sensors.
     #[error("level B needs noise-free, unquantized sensors with the true tip deflection")]
     UnsupportedSensors,
+    /// The experiment could not give the reference asked for.
+    #[error("experiment: {reason}")]
+    Experiment {
+        /// Why.
+        reason: String,
+    },
     /// The replayed loop left the recorded trace.
     #[error(
         "replay differs from the trace at t = {t} s: x' recorded {recorded}, replayed {replayed}"
@@ -577,6 +583,9 @@ pub struct Runs<'a> {
     pub nominal: &'a Trace,
     /// Draws: their true parameters and traces (same setup).
     pub draws: &'a [(PhysicalParams, Trace)],
+    /// The traces come from the rigid plant (level B per run then checks its replay against
+    /// them); false for another plant (FE), whose draws level B replays on the rigid plant.
+    pub rigid_traces: bool,
 }
 
 /// Level A for both modules over the box (with the states of the nominal run as `Z`).
@@ -844,7 +853,7 @@ pub fn level_b(
                 &pl,
                 &ctrl,
                 runs.setup,
-                tr,
+                runs.rigid_traces.then_some(tr),
                 opts.t_from,
                 opts.stride_run_b,
                 &lb,
@@ -1004,4 +1013,57 @@ pub fn analyze(
         envelope: env,
         pass,
     })
+}
+
+/// Theorem 2 of an experiment on the rigid design plant: the nominal run and one run per
+/// parameter draw are simulated here (in parallel, results in draw order), then [`analyze`].
+/// The plant's substeps are the experiment's.
+pub fn analyze_rigid(
+    exp: &crate::config::Experiment,
+    kind: crate::config::ReferenceKind,
+    pbox: &ParamBox,
+    draws: &[PhysicalParams],
+    opts: &RobustOptions,
+) -> Result<RobustReport, RobustError> {
+    let t_s = exp.sim.sample_period;
+    let reference = exp.reference(kind).map_err(|e| RobustError::Experiment {
+        reason: e.to_string(),
+    })?;
+    let setup = SimSetup {
+        sample_period: t_s,
+        n_samples: exp.n_samples(),
+        reference,
+        sensors: exp.sensors,
+        gauge_coeffs: None,
+        stations: vec![],
+        pulses: vec![],
+        divergence_bound: exp.sim.divergence_bound_m,
+        noise_seed: exp.seed,
+    };
+    let run = |p: &PhysicalParams| -> Trace {
+        let mut plant = RigidPlant::new(p.clone(), t_s, exp.sim.substeps);
+        crate::plant::Plant::reset(&mut plant, &exp.sim.initial);
+        let mut c = MmiController::new(exp.controller.mmi.clone(), &exp.plant, t_s);
+        crate::sim::simulate(&mut plant, &mut c, &setup)
+    };
+    let nominal = run(&exp.plant);
+    let traced: Vec<(PhysicalParams, Trace)> =
+        draws.par_iter().map(|p| (p.clone(), run(p))).collect();
+    let opts = RobustOptions {
+        level_b: LevelBOptions {
+            substeps: exp.sim.substeps,
+            ..opts.level_b
+        },
+        ..opts.clone()
+    };
+    let runs = Runs {
+        p0: &exp.plant,
+        mmi: &exp.controller.mmi,
+        setup: &setup,
+        initial: exp.sim.initial,
+        nominal: &nominal,
+        draws: &traced,
+        rigid_traces: true,
+    };
+    analyze(pbox, &runs, &opts)
 }
