@@ -503,6 +503,23 @@ fn analyze_small() {
     assert_eq!(r.level_b_runs.runs.len(), 3);
     let v = serde_json::to_value(&r).unwrap();
     assert!(v["level_a"]["base"]["alpha_sup"].is_number());
+    // deterministic whatever the thread count
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let r1 = pool.install(|| robust::analyze(&pbox, &runs, &opts).unwrap());
+    assert_eq!(
+        serde_json::to_string(&r).unwrap(),
+        serde_json::to_string(&r1).unwrap()
+    );
+    // the convenience driver simulates the same runs itself and agrees
+    let mut short = exp.clone();
+    short.sim.duration = 1.2;
+    let ps: Vec<PhysicalParams> = draws.iter().map(|(p, _)| p.clone()).collect();
+    let r2 = robust::analyze_rigid(&short, ReferenceKind::Harmonic, &pbox, &ps, &opts).unwrap();
+    assert_eq!(r2.level_a, r.level_a);
+    assert_eq!(r2.level_b, r.level_b);
 }
 
 // Level B per run separates the chattering draws from the clean ones (SPEC section 4: 1.18-1.27
