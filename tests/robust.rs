@@ -615,3 +615,43 @@ fn verdict_and_bound_edges() {
     assert!((robust::ultimate_bound(-0.8, 0.5, 2.0).unwrap() - 10.0).abs() < 1e-12);
     assert_eq!(robust::ultimate_bound(0.0, 1.0, 2.0), None);
 }
+
+// On the real level-A map: without velocity-dependent forces the base's alpha_x is monotone
+// in m_b (A3), so its sup over the box is the heavy-base vertex (cart and beam mass at their
+// upper bounds) whatever the other parameters, and its inf the light one. Vertices off: the
+// local search must get there.
+#[test]
+fn level_a_base_worst_case_is_the_heavy_vertex() {
+    let exp = paper();
+    let p0 = undamped(&exp.plant);
+    let names = [
+        "k1",
+        "cart_mass",
+        "tip_mass",
+        "beam_mass",
+        "act_omega",
+        "d0",
+    ];
+    let pbox = ParamBox::uniform_percent(&p0, &names, 10.0).unwrap();
+    let d = Design::base(&exp.controller.mmi, exp.sim.sample_period);
+    let z = BaseState::default();
+    let f = |x: &[f64]| level_a::base_alpha(&pbox.apply(&p0, x), &p0, &d, &z);
+    let sup = search::maximize(&f, &pbox.lo, &pbox.hi, &quick()).unwrap();
+    let inf = search::minimize(&f, &pbox.lo, &pbox.hi, &quick()).unwrap();
+    let (c, rho) = (1.5 * d.slope * d.t, d.proximity);
+    let closed = |m_b: f64| 1.0 + c - p0.m_b() / m_b * (1.0 - rho + c);
+    assert!(
+        (sup.value - closed(1.1 * p0.m_b())).abs() < 1e-12,
+        "sup {}",
+        sup.value
+    );
+    assert!(
+        (inf.value - closed(0.9 * p0.m_b())).abs() < 1e-12,
+        "inf {}",
+        inf.value
+    );
+    assert_eq!(sup.argmax[1], pbox.hi[1]);
+    assert_eq!(sup.argmax[3], pbox.hi[3]);
+    assert_eq!(inf.argmax[1], pbox.lo[1]);
+    assert_eq!(inf.argmax[3], pbox.lo[3]);
+}

@@ -125,6 +125,20 @@ fn paper_theorem2() {
         chat.2, chat.0, chat.1, clean.2, clean.0, clean.1
     );
     let _ = per_run;
+    // what SPEC section 4 reports, as assertions: level A passes, the bound dominates the
+    // residual of the draws that stay in the envelope, level B per run separates the draws
+    assert!(r.level_a.base.pass && r.level_a.actuator.pass);
+    for m in [
+        &r.level_a.base,
+        &r.level_a.actuator,
+        &r.level_b.base,
+        &r.level_b.actuator,
+    ] {
+        if let Some(e) = m.empirical_max {
+            assert!(e <= m.beta_sup, "empirical {e} > sup |beta| {}", m.beta_sup);
+        }
+    }
+    assert!(chat.2 > 0 && clean.2 > 0 && chat.0 > 1.0 && clean.1 < 1.0);
     // the level-B worst case of the box, simulated: does that plant chatter?
     let mut pw = exp.plant.clone();
     for (k, v) in &r.level_b.base.worst_case {

@@ -369,6 +369,9 @@ pub struct Envelope {
     pub draws_in_box: (usize, usize),
     /// Per draw, in order: did it stay in the base's and the actuator's envelope?
     pub draw_in_envelope: Vec<(bool, bool)>,
+    /// Per-coordinate box of the plant states `[x, x', y, y', F, F']` of the level-B snapshots
+    /// (the controller's internal state is part of each snapshot too, not boxed).
+    pub level_b_state_box: Option<CoordBox>,
 }
 
 /// Level B per run: its own states.
@@ -755,6 +758,7 @@ pub fn level_a(
         actuator_box,
         draws_in_box: in_env,
         draw_in_envelope: flags,
+        level_b_state_box: None,
     };
     Ok((ModuleBounds { base, actuator }, margins, env))
 }
@@ -829,7 +833,16 @@ pub fn level_b(
     runs: &Runs,
     opts: &RobustOptions,
     in_envelope: Option<&[(bool, bool)]>,
-) -> Result<(ModuleBounds, LevelBRuns, Option<ModuleMargins>, usize), RobustError> {
+) -> Result<
+    (
+        ModuleBounds,
+        LevelBRuns,
+        Option<ModuleMargins>,
+        CoordBox,
+        usize,
+    ),
+    RobustError,
+> {
     let p0 = runs.p0;
     let t_s = runs.setup.sample_period;
     let lb = opts.level_b;
@@ -973,7 +986,15 @@ pub fn level_b(
         actuator_pass: runs_b.iter().filter(|r| r.alpha_f.1 < 1.0).count(),
         runs: runs_b,
     };
-    Ok((ModuleBounds { base, actuator }, lbr, margins, snaps.len()))
+    let states: Vec<[f64; 6]> = snaps.iter().map(|s| s.state).collect();
+    let sbox = coord_box(["x", "xd", "y", "yd", "f", "fd"], &states);
+    Ok((
+        ModuleBounds { base, actuator },
+        lbr,
+        margins,
+        sbox,
+        snaps.len(),
+    ))
 }
 
 /// The whole Theorem 2 analysis of a nominal run and its draws over the box `pbox`.
@@ -984,8 +1005,9 @@ pub fn analyze(
 ) -> Result<RobustReport, RobustError> {
     pbox.validate()?;
     let (a, ma, mut env) = level_a(pbox, runs, opts)?;
-    let (b, runs_b, mb, nb) = level_b(pbox, runs, opts, Some(&env.draw_in_envelope))?;
+    let (b, runs_b, mb, sbox, nb) = level_b(pbox, runs, opts, Some(&env.draw_in_envelope))?;
     env.level_b_states = nb;
+    env.level_b_state_box = Some(sbox);
     let mut worst: Option<WorstCase> = None;
     for (level, mb_) in [("level_a", &a), ("level_b", &b)] {
         for (module, m) in [(Module::Base, &mb_.base), (Module::Actuator, &mb_.actuator)] {
