@@ -470,6 +470,7 @@ fn analyze_small() {
         t_from: 0.5,
         stride_a: 20,
         stride_b: 200,
+        stride_b_beta: 100,
         stride_run_b: 100,
         margin_tol: 1e-2,
         level_b: LevelBOptions {

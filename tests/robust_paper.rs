@@ -1,6 +1,7 @@
 //! Theorem 2 on paper.toml (rigid plant, harmonic reference, 50 draws +-10 % on SPEC section
 //! 6's fourteen parameters, drawn as examples/robust50.rs draws them). Slow: run with
-//! `cargo test --release --test robust_paper -- --ignored --nocapture`; prints the report.
+//! `cargo test --release --test robust_paper -- --ignored --nocapture`; prints the report
+//! (`REF=rect` for the rectangular reference, `MARGIN_B=1` for the level-B margins).
 use mmi_workbench::config::{Experiment, ReferenceKind};
 use mmi_workbench::controller::mmi::MmiController;
 use mmi_workbench::plant::rigid::RigidPlant;
@@ -44,7 +45,13 @@ fn paper_theorem2() {
     let su = SimSetup {
         sample_period: t,
         n_samples: exp.n_samples(),
-        reference: exp.reference(ReferenceKind::Harmonic).unwrap(),
+        reference: exp
+            .reference(if std::env::var("REF").as_deref() == Ok("rect") {
+                ReferenceKind::Rectangular
+            } else {
+                ReferenceKind::Harmonic
+            })
+            .unwrap(),
         sensors: exp.sensors,
         gauge_coeffs: None,
         stations: vec![],
@@ -138,7 +145,11 @@ fn paper_theorem2() {
             assert!(e <= m.beta_sup, "empirical {e} > sup |beta| {}", m.beta_sup);
         }
     }
-    assert!(chat.2 > 0 && clean.2 > 0 && chat.0 > 1.0 && clean.1 < 1.0);
+    if std::env::var("REF").is_err() {
+        // harmonic only: on the rectangle a few draws chatter briefly after the first jump
+        // (saturated < 1 % of the run) and are counted clean by the saturation threshold
+        assert!(chat.2 > 0 && clean.2 > 0 && chat.0 > 1.0 && clean.1 < 1.0);
+    }
     // the level-B worst case of the box, simulated: does that plant chatter?
     let mut pw = exp.plant.clone();
     for (k, v) in &r.level_b.base.worst_case {

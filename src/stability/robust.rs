@@ -357,7 +357,8 @@ pub struct CoordBox {
 pub struct Envelope {
     /// Level-A states (visited nominal samples) per module.
     pub level_a_states: usize,
-    /// Level-B snapshots of the nominal run.
+    /// Level-B snapshots of the nominal run for `alpha_B` (`beta_B` uses every
+    /// `stride_b_beta`-th sample).
     pub level_b_states: usize,
     /// From this time on, s.
     pub t_from: f64,
@@ -415,8 +416,11 @@ pub struct RobustOptions {
     pub t_from: f64,
     /// Level-A states: every this many samples.
     pub stride_a: usize,
-    /// Level-B nominal snapshots: every this many samples.
+    /// Level-B nominal snapshots for `alpha_B`: every this many samples.
     pub stride_b: usize,
+    /// Level-B nominal snapshots for `beta_B`: every this many samples (denser: `beta_B` peaks
+    /// in the few samples after a reference jump, which a sparse set misses).
+    pub stride_b_beta: usize,
     /// Level B per run: every this many samples.
     pub stride_run_b: usize,
     /// Finite-difference options of level B.
@@ -449,6 +453,7 @@ impl Default for RobustOptions {
             t_from: 0.5,
             stride_a: 10,
             stride_b: 100,
+            stride_b_beta: 20,
             stride_run_b: 20,
             level_b: LevelBOptions::default(),
             margin_max: 8.0,
@@ -850,7 +855,12 @@ pub fn level_b(
     crate::plant::Plant::reset(&mut plant0, &runs.initial);
     let ctrl = MmiController::new(runs.mmi.clone(), p0, t_s);
     let snaps = level_b::nominal_snapshots(&plant0, &ctrl, runs.setup, opts.t_from, opts.stride_b)?;
-    if snaps.is_empty() {
+    let snaps_beta = if opts.stride_b_beta == opts.stride_b {
+        snaps.clone()
+    } else {
+        level_b::nominal_snapshots(&plant0, &ctrl, runs.setup, opts.t_from, opts.stride_b_beta)?
+    };
+    if snaps.is_empty() || snaps_beta.is_empty() {
         return Err(RobustError::EmptyEnvelope {
             what: "level-B snapshots",
         });
@@ -919,12 +929,12 @@ pub fn level_b(
     for module in [Module::Base, Module::Actuator] {
         let (inf, sup) = bound_for(module, pbox)?;
         let beta = search::maximize(
-            &|x: &[f64]| beta_b_max(module, &pbox.apply(p0, x), &snaps, runs.setup, &lb),
+            &|x: &[f64]| beta_b_max(module, &pbox.apply(p0, x), &snaps_beta, runs.setup, &lb),
             &pbox.lo,
             &pbox.hi,
             &opts.search_b,
         )?;
-        let s_env = snaps
+        let s_env = snaps_beta
             .iter()
             .map(|s| {
                 let st = level_b::alpha_b_with_params(p0, s, &runs.setup.reference, t_s, &lb);
