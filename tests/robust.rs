@@ -446,13 +446,17 @@ fn analyze_small() {
     let su = setup(&exp, 1.2);
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(21);
     let nominal = run(&exp, &exp.plant, &exp.controller.mmi, &su);
-    let draws: Vec<(PhysicalParams, Trace)> = (0..3)
+    let mut draws: Vec<(PhysicalParams, Trace)> = (0..3)
         .map(|_| {
             let p = draw(&exp, 0.1, &mut rng);
             let tr = run(&exp, &p, &exp.controller.mmi, &su);
             (p, tr)
         })
         .collect();
+    // a draw that "diverged" after three samples: skipped, not an error
+    let mut short = draws[0].clone();
+    short.1.samples.truncate(3);
+    draws.push(short);
     let pbox = ParamBox::uniform_percent(&exp.plant, &UNCERTAIN, 10.0).unwrap();
     let opts = RobustOptions {
         search: SearchOptions {
@@ -501,7 +505,10 @@ fn analyze_small() {
     }
     assert!(r.level_a.base.pass && r.level_a.actuator.pass);
     assert!(r.margin.level_a.base.factor > 1.0);
-    assert_eq!(r.level_b_runs.runs.len(), 3);
+    assert_eq!(r.level_b_runs.runs.len(), 4);
+    assert!(r.level_b_runs.runs[..3].iter().all(|x| x.is_some()));
+    assert!(r.level_b_runs.runs[3].is_none());
+    assert!(!r.envelope.draw_in_envelope[3].0 && !r.envelope.draw_in_envelope[3].1);
     let v = serde_json::to_value(&r).unwrap();
     assert!(v["level_a"]["base"]["alpha_sup"].is_number());
     // deterministic whatever the thread count
@@ -517,7 +524,7 @@ fn analyze_small() {
     // the convenience driver simulates the same runs itself and agrees
     let mut short = exp.clone();
     short.sim.duration = 1.2;
-    let ps: Vec<PhysicalParams> = draws.iter().map(|(p, _)| p.clone()).collect();
+    let ps: Vec<PhysicalParams> = draws[..3].iter().map(|(p, _)| p.clone()).collect();
     let r2 = robust::analyze_rigid(&short, ReferenceKind::Harmonic, &pbox, &ps, &opts).unwrap();
     assert_eq!(r2.level_a, r.level_a);
     assert_eq!(r2.level_b, r.level_b);

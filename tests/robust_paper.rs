@@ -119,6 +119,7 @@ fn paper_theorem2() {
     let mut chat = (f64::INFINITY, f64::NEG_INFINITY, 0usize);
     let mut clean = (f64::INFINITY, f64::NEG_INFINITY, 0usize);
     for (i, rb) in r.level_b_runs.runs.iter().enumerate() {
+        let rb = rb.as_ref().unwrap();
         let a = rb.alpha_x.1;
         let c = if sat[i] > 0.01 { &mut chat } else { &mut clean };
         *c = (c.0.min(a), c.1.max(a), c.2 + 1);

@@ -378,8 +378,9 @@ pub struct Envelope {
 /// Level B per run: its own states.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LevelBRuns {
-    /// One entry per draw, in order.
-    pub runs: Vec<RunB>,
+    /// One entry per draw, in order; `None` for a draw that ended (diverged) before any
+    /// instant could be evaluated.
+    pub runs: Vec<Option<RunB>>,
     /// Draws whose base `max alpha_B < 1`.
     pub base_pass: usize,
     /// Draws whose actuator `max alpha_B < 1`.
@@ -624,8 +625,15 @@ pub fn level_a(
     let mut in_env = (0usize, 0usize);
     let mut flags = Vec::with_capacity(runs.draws.len());
     for (p, tr) in runs.draws {
-        let sb = level_a::base_states(tr, runs.mmi, p, opts.t_from, opts.stride_a)?;
-        let sa = level_a::actuator_states(tr, runs.mmi, p, opts.t_from, opts.stride_a)?;
+        // a draw that diverged before it had states is counted outside the envelope, never
+        // aborts the analysis
+        let (Ok(sb), Ok(sa)) = (
+            level_a::base_states(tr, runs.mmi, p, opts.t_from, opts.stride_a),
+            level_a::actuator_states(tr, runs.mmi, p, opts.t_from, opts.stride_a),
+        ) else {
+            flags.push((false, false));
+            continue;
+        };
         let rb = sb
             .iter()
             .map(|z| (z.s_next_residual(p, p0, &db)).abs())
@@ -885,7 +893,11 @@ pub fn level_b(
         .collect();
     let mut runs_b = Vec::with_capacity(per_run.len());
     for r in per_run {
-        runs_b.push(r?);
+        runs_b.push(match r {
+            Ok(v) => Some(v),
+            Err(RobustError::EmptyEnvelope { .. }) => None,
+            Err(e) => return Err(e),
+        });
     }
     let inside = |i: usize, m: Module| {
         in_envelope.is_none_or(|f| {
@@ -898,7 +910,8 @@ pub fn level_b(
             .iter()
             .enumerate()
             .filter(|(i, _)| !only_inside || inside(*i, m))
-            .map(|(_, r)| {
+            .filter_map(|(_, r)| r.as_ref())
+            .map(|r| {
                 if m == Module::Base {
                     r.resid_x_max
                 } else {
@@ -992,8 +1005,16 @@ pub fn level_b(
         None
     };
     let lbr = LevelBRuns {
-        base_pass: runs_b.iter().filter(|r| r.alpha_x.1 < 1.0).count(),
-        actuator_pass: runs_b.iter().filter(|r| r.alpha_f.1 < 1.0).count(),
+        base_pass: runs_b
+            .iter()
+            .flatten()
+            .filter(|r| r.alpha_x.1 < 1.0)
+            .count(),
+        actuator_pass: runs_b
+            .iter()
+            .flatten()
+            .filter(|r| r.alpha_f.1 < 1.0)
+            .count(),
         runs: runs_b,
     };
     let states: Vec<[f64; 6]> = snaps.iter().map(|s| s.state).collect();
