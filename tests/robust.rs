@@ -663,3 +663,29 @@ fn level_a_base_worst_case_is_the_heavy_vertex() {
     assert_eq!(inf.argmax[1], pbox.lo[1]);
     assert_eq!(inf.argmax[3], pbox.lo[3]);
 }
+
+// One test per option rule.
+#[test]
+fn robust_options_rules() {
+    assert!(RobustOptions::default().validate().is_ok());
+    let bad = |f: fn(&mut RobustOptions), name: &str| {
+        let mut o = RobustOptions::default();
+        f(&mut o);
+        match o.validate() {
+            Err(RobustError::BadOption { name: n, .. }) => assert_eq!(n, name),
+            other => panic!("{name}: {other:?}"),
+        }
+    };
+    bad(|o| o.level_b.eps_velocity = 0.0, "level_b.eps_velocity");
+    bad(
+        |o| o.level_b.eps_force_rate = f64::NAN,
+        "level_b.eps_force_rate",
+    );
+    bad(|o| o.margin_max = -1.0, "margin_max");
+    bad(|o| o.margin_tol = 0.0, "margin_tol");
+    bad(|o| o.search.step_tol = 0.0, "search.step_tol");
+    bad(|o| o.search_b.step_tol = f64::INFINITY, "search_b.step_tol");
+    bad(|o| o.envelope_slack = -0.1, "envelope_slack");
+    bad(|o| o.t_from = f64::NAN, "t_from");
+    bad(|o| o.level_b.substeps = 0, "level_b.substeps");
+}

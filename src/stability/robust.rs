@@ -72,6 +72,16 @@ pub enum RobustError {
     /// Level B replays the loop and needs noise-free true-state sensors.
     #[error("level B needs noise-free, unquantized sensors with the true tip deflection")]
     UnsupportedSensors,
+    /// An analysis option out of its range.
+    #[error("option `{name}` = {value}: {reason}")]
+    BadOption {
+        /// Option name.
+        name: &'static str,
+        /// Value given.
+        value: f64,
+        /// The rule it breaks.
+        reason: &'static str,
+    },
     /// The experiment could not give the reference asked for.
     #[error("experiment: {reason}")]
     Experiment {
@@ -463,6 +473,52 @@ impl Default for RobustOptions {
             level_b_margin: false,
             envelope_slack: 0.25,
         }
+    }
+}
+
+impl RobustOptions {
+    /// Check the numeric options (finite-difference steps positive, tolerances and the margin
+    /// cap positive, slack non-negative).
+    pub fn validate(&self) -> Result<(), RobustError> {
+        let pos = [
+            ("level_b.eps_velocity", self.level_b.eps_velocity),
+            ("level_b.eps_force_rate", self.level_b.eps_force_rate),
+            ("margin_max", self.margin_max),
+            ("margin_tol", self.margin_tol),
+            ("search.step_tol", self.search.step_tol),
+            ("search_b.step_tol", self.search_b.step_tol),
+        ];
+        for (name, value) in pos {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(RobustError::BadOption {
+                    name,
+                    value,
+                    reason: "must be finite and > 0",
+                });
+            }
+        }
+        if !(self.envelope_slack.is_finite() && self.envelope_slack >= 0.0) {
+            return Err(RobustError::BadOption {
+                name: "envelope_slack",
+                value: self.envelope_slack,
+                reason: "must be finite and >= 0",
+            });
+        }
+        if !self.t_from.is_finite() {
+            return Err(RobustError::BadOption {
+                name: "t_from",
+                value: self.t_from,
+                reason: "must be finite",
+            });
+        }
+        if self.level_b.substeps == 0 {
+            return Err(RobustError::BadOption {
+                name: "level_b.substeps",
+                value: 0.0,
+                reason: "must be >= 1",
+            });
+        }
+        Ok(())
     }
 }
 
@@ -1035,6 +1091,7 @@ pub fn analyze(
     opts: &RobustOptions,
 ) -> Result<RobustReport, RobustError> {
     pbox.validate()?;
+    opts.validate()?;
     let (a, ma, mut env) = level_a(pbox, runs, opts)?;
     let (b, runs_b, mb, sbox, nb) = level_b(pbox, runs, opts, Some(&env.draw_in_envelope))?;
     env.level_b_states = nb;
