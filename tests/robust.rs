@@ -422,7 +422,7 @@ fn level_b_nominal_inside_unit_interval() {
         );
     }
     let tr = run(&exp, &exp.plant, &exp.controller.mmi, &su);
-    let r = level_b::run_alpha_b(&plant, &ctrl, &su, &tr, 0.5, 25, &lb).unwrap();
+    let r = level_b::run_alpha_b(&plant, &ctrl, &su, Some(&tr), 0.5, 25, &lb).unwrap();
     assert!(r.instants >= 30);
     assert!(r.alpha_x.1 < 1.0 && r.alpha_x.0 > -1.0);
     // a replay with a different plant is caught, not silently analysed
@@ -433,7 +433,7 @@ fn level_b_nominal_inside_unit_interval() {
     );
     other.reset(&exp.sim.initial);
     assert!(matches!(
-        level_b::run_alpha_b(&other, &ctrl, &su, &tr, 0.5, 25, &lb),
+        level_b::run_alpha_b(&other, &ctrl, &su, Some(&tr), 0.5, 25, &lb),
         Err(RobustError::ReplayMismatch { .. })
     ));
 }
@@ -446,13 +446,17 @@ fn analyze_small() {
     let su = setup(&exp, 1.2);
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(21);
     let nominal = run(&exp, &exp.plant, &exp.controller.mmi, &su);
-    let draws: Vec<(PhysicalParams, Trace)> = (0..3)
+    let mut draws: Vec<(PhysicalParams, Trace)> = (0..3)
         .map(|_| {
             let p = draw(&exp, 0.1, &mut rng);
             let tr = run(&exp, &p, &exp.controller.mmi, &su);
             (p, tr)
         })
         .collect();
+    // a draw that "diverged" after three samples: skipped, not an error
+    let mut short = draws[0].clone();
+    short.1.samples.truncate(3);
+    draws.push(short);
     let pbox = ParamBox::uniform_percent(&exp.plant, &UNCERTAIN, 10.0).unwrap();
     let opts = RobustOptions {
         search: SearchOptions {
@@ -470,6 +474,7 @@ fn analyze_small() {
         t_from: 0.5,
         stride_a: 20,
         stride_b: 200,
+        stride_b_beta: 100,
         stride_run_b: 100,
         margin_tol: 1e-2,
         level_b: LevelBOptions {
@@ -485,6 +490,7 @@ fn analyze_small() {
         initial: exp.sim.initial,
         nominal: &nominal,
         draws: &draws,
+        rigid_traces: true,
     };
     let r = robust::analyze(&pbox, &runs, &opts).unwrap();
     for m in [
@@ -499,9 +505,29 @@ fn analyze_small() {
     }
     assert!(r.level_a.base.pass && r.level_a.actuator.pass);
     assert!(r.margin.level_a.base.factor > 1.0);
-    assert_eq!(r.level_b_runs.runs.len(), 3);
+    assert_eq!(r.level_b_runs.runs.len(), 4);
+    assert!(r.level_b_runs.runs[..3].iter().all(|x| x.is_some()));
+    assert!(r.level_b_runs.runs[3].is_none());
+    assert!(!r.envelope.draw_in_envelope[3].0 && !r.envelope.draw_in_envelope[3].1);
     let v = serde_json::to_value(&r).unwrap();
     assert!(v["level_a"]["base"]["alpha_sup"].is_number());
+    // deterministic whatever the thread count
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let r1 = pool.install(|| robust::analyze(&pbox, &runs, &opts).unwrap());
+    assert_eq!(
+        serde_json::to_string(&r).unwrap(),
+        serde_json::to_string(&r1).unwrap()
+    );
+    // the convenience driver simulates the same runs itself and agrees
+    let mut short = exp.clone();
+    short.sim.duration = 1.2;
+    let ps: Vec<PhysicalParams> = draws[..3].iter().map(|(p, _)| p.clone()).collect();
+    let r2 = robust::analyze_rigid(&short, ReferenceKind::Harmonic, &pbox, &ps, &opts).unwrap();
+    assert_eq!(r2.level_a, r.level_a);
+    assert_eq!(r2.level_b, r.level_b);
 }
 
 // Level B per run separates the chattering draws from the clean ones (SPEC section 4: 1.18-1.27
@@ -530,7 +556,7 @@ fn level_b_per_run_separates_chattering_draws() {
             / tr.samples.len() as f64;
         let mut plant = RigidPlant::new(p, t, exp.sim.substeps);
         plant.reset(&exp.sim.initial);
-        let r = level_b::run_alpha_b(&plant, &ctrl, &su, &tr, 0.5, 40, &lb).unwrap();
+        let r = level_b::run_alpha_b(&plant, &ctrl, &su, Some(&tr), 0.5, 40, &lb).unwrap();
         let chatters = sat > 0.01;
         assert_eq!(
             chatters,
@@ -585,4 +611,81 @@ fn level_b_finite_difference_converged() {
             b.alpha_f
         );
     }
+}
+
+#[test]
+fn verdict_and_bound_edges() {
+    assert!(robust::verdict(-0.99, 0.99));
+    assert!(!robust::verdict(-1.0, 0.5));
+    assert!(!robust::verdict(0.2, 1.0));
+    assert!(!robust::verdict(0.6, 0.5));
+    assert_eq!(robust::ultimate_bound(-0.5, 0.75, 2.0), Some(8.0));
+    assert!((robust::ultimate_bound(-0.8, 0.5, 2.0).unwrap() - 10.0).abs() < 1e-12);
+    assert_eq!(robust::ultimate_bound(0.0, 1.0, 2.0), None);
+}
+
+// On the real level-A map: without velocity-dependent forces the base's alpha_x is monotone
+// in m_b (A3), so its sup over the box is the heavy-base vertex (cart and beam mass at their
+// upper bounds) whatever the other parameters, and its inf the light one. Vertices off: the
+// local search must get there.
+#[test]
+fn level_a_base_worst_case_is_the_heavy_vertex() {
+    let exp = paper();
+    let p0 = undamped(&exp.plant);
+    let names = [
+        "k1",
+        "cart_mass",
+        "tip_mass",
+        "beam_mass",
+        "act_omega",
+        "d0",
+    ];
+    let pbox = ParamBox::uniform_percent(&p0, &names, 10.0).unwrap();
+    let d = Design::base(&exp.controller.mmi, exp.sim.sample_period);
+    let z = BaseState::default();
+    let f = |x: &[f64]| level_a::base_alpha(&pbox.apply(&p0, x), &p0, &d, &z);
+    let sup = search::maximize(&f, &pbox.lo, &pbox.hi, &quick()).unwrap();
+    let inf = search::minimize(&f, &pbox.lo, &pbox.hi, &quick()).unwrap();
+    let (c, rho) = (1.5 * d.slope * d.t, d.proximity);
+    let closed = |m_b: f64| 1.0 + c - p0.m_b() / m_b * (1.0 - rho + c);
+    assert!(
+        (sup.value - closed(1.1 * p0.m_b())).abs() < 1e-12,
+        "sup {}",
+        sup.value
+    );
+    assert!(
+        (inf.value - closed(0.9 * p0.m_b())).abs() < 1e-12,
+        "inf {}",
+        inf.value
+    );
+    assert_eq!(sup.argmax[1], pbox.hi[1]);
+    assert_eq!(sup.argmax[3], pbox.hi[3]);
+    assert_eq!(inf.argmax[1], pbox.lo[1]);
+    assert_eq!(inf.argmax[3], pbox.lo[3]);
+}
+
+// One test per option rule.
+#[test]
+fn robust_options_rules() {
+    assert!(RobustOptions::default().validate().is_ok());
+    let bad = |f: fn(&mut RobustOptions), name: &str| {
+        let mut o = RobustOptions::default();
+        f(&mut o);
+        match o.validate() {
+            Err(RobustError::BadOption { name: n, .. }) => assert_eq!(n, name),
+            other => panic!("{name}: {other:?}"),
+        }
+    };
+    bad(|o| o.level_b.eps_velocity = 0.0, "level_b.eps_velocity");
+    bad(
+        |o| o.level_b.eps_force_rate = f64::NAN,
+        "level_b.eps_force_rate",
+    );
+    bad(|o| o.margin_max = -1.0, "margin_max");
+    bad(|o| o.margin_tol = 0.0, "margin_tol");
+    bad(|o| o.search.step_tol = 0.0, "search.step_tol");
+    bad(|o| o.search_b.step_tol = f64::INFINITY, "search_b.step_tol");
+    bad(|o| o.envelope_slack = -0.1, "envelope_slack");
+    bad(|o| o.t_from = f64::NAN, "t_from");
+    bad(|o| o.level_b.substeps = 0, "level_b.substeps");
 }

@@ -1,6 +1,7 @@
 //! Theorem 2 on paper.toml (rigid plant, harmonic reference, 50 draws +-10 % on SPEC section
 //! 6's fourteen parameters, drawn as examples/robust50.rs draws them). Slow: run with
-//! `cargo test --release --test robust_paper -- --ignored --nocapture`; prints the report.
+//! `cargo test --release --test robust_paper -- --ignored --nocapture`; prints the report
+//! (`REF=rect` for the rectangular reference, `MARGIN_B=1` for the level-B margins).
 use mmi_workbench::config::{Experiment, ReferenceKind};
 use mmi_workbench::controller::mmi::MmiController;
 use mmi_workbench::plant::rigid::RigidPlant;
@@ -44,7 +45,13 @@ fn paper_theorem2() {
     let su = SimSetup {
         sample_period: t,
         n_samples: exp.n_samples(),
-        reference: exp.reference(ReferenceKind::Harmonic).unwrap(),
+        reference: exp
+            .reference(if std::env::var("REF").as_deref() == Ok("rect") {
+                ReferenceKind::Rectangular
+            } else {
+                ReferenceKind::Harmonic
+            })
+            .unwrap(),
         sensors: exp.sensors,
         gauge_coeffs: None,
         stations: vec![],
@@ -101,6 +108,7 @@ fn paper_theorem2() {
         initial: exp.sim.initial,
         nominal: &nominal,
         draws: &draws,
+        rigid_traces: true,
     };
     let t1 = std::time::Instant::now();
     let r = robust::analyze(&pbox, &runs, &opts).unwrap();
@@ -111,6 +119,7 @@ fn paper_theorem2() {
     let mut chat = (f64::INFINITY, f64::NEG_INFINITY, 0usize);
     let mut clean = (f64::INFINITY, f64::NEG_INFINITY, 0usize);
     for (i, rb) in r.level_b_runs.runs.iter().enumerate() {
+        let rb = rb.as_ref().unwrap();
         let a = rb.alpha_x.1;
         let c = if sat[i] > 0.01 { &mut chat } else { &mut clean };
         *c = (c.0.min(a), c.1.max(a), c.2 + 1);
@@ -124,6 +133,24 @@ fn paper_theorem2() {
         chat.2, chat.0, chat.1, clean.2, clean.0, clean.1
     );
     let _ = per_run;
+    // what SPEC section 4 reports, as assertions: level A passes, the bound dominates the
+    // residual of the draws that stay in the envelope, level B per run separates the draws
+    assert!(r.level_a.base.pass && r.level_a.actuator.pass);
+    for m in [
+        &r.level_a.base,
+        &r.level_a.actuator,
+        &r.level_b.base,
+        &r.level_b.actuator,
+    ] {
+        if let Some(e) = m.empirical_max {
+            assert!(e <= m.beta_sup, "empirical {e} > sup |beta| {}", m.beta_sup);
+        }
+    }
+    if std::env::var("REF").is_err() {
+        // harmonic only: on the rectangle a few draws chatter briefly after the first jump
+        // (saturated < 1 % of the run) and are counted clean by the saturation threshold
+        assert!(chat.2 > 0 && clean.2 > 0 && chat.0 > 1.0 && clean.1 < 1.0);
+    }
     // the level-B worst case of the box, simulated: does that plant chatter?
     let mut pw = exp.plant.clone();
     for (k, v) in &r.level_b.base.worst_case {
@@ -139,9 +166,16 @@ fn paper_theorem2() {
     let mut pl = RigidPlant::new(pw.clone(), t, exp.sim.substeps);
     pl.reset(&exp.sim.initial);
     let c = MmiController::new(exp.controller.mmi.clone(), &exp.plant, t);
-    let rb =
-        mmi_workbench::stability::level_b::run_alpha_b(&pl, &c, &su, &trw, 0.5, 20, &opts.level_b)
-            .unwrap();
+    let rb = mmi_workbench::stability::level_b::run_alpha_b(
+        &pl,
+        &c,
+        &su,
+        Some(&trw),
+        0.5,
+        20,
+        &opts.level_b,
+    )
+    .unwrap();
     println!(
         "level-B worst case simulated: saturated fraction {satw:.3}, own-state max alpha_B base {:.3}, stop {}",
         rb.alpha_x.1,

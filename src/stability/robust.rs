@@ -72,6 +72,22 @@ pub enum RobustError {
     /// Level B replays the loop and needs noise-free true-state sensors.
     #[error("level B needs noise-free, unquantized sensors with the true tip deflection")]
     UnsupportedSensors,
+    /// An analysis option out of its range.
+    #[error("option `{name}` = {value}: {reason}")]
+    BadOption {
+        /// Option name.
+        name: &'static str,
+        /// Value given.
+        value: f64,
+        /// The rule it breaks.
+        reason: &'static str,
+    },
+    /// The experiment could not give the reference asked for.
+    #[error("experiment: {reason}")]
+    Experiment {
+        /// Why.
+        reason: String,
+    },
     /// The replayed loop left the recorded trace.
     #[error(
         "replay differs from the trace at t = {t} s: x' recorded {recorded}, replayed {replayed}"
@@ -351,7 +367,8 @@ pub struct CoordBox {
 pub struct Envelope {
     /// Level-A states (visited nominal samples) per module.
     pub level_a_states: usize,
-    /// Level-B snapshots of the nominal run.
+    /// Level-B snapshots of the nominal run for `alpha_B` (`beta_B` uses every
+    /// `stride_b_beta`-th sample).
     pub level_b_states: usize,
     /// From this time on, s.
     pub t_from: f64,
@@ -363,13 +380,17 @@ pub struct Envelope {
     pub draws_in_box: (usize, usize),
     /// Per draw, in order: did it stay in the base's and the actuator's envelope?
     pub draw_in_envelope: Vec<(bool, bool)>,
+    /// Per-coordinate box of the plant states `[x, x', y, y', F, F']` of the level-B snapshots
+    /// (the controller's internal state is part of each snapshot too, not boxed).
+    pub level_b_state_box: Option<CoordBox>,
 }
 
 /// Level B per run: its own states.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LevelBRuns {
-    /// One entry per draw, in order.
-    pub runs: Vec<RunB>,
+    /// One entry per draw, in order; `None` for a draw that ended (diverged) before any
+    /// instant could be evaluated.
+    pub runs: Vec<Option<RunB>>,
     /// Draws whose base `max alpha_B < 1`.
     pub base_pass: usize,
     /// Draws whose actuator `max alpha_B < 1`.
@@ -406,8 +427,11 @@ pub struct RobustOptions {
     pub t_from: f64,
     /// Level-A states: every this many samples.
     pub stride_a: usize,
-    /// Level-B nominal snapshots: every this many samples.
+    /// Level-B nominal snapshots for `alpha_B`: every this many samples.
     pub stride_b: usize,
+    /// Level-B nominal snapshots for `beta_B`: every this many samples (denser: `beta_B` peaks
+    /// in the few samples after a reference jump, which a sparse set misses).
+    pub stride_b_beta: usize,
     /// Level B per run: every this many samples.
     pub stride_run_b: usize,
     /// Finite-difference options of level B.
@@ -440,6 +464,7 @@ impl Default for RobustOptions {
             t_from: 0.5,
             stride_a: 10,
             stride_b: 100,
+            stride_b_beta: 20,
             stride_run_b: 20,
             level_b: LevelBOptions::default(),
             margin_max: 8.0,
@@ -448,6 +473,52 @@ impl Default for RobustOptions {
             level_b_margin: false,
             envelope_slack: 0.25,
         }
+    }
+}
+
+impl RobustOptions {
+    /// Check the numeric options (finite-difference steps positive, tolerances and the margin
+    /// cap positive, slack non-negative).
+    pub fn validate(&self) -> Result<(), RobustError> {
+        let pos = [
+            ("level_b.eps_velocity", self.level_b.eps_velocity),
+            ("level_b.eps_force_rate", self.level_b.eps_force_rate),
+            ("margin_max", self.margin_max),
+            ("margin_tol", self.margin_tol),
+            ("search.step_tol", self.search.step_tol),
+            ("search_b.step_tol", self.search_b.step_tol),
+        ];
+        for (name, value) in pos {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(RobustError::BadOption {
+                    name,
+                    value,
+                    reason: "must be finite and > 0",
+                });
+            }
+        }
+        if !(self.envelope_slack.is_finite() && self.envelope_slack >= 0.0) {
+            return Err(RobustError::BadOption {
+                name: "envelope_slack",
+                value: self.envelope_slack,
+                reason: "must be finite and >= 0",
+            });
+        }
+        if !self.t_from.is_finite() {
+            return Err(RobustError::BadOption {
+                name: "t_from",
+                value: self.t_from,
+                reason: "must be finite",
+            });
+        }
+        if self.level_b.substeps == 0 {
+            return Err(RobustError::BadOption {
+                name: "level_b.substeps",
+                value: 0.0,
+                reason: "must be >= 1",
+            });
+        }
+        Ok(())
     }
 }
 
@@ -577,6 +648,9 @@ pub struct Runs<'a> {
     pub nominal: &'a Trace,
     /// Draws: their true parameters and traces (same setup).
     pub draws: &'a [(PhysicalParams, Trace)],
+    /// The traces come from the rigid plant (level B per run then checks its replay against
+    /// them); false for another plant (FE), whose draws level B replays on the rigid plant.
+    pub rigid_traces: bool,
 }
 
 /// Level A for both modules over the box (with the states of the nominal run as `Z`).
@@ -607,8 +681,15 @@ pub fn level_a(
     let mut in_env = (0usize, 0usize);
     let mut flags = Vec::with_capacity(runs.draws.len());
     for (p, tr) in runs.draws {
-        let sb = level_a::base_states(tr, runs.mmi, p, opts.t_from, opts.stride_a)?;
-        let sa = level_a::actuator_states(tr, runs.mmi, p, opts.t_from, opts.stride_a)?;
+        // a draw that diverged before it had states is counted outside the envelope, never
+        // aborts the analysis
+        let (Ok(sb), Ok(sa)) = (
+            level_a::base_states(tr, runs.mmi, p, opts.t_from, opts.stride_a),
+            level_a::actuator_states(tr, runs.mmi, p, opts.t_from, opts.stride_a),
+        ) else {
+            flags.push((false, false));
+            continue;
+        };
         let rb = sb
             .iter()
             .map(|z| (z.s_next_residual(p, p0, &db)).abs())
@@ -746,6 +827,7 @@ pub fn level_a(
         actuator_box,
         draws_in_box: in_env,
         draw_in_envelope: flags,
+        level_b_state_box: None,
     };
     Ok((ModuleBounds { base, actuator }, margins, env))
 }
@@ -820,7 +902,16 @@ pub fn level_b(
     runs: &Runs,
     opts: &RobustOptions,
     in_envelope: Option<&[(bool, bool)]>,
-) -> Result<(ModuleBounds, LevelBRuns, Option<ModuleMargins>, usize), RobustError> {
+) -> Result<
+    (
+        ModuleBounds,
+        LevelBRuns,
+        Option<ModuleMargins>,
+        CoordBox,
+        usize,
+    ),
+    RobustError,
+> {
     let p0 = runs.p0;
     let t_s = runs.setup.sample_period;
     let lb = opts.level_b;
@@ -828,7 +919,12 @@ pub fn level_b(
     crate::plant::Plant::reset(&mut plant0, &runs.initial);
     let ctrl = MmiController::new(runs.mmi.clone(), p0, t_s);
     let snaps = level_b::nominal_snapshots(&plant0, &ctrl, runs.setup, opts.t_from, opts.stride_b)?;
-    if snaps.is_empty() {
+    let snaps_beta = if opts.stride_b_beta == opts.stride_b {
+        snaps.clone()
+    } else {
+        level_b::nominal_snapshots(&plant0, &ctrl, runs.setup, opts.t_from, opts.stride_b_beta)?
+    };
+    if snaps.is_empty() || snaps_beta.is_empty() {
         return Err(RobustError::EmptyEnvelope {
             what: "level-B snapshots",
         });
@@ -844,7 +940,7 @@ pub fn level_b(
                 &pl,
                 &ctrl,
                 runs.setup,
-                tr,
+                runs.rigid_traces.then_some(tr),
                 opts.t_from,
                 opts.stride_run_b,
                 &lb,
@@ -853,7 +949,11 @@ pub fn level_b(
         .collect();
     let mut runs_b = Vec::with_capacity(per_run.len());
     for r in per_run {
-        runs_b.push(r?);
+        runs_b.push(match r {
+            Ok(v) => Some(v),
+            Err(RobustError::EmptyEnvelope { .. }) => None,
+            Err(e) => return Err(e),
+        });
     }
     let inside = |i: usize, m: Module| {
         in_envelope.is_none_or(|f| {
@@ -866,7 +966,8 @@ pub fn level_b(
             .iter()
             .enumerate()
             .filter(|(i, _)| !only_inside || inside(*i, m))
-            .map(|(_, r)| {
+            .filter_map(|(_, r)| r.as_ref())
+            .map(|r| {
                 if m == Module::Base {
                     r.resid_x_max
                 } else {
@@ -897,12 +998,12 @@ pub fn level_b(
     for module in [Module::Base, Module::Actuator] {
         let (inf, sup) = bound_for(module, pbox)?;
         let beta = search::maximize(
-            &|x: &[f64]| beta_b_max(module, &pbox.apply(p0, x), &snaps, runs.setup, &lb),
+            &|x: &[f64]| beta_b_max(module, &pbox.apply(p0, x), &snaps_beta, runs.setup, &lb),
             &pbox.lo,
             &pbox.hi,
             &opts.search_b,
         )?;
-        let s_env = snaps
+        let s_env = snaps_beta
             .iter()
             .map(|s| {
                 let st = level_b::alpha_b_with_params(p0, s, &runs.setup.reference, t_s, &lb);
@@ -960,11 +1061,27 @@ pub fn level_b(
         None
     };
     let lbr = LevelBRuns {
-        base_pass: runs_b.iter().filter(|r| r.alpha_x.1 < 1.0).count(),
-        actuator_pass: runs_b.iter().filter(|r| r.alpha_f.1 < 1.0).count(),
+        base_pass: runs_b
+            .iter()
+            .flatten()
+            .filter(|r| r.alpha_x.1 < 1.0)
+            .count(),
+        actuator_pass: runs_b
+            .iter()
+            .flatten()
+            .filter(|r| r.alpha_f.1 < 1.0)
+            .count(),
         runs: runs_b,
     };
-    Ok((ModuleBounds { base, actuator }, lbr, margins, snaps.len()))
+    let states: Vec<[f64; 6]> = snaps.iter().map(|s| s.state).collect();
+    let sbox = coord_box(["x", "xd", "y", "yd", "f", "fd"], &states);
+    Ok((
+        ModuleBounds { base, actuator },
+        lbr,
+        margins,
+        sbox,
+        snaps.len(),
+    ))
 }
 
 /// The whole Theorem 2 analysis of a nominal run and its draws over the box `pbox`.
@@ -974,9 +1091,11 @@ pub fn analyze(
     opts: &RobustOptions,
 ) -> Result<RobustReport, RobustError> {
     pbox.validate()?;
+    opts.validate()?;
     let (a, ma, mut env) = level_a(pbox, runs, opts)?;
-    let (b, runs_b, mb, nb) = level_b(pbox, runs, opts, Some(&env.draw_in_envelope))?;
+    let (b, runs_b, mb, sbox, nb) = level_b(pbox, runs, opts, Some(&env.draw_in_envelope))?;
     env.level_b_states = nb;
+    env.level_b_state_box = Some(sbox);
     let mut worst: Option<WorstCase> = None;
     for (level, mb_) in [("level_a", &a), ("level_b", &b)] {
         for (module, m) in [(Module::Base, &mb_.base), (Module::Actuator, &mb_.actuator)] {
@@ -1004,4 +1123,57 @@ pub fn analyze(
         envelope: env,
         pass,
     })
+}
+
+/// Theorem 2 of an experiment on the rigid design plant: the nominal run and one run per
+/// parameter draw are simulated here (in parallel, results in draw order), then [`analyze`].
+/// The plant's substeps are the experiment's.
+pub fn analyze_rigid(
+    exp: &crate::config::Experiment,
+    kind: crate::config::ReferenceKind,
+    pbox: &ParamBox,
+    draws: &[PhysicalParams],
+    opts: &RobustOptions,
+) -> Result<RobustReport, RobustError> {
+    let t_s = exp.sim.sample_period;
+    let reference = exp.reference(kind).map_err(|e| RobustError::Experiment {
+        reason: e.to_string(),
+    })?;
+    let setup = SimSetup {
+        sample_period: t_s,
+        n_samples: exp.n_samples(),
+        reference,
+        sensors: exp.sensors,
+        gauge_coeffs: None,
+        stations: vec![],
+        pulses: vec![],
+        divergence_bound: exp.sim.divergence_bound_m,
+        noise_seed: exp.seed,
+    };
+    let run = |p: &PhysicalParams| -> Trace {
+        let mut plant = RigidPlant::new(p.clone(), t_s, exp.sim.substeps);
+        crate::plant::Plant::reset(&mut plant, &exp.sim.initial);
+        let mut c = MmiController::new(exp.controller.mmi.clone(), &exp.plant, t_s);
+        crate::sim::simulate(&mut plant, &mut c, &setup)
+    };
+    let nominal = run(&exp.plant);
+    let traced: Vec<(PhysicalParams, Trace)> =
+        draws.par_iter().map(|p| (p.clone(), run(p))).collect();
+    let opts = RobustOptions {
+        level_b: LevelBOptions {
+            substeps: exp.sim.substeps,
+            ..opts.level_b
+        },
+        ..opts.clone()
+    };
+    let runs = Runs {
+        p0: &exp.plant,
+        mmi: &exp.controller.mmi,
+        setup: &setup,
+        initial: exp.sim.initial,
+        nominal: &nominal,
+        draws: &traced,
+        rigid_traces: true,
+    };
+    analyze(pbox, &runs, &opts)
 }
