@@ -268,6 +268,19 @@ pub struct CheckOptions {
     /// The ground truth.
     #[serde(default)]
     pub ground_truth: GroundTruth,
+    /// Compute Theorem 2 (robust bounds) in `mmi check`.
+    #[serde(default = "ck_theorem2")]
+    pub theorem2: bool,
+    /// Draws (the first by index) whose own states level B and the empirical residual use.
+    #[serde(default = "ck_robust_draws")]
+    pub robust_draws: usize,
+}
+
+fn ck_theorem2() -> bool {
+    true
+}
+fn ck_robust_draws() -> usize {
+    20
 }
 
 fn ck_runs() -> usize {
@@ -312,6 +325,8 @@ impl Default for CheckOptions {
             startup: ck_startup(),
             window: Window::default(),
             ground_truth: GroundTruth::default(),
+            theorem2: ck_theorem2(),
+            robust_draws: ck_robust_draws(),
         }
     }
 }

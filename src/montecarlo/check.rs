@@ -482,6 +482,11 @@ pub fn finalize(
         "overshoot_fraction": spread(records.iter().filter_map(|r| r.overshoot_fraction)),
         "peak_command_n": spread(records.iter().filter_map(|r| r.peak_command_n)),
     });
+    let robust = if ck.theorem2 {
+        Some(theorem2(ctx, &spec).context("Theorem 2")?)
+    } else {
+        None
+    };
     let result = CheckResult {
         experiment: e.name.clone(),
         hash: e.hash.clone(),
@@ -497,13 +502,13 @@ pub fn finalize(
         pass_level: ck.pass_level,
         paper_criteria,
         paper_criteria_note,
-        theorem2: None,
+        theorem2: robust.as_ref().map(|r| r.pass),
         ground_truth_fraction: frac(&|r| r.ground_truth),
         confusion: confusion_map,
         modules,
         saturation,
         tracking,
-        robust: None,
+        robust: robust.as_ref().map(serde_json::to_value).transpose()?,
         settings: serde_json::json!({
             "check": ck,
             "uncertainty": e.uncertainty,
@@ -512,6 +517,36 @@ pub fn finalize(
         }),
     };
     Ok((result, records, crits))
+}
+
+/// The uncertainty box of Theorem 2: the supports of the experiment's physical-parameter
+/// distributions (unbounded ones at +/- 3 sd).
+pub fn param_box(e: &crate::config::Experiment) -> anyhow::Result<crate::stability::ParamBox> {
+    let (mut names, mut nominal, mut lo, mut hi) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for it in &e.uncertainty.items {
+        if let Some(n) = it.name.strip_prefix("plant.") {
+            let (a, b) = it.dist.bounds(it.nominal);
+            names.push(n.to_string());
+            nominal.push(it.nominal);
+            lo.push(a);
+            hi.push(b);
+        }
+    }
+    Ok(crate::stability::ParamBox::new(names, nominal, lo, hi)?)
+}
+
+/// Theorem 2 at both levels, on the rigid design model (level B replays the first
+/// `check.robust_draws` draws on it).
+pub fn theorem2(ctx: &RunContext, spec: &CheckSpec) -> anyhow::Result<crate::stability::RobustReport> {
+    let e = &ctx.exp;
+    let pbox = param_box(e)?;
+    let reference = e.reference(spec.reference)?;
+    let batch = Batch::new(ctx, spec.plant, spec.controller, reference, spec.runs);
+    let draws: Vec<_> = (0..spec.runs.min(e.check.robust_draws))
+        .map(|i| super::runner::draw(e, &batch.sampler, &batch.reference, i).params)
+        .collect();
+    let opts = crate::stability::robust::RobustOptions::default();
+    Ok(crate::stability::robust::analyze_rigid(e, spec.reference, &pbox, &draws, &opts)?)
 }
 
 /// Write `runs.csv`.
