@@ -13,7 +13,7 @@ use std::sync::Once;
 
 /// DejaVu Sans (open licence, `assets/fonts/DejaVu-LICENSE.txt`), compiled in so that text is
 /// drawn by `ab_glyph` on a machine without system fonts or fontconfig.
-static FONT_BYTES: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+pub(crate) static FONT_BYTES: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 static FONT_ONCE: Once = Once::new();
 static FONT_OK: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
@@ -111,7 +111,8 @@ pub fn render_svg<F: Figure>(fig: &F, size: (u32, u32)) -> Result<String, Report
 
 /// Write `fig` as `dir/stem.png` and `dir/stem.svg`, each atomically: the SVG is rendered in
 /// memory and written through [`crate::io::write_atomic`]; the PNG backend writes to a path,
-/// so it renders to a hidden temporary name in `dir` that is renamed into place.
+/// so it renders to a hidden temporary name in `dir` that is renamed into place. The PNG text
+/// goes through [`super::glyph::GlyphFix`].
 pub fn save_both<F: Figure>(
     dir: &Path,
     stem: &str,
@@ -141,7 +142,7 @@ pub fn save_both<F: Figure>(
     // the extension must stay `.png`: the bitmap backend picks the encoder from it
     let tmp = dir.join(format!(".{stem}.{}.tmp.png", std::process::id()));
     let drawn = (|| {
-        let root = BitMapBackend::new(&tmp, size).into_drawing_area();
+        let root = super::glyph::GlyphFix::new(BitMapBackend::new(&tmp, size))?.into_drawing_area();
         root.fill(&WHITE).map_err(de)?;
         fig.draw(&root)?;
         root.present().map_err(de)
