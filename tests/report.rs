@@ -152,7 +152,7 @@ fn fig8_svg_has_labels_and_series() {
             "cart x",
             "prescribed y_d",
             "filtered y_f",
-            "node at s = 1.00 m",
+            "node at s = 0.90 m",
             "command u",
             "actuator force F",
             "bounds ±u_max",
@@ -171,6 +171,8 @@ fn fig8_svg_has_labels_and_series() {
             ..Default::default()
         },
     };
+    // the station at the tip repeats the tip: not drawn as a node
+    assert!(!texts(&svg).iter().any(|x| x == "node at s = 1.00 m"));
     let svg2 = render_svg(&two, (1200, 900)).unwrap();
     assert_eq!(curves(&svg2, 50), 8);
     assert!(!texts(&svg2).iter().any(|x| x == "deflection w (mm)"));

@@ -184,11 +184,16 @@ impl Default for Fig8Options {
 /// evenly spread and always including the outermost.
 pub fn pick_stations(stations: &[f64], max: usize) -> Vec<usize> {
     let cand: Vec<usize> = (0..stations.len()).filter(|&i| stations[i] > 0.0).collect();
+    spread(&cand, max)
+}
+
+/// Up to `max` of `cand`, evenly spread, the last always kept.
+fn spread(cand: &[usize], max: usize) -> Vec<usize> {
     if max == 0 || cand.is_empty() {
         return Vec::new();
     }
     if cand.len() <= max {
-        return cand;
+        return cand.to_vec();
     }
     let mut out: Vec<usize> = (1..=max)
         .map(|j| cand[(j * cand.len()).div_ceil(max) - 1])
@@ -219,7 +224,17 @@ pub fn fig8_time<DB: DrawingBackend>(
     };
     let n_st = trace.stations.len();
     let nodes = if n_st > 0 && trace.stations_w.len() == n_st * s.len() {
-        pick_stations(&trace.stations, opts.max_nodes)
+        // a station at the tip repeats the tip curve: leave it to the tip
+        let is_tip = |j: usize| {
+            idx.iter().all(|&k| {
+                let d = trace.stations_w[k * n_st + j] - s[k].w;
+                d.abs() <= 1e-12 + 1e-9 * s[k].w.abs()
+            })
+        };
+        let cand: Vec<usize> = (0..n_st)
+            .filter(|&j| trace.stations[j] > 0.0 && !is_tip(j))
+            .collect();
+        spread(&cand, opts.max_nodes)
     } else {
         Vec::new()
     };
