@@ -414,6 +414,7 @@ fn run_report_writes_everything() {
             fig2_lam: 1.0,
             title: "synthetic".into(),
             size: (900, 700),
+            fig6_instants: Some(vec![0.75, 0.8, 0.85, 0.9]),
         },
     )
     .unwrap();
@@ -467,6 +468,7 @@ fn figures_for_inspection() {
                 fig2_lam: 1.0,
                 title: format!("synthetic, {name}"),
                 size: (1400, 1000),
+                fig6_instants: None,
             },
         )
         .unwrap();

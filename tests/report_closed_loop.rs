@@ -116,6 +116,7 @@ fn closed_loop_metrics_and_figures() {
                 fig2_lam: 1.0,
                 title: format!("rigid plant, cart PD, {}", reference.name()),
                 size: (1400, 1000),
+                fig6_instants: None,
             },
         )
         .unwrap();

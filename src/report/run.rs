@@ -26,6 +26,8 @@ pub struct RunReport<'a> {
     pub title: String,
     /// Figure size, px.
     pub size: (u32, u32),
+    /// Instants of Figure 6, s (`None`: six spread evenly over the run).
+    pub fig6_instants: Option<Vec<f64>>,
 }
 
 /// The files written.
@@ -78,7 +80,10 @@ pub fn write_run(dir: &Path, r: &RunReport<'_>) -> Result<RunFiles, ReportError>
         let fig6 = Fig6Span {
             trace: r.trace,
             opts: Fig6Options {
-                instants: even_instants(r.trace, 6),
+                instants: r
+                    .fig6_instants
+                    .clone()
+                    .unwrap_or_else(|| even_instants(r.trace, 6)),
                 title: title("beam deflection (Figure 6)"),
             },
         };
