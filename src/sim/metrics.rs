@@ -70,6 +70,8 @@ pub struct Metrics {
     pub jumps_evaluated: usize,
     /// Evaluated jumps that did not settle within their hold.
     pub jumps_unsettled: usize,
+    /// Each evaluated jump, in time order.
+    pub jumps: Vec<JumpMetrics>,
     /// Max `|u|` over the run, N.
     pub peak_command_n: Option<f64>,
     /// Fraction of all samples at or beyond the command bound.
@@ -86,6 +88,21 @@ pub struct Metrics {
     pub stop: String,
     /// Time of divergence, s.
     pub diverged_at_s: Option<f64>,
+}
+
+/// The metrics of one evaluated jump.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct JumpMetrics {
+    /// Jump time, s.
+    pub t_s: f64,
+    /// Jump size, m.
+    pub size_m: f64,
+    /// Settling time after the jump, s (null: did not settle within its hold).
+    pub settling_time_s: Option<f64>,
+    /// Overshoot, fraction of the jump.
+    pub overshoot_fraction: f64,
+    /// Residual vibration over the hold after settling (its second half if unsettled), m.
+    pub residual_vibration_m: Option<f64>,
 }
 
 /// Compute the metrics of `trace`, run on `reference`, with the first beam mode at
@@ -124,10 +141,12 @@ pub fn compute(
     let t_end = s.last().map_or(0.0, |x| x.t + dt.max(0.0));
     let has_jumps = !jumps_bounded(reference, t_end, s.len()).is_empty();
 
+    let mut jumps = Vec::with_capacity(holds.len());
     let (residual_vibration_m, tip_rms_error_settled_m) = if has_jumps {
         let mut resid: Option<f64> = None;
         let mut settled_err = Vec::new();
         for h in &holds {
+            let mut hold_resid = None;
             let from = match h.settle_index {
                 Some(i) => i,
                 None => h.start + (h.end - h.start) / 2,
@@ -139,8 +158,16 @@ pub fn compute(
                 let w: Vec<f64> = s[from..h.end].iter().map(|x| x.w).collect();
                 if let Some(m) = max_abs(bp.filtfilt(&w).into_iter()) {
                     resid = Some(resid.map_or(m, |r: f64| r.max(m)));
+                    hold_resid = Some(m);
                 }
             }
+            jumps.push(JumpMetrics {
+                t_s: h.t_jump,
+                size_m: h.size,
+                settling_time_s: h.settle_time,
+                overshoot_fraction: h.overshoot,
+                residual_vibration_m: hold_resid,
+            });
         }
         (resid, rms(settled_err.into_iter()))
     } else {
@@ -203,6 +230,7 @@ pub fn compute(
         overshoot_fraction,
         jumps_evaluated: holds.len(),
         jumps_unsettled,
+        jumps,
         peak_command_n,
         saturated_fraction,
         saturated_fraction_after_start,
@@ -730,6 +758,15 @@ mod tests {
         assert_eq!(m.jumps_evaluated, (10.0 / p).floor() as usize);
         assert_eq!(m.jumps_evaluated, 13);
         assert_eq!(m.jumps_unsettled, 0);
+        assert_eq!(m.jumps.len(), 13);
+        assert_eq!(m.jumps[0].t_s, 0.0);
+        assert_eq!(m.jumps[1].size_m, -1.4);
+        let worst = m
+            .jumps
+            .iter()
+            .filter_map(|j| j.settling_time_s)
+            .fold(0.0, f64::max);
+        assert_eq!(Some(worst), m.settling_time_s);
         assert!(m.tip_rms_error_settled_m.unwrap() < 0.02 * 1.4);
     }
 
