@@ -396,6 +396,12 @@ fn png_and_svg_files_are_written_and_decode() {
         .collect();
     assert_eq!(names.len(), 2, "{names:?}");
     assert!(save_both(dir.path(), "../x", (800, 600), &fig).is_err());
+    // a folder that is a file: an I/O error naming it, not a panic
+    let file = dir.path().join("fig8_time.png");
+    match save_both(&file, "y", (800, 600), &fig) {
+        Err(ReportError::Io { path, .. }) => assert_eq!(path, file),
+        other => panic!("{other:?}"),
+    }
     assert!(save_both(dir.path(), "x", (10, 600), &fig).is_err());
 }
 

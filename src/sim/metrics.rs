@@ -234,7 +234,7 @@ pub fn compute(
         peak_command_n,
         saturated_fraction,
         saturated_fraction_after_start,
-        chatter_hz: chatter.map(|c| c.0),
+        chatter_hz: chatter.and_then(|c| c.0),
         chatter_amplitude_n: chatter.map(|c| c.1),
         chatter_rms_n: chatter.map(|c| c.2),
         stop: trace.stop.label().to_string(),
@@ -358,7 +358,9 @@ fn max_abs(it: impl Iterator<Item = f64>) -> Option<f64> {
 
 /// `(frequency Hz, amplitude, rms)` of the dominant component of `u` minus its zero-phase
 /// low-pass at `f_slow`.
-fn chatter(u: &[f64], fs: f64, f_slow: f64) -> Option<(f64, f64, f64)> {
+/// A command without fast content has no dominant frequency but a zero amplitude and RMS
+/// (a clean run must not look like one that could not be measured).
+fn chatter(u: &[f64], fs: f64, f_slow: f64) -> Option<(Option<f64>, f64, f64)> {
     if u.len() < 16 || u.iter().any(|v| !v.is_finite()) {
         return None;
     }
@@ -371,8 +373,15 @@ fn chatter(u: &[f64], fs: f64, f_slow: f64) -> Option<(f64, f64, f64)> {
         u.iter().map(|a| a - mean).collect()
     };
     let fast_rms = rms(fast.iter().copied())?;
-    let (f, a) = spectral_peak(&fast, fs)?;
-    Some((f, a, fast_rms))
+    // below this the fast part is rounding noise of the filter
+    let scale = u.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if fast_rms <= 1e-12 * scale.max(1e-300) {
+        return Some((None, 0.0, fast_rms));
+    }
+    match spectral_peak(&fast, fs) {
+        Some((f, a)) => Some((Some(f), a, fast_rms)),
+        None => Some((None, 0.0, fast_rms)),
+    }
 }
 
 /// Dominant sinusoid of `x` sampled at `fs`: `(frequency, amplitude)`, from a Hann-windowed FFT
@@ -848,6 +857,15 @@ mod tests {
         let amp = m.chatter_amplitude_n.unwrap();
         assert!((amp - a).abs() < 0.01 * a, "{amp}");
         assert!((m.chatter_rms_n.unwrap() - a / 2f64.sqrt()).abs() < 0.02 * a);
+    }
+
+    #[test]
+    fn constant_command_has_no_chatter() {
+        let tr = trace_from(5000, |_, s| s.u = 12.0);
+        let m = compute(&tr, &harmonic(), &MetricOptions::default(), 15.67, 3000.0);
+        assert_eq!(m.chatter_hz, None);
+        assert_eq!(m.chatter_amplitude_n, Some(0.0));
+        assert!(m.chatter_rms_n.unwrap() < 1e-9);
     }
 
     #[test]
