@@ -371,6 +371,54 @@ fn text_is_drawn_into_bitmaps() {
     fig2_generalized(&root, &Fig2Options::default()).unwrap();
 }
 
+/// Pixels of the tip colour in the top rows (the figure title, outside every plot).
+fn strays(fixed: bool) -> usize {
+    use mmi_workbench::report::pixel::PixelFix;
+    let tr = synthetic(&rectangular(), 10.0);
+    let (t, w, wg) = gauge_columns(&tr);
+    let fig = Fig7Gauge {
+        data: GaugeSeries {
+            t: &t,
+            w_true: &w,
+            w_gauge: &wg,
+        },
+        opts: Fig7Options {
+            scatter: true,
+            title: "title".into(),
+        },
+    };
+    let (wd, ht) = (1400u32, 1000u32);
+    let mut buf = vec![255u8; (wd * ht * 3) as usize];
+    {
+        let bm = BitMapBackend::with_buffer(&mut buf, (wd, ht));
+        if fixed {
+            let root = PixelFix::new(bm).unwrap().into_drawing_area();
+            fig.draw(&root).unwrap();
+            root.present().unwrap();
+        } else {
+            let root = bm.into_drawing_area();
+            fig.draw(&root).unwrap();
+            root.present().unwrap();
+        }
+    }
+    let c = mmi_workbench::report::plot::RESPONSE[0];
+    buf[..(wd * 30 * 3) as usize]
+        .chunks(3)
+        .filter(|p| p[0] == c.0 && p[1] == c.1 && p[2] == c.2)
+        .count()
+}
+
+/// Regression: plotters' polygon of a 3 px polyline through the spikes of a sampled signal
+/// shot lines across the whole figure; `PixelFix` draws segment by segment.
+#[test]
+fn thick_lines_stay_inside_their_plot() {
+    assert_eq!(strays(true), 0);
+    assert!(
+        strays(false) > 0,
+        "the plain backend no longer shows the defect"
+    );
+}
+
 #[test]
 fn png_and_svg_files_are_written_and_decode() {
     let dir = tempfile::tempdir().unwrap();

@@ -4,11 +4,11 @@
 //! - [`plot`]: the bundled font, the colour meaning shared by every figure, [`plot::Figure`]
 //!   and [`plot::save_both`] (one figure, written atomically as PNG and SVG);
 //! - [`figures`]: the paper's figures of one run (2, 6, 7, 8);
-//! - [`glyph`]: correct glyph placement for PNG text (works around plotters 0.3.7);
+//! - [`pixel`]: correct PNG text and thick lines (works around plotters 0.3.7);
 //! - [`timeseries`]: `timeseries.csv` of a run;
 //! - [`run`]: everything `mmi simulate` writes for one run, in one call.
 pub mod figures;
-pub mod glyph;
+pub mod pixel;
 pub mod plot;
 pub mod run;
 pub mod timeseries;

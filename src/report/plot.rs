@@ -112,7 +112,7 @@ pub fn render_svg<F: Figure>(fig: &F, size: (u32, u32)) -> Result<String, Report
 /// Write `fig` as `dir/stem.png` and `dir/stem.svg`, each atomically: the SVG is rendered in
 /// memory and written through [`crate::io::write_atomic`]; the PNG backend writes to a path,
 /// so it renders to a hidden temporary name in `dir` that is renamed into place. The PNG text
-/// goes through [`super::glyph::GlyphFix`].
+/// goes through [`super::pixel::PixelFix`].
 pub fn save_both<F: Figure>(
     dir: &Path,
     stem: &str,
@@ -142,7 +142,7 @@ pub fn save_both<F: Figure>(
     // the extension must stay `.png`: the bitmap backend picks the encoder from it
     let tmp = dir.join(format!(".{stem}.{}.tmp.png", std::process::id()));
     let drawn = (|| {
-        let root = super::glyph::GlyphFix::new(BitMapBackend::new(&tmp, size))?.into_drawing_area();
+        let root = super::pixel::PixelFix::new(BitMapBackend::new(&tmp, size))?.into_drawing_area();
         root.fill(&WHITE).map_err(de)?;
         fig.draw(&root)?;
         root.present().map_err(de)

@@ -1,12 +1,16 @@
-//! [`GlyphFix`]: a backend wrapper that draws text on pixel backends with the glyphs where the
-//! font puts them.
+//! [`PixelFix`]: a backend wrapper for pixel backends that corrects two defects of plotters
+//! 0.3.7's software rasteriser; everything else is delegated to the inner backend.
 //!
-//! Why: plotters 0.3.7's `ab_glyph` text drawing places each glyph's bitmap at the pen position
-//! and ignores the glyph's left side bearing (`px_bounds().min.x`), so PNG text comes out with
-//! uneven letter spacing ("tim e"). The wrapper delegates everything to the inner backend and
-//! replaces only `draw_text`, keeping plotters' own layout box (so anchors and label areas are
-//! unchanged) and its vertical convention. The SVG backend writes `<text>` elements and does not
-//! need it.
+//! - Text: the `ab_glyph` drawing places each glyph's bitmap at the pen position and ignores the
+//!   glyph's left side bearing (`px_bounds().min.x`), so PNG text comes out with uneven letter
+//!   spacing ("tim e"). `draw_text` is redone with plotters' own layout box (so anchors and label
+//!   areas are unchanged) and its vertical convention.
+//! - Thick polylines: a path wider than 1 px is turned into one polygon (`polygonize`), and on
+//!   the spikes of a long sampled signal that polygon sends lines across the whole figure
+//!   (seen on Figure 7 of a rectangular run). `draw_path` draws each segment as its own quad,
+//!   with round joins from 3 px up.
+//!
+//! The SVG backend writes `<text>` and `<polyline>` elements and needs neither.
 use super::plot::FONT_BYTES;
 use super::ReportError;
 use ab_glyph::{Font, FontRef, ScaleFont};
@@ -17,12 +21,12 @@ use plotters_backend::{
 
 /// A pixel backend whose text is rasterised from the bundled font with correct glyph
 /// positions (every text is drawn in the bundled font, whatever family the style names).
-pub struct GlyphFix<DB> {
+pub struct PixelFix<DB> {
     inner: DB,
     font: FontRef<'static>,
 }
 
-impl<DB: DrawingBackend> GlyphFix<DB> {
+impl<DB: DrawingBackend> PixelFix<DB> {
     /// Wrap `inner`.
     pub fn new(inner: DB) -> Result<Self, ReportError> {
         let font = FontRef::try_from_slice(FONT_BYTES).map_err(|_| ReportError::Font)?;
@@ -30,7 +34,7 @@ impl<DB: DrawingBackend> GlyphFix<DB> {
     }
 }
 
-impl<DB: DrawingBackend> DrawingBackend for GlyphFix<DB> {
+impl<DB: DrawingBackend> DrawingBackend for PixelFix<DB> {
     type ErrorType = DB::ErrorType;
 
     fn get_size(&self) -> (u32, u32) {
@@ -71,7 +75,21 @@ impl<DB: DrawingBackend> DrawingBackend for GlyphFix<DB> {
         path: I,
         style: &S,
     ) -> Result<(), DrawingErrorKind<Self::ErrorType>> {
-        self.inner.draw_path(path, style)
+        let width = style.stroke_width();
+        if width <= 1 || style.color().alpha == 0.0 {
+            return self.inner.draw_path(path, style);
+        }
+        let pts: Vec<BackendCoord> = path.into_iter().collect();
+        for seg in pts.windows(2) {
+            self.inner.draw_line(seg[0], seg[1], style)?;
+        }
+        if width >= 3 && pts.len() > 2 {
+            let r = width / 2;
+            for p in &pts[1..pts.len() - 1] {
+                self.inner.draw_circle(*p, r, style, true)?;
+            }
+        }
+        Ok(())
     }
     fn draw_circle<S: BackendStyle>(
         &mut self,
@@ -180,7 +198,7 @@ mod tests {
         {
             let style = ("sans-serif", 100).into_font().color(&BLACK);
             if fixed {
-                let root = GlyphFix::new(BitMapBackend::with_buffer(&mut buf, (w, h)))
+                let root = PixelFix::new(BitMapBackend::with_buffer(&mut buf, (w, h)))
                     .unwrap()
                     .into_drawing_area();
                 root.draw_text(text, &style, (20, 20)).unwrap();
@@ -194,6 +212,37 @@ mod tests {
         (0..w as usize)
             .find(|&x| (0..h as usize).any(|y| buf[(y * w as usize + x) * 3] < 128))
             .unwrap_or(usize::MAX)
+    }
+
+    /// Topmost dark row of a 3 px polyline with a sharp spike whose tip is at y = 100.
+    fn spike_top(fixed: bool) -> usize {
+        let (w, h) = (200u32, 200u32);
+        let mut buf = vec![255u8; (w * h * 3) as usize];
+        {
+            let style = Color::stroke_width(&BLACK, 3);
+            let path = PathElement::new(vec![(96, 190), (100, 100), (101, 190)], style);
+            if fixed {
+                let root = PixelFix::new(BitMapBackend::with_buffer(&mut buf, (w, h)))
+                    .unwrap()
+                    .into_drawing_area();
+                root.draw(&path).unwrap();
+                root.present().unwrap();
+            } else {
+                let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+                root.draw(&path).unwrap();
+                root.present().unwrap();
+            }
+        }
+        (0..h as usize)
+            .find(|&y| (0..w as usize).any(|x| buf[(y * w as usize + x) * 3] < 128))
+            .unwrap_or(usize::MAX)
+    }
+
+    #[test]
+    fn thick_spikes_stay_near_their_tip() {
+        let fixed = spike_top(true);
+        assert!((97..=100).contains(&fixed), "{fixed}");
+        // (the defect itself needs a long sampled signal: tests/report.rs reproduces it)
     }
 
     #[test]
