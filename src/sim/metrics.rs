@@ -106,7 +106,8 @@ pub struct JumpMetrics {
 }
 
 /// Compute the metrics of `trace`, run on `reference`, with the first beam mode at
-/// `first_mode_hz` and the command bound `u_max`. Never panics: what cannot be computed (empty
+/// `first_mode_hz` (the FE plant's first natural frequency, or the rigid equivalent's
+/// `rigid_omega() / 2 pi`) and the command bound `u_max`. Never panics: what cannot be computed (empty
 /// window, non-positive sample period or mode frequency) is `None`.
 pub fn compute(
     trace: &Trace,
