@@ -152,7 +152,7 @@ fn fig8_svg_has_labels_and_series() {
             "cart x",
             "prescribed y_d",
             "filtered y_f",
-            "node at s = 1.00 m",
+            "node at s = 0.90 m",
             "command u",
             "actuator force F",
             "bounds ±u_max",
@@ -171,6 +171,8 @@ fn fig8_svg_has_labels_and_series() {
             ..Default::default()
         },
     };
+    // the station at the tip repeats the tip: not drawn as a node
+    assert!(!texts(&svg).iter().any(|x| x == "node at s = 1.00 m"));
     let svg2 = render_svg(&two, (1200, 900)).unwrap();
     assert_eq!(curves(&svg2, 50), 8);
     assert!(!texts(&svg2).iter().any(|x| x == "deflection w (mm)"));
@@ -369,6 +371,54 @@ fn text_is_drawn_into_bitmaps() {
     fig2_generalized(&root, &Fig2Options::default()).unwrap();
 }
 
+/// Pixels of the tip colour in the top rows (the figure title, outside every plot).
+fn strays(fixed: bool) -> usize {
+    use mmi_workbench::report::pixel::PixelFix;
+    let tr = synthetic(&rectangular(), 10.0);
+    let (t, w, wg) = gauge_columns(&tr);
+    let fig = Fig7Gauge {
+        data: GaugeSeries {
+            t: &t,
+            w_true: &w,
+            w_gauge: &wg,
+        },
+        opts: Fig7Options {
+            scatter: true,
+            title: "title".into(),
+        },
+    };
+    let (wd, ht) = (1400u32, 1000u32);
+    let mut buf = vec![255u8; (wd * ht * 3) as usize];
+    {
+        let bm = BitMapBackend::with_buffer(&mut buf, (wd, ht));
+        if fixed {
+            let root = PixelFix::new(bm).unwrap().into_drawing_area();
+            fig.draw(&root).unwrap();
+            root.present().unwrap();
+        } else {
+            let root = bm.into_drawing_area();
+            fig.draw(&root).unwrap();
+            root.present().unwrap();
+        }
+    }
+    let c = mmi_workbench::report::plot::RESPONSE[0];
+    buf[..(wd * 30 * 3) as usize]
+        .chunks(3)
+        .filter(|p| p[0] == c.0 && p[1] == c.1 && p[2] == c.2)
+        .count()
+}
+
+/// Regression: plotters' polygon of a 3 px polyline through the spikes of a sampled signal
+/// shot lines across the whole figure; `PixelFix` draws segment by segment.
+#[test]
+fn thick_lines_stay_inside_their_plot() {
+    assert_eq!(strays(true), 0);
+    assert!(
+        strays(false) > 0,
+        "the plain backend no longer shows the defect"
+    );
+}
+
 #[test]
 fn png_and_svg_files_are_written_and_decode() {
     let dir = tempfile::tempdir().unwrap();
@@ -394,6 +444,12 @@ fn png_and_svg_files_are_written_and_decode() {
         .collect();
     assert_eq!(names.len(), 2, "{names:?}");
     assert!(save_both(dir.path(), "../x", (800, 600), &fig).is_err());
+    // a folder that is a file: an I/O error naming it, not a panic
+    let file = dir.path().join("fig8_time.png");
+    match save_both(&file, "y", (800, 600), &fig) {
+        Err(ReportError::Io { path, .. }) => assert_eq!(path, file),
+        other => panic!("{other:?}"),
+    }
     assert!(save_both(dir.path(), "x", (10, 600), &fig).is_err());
 }
 
@@ -412,6 +468,7 @@ fn run_report_writes_everything() {
             fig2_lam: 1.0,
             title: "synthetic".into(),
             size: (900, 700),
+            fig6_instants: Some(vec![0.75, 0.8, 0.85, 0.9]),
         },
     )
     .unwrap();
@@ -465,6 +522,7 @@ fn figures_for_inspection() {
                 fig2_lam: 1.0,
                 title: format!("synthetic, {name}"),
                 size: (1400, 1000),
+                fig6_instants: None,
             },
         )
         .unwrap();

@@ -537,7 +537,10 @@ pub fn param_box(e: &crate::config::Experiment) -> anyhow::Result<crate::stabili
 
 /// Theorem 2 at both levels, on the rigid design model (level B replays the first
 /// `check.robust_draws` draws on it).
-pub fn theorem2(ctx: &RunContext, spec: &CheckSpec) -> anyhow::Result<crate::stability::RobustReport> {
+pub fn theorem2(
+    ctx: &RunContext,
+    spec: &CheckSpec,
+) -> anyhow::Result<crate::stability::RobustReport> {
     let e = &ctx.exp;
     let pbox = param_box(e)?;
     let reference = e.reference(spec.reference)?;
@@ -546,7 +549,13 @@ pub fn theorem2(ctx: &RunContext, spec: &CheckSpec) -> anyhow::Result<crate::sta
         .map(|i| super::runner::draw(e, &batch.sampler, &batch.reference, i).params)
         .collect();
     let opts = crate::stability::robust::RobustOptions::default();
-    Ok(crate::stability::robust::analyze_rigid(e, spec.reference, &pbox, &draws, &opts)?)
+    Ok(crate::stability::robust::analyze_rigid(
+        e,
+        spec.reference,
+        &pbox,
+        &draws,
+        &opts,
+    )?)
 }
 
 /// Write `runs.csv`.

@@ -70,6 +70,8 @@ pub struct Metrics {
     pub jumps_evaluated: usize,
     /// Evaluated jumps that did not settle within their hold.
     pub jumps_unsettled: usize,
+    /// Each evaluated jump, in time order.
+    pub jumps: Vec<JumpMetrics>,
     /// Max `|u|` over the run, N.
     pub peak_command_n: Option<f64>,
     /// Fraction of all samples at or beyond the command bound.
@@ -88,8 +90,24 @@ pub struct Metrics {
     pub diverged_at_s: Option<f64>,
 }
 
+/// The metrics of one evaluated jump.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct JumpMetrics {
+    /// Jump time, s.
+    pub t_s: f64,
+    /// Jump size, m.
+    pub size_m: f64,
+    /// Settling time after the jump, s (null: did not settle within its hold).
+    pub settling_time_s: Option<f64>,
+    /// Overshoot, fraction of the jump.
+    pub overshoot_fraction: f64,
+    /// Residual vibration over the hold after settling (its second half if unsettled), m.
+    pub residual_vibration_m: Option<f64>,
+}
+
 /// Compute the metrics of `trace`, run on `reference`, with the first beam mode at
-/// `first_mode_hz` and the command bound `u_max`. Never panics: what cannot be computed (empty
+/// `first_mode_hz` (the FE plant's first natural frequency, or the rigid equivalent's
+/// `rigid_omega() / 2 pi`) and the command bound `u_max`. Never panics: what cannot be computed (empty
 /// window, non-positive sample period or mode frequency) is `None`.
 pub fn compute(
     trace: &Trace,
@@ -124,10 +142,12 @@ pub fn compute(
     let t_end = s.last().map_or(0.0, |x| x.t + dt.max(0.0));
     let has_jumps = !jumps_bounded(reference, t_end, s.len()).is_empty();
 
+    let mut jumps = Vec::with_capacity(holds.len());
     let (residual_vibration_m, tip_rms_error_settled_m) = if has_jumps {
         let mut resid: Option<f64> = None;
         let mut settled_err = Vec::new();
         for h in &holds {
+            let mut hold_resid = None;
             let from = match h.settle_index {
                 Some(i) => i,
                 None => h.start + (h.end - h.start) / 2,
@@ -139,8 +159,16 @@ pub fn compute(
                 let w: Vec<f64> = s[from..h.end].iter().map(|x| x.w).collect();
                 if let Some(m) = max_abs(bp.filtfilt(&w).into_iter()) {
                     resid = Some(resid.map_or(m, |r: f64| r.max(m)));
+                    hold_resid = Some(m);
                 }
             }
+            jumps.push(JumpMetrics {
+                t_s: h.t_jump,
+                size_m: h.size,
+                settling_time_s: h.settle_time,
+                overshoot_fraction: h.overshoot,
+                residual_vibration_m: hold_resid,
+            });
         }
         (resid, rms(settled_err.into_iter()))
     } else {
@@ -203,10 +231,11 @@ pub fn compute(
         overshoot_fraction,
         jumps_evaluated: holds.len(),
         jumps_unsettled,
+        jumps,
         peak_command_n,
         saturated_fraction,
         saturated_fraction_after_start,
-        chatter_hz: chatter.map(|c| c.0),
+        chatter_hz: chatter.and_then(|c| c.0),
         chatter_amplitude_n: chatter.map(|c| c.1),
         chatter_rms_n: chatter.map(|c| c.2),
         stop: trace.stop.label().to_string(),
@@ -330,7 +359,9 @@ fn max_abs(it: impl Iterator<Item = f64>) -> Option<f64> {
 
 /// `(frequency Hz, amplitude, rms)` of the dominant component of `u` minus its zero-phase
 /// low-pass at `f_slow`.
-fn chatter(u: &[f64], fs: f64, f_slow: f64) -> Option<(f64, f64, f64)> {
+/// A command without fast content has no dominant frequency but a zero amplitude and RMS
+/// (a clean run must not look like one that could not be measured).
+fn chatter(u: &[f64], fs: f64, f_slow: f64) -> Option<(Option<f64>, f64, f64)> {
     if u.len() < 16 || u.iter().any(|v| !v.is_finite()) {
         return None;
     }
@@ -343,8 +374,15 @@ fn chatter(u: &[f64], fs: f64, f_slow: f64) -> Option<(f64, f64, f64)> {
         u.iter().map(|a| a - mean).collect()
     };
     let fast_rms = rms(fast.iter().copied())?;
-    let (f, a) = spectral_peak(&fast, fs)?;
-    Some((f, a, fast_rms))
+    // below this the fast part is rounding noise of the filter
+    let scale = u.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if fast_rms <= 1e-12 * scale.max(1e-300) {
+        return Some((None, 0.0, fast_rms));
+    }
+    match spectral_peak(&fast, fs) {
+        Some((f, a)) => Some((Some(f), a, fast_rms)),
+        None => Some((None, 0.0, fast_rms)),
+    }
 }
 
 /// Dominant sinusoid of `x` sampled at `fs`: `(frequency, amplitude)`, from a Hann-windowed FFT
@@ -730,6 +768,15 @@ mod tests {
         assert_eq!(m.jumps_evaluated, (10.0 / p).floor() as usize);
         assert_eq!(m.jumps_evaluated, 13);
         assert_eq!(m.jumps_unsettled, 0);
+        assert_eq!(m.jumps.len(), 13);
+        assert_eq!(m.jumps[0].t_s, 0.0);
+        assert_eq!(m.jumps[1].size_m, -1.4);
+        let worst = m
+            .jumps
+            .iter()
+            .filter_map(|j| j.settling_time_s)
+            .fold(0.0, f64::max);
+        assert_eq!(Some(worst), m.settling_time_s);
         assert!(m.tip_rms_error_settled_m.unwrap() < 0.02 * 1.4);
     }
 
@@ -811,6 +858,15 @@ mod tests {
         let amp = m.chatter_amplitude_n.unwrap();
         assert!((amp - a).abs() < 0.01 * a, "{amp}");
         assert!((m.chatter_rms_n.unwrap() - a / 2f64.sqrt()).abs() < 0.02 * a);
+    }
+
+    #[test]
+    fn constant_command_has_no_chatter() {
+        let tr = trace_from(5000, |_, s| s.u = 12.0);
+        let m = compute(&tr, &harmonic(), &MetricOptions::default(), 15.67, 3000.0);
+        assert_eq!(m.chatter_hz, None);
+        assert_eq!(m.chatter_amplitude_n, Some(0.0));
+        assert!(m.chatter_rms_n.unwrap() < 1e-9);
     }
 
     #[test]

@@ -194,6 +194,7 @@ pub fn run_simulate(args: &SimulateArgs, quiet: bool) -> anyhow::Result<()> {
                 fig2_lam: 1.0,
                 title,
                 size: (1200, 800),
+                fig6_instants: None,
             },
         )?;
     }
