@@ -36,6 +36,9 @@ fn plants(c: &mut Criterion) {
     c.bench_function("fe_model_build_100_elements", |b| {
         b.iter(|| FeModel::build(black_box(&exp.plant), &exp.fe).expect("FE model"))
     });
+    c.bench_function("fe_model_build_lowest_8_of_200", |b| {
+        b.iter(|| FeModel::build_lowest(black_box(&exp.plant), &exp.fe, 8).expect("FE model"))
+    });
     c.bench_function(&format!("fe_plant_from_model_{modes}_modes"), |b| {
         b.iter(|| FePlant::from_model(&model, modes, t_s, sub).expect("FE plant"))
     });

@@ -513,3 +513,49 @@ fn deflection_along_the_span_ends_at_the_tip_and_starts_at_the_clamp() {
     // mid-span between clamp and tip, on the same side as the tip for a first-mode-dominated shape
     assert!(w[1] * tip > 0.0 && w[1].abs() < tip.abs());
 }
+
+#[test]
+fn lowest_modes_by_subspace_iteration_equal_the_dense_solution() {
+    let exp = paper();
+    let full = FeModel::build(&exp.plant, &exp.fe).unwrap();
+    let low = FeModel::build_lowest(&exp.plant, &exp.fe, 8).unwrap();
+    assert_eq!(low.modes_available(), 8);
+    for i in 0..8 {
+        let (a, b) = (full.omegas()[i], low.omegas()[i]);
+        // the dense solver's round-off on the lowest eigenvalues is ~4e-8 (its matrix spans
+        // omega_1^2 .. omega_200^2, 10 decades); inverse iteration resolves them better
+        assert!((a - b).abs() < 1e-7 * a, "mode {}: {a} vs {b}", i + 1);
+        let (pa, pb) = (full.participation()[i], low.participation()[i]);
+        assert!(
+            (pa - pb).abs() < 1e-8 * pa.abs(),
+            "G_{}: {pa} vs {pb}",
+            i + 1
+        );
+        let d = (full.shapes().column(i) - low.shapes().column(i)).amax();
+        assert!(
+            d < 1e-7 * full.shapes().column(i).amax(),
+            "shape {}: {d:e}",
+            i + 1
+        );
+    }
+    // and the plants built from them agree
+    let mut a = FePlant::from_model(&full, 5, 1e-3, 10).unwrap();
+    let mut b = FePlant::from_model(&low, 5, 1e-3, 10).unwrap();
+    let ta = forced_tip(&mut a, 2000, 1e-3);
+    let tb = forced_tip(&mut b, 2000, 1e-3);
+    let d: Vec<f64> = ta.iter().zip(&tb).map(|(x, y)| x - y).collect();
+    // the dense model's 4e-8 frequency error, accumulated as phase over 2 s
+    assert!(rms(&d) < 1e-5 * rms(&ta), "{:e}", rms(&d) / rms(&ta));
+    let exact = exact_frequencies_hz(&exp.plant, 3);
+    for (f, e) in low.frequencies_hz().iter().zip(&exact) {
+        // consistent-mass FE frequencies bound the exact ones from above (Rayleigh-Ritz); the
+        // discretization error at 100 elements is ~2e-8 by mode 3, round-off ~2e-9
+        let rel = (f - e) / e;
+        assert!(
+            (-1e-8..1e-7).contains(&rel),
+            "subspace {f} vs exact {e}: {rel:e}"
+        );
+    }
+    assert!(FeModel::build_lowest(&exp.plant, &exp.fe, 0).is_err());
+    assert!(FePlant::from_model(&low, 9, 1e-3, 10).is_err());
+}

@@ -26,7 +26,7 @@ pub struct FeModel {
     pub(crate) m_beam_tip: f64,
     /// Natural circular frequencies, ascending, rad/s.
     pub(crate) omega: Vec<f64>,
-    /// Mass-normalized mode shapes, one column per mode, rows the free dofs.
+    /// Mass-normalized mode shapes, one column per mode held, rows the free dofs.
     pub(crate) shapes: DMatrix<f64>,
     /// Modal participation factors `phi_i^T M r`.
     pub(crate) participation: Vec<f64>,
@@ -35,115 +35,132 @@ pub struct FeModel {
 }
 
 impl FeModel {
-    /// Assemble and solve the clamped beam of `p` with the options `fe`.
+    /// Assemble and solve the clamped beam of `p` with the options `fe`: every mode (a dense
+    /// symmetric eigenproblem of size `2 x elements`, about 20 ms at 100 elements).
     pub fn build(p: &PhysicalParams, fe: &FeOptions) -> Result<Self, FeError> {
-        check_params(p, fe)?;
-        let ne = fe.elements;
-        let le = p.length / ne as f64;
-        let ei = p.ei();
-        let rho_a = p.mass_per_length();
-        let nfull = 2 * (ne + 1);
-        let mut m = DMatrix::<f64>::zeros(nfull, nfull);
-        let mut k = DMatrix::<f64>::zeros(nfull, nfull);
-        let (l, l2, l3) = (le, le * le, le * le * le);
-        let ke = [
-            [12.0, 6.0 * l, -12.0, 6.0 * l],
-            [6.0 * l, 4.0 * l2, -6.0 * l, 2.0 * l2],
-            [-12.0, -6.0 * l, 12.0, -6.0 * l],
-            [6.0 * l, 2.0 * l2, -6.0 * l, 4.0 * l2],
-        ];
-        let me = [
-            [156.0, 22.0 * l, 54.0, -13.0 * l],
-            [22.0 * l, 4.0 * l2, 13.0 * l, -3.0 * l2],
-            [54.0, 13.0 * l, 156.0, -22.0 * l],
-            [-13.0 * l, -3.0 * l2, -22.0 * l, 4.0 * l2],
-        ];
-        let (kf, mf) = (ei / l3, rho_a * l / 420.0);
-        for e in 0..ne {
-            let o = 2 * e;
-            for i in 0..4 {
-                for j in 0..4 {
-                    k[(o + i, o + j)] += kf * ke[i][j];
-                    m[(o + i, o + j)] += mf * me[i][j];
-                }
-            }
+        let asm = Assembly::new(p, fe)?;
+        let (lam, mut shapes) =
+            generalized_symmetric(&asm.k_ff, &asm.m_ff).ok_or(FeError::NotPositiveDefinite {
+                what: "mass matrix",
+            })?;
+        if lam[0].is_nan() || lam[0] <= 0.0 {
+            return Err(FeError::NotPositiveDefinite {
+                what: "stiffness matrix",
+            });
         }
-        // tip load as a point mass on the last translation dof; rotary inertia neglected
-        m[(nfull - 2, nfull - 2)] += p.tip_mass;
-
-        let r = DVector::from_fn(nfull, |i, _| if i % 2 == 0 { 1.0 } else { 0.0 });
-        let mr = &m * &r;
-        let m_beam_tip = r.dot(&mr);
-        let nf = nfull - 2;
-        let m_ff = m.view((2, 2), (nf, nf)).into_owned();
-        let k_ff = k.view((2, 2), (nf, nf)).into_owned();
-        let b = mr.rows(2, nf).into_owned();
-
-        let chol = m_ff
-            .clone()
-            .cholesky()
-            .ok_or(FeError::NotPositiveDefinite {
-                what: "mass matrix",
-            })?;
-        let lo = chol.l();
-        // L^-1 K L^-T, symmetrized against round-off
-        let a1 = lo
-            .solve_lower_triangular(&k_ff)
-            .ok_or(FeError::NotPositiveDefinite {
-                what: "mass matrix",
-            })?;
-        let a2 =
-            lo.solve_lower_triangular(&a1.transpose())
-                .ok_or(FeError::NotPositiveDefinite {
-                    what: "mass matrix",
-                })?;
-        let a = (&a2 + a2.transpose()) * 0.5;
-        let eig = a.symmetric_eigen();
-        let mut order: Vec<usize> = (0..nf).collect();
-        order.sort_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]));
-        let lt = lo.transpose();
-        let mut shapes = DMatrix::<f64>::zeros(nf, nf);
-        let mut omega = Vec::with_capacity(nf);
-        for (c, &i) in order.iter().enumerate() {
-            let lam = eig.eigenvalues[i];
-            if lam.is_nan() || lam <= 0.0 {
-                return Err(FeError::NotPositiveDefinite {
-                    what: "stiffness matrix",
-                });
-            }
-            omega.push(lam.sqrt());
-            let y = eig.eigenvectors.column(i).into_owned();
-            let mut phi = lt
-                .solve_upper_triangular(&y)
-                .ok_or(FeError::NotPositiveDefinite {
-                    what: "mass matrix",
-                })?;
+        let omega = lam.iter().map(|l| l.sqrt()).collect();
+        for mut c in shapes.column_iter_mut() {
             // a deterministic sign: tip translation positive (or, at a tip node, its slope)
-            let s = if phi[nf - 2].abs() > 1e-12 * phi.amax() {
-                phi[nf - 2]
-            } else {
-                phi[nf - 1]
-            };
-            if s < 0.0 {
-                phi.neg_mut();
-            }
-            shapes.set_column(c, &phi);
+            let mut phi = c.clone_owned();
+            orient(&mut phi);
+            c.copy_from(&phi);
         }
-        let participation: Vec<f64> = (0..nf).map(|i| shapes.column(i).dot(&b)).collect();
+        Self::finish(p, fe, asm, omega, shapes)
+    }
+
+    /// The lowest `modes` modes only, by subspace iteration on the banded matrices (Bathe's
+    /// method: `p = max(2 modes, modes + 8)` vectors, Rayleigh-Ritz each iteration, until the
+    /// wanted eigenvalues change by < 1e-10 relative; their round-off floor is ~1e-12), for Monte Carlo, where a model is built
+    /// per parameter draw and a few modes are kept. [`FeModel::dofs`] is then `modes`.
+    pub fn build_lowest(p: &PhysicalParams, fe: &FeOptions, modes: usize) -> Result<Self, FeError> {
+        let asm = Assembly::new(p, fe)?;
+        let nf = asm.m_ff.nrows();
+        if modes < 1 || modes > nf {
+            return Err(FeError::ModeCount {
+                requested: modes,
+                available: nf,
+            });
+        }
+        let nv = (2 * modes).max(modes + 8).min(nf);
+        if nv == nf {
+            // the subspace would be the whole space: the dense solver is the same work
+            let mut full = Self::build(p, fe)?;
+            full.truncate(modes);
+            return Ok(full);
+        }
+        let kb = BandedCholesky::new(&asm.k_ff, 3).ok_or(FeError::NotPositiveDefinite {
+            what: "stiffness matrix",
+        })?;
+        let m = &asm.m_ff;
+        // start: the mass diagonal, then unit vectors spread along the beam (deterministic)
+        let mut x = DMatrix::<f64>::zeros(nf, nv);
+        for i in 0..nf {
+            x[(i, 0)] = m[(i, i)];
+        }
+        for c in 1..nv {
+            let i = (c * nf / nv).min(nf - 1) & !1;
+            x[(i, c)] = 1.0;
+            x[(nf - 2, c)] += 0.5;
+        }
+        let mut prev = vec![0.0; modes];
+        let mut omega = vec![0.0; modes];
+        let mut shapes = DMatrix::<f64>::zeros(nf, modes);
+        for iter in 0..200 {
+            let y = band_mul(m, 3, &x);
+            let xb = kb.solve_columns(&y);
+            let kr = xb.transpose() * &y;
+            let mr = xb.transpose() * band_mul(m, 3, &xb);
+            let (lam, q) = generalized_symmetric(&kr, &mr).ok_or(FeError::NotPositiveDefinite {
+                what: "reduced mass matrix",
+            })?;
+            x = &xb * &q;
+            let done = lam[..modes]
+                .iter()
+                .zip(&prev)
+                .all(|(l, p)| (l - p).abs() <= 1e-10 * l.abs());
+            prev.copy_from_slice(&lam[..modes]);
+            if done && iter > 0 {
+                for c in 0..modes {
+                    if lam[c].is_nan() || lam[c] <= 0.0 {
+                        return Err(FeError::NotPositiveDefinite {
+                            what: "stiffness matrix",
+                        });
+                    }
+                    omega[c] = lam[c].sqrt();
+                    let mut phi = x.column(c).into_owned();
+                    // exact mass normalization (Ritz vectors are, up to round-off)
+                    let nrm = phi.dot(&(m * &phi)).sqrt();
+                    phi /= nrm;
+                    orient(&mut phi);
+                    shapes.set_column(c, &phi);
+                }
+                return Self::finish(p, fe, asm, omega, shapes);
+            }
+        }
+        Err(FeError::NotPositiveDefinite {
+            what: "subspace iteration (no convergence in 200 iterations)",
+        })
+    }
+
+    fn finish(
+        p: &PhysicalParams,
+        fe: &FeOptions,
+        asm: Assembly,
+        omega: Vec<f64>,
+        shapes: DMatrix<f64>,
+    ) -> Result<Self, FeError> {
+        let Assembly {
+            le,
+            m_ff,
+            k_ff,
+            b,
+            m_beam_tip,
+        } = asm;
+        let nf = m_ff.nrows();
+        let nm = shapes.ncols();
+        let participation: Vec<f64> = (0..nm).map(|i| shapes.column(i).dot(&b)).collect();
         let mut load = DVector::<f64>::zeros(nf);
         load[nf - 2] = 1.0;
-        let u_static = k_ff
-            .clone()
-            .cholesky()
+        let u_static = BandedCholesky::new(&k_ff, 3)
             .ok_or(FeError::NotPositiveDefinite {
                 what: "stiffness matrix",
             })?
-            .solve(&load);
-        let mu = &m_ff * u_static;
-        let static_modal = (0..nf).map(|i| shapes.column(i).dot(&mu)).collect();
+            .solve(load.as_slice());
+        let mu = &m_ff * DVector::from_vec(u_static);
+        let static_modal = (0..nm).map(|i| shapes.column(i).dot(&mu)).collect();
         Ok(Self {
             p: p.clone(),
-            elements: ne,
+            elements: fe.elements,
             gauge_elements: fe.gauge_elements,
             le,
             m_ff,
@@ -157,9 +174,23 @@ impl FeModel {
         })
     }
 
-    /// Number of beam degrees of freedom (= number of modes available), `2 x elements`.
+    /// Keep only the lowest `modes` modes.
+    fn truncate(&mut self, modes: usize) {
+        self.omega.truncate(modes);
+        self.participation.truncate(modes);
+        self.static_modal.truncate(modes);
+        self.shapes = self.shapes.columns(0, modes).into_owned();
+    }
+
+    /// Number of beam degrees of freedom, `2 x elements` (the number of modes of the full
+    /// model).
     pub fn dofs(&self) -> usize {
         2 * self.elements
+    }
+    /// Number of modes the model holds: every dof for [`FeModel::build`], the requested count
+    /// for [`FeModel::build_lowest`].
+    pub fn modes_available(&self) -> usize {
+        self.omega.len()
     }
     /// Number of elements.
     pub fn elements(&self) -> usize {
@@ -210,6 +241,176 @@ impl FeModel {
     /// Row index of node `k`'s slope among the free dofs (`None` at the clamp, node 1).
     pub(crate) fn slope_dof(&self, node: usize) -> Option<usize> {
         (node >= 2).then(|| 2 * (node - 2) + 1)
+    }
+}
+
+/// The assembled matrices of the free dofs.
+struct Assembly {
+    le: f64,
+    m_ff: DMatrix<f64>,
+    k_ff: DMatrix<f64>,
+    b: DVector<f64>,
+    m_beam_tip: f64,
+}
+
+impl Assembly {
+    fn new(p: &PhysicalParams, fe: &FeOptions) -> Result<Self, FeError> {
+        check_params(p, fe)?;
+        let ne = fe.elements;
+        let le = p.length / ne as f64;
+        let ei = p.ei();
+        let rho_a = p.mass_per_length();
+        let nfull = 2 * (ne + 1);
+        let mut m = DMatrix::<f64>::zeros(nfull, nfull);
+        let mut k = DMatrix::<f64>::zeros(nfull, nfull);
+        let (l, l2, l3) = (le, le * le, le * le * le);
+        let ke = [
+            [12.0, 6.0 * l, -12.0, 6.0 * l],
+            [6.0 * l, 4.0 * l2, -6.0 * l, 2.0 * l2],
+            [-12.0, -6.0 * l, 12.0, -6.0 * l],
+            [6.0 * l, 2.0 * l2, -6.0 * l, 4.0 * l2],
+        ];
+        let me = [
+            [156.0, 22.0 * l, 54.0, -13.0 * l],
+            [22.0 * l, 4.0 * l2, 13.0 * l, -3.0 * l2],
+            [54.0, 13.0 * l, 156.0, -22.0 * l],
+            [-13.0 * l, -3.0 * l2, -22.0 * l, 4.0 * l2],
+        ];
+        let (kf, mf) = (ei / l3, rho_a * l / 420.0);
+        for e in 0..ne {
+            let o = 2 * e;
+            for i in 0..4 {
+                for j in 0..4 {
+                    k[(o + i, o + j)] += kf * ke[i][j];
+                    m[(o + i, o + j)] += mf * me[i][j];
+                }
+            }
+        }
+        // tip load as a point mass on the last translation dof; rotary inertia neglected
+        m[(nfull - 2, nfull - 2)] += p.tip_mass;
+
+        let r = DVector::from_fn(nfull, |i, _| if i % 2 == 0 { 1.0 } else { 0.0 });
+        let mr = &m * &r;
+        let m_beam_tip = r.dot(&mr);
+        let nf = nfull - 2;
+        let m_ff = m.view((2, 2), (nf, nf)).into_owned();
+        let k_ff = k.view((2, 2), (nf, nf)).into_owned();
+        let b = mr.rows(2, nf).into_owned();
+
+        Ok(Self {
+            le,
+            m_ff,
+            k_ff,
+            b,
+            m_beam_tip,
+        })
+    }
+}
+
+/// Flip a mode so that its tip translation is positive (or, where that vanishes, the tip slope).
+fn orient(phi: &mut DVector<f64>) {
+    let nf = phi.len();
+    let s = if phi[nf - 2].abs() > 1e-12 * phi.amax() {
+        phi[nf - 2]
+    } else {
+        phi[nf - 1]
+    };
+    if s < 0.0 {
+        phi.neg_mut();
+    }
+}
+
+/// Eigenpairs of `K q = lam M q` (small, dense, `M` positive definite), ascending, `M`-normalized.
+fn generalized_symmetric(k: &DMatrix<f64>, m: &DMatrix<f64>) -> Option<(Vec<f64>, DMatrix<f64>)> {
+    let lo = m.clone().cholesky()?.l();
+    let a1 = lo.solve_lower_triangular(k)?;
+    let a2 = lo.solve_lower_triangular(&a1.transpose())?;
+    let a = (&a2 + a2.transpose()) * 0.5;
+    let eig = a.symmetric_eigen();
+    let n = k.nrows();
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]));
+    let lt = lo.transpose();
+    let mut q = DMatrix::<f64>::zeros(n, n);
+    let mut lam = Vec::with_capacity(n);
+    for (c, &i) in order.iter().enumerate() {
+        lam.push(eig.eigenvalues[i]);
+        q.set_column(
+            c,
+            &lt.solve_upper_triangular(&eig.eigenvectors.column(i).into_owned())?,
+        );
+    }
+    Some((lam, q))
+}
+
+/// `a x` for a band matrix `a` (half-bandwidth `bw`) stored dense.
+fn band_mul(a: &DMatrix<f64>, bw: usize, x: &DMatrix<f64>) -> DMatrix<f64> {
+    let n = a.nrows();
+    DMatrix::from_fn(n, x.ncols(), |i, c| {
+        let (j0, j1) = (i.saturating_sub(bw), (i + bw + 1).min(n));
+        (j0..j1).map(|j| a[(i, j)] * x[(j, c)]).sum()
+    })
+}
+
+/// Cholesky factor of a symmetric positive definite band matrix (half-bandwidth `bw`), stored
+/// by rows: `l[i][k]` is `L[i, i - bw + k]`. The beam's matrices have half-bandwidth 3.
+struct BandedCholesky {
+    n: usize,
+    bw: usize,
+    l: Vec<f64>,
+}
+
+impl BandedCholesky {
+    fn new(a: &DMatrix<f64>, bw: usize) -> Option<Self> {
+        let n = a.nrows();
+        let w = bw + 1;
+        let mut l = vec![0.0; n * w];
+        let at = |l: &Vec<f64>, i: usize, j: usize| l[i * w + (j + bw - i)];
+        for i in 0..n {
+            let j0 = i.saturating_sub(bw);
+            for j in j0..=i {
+                let mut sum = a[(i, j)];
+                for k in i.saturating_sub(bw).max(j.saturating_sub(bw))..j {
+                    sum -= at(&l, i, k) * at(&l, j, k);
+                }
+                let v = if i == j {
+                    if sum.is_nan() || sum <= 0.0 {
+                        return None;
+                    }
+                    sum.sqrt()
+                } else {
+                    sum / at(&l, j, j)
+                };
+                l[i * w + (j + bw - i)] = v;
+            }
+        }
+        Some(Self { n, bw, l })
+    }
+
+    fn solve(&self, rhs: &[f64]) -> Vec<f64> {
+        let (n, bw, w) = (self.n, self.bw, self.bw + 1);
+        let at = |i: usize, j: usize| self.l[i * w + (j + bw - i)];
+        let mut y = rhs.to_vec();
+        for i in 0..n {
+            let k0 = i.saturating_sub(bw);
+            let s: f64 = (k0..i).map(|k| at(i, k) * y[k]).sum();
+            y[i] = (y[i] - s) / at(i, i);
+        }
+        for i in (0..n).rev() {
+            let k1 = (i + bw + 1).min(n);
+            let s: f64 = (i + 1..k1).map(|k| at(k, i) * y[k]).sum();
+            y[i] = (y[i] - s) / at(i, i);
+        }
+        y
+    }
+
+    fn solve_columns(&self, rhs: &DMatrix<f64>) -> DMatrix<f64> {
+        let mut out = DMatrix::<f64>::zeros(rhs.nrows(), rhs.ncols());
+        for c in 0..rhs.ncols() {
+            let col = self.solve(rhs.column(c).as_slice());
+            out.set_column(c, &DVector::from_vec(col));
+        }
+        out
     }
 }
 

@@ -99,7 +99,7 @@ pub fn choose_modes(
             reason: "must be finite and positive",
         });
     }
-    let max = model.dofs().min(MAX_MODES);
+    let max = model.modes_available().min(MAX_MODES);
     let hz = model.frequencies_hz();
     let mut prev = convergence_response(model, 1, sample_period, substeps)?;
     let mut table = vec![ConvergenceRow {
@@ -151,7 +151,7 @@ struct ModesJson {
 pub fn run_modes(args: &crate::cli::ModesArgs) -> anyhow::Result<()> {
     let exp = crate::config::Experiment::load(&args.experiment)?;
     let model = FeModel::build(&exp.plant, &exp.fe)?;
-    let count = args.count.clamp(1, model.dofs());
+    let count = args.count.clamp(1, model.modes_available());
     let fe_hz: Vec<f64> = model.frequencies_hz()[..count].to_vec();
     let exact_hz = exact_frequencies_hz(&exp.plant, count);
     let rigid_hz = exp.plant.rigid_omega() / (2.0 * PI);

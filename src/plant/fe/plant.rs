@@ -91,10 +91,10 @@ impl FePlant {
         sample_period: f64,
         substeps: usize,
     ) -> Result<Self, FeError> {
-        if modes < 1 || modes > model.dofs() {
+        if modes < 1 || modes > model.modes_available() {
             return Err(FeError::ModeCount {
                 requested: modes,
-                available: model.dofs(),
+                available: model.modes_available(),
             });
         }
         if !(sample_period.is_finite() && sample_period > 0.0) {
