@@ -174,11 +174,6 @@ pub fn calibrate_gauges(
     substeps: usize,
     seed: u64,
 ) -> Result<GaugeCalibration, FeError> {
-    let model = FeModel::build(p, fe)?;
-    let modes = if fe.modes == 0 {
-        super::choose_modes(&model, fe.mode_tolerance, sample_period, substeps)?.chosen
-    } else {
-        fe.modes
-    };
+    let (model, modes) = super::model_and_modes(p, fe, sample_period, substeps)?;
     calibrate_gauges_with(&model, modes, sample_period, substeps, seed)
 }

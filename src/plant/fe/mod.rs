@@ -5,8 +5,9 @@
 //! ([`modes`]); strain gauges and the least-squares tip estimate (P21) ([`gauges`]).
 //!
 //! Monte Carlo builds one [`FeModel`] per parameter draw (the eigen-decomposition is the
-//! expensive part) and plants from it with [`FePlant::from_model`], with a mode count chosen
-//! once on the nominal plant.
+//! expensive part: [`FeModel::build_lowest`] takes ~2 ms for the few modes kept, the dense
+//! [`FeModel::build`] of all 200 ~25 ms) and plants from it with [`FePlant::from_model`], with a
+//! mode count chosen once on the nominal plant ([`choose_modes`]).
 pub mod gauges;
 pub mod model;
 pub mod modes;
@@ -94,4 +95,32 @@ pub enum FeError {
         /// Sample index.
         sample: usize,
     },
+}
+
+/// The model and mode count `fe` asks for: the lowest modes by subspace iteration (enough for
+/// the automatic count to converge, the full dense solution if it needs more), and
+/// `fe.modes`, or the count chosen by [`choose_modes`] when `fe.modes == 0`.
+pub fn model_and_modes(
+    p: &crate::plant::PhysicalParams,
+    fe: &FeOptions,
+    sample_period: f64,
+    substeps: usize,
+) -> Result<(FeModel, usize), FeError> {
+    let dofs = 2 * fe.elements;
+    if fe.modes > 0 {
+        return Ok((
+            FeModel::build_lowest(p, fe, fe.modes.min(dofs.max(1)))?,
+            fe.modes,
+        ));
+    }
+    let low = FeModel::build_lowest(p, fe, 16.min(dofs.max(1)))?;
+    match choose_modes(&low, fe.mode_tolerance, sample_period, substeps) {
+        Ok(c) => Ok((low, c.chosen)),
+        Err(FeError::NoConvergence { .. }) if low.modes_available() < dofs => {
+            let full = FeModel::build(p, fe)?;
+            let c = choose_modes(&full, fe.mode_tolerance, sample_period, substeps)?;
+            Ok((full, c.chosen))
+        }
+        Err(e) => Err(e),
+    }
 }

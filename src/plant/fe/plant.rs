@@ -75,12 +75,7 @@ impl FePlant {
         sample_period: f64,
         substeps: usize,
     ) -> Result<Self, FeError> {
-        let model = FeModel::build(&p, fe)?;
-        let modes = if fe.modes == 0 {
-            super::choose_modes(&model, fe.mode_tolerance, sample_period, substeps)?.chosen
-        } else {
-            fe.modes
-        };
+        let (model, modes) = super::model_and_modes(&p, fe, sample_period, substeps)?;
         Self::from_model(&model, modes, sample_period, substeps)
     }
 
