@@ -556,6 +556,39 @@ fn lowest_modes_by_subspace_iteration_equal_the_dense_solution() {
             "subspace {f} vs exact {e}: {rel:e}"
         );
     }
+    // every count works (a regression: 3 modes once lost rank in the Ritz projection)
+    for count in 1..=20 {
+        let m = FeModel::build_lowest(&exp.plant, &exp.fe, count).unwrap();
+        for i in 0..count {
+            let (a, b) = (full.omegas()[i], m.omegas()[i]);
+            assert!(
+                (a - b).abs() < 1e-7 * a,
+                "{count} modes, mode {}: {a} vs {b}",
+                i + 1
+            );
+        }
+    }
     assert!(FeModel::build_lowest(&exp.plant, &exp.fe, 0).is_err());
     assert!(FePlant::from_model(&low, 9, 1e-3, 10).is_err());
+}
+
+#[test]
+fn plant_from_the_experiment_keeps_the_converged_count() {
+    let exp = paper();
+    let plant = FePlant::new(exp.plant.clone(), &exp.fe, 1e-3, 10).unwrap();
+    assert_eq!(plant.modes(), 5);
+    assert!((plant.step() - 1e-4).abs() < 1e-18);
+    let mut fixed = exp.fe.clone();
+    fixed.modes = 3;
+    assert_eq!(
+        FePlant::new(exp.plant.clone(), &fixed, 1e-3, 10)
+            .unwrap()
+            .modes(),
+        3
+    );
+    fixed.modes = 201;
+    assert!(matches!(
+        FePlant::new(exp.plant, &fixed, 1e-3, 10),
+        Err(FeError::ModeCount { requested: 201, .. })
+    ));
 }

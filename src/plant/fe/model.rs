@@ -97,8 +97,10 @@ impl FeModel {
         let mut shapes = DMatrix::<f64>::zeros(nf, modes);
         for iter in 0..200 {
             let y = band_mul(m, 3, &x);
-            let xb = kb.solve_columns(&y);
-            let kr = xb.transpose() * &y;
+            // orthonormalized before the projection: the iterates all turn towards mode 1, and
+            // their Gram matrices would lose rank in round-off
+            let xb = kb.solve_columns(&y).qr().q();
+            let kr = xb.transpose() * band_mul(&asm.k_ff, 3, &xb);
             let mr = xb.transpose() * band_mul(m, 3, &xb);
             let (lam, q) = generalized_symmetric(&kr, &mr).ok_or(FeError::NotPositiveDefinite {
                 what: "reduced mass matrix",
