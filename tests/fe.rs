@@ -558,7 +558,8 @@ fn lowest_modes_by_subspace_iteration_equal_the_dense_solution() {
     }
     // every count works (a regression: 3 modes once lost rank in the Ritz projection)
     for count in 1..=20 {
-        let m = FeModel::build_lowest(&exp.plant, &exp.fe, count).unwrap();
+        let m = FeModel::build_lowest(&exp.plant, &exp.fe, count)
+            .unwrap_or_else(|e| panic!("{count}: {e}"));
         for i in 0..count {
             let (a, b) = (full.omegas()[i], m.omegas()[i]);
             assert!(

@@ -106,10 +106,13 @@ impl FeModel {
                 what: "reduced mass matrix",
             })?;
             x = &xb * &q;
+            // the Ritz values carry round-off of order eps times the largest one in the
+            // subspace: below that floor a change is noise, not progress
+            let floor = 1e-13 * lam.iter().fold(0.0f64, |a, l| a.max(l.abs()));
             let done = lam[..modes]
                 .iter()
                 .zip(&prev)
-                .all(|(l, p)| (l - p).abs() <= 1e-10 * l.abs());
+                .all(|(l, p)| (l - p).abs() <= 1e-10 * l.abs() + floor);
             prev.copy_from_slice(&lam[..modes]);
             if done && iter > 0 {
                 for c in 0..modes {
