@@ -593,3 +593,31 @@ fn plant_from_the_experiment_keeps_the_converged_count() {
         Err(FeError::ModeCount { requested: 201, .. })
     ));
 }
+
+#[test]
+fn perturbed_plants_build_and_match_their_exact_frequencies() {
+    // the Monte Carlo path: +/-10 % on the masses, E and damping (SPEC section 6)
+    use rand::{Rng, SeedableRng};
+    let exp = paper();
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(11);
+    for _ in 0..20 {
+        let mut p = exp.plant.clone();
+        for name in [
+            "cart_mass",
+            "beam_mass",
+            "tip_mass",
+            "youngs_modulus",
+            "beam_damping",
+        ] {
+            *p.get_mut(name).unwrap() *= rng.random_range(0.9..1.1);
+        }
+        let model = FeModel::build_lowest(&p, &exp.fe, 8).unwrap();
+        let exact = exact_frequencies_hz(&p, 3);
+        for (f, e) in model.frequencies_hz().iter().zip(&exact) {
+            assert!((f - e).abs() < 1e-6 * e, "{f} vs {e} for {p:?}");
+        }
+        let mut plant = FePlant::from_model(&model, 5, 1e-3, 10).unwrap();
+        let tip = forced_tip(&mut plant, 500, 1e-3);
+        assert!(tip.iter().all(|w| w.is_finite()));
+    }
+}
