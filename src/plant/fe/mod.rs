@@ -5,7 +5,7 @@
 //! ([`modes`]); strain gauges and the least-squares tip estimate (P21) ([`gauges`]).
 //!
 //! Monte Carlo builds one [`FeModel`] per parameter draw (the eigen-decomposition is the
-//! expensive part: [`FeModel::build_lowest`] takes ~2 ms for the few modes kept, the dense
+//! expensive part: [`FeModel::build_lowest`] takes ~3 ms for the few modes kept, the dense
 //! [`FeModel::build`] of all 200 ~25 ms) and plants from it with [`FePlant::from_model`], with a
 //! mode count chosen once on the nominal plant ([`choose_modes`]).
 pub mod gauges;
