@@ -451,14 +451,13 @@ fn plant_and_model_can_be_shared_with_rayon() {
     send_sync::<FeModel>();
 }
 
-#[test]
-fn per_sample_form_equals_the_substep_path() {
-    // `advance` composes the substeps over a sample; `advance_substepwise` steps them one by
-    // one. Same scheme: equal to round-off, hard stop included (the fast path must fall back).
+/// Largest difference (scaled per signal) between `advance` and `advance_substepwise` over a
+/// 3 s run that hits a 600 N force bound; also returns how many samples sat on the bound.
+fn per_sample_vs_substeps(modes: usize, substeps: usize) -> (f64, usize) {
     let mut p = paper().plant;
     p.f_max = 600.0;
     let model = FeModel::build(&p, &paper().fe).unwrap();
-    let mut a = FePlant::from_model(&model, 5, 1e-3, 10).unwrap();
+    let mut a = FePlant::from_model(&model, modes, 1e-3, substeps).unwrap();
     let mut b = a.clone();
     let ic = InitialConditions {
         x0: 0.3,
@@ -488,8 +487,22 @@ fn per_sample_form_equals_the_substep_path() {
             worst = worst.max((x - y).abs() / scale);
         }
     }
-    assert!(clamped > 0, "the hard stop must engage in this run");
-    assert!(worst < 1e-9, "per-sample vs substeps: {worst:e}");
+    (worst, clamped)
+}
+
+#[test]
+fn per_sample_form_equals_the_substep_path() {
+    // `advance` composes the substeps over a sample; `advance_substepwise` steps them one by
+    // one. Same scheme: equal to round-off, hard stop included (the fast path must fall back),
+    // for the padded sizes and the generic ones (2 x 40 node rows, 20 modes)
+    for (modes, substeps) in [(5, 10), (5, 1), (3, 7), (5, 40), (20, 10)] {
+        let (worst, clamped) = per_sample_vs_substeps(modes, substeps);
+        assert!(clamped > 0, "the hard stop must engage in this run");
+        assert!(
+            worst < 1e-9,
+            "{modes} modes, {substeps} substeps: {worst:e}"
+        );
+    }
 }
 
 #[test]
