@@ -144,8 +144,9 @@ pub fn main_entry() -> ExitCode {
 }
 
 fn is_input_error(e: &anyhow::Error) -> bool {
-    e.chain()
-        .any(|c| c.downcast_ref::<ConfigError>().is_some() || c.downcast_ref::<InputError>().is_some())
+    e.chain().any(|c| {
+        c.downcast_ref::<ConfigError>().is_some() || c.downcast_ref::<InputError>().is_some()
+    })
 }
 
 /// Dispatch a parsed command line.

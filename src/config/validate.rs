@@ -39,7 +39,14 @@ impl Checker<'_> {
             Err(self.fail(field, v, "must be >= 0"))
         }
     }
-    fn range(&self, field: &str, v: f64, lo: f64, hi: f64, reason: &str) -> Result<(), ConfigError> {
+    fn range(
+        &self,
+        field: &str,
+        v: f64,
+        lo: f64,
+        hi: f64,
+        reason: &str,
+    ) -> Result<(), ConfigError> {
         self.finite(field, v)?;
         if v >= lo && v <= hi {
             Ok(())

@@ -106,7 +106,29 @@ impl PhysicalParams {
         self.d0 - self.d3 * xd * xd * xd
     }
     /// The names of every parameter, as written in experiment files.
-    pub const NAMES: [&'static str; 21] = ["cart_mass", "beam_mass", "tip_mass", "length", "diameter", "youngs_modulus", "effective_mass_coeff", "beam_damping", "k_e3", "k1", "k3", "c1", "c2", "c3", "x_v", "d0", "d3", "act_zeta", "act_omega", "u_max", "f_max"];
+    pub const NAMES: [&'static str; 21] = [
+        "cart_mass",
+        "beam_mass",
+        "tip_mass",
+        "length",
+        "diameter",
+        "youngs_modulus",
+        "effective_mass_coeff",
+        "beam_damping",
+        "k_e3",
+        "k1",
+        "k3",
+        "c1",
+        "c2",
+        "c3",
+        "x_v",
+        "d0",
+        "d3",
+        "act_zeta",
+        "act_omega",
+        "u_max",
+        "f_max",
+    ];
 
     /// Mutable access to a parameter by its name (uncertainty draws and sweeps).
     pub fn get_mut(&mut self, name: &str) -> Option<&mut f64> {

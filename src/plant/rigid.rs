@@ -44,8 +44,8 @@ impl RigidPlant {
         let d = y - x;
         let dd = yd - xd;
         let beam = self.k_e * d + self.c_e * dd + self.p.k_e3 * d * d * d;
-        let xdd = (f + f_ext - self.p.foundation_force(x, xd) + self.p.disturbance(xd) + beam)
-            / self.m_b;
+        let xdd =
+            (f + f_ext - self.p.foundation_force(x, xd) + self.p.disturbance(xd) + beam) / self.m_b;
         let ydd = -beam / self.m_e;
         let wa = self.p.act_omega;
         let fdd = wa * wa * (u_sat - f) - 2.0 * self.p.act_zeta * wa * fd;

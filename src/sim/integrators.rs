@@ -65,9 +65,8 @@ mod tests {
         let wd = w * (1.0 - z * z).sqrt();
         let f = move |_t: f64, y: &[f64; 2]| [y[1], -w * w * y[0] - 2.0 * z * w * y[1]];
         // x(0) = 1, x'(0) = 0
-        let exact = move |t: f64| {
-            (-z * w * t).exp() * ((wd * t).cos() + z * w / wd * (wd * t).sin())
-        };
+        let exact =
+            move |t: f64| (-z * w * t).exp() * ((wd * t).cos() + z * w / wd * (wd * t).sin());
         (f, exact)
     }
 
