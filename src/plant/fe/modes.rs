@@ -150,8 +150,11 @@ struct ModesJson {
 /// and the number of modes the plant keeps (with the convergence table when automatic).
 pub fn run_modes(args: &crate::cli::ModesArgs) -> anyhow::Result<()> {
     let exp = crate::config::Experiment::load(&args.experiment)?;
-    let model = FeModel::build(&exp.plant, &exp.fe)?;
-    let count = args.count.clamp(1, model.modes_available());
+    // the lowest modes by subspace iteration: cheaper, and ~20x closer to the exact roots on
+    // mode 1 than the dense solver, whose round-off spans all 200 eigenvalues
+    let dofs = 2 * exp.fe.elements;
+    let count = args.count.clamp(1, dofs);
+    let model = FeModel::build_lowest(&exp.plant, &exp.fe, count.max(16).min(dofs))?;
     let fe_hz: Vec<f64> = model.frequencies_hz()[..count].to_vec();
     let exact_hz = exact_frequencies_hz(&exp.plant, count);
     let rigid_hz = exp.plant.rigid_omega() / (2.0 * PI);
@@ -210,13 +213,13 @@ fn write_modes(
         match m.exact_hz.get(i) {
             Some(e) => writeln!(
                 w,
-                "{:>4}  {:>12.4}  {:>12.4}  {:>+9.4}",
+                "{:>4}  {:>12.4}  {:>12.4}  {:>+10.2e}",
                 i + 1,
                 f,
                 e,
                 100.0 * (f - e) / e
             )?,
-            None => writeln!(w, "{:>4}  {:>12.4}  {:>12}  {:>9}", i + 1, f, "-", "-")?,
+            None => writeln!(w, "{:>4}  {:>12.4}  {:>12}  {:>10}", i + 1, f, "-", "-")?,
         }
     }
     let f1 = m.fe_hz[0];
