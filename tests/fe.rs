@@ -451,14 +451,13 @@ fn plant_and_model_can_be_shared_with_rayon() {
     send_sync::<FeModel>();
 }
 
-#[test]
-fn per_sample_form_equals_the_substep_path() {
-    // `advance` composes the substeps over a sample; `advance_substepwise` steps them one by
-    // one. Same scheme: equal to round-off, hard stop included (the fast path must fall back).
+/// Largest difference (scaled per signal) between `advance` and `advance_substepwise` over a
+/// 3 s run that hits a 600 N force bound; also returns how many samples sat on the bound.
+fn per_sample_vs_substeps(modes: usize, substeps: usize) -> (f64, usize) {
     let mut p = paper().plant;
     p.f_max = 600.0;
     let model = FeModel::build(&p, &paper().fe).unwrap();
-    let mut a = FePlant::from_model(&model, 5, 1e-3, 10).unwrap();
+    let mut a = FePlant::from_model(&model, modes, 1e-3, substeps).unwrap();
     let mut b = a.clone();
     let ic = InitialConditions {
         x0: 0.3,
@@ -488,8 +487,22 @@ fn per_sample_form_equals_the_substep_path() {
             worst = worst.max((x - y).abs() / scale);
         }
     }
-    assert!(clamped > 0, "the hard stop must engage in this run");
-    assert!(worst < 1e-9, "per-sample vs substeps: {worst:e}");
+    (worst, clamped)
+}
+
+#[test]
+fn per_sample_form_equals_the_substep_path() {
+    // `advance` composes the substeps over a sample; `advance_substepwise` steps them one by
+    // one. Same scheme: equal to round-off, hard stop included (the fast path must fall back),
+    // for the padded sizes and the generic ones (2 x 40 node rows, 20 modes)
+    for (modes, substeps) in [(5, 10), (5, 1), (3, 7), (5, 40), (20, 10)] {
+        let (worst, clamped) = per_sample_vs_substeps(modes, substeps);
+        assert!(clamped > 0, "the hard stop must engage in this run");
+        assert!(
+            worst < 1e-9,
+            "{modes} modes, {substeps} substeps: {worst:e}"
+        );
+    }
 }
 
 #[test]
@@ -512,4 +525,112 @@ fn deflection_along_the_span_ends_at_the_tip_and_starts_at_the_clamp() {
     );
     // mid-span between clamp and tip, on the same side as the tip for a first-mode-dominated shape
     assert!(w[1] * tip > 0.0 && w[1].abs() < tip.abs());
+}
+
+#[test]
+fn lowest_modes_by_subspace_iteration_equal_the_dense_solution() {
+    let exp = paper();
+    let full = FeModel::build(&exp.plant, &exp.fe).unwrap();
+    let low = FeModel::build_lowest(&exp.plant, &exp.fe, 8).unwrap();
+    assert_eq!(low.modes_available(), 8);
+    for i in 0..8 {
+        let (a, b) = (full.omegas()[i], low.omegas()[i]);
+        // the dense solver's round-off on the lowest eigenvalues is ~4e-8 (its matrix spans
+        // omega_1^2 .. omega_200^2, 10 decades); inverse iteration resolves them better
+        assert!((a - b).abs() < 1e-7 * a, "mode {}: {a} vs {b}", i + 1);
+        let (pa, pb) = (full.participation()[i], low.participation()[i]);
+        assert!(
+            (pa - pb).abs() < 1e-8 * pa.abs(),
+            "G_{}: {pa} vs {pb}",
+            i + 1
+        );
+        let d = (full.shapes().column(i) - low.shapes().column(i)).amax();
+        assert!(
+            d < 1e-7 * full.shapes().column(i).amax(),
+            "shape {}: {d:e}",
+            i + 1
+        );
+    }
+    // and the plants built from them agree
+    let mut a = FePlant::from_model(&full, 5, 1e-3, 10).unwrap();
+    let mut b = FePlant::from_model(&low, 5, 1e-3, 10).unwrap();
+    let ta = forced_tip(&mut a, 2000, 1e-3);
+    let tb = forced_tip(&mut b, 2000, 1e-3);
+    let d: Vec<f64> = ta.iter().zip(&tb).map(|(x, y)| x - y).collect();
+    // the dense model's 4e-8 frequency error, accumulated as phase over 2 s
+    assert!(rms(&d) < 1e-5 * rms(&ta), "{:e}", rms(&d) / rms(&ta));
+    let exact = exact_frequencies_hz(&exp.plant, 3);
+    for (f, e) in low.frequencies_hz().iter().zip(&exact) {
+        // consistent-mass FE frequencies bound the exact ones from above (Rayleigh-Ritz); the
+        // discretization error at 100 elements is ~2e-8 by mode 3, round-off ~2e-9
+        let rel = (f - e) / e;
+        assert!(
+            (-1e-8..1e-7).contains(&rel),
+            "subspace {f} vs exact {e}: {rel:e}"
+        );
+    }
+    // every count works (a regression: 3 modes once lost rank in the Ritz projection)
+    for count in 1..=20 {
+        let m = FeModel::build_lowest(&exp.plant, &exp.fe, count)
+            .unwrap_or_else(|e| panic!("{count}: {e}"));
+        for i in 0..count {
+            let (a, b) = (full.omegas()[i], m.omegas()[i]);
+            assert!(
+                (a - b).abs() < 1e-7 * a,
+                "{count} modes, mode {}: {a} vs {b}",
+                i + 1
+            );
+        }
+    }
+    assert!(FeModel::build_lowest(&exp.plant, &exp.fe, 0).is_err());
+    assert!(FePlant::from_model(&low, 9, 1e-3, 10).is_err());
+}
+
+#[test]
+fn plant_from_the_experiment_keeps_the_converged_count() {
+    let exp = paper();
+    let plant = FePlant::new(exp.plant.clone(), &exp.fe, 1e-3, 10).unwrap();
+    assert_eq!(plant.modes(), 5);
+    assert!((plant.step() - 1e-4).abs() < 1e-18);
+    let mut fixed = exp.fe.clone();
+    fixed.modes = 3;
+    assert_eq!(
+        FePlant::new(exp.plant.clone(), &fixed, 1e-3, 10)
+            .unwrap()
+            .modes(),
+        3
+    );
+    fixed.modes = 201;
+    assert!(matches!(
+        FePlant::new(exp.plant, &fixed, 1e-3, 10),
+        Err(FeError::ModeCount { requested: 201, .. })
+    ));
+}
+
+#[test]
+fn perturbed_plants_build_and_match_their_exact_frequencies() {
+    // the Monte Carlo path: +/-10 % on the masses, E and damping (SPEC section 6)
+    use rand::{Rng, SeedableRng};
+    let exp = paper();
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(11);
+    for _ in 0..20 {
+        let mut p = exp.plant.clone();
+        for name in [
+            "cart_mass",
+            "beam_mass",
+            "tip_mass",
+            "youngs_modulus",
+            "beam_damping",
+        ] {
+            *p.get_mut(name).unwrap() *= rng.random_range(0.9..1.1);
+        }
+        let model = FeModel::build_lowest(&p, &exp.fe, 8).unwrap();
+        let exact = exact_frequencies_hz(&p, 3);
+        for (f, e) in model.frequencies_hz().iter().zip(&exact) {
+            assert!((f - e).abs() < 1e-6 * e, "{f} vs {e} for {p:?}");
+        }
+        let mut plant = FePlant::from_model(&model, 5, 1e-3, 10).unwrap();
+        let tip = forced_tip(&mut plant, 500, 1e-3);
+        assert!(tip.iter().all(|w| w.is_finite()));
+    }
 }
