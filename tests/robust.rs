@@ -35,9 +35,9 @@ const UNCERTAIN: [&str; 14] = [
 fn paper() -> Experiment {
     Experiment::load(Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/experiments/paper.toml"
+        "/experiments/prototype.toml"
     )))
-    .expect("paper.toml loads")
+    .expect("prototype.toml loads")
 }
 
 fn setup(exp: &Experiment, duration: f64) -> SimSetup {
@@ -531,7 +531,7 @@ fn analyze_small() {
 }
 
 // Level B per run separates the chattering draws from the clean ones (SPEC section 4: 1.18-1.27
-// against 0.82-0.97): the paper.toml controller on eight +-10 % draws (examples/robust50.rs's
+// against 0.82-0.97): the prototype controller (experiments/prototype.toml) on eight +-10 % draws (examples/robust50.rs's
 // seed 7, of which the 1st, 2nd and 7th chatter), full 10 s runs.
 #[test]
 fn level_b_per_run_separates_chattering_draws() {

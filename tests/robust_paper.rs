@@ -1,4 +1,4 @@
-//! Theorem 2 on paper.toml (rigid plant, harmonic reference, 50 draws +-10 % on SPEC section
+//! Theorem 2 on the prototype set (experiments/prototype.toml) (rigid plant, harmonic reference, 50 draws +-10 % on SPEC section
 //! 6's fourteen parameters, drawn as examples/robust50.rs draws them). Slow: run with
 //! `cargo test --release --test robust_paper -- --ignored --nocapture`; prints the report
 //! (`REF=rect` for the rectangular reference, `MARGIN_B=1` for the level-B margins).
@@ -35,7 +35,7 @@ const UNCERTAIN: [&str; 14] = [
 fn paper_theorem2() {
     let exp = Experiment::load(Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/experiments/paper.toml"
+        "/experiments/prototype.toml"
     )))
     .unwrap();
     let n_draws: usize = std::env::var("DRAWS")
@@ -191,7 +191,7 @@ fn paper_level_a_residuals() {
     use mmi_workbench::stability::level_a::{self, Design};
     let exp = Experiment::load(Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/experiments/paper.toml"
+        "/experiments/prototype.toml"
     )))
     .unwrap();
     let t = exp.sim.sample_period;

@@ -217,22 +217,22 @@ impl<'a> Batch<'a> {
         plain_setup.stations.clear();
         let mut pulsed_setup = plain_setup.clone();
         pulsed_setup.pulses = pulses.clone();
-        let ctx_ic = |setup: &crate::sim::SimSetup| -> anyhow::Result<(Trace, Metrics)> {
-            let mut p = self.ctx.plant(self.plant, &d.params)?;
+        // one plant build serves both runs (reset in between)
+        let mut p = self.ctx.plant(self.plant, &d.params)?;
+        let mut run = |setup: &crate::sim::SimSetup| -> Trace {
             p.reset(&d.initial);
             let mut c = self.ctx.controller(self.controller);
-            let tr = crate::sim::simulate(p.as_mut(), c.as_mut(), setup);
-            let m = crate::sim::metrics::compute(
-                &tr,
-                &setup.reference,
-                &e.metrics,
-                self.ctx.first_mode_hz,
-                e.plant.u_max,
-            );
-            Ok((tr, m))
+            crate::sim::simulate(p.as_mut(), c.as_mut(), setup)
         };
-        let (plain, m) = ctx_ic(&plain_setup)?;
-        let (pulsed, _) = ctx_ic(&pulsed_setup)?;
+        let plain = run(&plain_setup);
+        let pulsed = run(&pulsed_setup);
+        let m = crate::sim::metrics::compute(
+            &plain,
+            &plain_setup.reference,
+            &e.metrics,
+            self.ctx.first_mode_hz,
+            e.plant.u_max,
+        );
         let dec = decay(&plain, &pulsed, &pulses, ck.decay_threshold);
         let sat = saturated_fraction(&plain, e.plant.u_max, ck.startup);
         let saturation_pass = sat <= ck.saturation_max;
