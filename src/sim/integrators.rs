@@ -59,14 +59,21 @@ pub fn ab2_integrate<const N: usize>(
 mod tests {
     use super::*;
 
+    /// The right-hand side and the exact solution of a test ODE.
+    type TestOde = (fn(f64, &[f64; 2]) -> [f64; 2], fn(f64) -> f64);
+
     /// The test ODE: a damped oscillator with a known solution.
-    fn oscillator() -> (impl FnMut(f64, &[f64; 2]) -> [f64; 2], impl Fn(f64) -> f64) {
-        let (w, z) = (3.0_f64, 0.1_f64);
-        let wd = w * (1.0 - z * z).sqrt();
-        let f = move |_t: f64, y: &[f64; 2]| [y[1], -w * w * y[0] - 2.0 * z * w * y[1]];
+    fn oscillator() -> TestOde {
+        const W: f64 = 3.0;
+        const Z: f64 = 0.1;
+        fn f(_t: f64, y: &[f64; 2]) -> [f64; 2] {
+            [y[1], -W * W * y[0] - 2.0 * Z * W * y[1]]
+        }
         // x(0) = 1, x'(0) = 0
-        let exact =
-            move |t: f64| (-z * w * t).exp() * ((wd * t).cos() + z * w / wd * (wd * t).sin());
+        fn exact(t: f64) -> f64 {
+            let wd = W * (1.0 - Z * Z).sqrt();
+            (-Z * W * t).exp() * ((wd * t).cos() + Z * W / wd * (wd * t).sin())
+        }
         (f, exact)
     }
 
