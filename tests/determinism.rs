@@ -1,0 +1,147 @@
+//! Results never depend on the thread count or on how a batch was split: `check.json` and
+//! `runs.csv` byte-identical between 1 and 2 threads, and between one machine and two shards
+//! merged. Also the merge's refusals (missing, duplicated, foreign shards).
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn mmi() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_mmi"))
+}
+
+fn check(dir: &Path, threads: &str, extra: &[&str]) {
+    let st = mmi()
+        .env("RAYON_NUM_THREADS", threads)
+        .args([
+            "--quiet",
+            "check",
+            "tests/data/small.toml",
+            "--plant",
+            "rigid",
+            "--no-figures",
+            "--out",
+        ])
+        .arg(dir)
+        .args(extra)
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+}
+
+fn read(p: PathBuf) -> Vec<u8> {
+    std::fs::read(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+#[test]
+fn thread_count_does_not_change_results() {
+    let t = tempfile::tempdir().unwrap();
+    let (a, b) = (t.path().join("one"), t.path().join("two"));
+    check(&a, "1", &[]);
+    check(&b, "2", &[]);
+    for f in ["check.json", "runs.csv"] {
+        assert_eq!(
+            read(a.join(f)),
+            read(b.join(f)),
+            "{f} differs between 1 and 2 threads"
+        );
+    }
+}
+
+#[test]
+fn two_shards_merged_equal_one_machine() {
+    let t = tempfile::tempdir().unwrap();
+    let whole = t.path().join("whole");
+    check(&whole, "2", &[]);
+    let parts = t.path().join("parts");
+    check(&parts, "2", &["--shard", "0/2"]);
+    check(&parts, "1", &["--shard", "1/2"]);
+    std::fs::copy("tests/data/small.toml", parts.join("experiment.toml")).unwrap();
+    let merged = t.path().join("merged");
+    let out = mmi()
+        .args(["--quiet", "merge", "--no-figures", "--out"])
+        .arg(&merged)
+        .arg(parts.join("part-0-of-2.json"))
+        .arg(parts.join("part-1-of-2.json"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for f in ["check.json", "runs.csv"] {
+        assert_eq!(
+            read(whole.join(f)),
+            read(merged.join(f)),
+            "{f}: merged shards differ from one machine"
+        );
+    }
+
+    // a missing shard is named
+    let out = mmi()
+        .args(["--quiet", "merge", "--no-figures", "--out"])
+        .arg(t.path().join("x"))
+        .arg(parts.join("part-1-of-2.json"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("missing shard(s) 0/2"), "{err}");
+
+    // a duplicated shard is named
+    let out = mmi()
+        .args(["--quiet", "merge", "--no-figures", "--out"])
+        .arg(t.path().join("y"))
+        .arg(parts.join("part-0-of-2.json"))
+        .arg(parts.join("part-0-of-2.json"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("given twice"));
+
+    // a part of another experiment is refused
+    let text = String::from_utf8(read(parts.join("part-1-of-2.json"))).unwrap();
+    let hash = text
+        .split("\"hash\": \"")
+        .nth(1)
+        .unwrap()
+        .split('"')
+        .next()
+        .unwrap();
+    let fp = parts.join("foreign.json");
+    std::fs::write(&fp, text.replace(hash, &"0".repeat(64))).unwrap();
+    let out = mmi()
+        .args(["--quiet", "merge", "--no-figures", "--out"])
+        .arg(t.path().join("z"))
+        .arg(parts.join("part-0-of-2.json"))
+        .arg(&fp)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("different experiment"), "{err}");
+}
+
+#[test]
+fn bad_shard_spec_is_an_input_error() {
+    let t = tempfile::tempdir().unwrap();
+    let out = mmi()
+        .args([
+            "--quiet",
+            "check",
+            "tests/data/small.toml",
+            "--plant",
+            "rigid",
+            "--shard",
+            "2/2",
+            "--out",
+        ])
+        .arg(t.path())
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("numbered from 0"));
+}
