@@ -273,37 +273,57 @@ pub(crate) fn cubic_at(g: &Grid1, v: &[f64], x: f64) -> f64 {
     r.max(0.0)
 }
 
-pub(crate) fn min_max(xs: &[f64]) -> (f64, f64) {
-    xs.par_chunks(1 << 16)
-        .map(|c| {
-            c.iter()
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
-                    (a.min(x), b.max(x))
-                })
-        })
-        .reduce(
-            || (f64::INFINITY, f64::NEG_INFINITY),
-            |(a, b), (c, d)| (a.min(c), b.max(d)),
-        )
+/// The fixed-point reference (centre, scale) from a pilot, the first 4096 samples: every
+/// caller computes the same one, and in-range terms keep full precision.
+pub(crate) fn pilot_reference(xs: &[f64]) -> (f64, f64) {
+    let p = &xs[..xs.len().min(4096)];
+    let (a, b) = p
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+            (a.min(x), b.max(x))
+        });
+    let c = 0.5 * (a + b);
+    let s = 0.5 * (b - a);
+    if s.is_finite() && s > 0.0 {
+        (c, s)
+    } else if c.is_finite() && c != 0.0 {
+        (c, c.abs())
+    } else {
+        (0.0, 1.0)
+    }
 }
 
-fn moments_of(xs: &[f64], ws: Option<&[f64]>, center: f64, scale: f64) -> Moments1 {
-    const CH: usize = 1 << 16;
-    let parts: Vec<Moments1> = xs
-        .par_chunks(CH)
+/// Chunk length of the data-path scans.
+const SCAN: usize = 1 << 16;
+
+/// One parallel pass over the sample: minimum, maximum, rejection of non-finite values, and
+/// the moments.
+pub(crate) fn scan1(xs: &[f64], ws: Option<&[f64]>) -> Result<(f64, f64, Moments1), StatsError> {
+    let (c, s) = pilot_reference(xs);
+    let parts: Vec<(f64, f64, bool, Moments1)> = xs
+        .par_chunks(SCAN)
         .enumerate()
-        .map(|(k, c)| {
-            let mut m = Moments1::new(center, scale);
-            m.add_slice(c, ws.map(|w| &w[k * CH..k * CH + c.len()]));
-            m
+        .map(|(k, ch)| {
+            let (lo, hi, ok) = ch.iter().fold(
+                (f64::INFINITY, f64::NEG_INFINITY, true),
+                |(a, b, ok), &x| (a.min(x), b.max(x), ok & x.is_finite()),
+            );
+            let mut m = Moments1::new(c, s);
+            m.add_slice(ch, ws.map(|w| &w[k * SCAN..k * SCAN + ch.len()]));
+            (lo, hi, ok, m)
         })
         .collect();
-    let mut m = Moments1::new(center, scale);
-    for p in &parts {
-        // Same reference by construction.
-        let _ = m.merge(p);
+    if parts.iter().any(|p| !p.2) {
+        validate_samples(xs)?;
     }
-    m
+    let mut m = Moments1::new(c, s);
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for p in &parts {
+        lo = lo.min(p.0);
+        hi = hi.max(p.1);
+        m.merge(&p.3)?;
+    }
+    Ok((lo, hi, m))
 }
 
 /// A 1-D estimate of a sample in memory: moments, bandwidth, then the grid (data range plus
@@ -331,7 +351,10 @@ pub fn kde1(
             needed: 2,
         });
     }
-    let (lo, hi) = min_max(xs);
+    let (lo, hi, moments) = scan1(xs, ws)?;
+    if moments.sum_weights() <= 0.0 {
+        return Err(StatsError::Empty);
+    }
     if lo == hi {
         return Err(StatsError::ZeroVariance {
             axis: 0,
@@ -350,24 +373,15 @@ pub fn kde1(
             reason: format!("a sample ({hi}) lies above it"),
         });
     }
-    let mut moments = None;
     let bw = match opts.rule {
         BandwidthRule::Isj => {
             let r = hi - lo;
             let g = Grid1::new(lo - r / 10.0, hi + r / 10.0, ISJ_NODES)?;
             let mut acc = Accumulator1::new(g);
-            acc.par_extend(xs, ws)?;
+            acc.par_bin_with_moments(xs, ws, moments.clone())?;
             isj(&acc, opts.adjust)?
         }
-        r => {
-            let m = moments_of(xs, ws, 0.5 * (lo + hi), 0.5 * (hi - lo));
-            if m.sum_weights() <= 0.0 {
-                return Err(StatsError::Empty);
-            }
-            let bw = bandwidth1(&m, r, opts.adjust)?;
-            moments = Some(m);
-            bw
-        }
+        r => bandwidth1(&moments, r, opts.adjust)?,
     };
     let h = bw.h;
     let (mut a, mut b) = spec.range.unwrap_or((lo - spec.cut * h, hi + spec.cut * h));
@@ -382,10 +396,7 @@ pub fn kde1(
     let k = k.min(((MAX_FINE_NODES - 1) / (spec.points - 1)).max(1));
     let fine = out.refine(k);
     let mut acc = Accumulator1::new(fine);
-    match moments {
-        Some(m) => acc.par_bin_with_moments(xs, ws, m)?,
-        None => acc.par_extend(xs, ws)?,
-    }
+    acc.par_bin_with_moments(xs, ws, moments)?;
     let bounds = Bounds {
         lower: opts.bounds.lower.filter(|&l| l == a),
         upper: opts.bounds.upper.filter(|&u| u == b),

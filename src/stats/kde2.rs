@@ -9,9 +9,10 @@
 use super::accum::Accumulator2;
 use super::bandwidth::{bandwidth2, Bandwidth2, BandwidthRule};
 use super::fft::convolve2;
-use super::fixed::{validate_samples, validate_weights, Moments2, WEIGHT_ONE};
+use super::fixed::validate_samples;
+use super::fixed::{validate_weights, Moments2, WEIGHT_ONE};
 use super::grid::{Grid1, Grid2};
-use super::kde1::{cubic_at, min_max, Bounds};
+use super::kde1::{cubic_at, pilot_reference, Bounds};
 use super::StatsError;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -371,23 +372,41 @@ fn overlaps(g: &Grid1, a: f64, b: f64) -> Vec<f64> {
         .collect()
 }
 
-fn moments_of(xs: &[f64], ys: &[f64], ws: Option<&[f64]>, c: [f64; 2], s: [f64; 2]) -> Moments2 {
+type Scan2 = ([(f64, f64); 2], Moments2);
+
+/// One parallel pass: per-axis ranges, rejection of non-finite values, moments.
+fn scan2(xs: &[f64], ys: &[f64], ws: Option<&[f64]>) -> Result<Scan2, StatsError> {
     const CH: usize = 1 << 16;
-    let parts: Vec<Moments2> = xs
+    let (cx, sx) = pilot_reference(xs);
+    let (cy, sy) = pilot_reference(ys);
+    let fold = |c: &[f64]| {
+        c.iter().fold(
+            (f64::INFINITY, f64::NEG_INFINITY, true),
+            |(a, b, ok), &x| (a.min(x), b.max(x), ok & x.is_finite()),
+        )
+    };
+    let parts: Vec<_> = xs
         .par_chunks(CH)
         .zip(ys.par_chunks(CH))
         .enumerate()
         .map(|(k, (a, b))| {
-            let mut m = Moments2::new(c, s);
+            let mut m = Moments2::new([cx, cy], [sx, sy]);
             m.add_slice(a, b, ws.map(|w| &w[k * CH..k * CH + a.len()]));
-            m
+            (fold(a), fold(b), m)
         })
         .collect();
-    let mut m = Moments2::new(c, s);
-    for p in &parts {
-        let _ = m.merge(p);
+    if parts.iter().any(|p| !(p.0 .2 && p.1 .2)) {
+        validate_samples(xs)?;
+        validate_samples(ys)?;
     }
-    m
+    let mut m = Moments2::new([cx, cy], [sx, sy]);
+    let mut r = [(f64::INFINITY, f64::NEG_INFINITY); 2];
+    for (px, py, pm) in &parts {
+        r[0] = (r[0].0.min(px.0), r[0].1.max(px.1));
+        r[1] = (r[1].0.min(py.0), r[1].1.max(py.1));
+        m.merge(pm)?;
+    }
+    Ok((r, m))
 }
 
 /// A 2-D estimate of a sample in memory: moments, `H`, the grid (data range plus `cut`
@@ -406,8 +425,6 @@ pub fn kde2(
             right: ys.len(),
         });
     }
-    validate_samples(xs)?;
-    validate_samples(ys)?;
     if let Some(ws) = ws {
         if ws.len() != xs.len() {
             return Err(StatsError::LengthMismatch {
@@ -426,7 +443,7 @@ pub fn kde2(
             needed: 2,
         });
     }
-    let ranges = [min_max(xs), min_max(ys)];
+    let (ranges, m) = scan2(xs, ys, ws)?;
     for (axis, (lo, hi)) in ranges.iter().enumerate() {
         if lo == hi {
             return Err(StatsError::ZeroVariance {
@@ -448,15 +465,6 @@ pub fn kde2(
             });
         }
     }
-    let c = [
-        0.5 * (ranges[0].0 + ranges[0].1),
-        0.5 * (ranges[1].0 + ranges[1].1),
-    ];
-    let s = [
-        0.5 * (ranges[0].1 - ranges[0].0),
-        0.5 * (ranges[1].1 - ranges[1].0),
-    ];
-    let m = moments_of(xs, ys, ws, c, s);
     if m.sum_weights() <= 0.0 {
         return Err(StatsError::Empty);
     }
