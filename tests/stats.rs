@@ -571,3 +571,59 @@ fn parallel_binning_is_bit_identical_to_sequential() {
     rev.extend(&rx).unwrap();
     assert_eq!(rev, seq);
 }
+
+#[test]
+fn accuracy_2d_reflected_at_a_bound() {
+    // |x| against the exact reflection estimate f(x, y) + f(-x, y), f the direct sum.
+    let (xs, ys) = correlated(20_000, 19, 1.0, 1.0, 0.5);
+    let xs: Vec<f64> = xs.iter().map(|x| x.abs()).collect();
+    let bounds = [
+        Bounds {
+            lower: Some(0.0),
+            upper: None,
+        },
+        Bounds::default(),
+    ];
+    let opts = Kde2Options {
+        bounds,
+        ..Default::default()
+    };
+    let k = kde2(
+        &xs,
+        &ys,
+        None,
+        &opts,
+        &GridSpec2 {
+            points: 64,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let g = *k.grid();
+    assert_eq!(g.x.lo(), 0.0);
+    let (fg, fd) = k.fine();
+    let mass: f64 = fd.iter().sum::<f64>() * fg.cell_area();
+    // The bound row carries half a cell of the Riemann sum.
+    let edge: f64 = fd[..fg.y.nodes()].iter().sum::<f64>() * fg.cell_area() * 0.5;
+    assert!((mass - edge - 1.0).abs() < 1e-3, "{mass} {edge}");
+    let pts: Vec<(f64, f64)> = (0..64)
+        .step_by(2)
+        .flat_map(|i| (0..64).step_by(2).map(move |j| (i, j)))
+        .map(|(i, j)| (g.x.x(i), g.y.x(j)))
+        .collect();
+    let mirrored: Vec<(f64, f64)> = pts.iter().map(|&(x, y)| (-x, y)).collect();
+    let h = k.bandwidth().cov;
+    let a = density2(&xs, &ys, None, h, &pts);
+    let b = density2(&xs, &ys, None, h, &mirrored);
+    let exact: Vec<f64> = a.iter().zip(&b).map(|(p, q)| p + q).collect();
+    let v = k.values();
+    let peak = exact.iter().cloned().fold(0.0, f64::max);
+    let mut err: f64 = 0.0;
+    for (n, &(x, y)) in pts.iter().enumerate() {
+        let i = ((x - g.x.lo()) / g.x.step()).round() as usize;
+        let j = ((y - g.y.lo()) / g.y.step()).round() as usize;
+        err = err.max((v[i * 64 + j] - exact[n]).abs());
+    }
+    eprintln!("2-D reflected: max error / peak = {:.2e}", err / peak);
+    assert!(err / peak < 2e-4, "{:e}", err / peak);
+}

@@ -73,6 +73,40 @@ impl Grid1 {
             .then_some(k)
     }
 
+    /// A grid fixed from a deterministic pilot (for instance the first runs by index, which
+    /// every shard computes alike): the pilot's range widened by `pad` times itself on each
+    /// side, clipped to known limits. Rejects an empty or constant pilot.
+    pub fn covering(
+        pilot: &[f64],
+        nodes: usize,
+        pad: f64,
+        limits: (Option<f64>, Option<f64>),
+    ) -> Result<Self, StatsError> {
+        let (a, b) = pilot
+            .iter()
+            .filter(|x| x.is_finite())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                (a.min(x), b.max(x))
+            });
+        let r = b - a;
+        let mut lo = a - pad * r;
+        let mut hi = b + pad * r;
+        if let Some(l) = limits.0 {
+            lo = lo.max(l);
+        }
+        if let Some(u) = limits.1 {
+            hi = hi.min(u);
+        }
+        Grid1::new(lo, hi, nodes)
+    }
+
+    /// Nodes needed on `[lo, hi]` for spacing at most `h / per_h` (8 for full 1-D accuracy).
+    pub fn nodes_for(lo: f64, hi: f64, h: f64, per_h: f64) -> usize {
+        (((hi - lo) * per_h / h).ceil() as usize)
+            .saturating_add(1)
+            .max(2)
+    }
+
     pub(crate) fn describe(&self) -> String {
         format!("[{}, {}] x {}", self.lo, self.hi, self.nodes)
     }
@@ -124,6 +158,14 @@ mod tests {
         assert!(Grid1::new(0.0, 1.0, 1).is_err());
         assert!(Grid1::new(f64::NAN, 1.0, 10).is_err());
         assert!(Grid1::new(0.0, f64::INFINITY, 10).is_err());
+    }
+
+    #[test]
+    fn covering_pads_and_clips() {
+        let g = Grid1::covering(&[1.0, 3.0, 2.0], 11, 0.5, (Some(0.5), None)).unwrap();
+        assert_eq!((g.lo(), g.hi()), (0.5, 4.0));
+        assert!(Grid1::covering(&[2.0, 2.0], 11, 0.5, (None, None)).is_err());
+        assert_eq!(Grid1::nodes_for(0.0, 1.0, 0.1, 8.0), 81);
     }
 
     #[test]

@@ -485,8 +485,9 @@ pub fn kde2(
             b = b.min(u);
         }
         let out = Grid1::new(a, b, spec.points)?;
-        // Spacing at most h / 3 where the output allows it; 2 to 4 times finer than the output.
-        let k = ((3.0 * out.step() / h).ceil() as usize).clamp(2, 4);
+        // Spacing at most h / 4 where 2 to 4 times finer than the output allows it: below that,
+        // the random part of the binning error (the spread of t(1 - t)) nears 1e-4 of the peak.
+        let k = ((4.0 * out.step() / h).ceil() as usize).clamp(2, 4);
         strides[axis] = k;
         axes[axis] = Some((out, out.refine(k)));
     }
