@@ -1,5 +1,5 @@
 //! KDE of 10^7 samples, bandwidth included: 1-D on 512 points (Scott and ISJ) and 2-D on
-//! 256 x 256 (Scott, full H), plus the binning alone. Targets on the 2-core machine: 1-D under
+//! 256 x 256 (Scott, full H), plus the 2-D binning alone (moments included). Targets on the 2-core machine: 1-D under
 //! 0.2 s, 2-D under 0.35 s.
 use criterion::{criterion_group, criterion_main, Criterion};
 use mmi_workbench::stats::kde1::GridSpec1;
@@ -60,11 +60,12 @@ fn bench(c: &mut Criterion) {
             .unwrap()
         })
     });
+    // The size of the internal grid the 256 x 256 estimate bins onto (2 times finer).
     let grid = Grid2::new(
-        Grid1::new(-5.0, 6.0, 766).unwrap(),
-        Grid1::new(-5.0, 6.0, 766).unwrap(),
+        Grid1::new(-5.0, 6.0, 511).unwrap(),
+        Grid1::new(-5.0, 6.0, 511).unwrap(),
     );
-    g.bench_function("2d_binning_only_766x766", |b| {
+    g.bench_function("2d_binning_only_511x511", |b| {
         b.iter(|| {
             let mut a = Accumulator2::new(grid);
             a.par_extend(black_box(&xs), black_box(&ys), None).unwrap();
