@@ -46,6 +46,19 @@ pub fn run_kde(args: &KdeArgs) -> anyhow::Result<()> {
         )));
     }
     let s = load(&args.input, &args.columns, args.weights.as_deref())?;
+    // Limits that keep memory bounded (the internal grids are finer still).
+    let max_grid = if s.cols.len() == 1 { 1 << 20 } else { 2048 };
+    if args.grid > max_grid {
+        return Err(input_err(format!(
+            "--grid {}: at most {max_grid} points {}",
+            args.grid,
+            if s.cols.len() == 1 {
+                "in 1-D"
+            } else {
+                "per axis in 2-D"
+            }
+        )));
+    }
     let ws = s.weights.as_deref();
     let what = || format!("{file} (columns {})", s.names.join(","));
     let (csv, json) = match s.cols.len() {

@@ -60,6 +60,8 @@ impl Default for GridSpec2 {
 }
 
 const KERNEL_CUT: f64 = 8.0;
+/// Largest internal grid per axis of the data path (4.2e6 cells, 34 MB of counts).
+const MAX_FINE_2D: usize = 2049;
 
 /// A 2-D density estimate on its internal grid, with the bandwidth used.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -488,6 +490,9 @@ pub fn kde2(
         // Spacing at most h / 4 where 2 to 4 times finer than the output allows it: below that,
         // the random part of the binning error (the spread of t(1 - t)) nears 1e-4 of the peak.
         let k = ((4.0 * out.step() / h).ceil() as usize).clamp(2, 4);
+        // Memory: the internal grid stays within MAX_FINE_2D nodes per axis (huge outputs
+        // are then refined less, or not at all).
+        let k = k.min((MAX_FINE_2D - 1) / (spec.points - 1)).max(1);
         strides[axis] = k;
         axes[axis] = Some((out, out.refine(k)));
     }
