@@ -485,6 +485,8 @@ proptest! {
 
     #[test]
     fn kde2_has_unit_mass_and_is_non_negative(xs in sample_strategy(), seed in 0u64..1000) {
+        // Two points always lie on a line (singular covariance, rejected by design).
+        prop_assume!(xs.len() >= 3);
         let mut r = rng(seed);
         let ys: Vec<f64> = xs.iter().map(|x| 0.5 * x + r.sample::<f64, _>(StandardNormal)).collect();
         let k = kde2(&xs, &ys, None, &Kde2Options::default(), &GridSpec2 { points: 48, ..Default::default() }).unwrap();
