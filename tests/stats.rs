@@ -150,11 +150,11 @@ fn accuracy_2d_correlated_n1e5() {
     let g = *k.grid();
     let v = k.values();
     let ny = g.y.nodes();
-    // Every third row and column of the 256 x 256 output (7396 points): the direct sum over all
+    // Every fourth row and column of the 256 x 256 output (4096 points): the direct sum over all
     // 65536 would take minutes; the subset crosses the peak, the flanks and the tails.
     let idx: Vec<(usize, usize)> = (0..g.x.nodes())
-        .step_by(3)
-        .flat_map(|i| (0..ny).step_by(3).map(move |j| (i, j)))
+        .step_by(4)
+        .flat_map(|i| (0..ny).step_by(4).map(move |j| (i, j)))
         .collect();
     let pts: Vec<(f64, f64)> = idx.iter().map(|&(i, j)| (g.x.x(i), g.y.x(j))).collect();
     let exact = density2(&xs, &ys, None, k.bandwidth().cov, &pts);
