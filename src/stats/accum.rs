@@ -326,10 +326,12 @@ impl Accumulator2 {
             let q01 = (((q0 as i64 as f64) * fy) as i64 as u64).min(q0);
             let q11 = (((q1 as i64 as f64) * fy) as i64 as u64).min(q1);
             let k = i * ny + j;
-            c[k] = c[k].wrapping_add(q0 - q01);
-            c[k + 1] = c[k + 1].wrapping_add(q01);
-            c[k + ny] = c[k + ny].wrapping_add(q1 - q11);
-            c[k + ny + 1] = c[k + ny + 1].wrapping_add(q11);
+            // One bounds check for the four cells.
+            let cell = &mut c[k..k + ny + 2];
+            cell[0] = cell[0].wrapping_add(q0 - q01);
+            cell[1] = cell[1].wrapping_add(q01);
+            cell[ny] = cell[ny].wrapping_add(q1 - q11);
+            cell[ny + 1] = cell[ny + 1].wrapping_add(q11);
         };
         match ws {
             None => {

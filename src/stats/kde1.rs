@@ -293,6 +293,18 @@ pub(crate) fn pilot_reference(xs: &[f64]) -> (f64, f64) {
     }
 }
 
+/// Minimum, maximum and whether all values are finite, in a loop the compiler vectorises
+/// (`f64::min` carries NaN rules that keep it scalar; NaN is caught by the finiteness flag).
+pub(crate) fn range_of(xs: &[f64]) -> (f64, f64, bool) {
+    let (mut lo, mut hi, mut finite) = (f64::INFINITY, f64::NEG_INFINITY, true);
+    for &x in xs {
+        lo = if x < lo { x } else { lo };
+        hi = if x > hi { x } else { hi };
+        finite &= x.abs() < f64::INFINITY;
+    }
+    (lo, hi, finite)
+}
+
 /// Chunk length of the data-path scans.
 const SCAN: usize = 1 << 16;
 
@@ -304,10 +316,7 @@ pub(crate) fn scan1(xs: &[f64], ws: Option<&[f64]>) -> Result<(f64, f64, Moments
         .par_chunks(SCAN)
         .enumerate()
         .map(|(k, ch)| {
-            let (lo, hi, ok) = ch.iter().fold(
-                (f64::INFINITY, f64::NEG_INFINITY, true),
-                |(a, b, ok), &x| (a.min(x), b.max(x), ok & x.is_finite()),
-            );
+            let (lo, hi, ok) = range_of(ch);
             let mut m = Moments1::new(c, s);
             m.add_slice(ch, ws.map(|w| &w[k * SCAN..k * SCAN + ch.len()]));
             (lo, hi, ok, m)

@@ -12,7 +12,7 @@ use super::fft::convolve2;
 use super::fixed::validate_samples;
 use super::fixed::{validate_weights, Moments2, WEIGHT_ONE};
 use super::grid::{Grid1, Grid2};
-use super::kde1::{cubic_at, pilot_reference, Bounds};
+use super::kde1::{cubic_at, pilot_reference, range_of, Bounds};
 use super::StatsError;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -381,12 +381,7 @@ fn scan2(xs: &[f64], ys: &[f64], ws: Option<&[f64]>) -> Result<Scan2, StatsError
     const CH: usize = 1 << 16;
     let (cx, sx) = pilot_reference(xs);
     let (cy, sy) = pilot_reference(ys);
-    let fold = |c: &[f64]| {
-        c.iter().fold(
-            (f64::INFINITY, f64::NEG_INFINITY, true),
-            |(a, b, ok), &x| (a.min(x), b.max(x), ok & x.is_finite()),
-        )
-    };
+    let fold = range_of;
     let parts: Vec<_> = xs
         .par_chunks(CH)
         .zip(ys.par_chunks(CH))

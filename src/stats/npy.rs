@@ -68,7 +68,8 @@ pub fn parse_npy(b: &[u8]) -> Result<NpyF64, String> {
     };
     let data = &b[start + hlen..];
     let count = rows.checked_mul(cols).ok_or("shape too large")?;
-    if data.len() < count * 8 {
+    let bytes = count.checked_mul(8).ok_or("shape too large")?;
+    if data.len() < bytes {
         return Err(format!(
             "truncated data: {} bytes for {count} float64 values",
             data.len()
