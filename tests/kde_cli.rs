@@ -174,3 +174,42 @@ fn bad_input_exits_2_with_a_clear_message() {
     }
     assert!(!out.exists(), "no output on error");
 }
+
+#[test]
+fn csv_weights_column() {
+    // Doubling every weight changes nothing; the effective n is still n.
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("w.csv");
+    let xs = samples(500, 4);
+    let mut csv = String::from("e,w\n");
+    for x in &xs {
+        csv.push_str(&format!("{x},2\n"));
+    }
+    std::fs::write(&input, csv).unwrap();
+    let run = |extra: &[&str], out: &str| {
+        let out = dir.path().join(out);
+        let mut args = vec![
+            "kde",
+            "--input",
+            input.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--json",
+        ];
+        args.extend_from_slice(extra);
+        let o = mmi(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        (j, read_rows(&out).1)
+    };
+    let (jw, rw) = run(&["--weights", "w"], "a.csv");
+    let (ju, ru) = run(&[], "b.csv");
+    assert!((jw["neff"].as_f64().unwrap() - 500.0).abs() < 1e-9);
+    assert!((jw["h"].as_f64().unwrap() / ju["h"].as_f64().unwrap() - 1.0).abs() < 1e-12);
+    // Equal up to the 2^-32 quantisation of the weight split between nodes.
+    let peak = ru.iter().map(|r| r[1]).fold(0.0, f64::max);
+    for (a, b) in rw.iter().zip(&ru) {
+        assert!((a[0] - b[0]).abs() < 1e-9);
+        assert!((a[1] - b[1]).abs() <= 1e-9 * peak, "{} vs {}", a[1], b[1]);
+    }
+}
