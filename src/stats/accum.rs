@@ -106,21 +106,29 @@ impl Accumulator1 {
     }
 
     fn par_bin(&mut self, xs: &[f64], ws: Option<&[f64]>, moments: bool) -> Result<(), StatsError> {
-        let chunk = chunk_len(xs.len());
         let grid = self.grid;
-        let parts: Vec<Accumulator1> = xs
-            .par_chunks(chunk)
+        // Small chunks folded into one accumulator per rayon job: when a core is taken by
+        // another process the other thread steals work, and few partial grids are allocated.
+        let total = xs
+            .par_chunks(BIN_CHUNK)
             .enumerate()
-            .map(|(k, c)| {
-                let mut a = Accumulator1::new(grid);
-                a.bin_slice(c, ws.map(|w| &w[k * chunk..k * chunk + c.len()]), moments);
-                a
-            })
-            .collect();
-        for p in &parts {
-            self.merge(p)?;
-        }
-        Ok(())
+            .fold(
+                || Accumulator1::new(grid),
+                |mut a, (k, c)| {
+                    let w = ws.map(|w| &w[k * BIN_CHUNK..k * BIN_CHUNK + c.len()]);
+                    a.bin_slice(c, w, moments);
+                    a
+                },
+            )
+            .map(Ok::<_, StatsError>)
+            .try_reduce(
+                || Accumulator1::new(grid),
+                |mut a, b| {
+                    a.merge(&b)?;
+                    Ok(a)
+                },
+            )?;
+        self.merge(&total)
     }
 
     /// Bin validated samples in parallel and take `moments` as theirs (computed by the
@@ -388,27 +396,28 @@ impl Accumulator2 {
         ws: Option<&[f64]>,
         moments: bool,
     ) -> Result<(), StatsError> {
-        let chunk = chunk_len(xs.len());
         let grid = self.grid;
-        let parts: Vec<Accumulator2> = xs
-            .par_chunks(chunk)
-            .zip(ys.par_chunks(chunk))
+        let total = xs
+            .par_chunks(BIN_CHUNK)
+            .zip(ys.par_chunks(BIN_CHUNK))
             .enumerate()
-            .map(|(k, (cx, cy))| {
-                let mut a = Accumulator2::new(grid);
-                a.bin_slice(
-                    cx,
-                    cy,
-                    ws.map(|w| &w[k * chunk..k * chunk + cx.len()]),
-                    moments,
-                );
-                a
-            })
-            .collect();
-        for p in &parts {
-            self.merge(p)?;
-        }
-        Ok(())
+            .fold(
+                || Accumulator2::new(grid),
+                |mut a, (k, (cx, cy))| {
+                    let w = ws.map(|w| &w[k * BIN_CHUNK..k * BIN_CHUNK + cx.len()]);
+                    a.bin_slice(cx, cy, w, moments);
+                    a
+                },
+            )
+            .map(Ok::<_, StatsError>)
+            .try_reduce(
+                || Accumulator2::new(grid),
+                |mut a, b| {
+                    a.merge(&b)?;
+                    Ok(a)
+                },
+            )?;
+        self.merge(&total)
     }
 
     /// As [`Accumulator1`]'s: bin validated samples, take the caller's moments.
@@ -562,10 +571,8 @@ fn validate2(xs: &[f64], ys: &[f64], ws: Option<&[f64]>) -> Result<(), StatsErro
     Ok(())
 }
 
-/// One chunk per rayon thread (at least 4096 samples): fewer partial grids to allocate and merge.
-fn chunk_len(n: usize) -> usize {
-    n.div_ceil(rayon::current_num_threads().max(1)).max(4096)
-}
+/// Samples per work item of the parallel binning.
+const BIN_CHUNK: usize = 1 << 15;
 
 #[cfg(test)]
 mod tests {
