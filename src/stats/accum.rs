@@ -132,7 +132,7 @@ impl Accumulator1 {
     }
 
     /// Bin validated samples in parallel and take `moments` as theirs (computed by the
-    /// caller's earlier pass, which fixed the grid): the data path of [`crate::stats::kde1`].
+    /// caller's earlier pass, which fixed the grid): the data path of [`crate::stats::kde1()`].
     pub(crate) fn par_bin_with_moments(
         &mut self,
         xs: &[f64],

@@ -13,7 +13,7 @@
 //!   -> quantiles, box and quadrant masses, highest-density regions
 //! ```
 //!
-//! For one sample held in memory, [`kde1`] and [`kde2`] choose the grid from the data.
+//! For one sample held in memory, [`kde1()`] and [`kde2()`] choose the grid from the data.
 pub mod accum;
 pub mod bandwidth;
 pub mod cmd;
