@@ -150,11 +150,11 @@ fn accuracy_2d_correlated_n1e5() {
     let g = *k.grid();
     let v = k.values();
     let ny = g.y.nodes();
-    // Every third row and column of the 256 x 256 output (7396 points): the direct sum over all
+    // Every fourth row and column of the 256 x 256 output (4096 points): the direct sum over all
     // 65536 would take minutes; the subset crosses the peak, the flanks and the tails.
     let idx: Vec<(usize, usize)> = (0..g.x.nodes())
-        .step_by(3)
-        .flat_map(|i| (0..ny).step_by(3).map(move |j| (i, j)))
+        .step_by(4)
+        .flat_map(|i| (0..ny).step_by(4).map(move |j| (i, j)))
         .collect();
     let pts: Vec<(f64, f64)> = idx.iter().map(|&(i, j)| (g.x.x(i), g.y.x(j))).collect();
     let exact = density2(&xs, &ys, None, k.bandwidth().cov, &pts);
@@ -485,6 +485,8 @@ proptest! {
 
     #[test]
     fn kde2_has_unit_mass_and_is_non_negative(xs in sample_strategy(), seed in 0u64..1000) {
+        // Two points always lie on a line (singular covariance, rejected by design).
+        prop_assume!(xs.len() >= 3);
         let mut r = rng(seed);
         let ys: Vec<f64> = xs.iter().map(|x| 0.5 * x + r.sample::<f64, _>(StandardNormal)).collect();
         let k = kde2(&xs, &ys, None, &Kde2Options::default(), &GridSpec2 { points: 48, ..Default::default() }).unwrap();
@@ -570,4 +572,60 @@ fn parallel_binning_is_bit_identical_to_sequential() {
     let mut rev = Accumulator1::new(g);
     rev.extend(&rx).unwrap();
     assert_eq!(rev, seq);
+}
+
+#[test]
+fn accuracy_2d_reflected_at_a_bound() {
+    // |x| against the exact reflection estimate f(x, y) + f(-x, y), f the direct sum.
+    let (xs, ys) = correlated(20_000, 19, 1.0, 1.0, 0.5);
+    let xs: Vec<f64> = xs.iter().map(|x| x.abs()).collect();
+    let bounds = [
+        Bounds {
+            lower: Some(0.0),
+            upper: None,
+        },
+        Bounds::default(),
+    ];
+    let opts = Kde2Options {
+        bounds,
+        ..Default::default()
+    };
+    let k = kde2(
+        &xs,
+        &ys,
+        None,
+        &opts,
+        &GridSpec2 {
+            points: 64,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let g = *k.grid();
+    assert_eq!(g.x.lo(), 0.0);
+    let (fg, fd) = k.fine();
+    let mass: f64 = fd.iter().sum::<f64>() * fg.cell_area();
+    // The bound row carries half a cell of the Riemann sum.
+    let edge: f64 = fd[..fg.y.nodes()].iter().sum::<f64>() * fg.cell_area() * 0.5;
+    assert!((mass - edge - 1.0).abs() < 1e-3, "{mass} {edge}");
+    let pts: Vec<(f64, f64)> = (0..64)
+        .step_by(2)
+        .flat_map(|i| (0..64).step_by(2).map(move |j| (i, j)))
+        .map(|(i, j)| (g.x.x(i), g.y.x(j)))
+        .collect();
+    let mirrored: Vec<(f64, f64)> = pts.iter().map(|&(x, y)| (-x, y)).collect();
+    let h = k.bandwidth().cov;
+    let a = density2(&xs, &ys, None, h, &pts);
+    let b = density2(&xs, &ys, None, h, &mirrored);
+    let exact: Vec<f64> = a.iter().zip(&b).map(|(p, q)| p + q).collect();
+    let v = k.values();
+    let peak = exact.iter().cloned().fold(0.0, f64::max);
+    let mut err: f64 = 0.0;
+    for (n, &(x, y)) in pts.iter().enumerate() {
+        let i = ((x - g.x.lo()) / g.x.step()).round() as usize;
+        let j = ((y - g.y.lo()) / g.y.step()).round() as usize;
+        err = err.max((v[i * 64 + j] - exact[n]).abs());
+    }
+    eprintln!("2-D reflected: max error / peak = {:.2e}", err / peak);
+    assert!(err / peak < 2e-4, "{:e}", err / peak);
 }

@@ -106,25 +106,33 @@ impl Accumulator1 {
     }
 
     fn par_bin(&mut self, xs: &[f64], ws: Option<&[f64]>, moments: bool) -> Result<(), StatsError> {
-        let chunk = chunk_len(xs.len());
         let grid = self.grid;
-        let parts: Vec<Accumulator1> = xs
-            .par_chunks(chunk)
+        // Small chunks folded into one accumulator per rayon job: when a core is taken by
+        // another process the other thread steals work, and few partial grids are allocated.
+        let total = xs
+            .par_chunks(BIN_CHUNK)
             .enumerate()
-            .map(|(k, c)| {
-                let mut a = Accumulator1::new(grid);
-                a.bin_slice(c, ws.map(|w| &w[k * chunk..k * chunk + c.len()]), moments);
-                a
-            })
-            .collect();
-        for p in &parts {
-            self.merge(p)?;
-        }
-        Ok(())
+            .fold(
+                || Accumulator1::new(grid),
+                |mut a, (k, c)| {
+                    let w = ws.map(|w| &w[k * BIN_CHUNK..k * BIN_CHUNK + c.len()]);
+                    a.bin_slice(c, w, moments);
+                    a
+                },
+            )
+            .map(Ok::<_, StatsError>)
+            .try_reduce(
+                || Accumulator1::new(grid),
+                |mut a, b| {
+                    a.merge(&b)?;
+                    Ok(a)
+                },
+            )?;
+        self.merge(&total)
     }
 
     /// Bin validated samples in parallel and take `moments` as theirs (computed by the
-    /// caller's earlier pass, which fixed the grid): the data path of [`crate::stats::kde1`].
+    /// caller's earlier pass, which fixed the grid): the data path of [`crate::stats::kde1()`].
     pub(crate) fn par_bin_with_moments(
         &mut self,
         xs: &[f64],
@@ -326,10 +334,12 @@ impl Accumulator2 {
             let q01 = (((q0 as i64 as f64) * fy) as i64 as u64).min(q0);
             let q11 = (((q1 as i64 as f64) * fy) as i64 as u64).min(q1);
             let k = i * ny + j;
-            c[k] = c[k].wrapping_add(q0 - q01);
-            c[k + 1] = c[k + 1].wrapping_add(q01);
-            c[k + ny] = c[k + ny].wrapping_add(q1 - q11);
-            c[k + ny + 1] = c[k + ny + 1].wrapping_add(q11);
+            // One bounds check for the four cells.
+            let cell = &mut c[k..k + ny + 2];
+            cell[0] = cell[0].wrapping_add(q0 - q01);
+            cell[1] = cell[1].wrapping_add(q01);
+            cell[ny] = cell[ny].wrapping_add(q1 - q11);
+            cell[ny + 1] = cell[ny + 1].wrapping_add(q11);
         };
         match ws {
             None => {
@@ -386,27 +396,28 @@ impl Accumulator2 {
         ws: Option<&[f64]>,
         moments: bool,
     ) -> Result<(), StatsError> {
-        let chunk = chunk_len(xs.len());
         let grid = self.grid;
-        let parts: Vec<Accumulator2> = xs
-            .par_chunks(chunk)
-            .zip(ys.par_chunks(chunk))
+        let total = xs
+            .par_chunks(BIN_CHUNK)
+            .zip(ys.par_chunks(BIN_CHUNK))
             .enumerate()
-            .map(|(k, (cx, cy))| {
-                let mut a = Accumulator2::new(grid);
-                a.bin_slice(
-                    cx,
-                    cy,
-                    ws.map(|w| &w[k * chunk..k * chunk + cx.len()]),
-                    moments,
-                );
-                a
-            })
-            .collect();
-        for p in &parts {
-            self.merge(p)?;
-        }
-        Ok(())
+            .fold(
+                || Accumulator2::new(grid),
+                |mut a, (k, (cx, cy))| {
+                    let w = ws.map(|w| &w[k * BIN_CHUNK..k * BIN_CHUNK + cx.len()]);
+                    a.bin_slice(cx, cy, w, moments);
+                    a
+                },
+            )
+            .map(Ok::<_, StatsError>)
+            .try_reduce(
+                || Accumulator2::new(grid),
+                |mut a, b| {
+                    a.merge(&b)?;
+                    Ok(a)
+                },
+            )?;
+        self.merge(&total)
     }
 
     /// As [`Accumulator1`]'s: bin validated samples, take the caller's moments.
@@ -560,10 +571,8 @@ fn validate2(xs: &[f64], ys: &[f64], ws: Option<&[f64]>) -> Result<(), StatsErro
     Ok(())
 }
 
-/// One chunk per rayon thread (at least 4096 samples): fewer partial grids to allocate and merge.
-fn chunk_len(n: usize) -> usize {
-    n.div_ceil(rayon::current_num_threads().max(1)).max(4096)
-}
+/// Samples per work item of the parallel binning.
+const BIN_CHUNK: usize = 1 << 15;
 
 #[cfg(test)]
 mod tests {
