@@ -27,7 +27,13 @@ fn closed_loop(c: &mut Criterion) {
             })
         });
     }
-    let batch = Batch::new(&ctx, PlantKind::Fe, ControllerKind::Mmi, setup.reference.clone(), 1000);
+    let batch = Batch::new(
+        &ctx,
+        PlantKind::Fe,
+        ControllerKind::Mmi,
+        setup.reference.clone(),
+        1000,
+    );
     let mut i = 0;
     c.bench_function("check_run_fe_plain_and_pulsed", |b| {
         b.iter(|| {

@@ -61,6 +61,9 @@ impl ControllerKind {
 /// Subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// The main job: modes, nominal runs, gauge calibration, the Theorem 1 / 2 check on both
+    /// references, written as `index.html` + `summary.json` (default `reports/<name>/`).
+    Run(RunArgs),
     /// FE natural frequencies beside the exact frequency equation and the rigid equivalent.
     Modes(ModesArgs),
     /// One closed-loop run: time series, metrics and figures.
@@ -125,6 +128,16 @@ pub fn progress_bar(len: u64, what: &str, show: bool) -> indicatif::ProgressBar 
         pb.set_style(style);
     }
     pb
+}
+
+/// `mmi run`.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// The experiment file (TOML).
+    pub experiment: PathBuf,
+    /// Output folder (default `reports/<experiment name>/`); replaced atomically at the end.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 /// `mmi modes`.
@@ -230,6 +243,7 @@ fn is_input_error(e: &anyhow::Error) -> bool {
 /// Dispatch a parsed command line.
 pub fn run(cli: &Cli) -> anyhow::Result<()> {
     match &cli.command {
+        Command::Run(a) => crate::job::run_main_job(a, cli.quiet),
         Command::Modes(a) => crate::plant::fe::run_modes(a),
         Command::Simulate(a) => crate::sim::run::run_simulate(a, cli.quiet),
         Command::Kde(a) => crate::stats::cmd::run_kde(a),

@@ -19,6 +19,7 @@ pub mod cli;
 pub mod config;
 pub mod controller;
 pub mod io;
+pub mod job;
 pub mod montecarlo;
 pub mod plant;
 pub mod report;

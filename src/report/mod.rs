@@ -8,6 +8,7 @@
 //! - [`timeseries`]: `timeseries.csv` of a run;
 //! - [`run`]: everything `mmi simulate` writes for one run, in one call.
 pub mod figures;
+pub mod html;
 pub mod pixel;
 pub mod plot;
 pub mod run;

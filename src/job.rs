@@ -1,0 +1,217 @@
+//! `mmi run`: the main job. Everything the experiment file asks for — the FE modes, the nominal
+//! runs (both references, both plants, MMI and PD), the gauge calibration, the Theorem 1 and 2
+//! check on both references — written as `index.html` (a page that needs nothing but its own
+//! folder) and `summary.json` with every number on the page. Everything is written into a
+//! temporary sibling folder and renamed into place at the end: an interrupted run leaves the
+//! previous report intact.
+use crate::cli::{ControllerKind, PlantKind, RunArgs};
+use crate::config::{Experiment, ReferenceKind};
+use crate::montecarlo::check::{finalize, run_part, table, write_runs_csv, CheckSpec, Shard};
+use crate::plant::fe::exact_frequencies_hz;
+use crate::report::html::{Page, Section};
+use crate::sim::run::RunContext;
+use anyhow::Context as _;
+use serde_json::json;
+use std::path::{Path, PathBuf};
+
+/// `mmi run`.
+pub fn run_main_job(args: &RunArgs, quiet: bool) -> anyhow::Result<()> {
+    let t0 = std::time::Instant::now();
+    let exp = Experiment::load(&args.experiment)?;
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| Path::new("reports").join(&exp.name));
+    let tmp = tmp_sibling(&out);
+    if tmp.exists() {
+        std::fs::remove_dir_all(&tmp).with_context(|| format!("removing {}", tmp.display()))?;
+    }
+    std::fs::create_dir_all(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+    let say = |s: &str| {
+        if !quiet {
+            eprintln!("{s}");
+        }
+    };
+    let mut page = Page::new(&exp);
+    let mut timing = serde_json::Map::new();
+
+    // 1. modes
+    let t = std::time::Instant::now();
+    say("FE modes ...");
+    let ctx = RunContext::new(&exp, true)?;
+    let fe_hz: Vec<f64> = ctx.fe_model.frequencies_hz().into_iter().take(5).collect();
+    let exact_hz = exact_frequencies_hz(&exp.plant, fe_hz.len());
+    let rigid_hz = exp.plant.rigid_omega() / (2.0 * std::f64::consts::PI);
+    let modes = json!({"fe_hz": fe_hz, "exact_hz": exact_hz, "rigid_hz": rigid_hz, "modes_kept": ctx.modes});
+    page.modes(&fe_hz, &exact_hz, rigid_hz, ctx.modes);
+    timing.insert("modes".into(), t.elapsed().as_secs_f64().into());
+
+    // 2. nominal runs and their figures
+    let t = std::time::Instant::now();
+    say("nominal runs ...");
+    let mut nominal = serde_json::Map::new();
+    let mut rows = Vec::new();
+    for plant in [PlantKind::Rigid, PlantKind::Fe] {
+        for controller in [ControllerKind::Mmi, ControllerKind::Pd] {
+            for kind in [ReferenceKind::Harmonic, ReferenceKind::Rectangular] {
+                let setup = ctx.setup(exp.reference(kind)?, Vec::new(), exp.seed);
+                let (trace, m) = ctx.run(plant, controller, &exp.plant, &setup)?;
+                let key = format!(
+                    "{}_{}_{}",
+                    plant.as_str(),
+                    controller.as_str(),
+                    setup.reference.name()
+                );
+                if plant == PlantKind::Fe && controller == ControllerKind::Mmi {
+                    let dir = tmp.join("nominal").join(&key);
+                    let files = crate::report::run::write_run(
+                        &dir,
+                        &crate::report::run::RunReport {
+                            trace: &trace,
+                            metrics: &m,
+                            u_max: exp.plant.u_max,
+                            fig2_lam: 1.0,
+                            title: format!("FE / MMI / {}", setup.reference.name()),
+                            size: (1100, 760),
+                            fig6_instants: None,
+                        },
+                    )?;
+                    // the page links figures; the time series stays out of the report (size)
+                    let _ = std::fs::remove_file(&files.timeseries);
+                    for (stem, saved) in &files.figures {
+                        page.figure(
+                            Section::Nominal,
+                            &rel(&tmp, &saved.png),
+                            &rel(&tmp, &saved.svg),
+                            &format!(
+                                "{stem}: FE plant, MMI, {} reference",
+                                setup.reference.name()
+                            ),
+                        );
+                    }
+                }
+                rows.push((
+                    plant.as_str(),
+                    controller.as_str(),
+                    setup.reference.name(),
+                    m.clone(),
+                ));
+                nominal.insert(key, serde_json::to_value(&m)?);
+            }
+        }
+    }
+    page.nominal(&rows);
+    timing.insert("nominal".into(), t.elapsed().as_secs_f64().into());
+
+    // 3. gauge calibration
+    let gauges = ctx.gauges.as_ref().map(
+        |g| json!({"coeffs": g.coeffs, "fit": g.fit, "validation": g.validation, "modes": g.modes}),
+    );
+    if let Some(g) = &ctx.gauges {
+        page.gauges(g);
+    }
+
+    // 4. the Theorem 1 / 2 check, both references
+    let t = std::time::Instant::now();
+    let mut check = serde_json::Map::new();
+    for kind in [ReferenceKind::Harmonic, ReferenceKind::Rectangular] {
+        say(&format!(
+            "check, {:?} reference, {} runs ...",
+            kind, exp.check.runs
+        ));
+        let spec = CheckSpec {
+            plant: PlantKind::Fe,
+            reference: kind,
+            controller: ControllerKind::Mmi,
+            runs: exp.check.runs,
+        };
+        let part = run_part(&ctx, &spec, Shard::ALL, !quiet)?;
+        let (result, records, crits) = finalize(&ctx, std::slice::from_ref(&part))?;
+        let name = exp.reference(kind)?.name().to_string();
+        let dir = tmp.join(format!("check-{name}"));
+        std::fs::create_dir_all(&dir)?;
+        crate::io::write_json(&dir.join("check.json"), &result)?;
+        write_runs_csv(&dir.join("runs.csv"), &ctx, &records)?;
+        crate::report::check_figures(&dir, &crits)?;
+        for entry in std::fs::read_dir(&dir)?.flatten() {
+            let p = entry.path();
+            if p.extension().is_some_and(|e| e == "png") {
+                let svg = p.with_extension("svg");
+                let stem = p
+                    .file_stem()
+                    .map(|s| s.to_string_lossy().into_owned())
+                    .unwrap_or_default();
+                page.figure(
+                    Section::Check,
+                    &rel(&tmp, &p),
+                    &rel(&tmp, &svg),
+                    &format!("{stem}: {name} reference"),
+                );
+            }
+        }
+        if !quiet {
+            eprint!("{}", table(&result));
+        }
+        page.check(&name, &result);
+        check.insert(name, serde_json::to_value(&result)?);
+    }
+    timing.insert("check".into(), t.elapsed().as_secs_f64().into());
+    let total = t0.elapsed().as_secs_f64();
+    timing.insert("total".into(), total.into());
+
+    let summary = json!({
+        "experiment": exp.name,
+        "hash": exp.hash,
+        "seed": exp.seed,
+        "version": env!("CARGO_PKG_VERSION"),
+        "modes": modes,
+        "nominal": nominal,
+        "gauges": gauges,
+        "check": check,
+        "compare": serde_json::Value::Null,
+        "sweeps": [],
+        "timing_s": timing,
+    });
+    crate::io::write_json(&tmp.join("summary.json"), &summary)?;
+    crate::io::write_atomic_str(&tmp.join("experiment.toml"), &exp.echo_toml())?;
+    crate::io::write_atomic_str(&tmp.join("index.html"), &page.render(total))?;
+
+    // swap the finished folder into place
+    let old = out.with_file_name(format!(
+        ".{}.old-{}",
+        out.file_name()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+        std::process::id()
+    ));
+    if out.exists() {
+        std::fs::rename(&out, &old)
+            .with_context(|| format!("moving the previous {}", out.display()))?;
+    }
+    std::fs::rename(&tmp, &out)
+        .with_context(|| format!("renaming {} to {}", tmp.display(), out.display()))?;
+    if old.exists() {
+        let _ = std::fs::remove_dir_all(&old);
+    }
+    println!(
+        "wrote {} in {:.1} s",
+        out.join("index.html").display(),
+        total
+    );
+    Ok(())
+}
+
+fn tmp_sibling(out: &Path) -> PathBuf {
+    let name = out
+        .file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "report".into());
+    out.with_file_name(format!(".{name}.partial"))
+}
+
+fn rel(base: &Path, p: &Path) -> String {
+    p.strip_prefix(base)
+        .unwrap_or(p)
+        .to_string_lossy()
+        .replace('\\', "/")
+}
