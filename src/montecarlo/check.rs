@@ -441,7 +441,7 @@ pub fn finalize(
         crits
             .iter()
             .zip(theorem1::names())
-            .map(|(c, n)| format!("{n} S_e {:.2}, S_de {:.2}, areas {:.2}/{:.2}", c.spread_ratio_e, c.spread_ratio_rate, c.area_stable, c.area_unstable))
+            .map(|(c, n)| format!("{n} S_e {:.2}, S_de {:.2}, areas II+IV / I+III {:.3e} / {:.3e}", c.spread_ratio_e, c.spread_ratio_rate, c.area_stable, c.area_unstable))
             .collect::<Vec<_>>()
             .join("; "),
         100.0 * conf_paper.agreement,
