@@ -9,6 +9,7 @@
 pub mod figures;
 pub mod plot;
 pub mod run;
+pub mod stability_figs;
 pub mod timeseries;
 
 use std::path::PathBuf;
