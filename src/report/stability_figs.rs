@@ -140,6 +140,16 @@ pub fn density_ramp(f: f64) -> RGBColor {
     RGBColor(lerp(a.0, b.0), lerp(a.1, b.1), lerp(a.2, b.2))
 }
 
+/// A tick label: [`tick`] for moderate magnitudes, [`num`] (scientific) for tiny or huge ones.
+fn short(v: f64) -> String {
+    let a = v.abs();
+    if a == 0.0 || (1e-3..1e5).contains(&a) {
+        tick(&v)
+    } else {
+        num(v)
+    }
+}
+
 fn dark(c: RGBColor) -> bool {
     0.299 * c.0 as f64 + 0.587 * c.1 as f64 + 0.114 * (c.2 as f64) < 120.0
 }
@@ -276,6 +286,7 @@ fn colour_bar<DB: DrawingBackend>(
     label: &str,
     colour: &dyn Fn(f64) -> RGBColor,
     mark: Option<(f64, &str)>,
+    captioned: bool,
 ) -> Result<(), ReportError> {
     let steps = 64;
     let (lo, hi) = if hi > lo {
@@ -285,9 +296,10 @@ fn colour_bar<DB: DrawingBackend>(
         (lo - d, hi + d)
     };
     let mut b = ChartBuilder::on(area);
-    // top margin as the caption of the map beside it, so both plotting areas line up
+    // the top margin of the map beside it (with its caption), so both plotting areas line up
+    let top = if captioned { 12 + LABEL_PX + 13 } else { 12 };
     b.margin(12)
-        .margin_top(12 + LABEL_PX + 13)
+        .margin_top(top)
         .margin_right(4)
         .x_label_area_size(48)
         .y_label_area_size(0)
@@ -300,7 +312,7 @@ fn colour_bar<DB: DrawingBackend>(
         .y_desc(label)
         .axis_desc_style((FONT, LABEL_PX))
         .label_style((FONT, TICK_PX))
-        .y_label_formatter(&|v| num(*v))
+        .y_label_formatter(&|v| short(*v))
         .draw()
         .map_err(de)?;
     let d = (hi - lo) / steps as f64;
@@ -850,7 +862,8 @@ fn fig9_panel<DB: DrawingBackend>(
     let (kx, ky) = (sx.factor, sy.factor);
 
     let (w, _) = area.dim_in_pixel();
-    let bar_w = 130.min(w / 3);
+    // wide enough for the HDR mark's label on the bar
+    let bar_w = 170.min(w / 3);
     let (main, bar) = area.split_horizontally(w - bar_w);
     let caption = match caption_letter {
         Some(i) => format!("({}) {}: 2-D KDE of (e, e')", letter(i), m.name),
@@ -914,7 +927,7 @@ fn fig9_panel<DB: DrawingBackend>(
         PathElement::new(vec![(0.0, yr.0 * ky), (0.0, yr.1 * ky)], axis),
     ])
     .map_err(de)?;
-    let pct = format!("{} %", num(100.0 * m.hdr_mass));
+    let pct = format!("{} %", tick(&(100.0 * m.hdr_mass)));
     let contour_style = line(BLACK, 2);
     for l in &lines {
         let pts: Vec<(f64, f64)> = l.iter().map(|p| (p.0 * kx, p.1 * ky)).collect();
@@ -974,6 +987,7 @@ fn fig9_panel<DB: DrawingBackend>(
         &density_unit,
         &density_ramp,
         (d.level > 0.0).then_some((d.level * zk, mark.as_str())),
+        true,
     )
 }
 
@@ -1066,6 +1080,18 @@ fn check_grid(x: &[f64], y: &[f64], n: usize) -> Result<(), ReportError> {
     Ok(())
 }
 
+/// Tick labels of an index axis: the value at an integer position, nothing between.
+fn index_label(v: &[f64]) -> impl Fn(&f64) -> String + '_ {
+    move |p: &f64| {
+        let i = p.round();
+        if (p - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < v.len() {
+            short(v[i as usize])
+        } else {
+            String::new()
+        }
+    }
+}
+
 /// A grid of coloured cells with optional text in each (shared by the sweep maps).
 fn cell_map<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
@@ -1076,21 +1102,26 @@ fn cell_map<DB: DrawingBackend>(
     colours: &[RGBColor],
     texts: Option<Vec<String>>,
 ) -> Result<(), ReportError> {
-    let ex = cell_edges(x);
-    let ey = cell_edges(y);
-    let ny = y.len();
-    let mut c = chart(area, "", (ex[0], ex[x.len()]), (ey[0], ey[ny]))?;
+    // cells of equal size in index coordinates, ticks labelled with the parameter values: a
+    // log-spaced sweep reads as evenly as a linear one
+    let (nx, ny) = (x.len(), y.len());
+    let ex: Vec<f64> = (0..=nx).map(|i| i as f64 - 0.5).collect();
+    let ey: Vec<f64> = (0..=ny).map(|i| i as f64 - 0.5).collect();
+    let (fx, fy) = (index_label(x), index_label(y));
+    let mut c = chart(area, "", (ex[0], ex[nx]), (ey[0], ey[ny]))?;
     c.configure_mesh()
         .x_desc(x_name)
         .y_desc(y_name)
         .axis_desc_style((FONT, LABEL_PX))
         .label_style((FONT, TICK_PX))
-        .x_label_formatter(&tick)
-        .y_label_formatter(&tick)
+        .x_labels(nx.min(12) + 1)
+        .y_labels(ny.min(12) + 1)
+        .x_label_formatter(&fx)
+        .y_label_formatter(&fy)
         .disable_mesh()
         .draw()
         .map_err(de)?;
-    c.draw_series((0..x.len()).flat_map(|ix| {
+    c.draw_series((0..nx).flat_map(|ix| {
         let ex = &ex;
         let ey = &ey;
         (0..ny).map(move |iy| {
@@ -1102,7 +1133,7 @@ fn cell_map<DB: DrawingBackend>(
     }))
     .map_err(de)?;
     // thin white gaps between cells
-    c.draw_series((0..x.len()).flat_map(|ix| {
+    c.draw_series((0..nx).flat_map(|ix| {
         let ex = &ex;
         let ey = &ey;
         (0..ny).map(move |iy| {
@@ -1115,13 +1146,13 @@ fn cell_map<DB: DrawingBackend>(
     .map_err(de)?;
     if let Some(t) = texts {
         let mut els = Vec::new();
-        for (ix, &xv) in x.iter().enumerate() {
-            for (iy, &yv) in y.iter().enumerate() {
+        for ix in 0..nx {
+            for iy in 0..ny {
                 let k = ix * ny + iy;
                 let col: &'static RGBColor = if dark(colours[k]) { &WHITE } else { &BLACK };
                 els.push(Text::new(
                     t[k].clone(),
-                    (xv, yv),
+                    (ix as f64, iy as f64),
                     TextStyle::from((FONT, TICK_PX))
                         .color(col)
                         .pos(Pos::new(HPos::Center, VPos::Center)),
@@ -1174,7 +1205,7 @@ pub fn sweep_heatmap<DB: DrawingBackend>(
     let (main, bar) = root.split_horizontally(w - bar_w);
     cell_map(&main, fig.x_name, fig.x, fig.y_name, fig.y, &colours, texts)?;
     if lo <= hi {
-        colour_bar(&bar, (lo, hi), fig.z_name, &density_ramp, None)?;
+        colour_bar(&bar, (lo, hi), fig.z_name, &density_ramp, None, false)?;
     }
     Ok(())
 }
@@ -1246,7 +1277,7 @@ pub fn sweep_passfail<DB: DrawingBackend>(
         (UNSTABLE, format!("fail ({})", counts(Some(false)))),
         (MISSING, format!("not evaluated ({})", counts(None))),
     ];
-    let top = 12 + LABEL_PX as i32 + 13 + 12;
+    let top = 24;
     for (i, (col, text)) in entries.iter().enumerate() {
         let y = top + 26 * i as i32;
         key.draw(&Rectangle::new([(8, y), (26, y + 18)], col.filled()))
@@ -1355,7 +1386,7 @@ where
         .axis_desc_style((FONT, LABEL_PX))
         .label_style((FONT, TICK_PX))
         .x_label_formatter(&tick)
-        .y_label_formatter(&|v| num(*v))
+        .y_label_formatter(&|v| short(*v))
         .max_light_lines(2)
         .light_line_style(RGBColor(240, 240, 240))
         .bold_line_style(RGBColor(205, 205, 205))
@@ -1495,7 +1526,7 @@ where
         .y_desc(fig.y_desc.as_str())
         .axis_desc_style((FONT, LABEL_PX))
         .label_style((FONT, TICK_PX))
-        .y_label_formatter(&|v| num(*v))
+        .y_label_formatter(&|v| short(*v))
         .max_light_lines(2)
         .light_line_style(RGBColor(240, 240, 240))
         .bold_line_style(RGBColor(205, 205, 205))
@@ -1599,10 +1630,16 @@ pub fn compare_bars<DB: DrawingBackend>(
         bars_on(c, fig, lo)
     } else {
         // bars start at zero
+        let vmin = vals
+            .iter()
+            .copied()
+            .filter(|v| v.is_finite())
+            .fold(0.0f64, f64::min);
         let (lo, hi) = padded_range(vals.into_iter().chain([0.0]), 0.05)
             .ok_or_else(|| no_data("comparison bar chart", "no finite value"))?;
-        let (lo, hi) = (lo.min(0.0), hi + 0.3 * (hi - lo));
-        let lo = if lo < 0.0 { lo } else { 0.0 };
+        // room above for the legend; no gap under zero unless a bar is negative
+        let hi = hi + 0.3 * (hi - lo);
+        let lo = if vmin < 0.0 { lo } else { 0.0 };
         let c = b.build_cartesian_2d(xr, lo..hi).map_err(de)?;
         bars_on(c, fig, 0.0)
     }
