@@ -850,3 +850,83 @@ fn every_figure_writes_png_and_svg() {
     };
     save_and_decode(&dir, "responses", (900, 600), &resp);
 }
+
+/// Damped oscillators from evenly spread phases, `e = a exp(-t/2) cos(2 pi t + phi)`, pooled
+/// into the Theorem 1 accumulators of one module at scale `a`.
+fn oscillator_criteria(a: f64) -> mmi_workbench::stability::theorem1::ModuleCriteria {
+    use mmi_workbench::stability::theorem1::{criteria, ModuleAccum, ModuleLimits};
+    let w = 2.0 * PI;
+    let mut acc = ModuleAccum::new(ModuleLimits {
+        e_max: 1.2 * a,
+        r_max: 1.2 * a * (w + 0.5),
+    })
+    .unwrap();
+    for j in 0..40 {
+        let phi = 2.0 * PI * j as f64 / 40.0;
+        for k in 0..2000 {
+            let t = k as f64 * 1e-3;
+            let env = a * (-0.5 * t).exp();
+            let e = env * (w * t + phi).cos();
+            let r = -0.5 * e - env * w * (w * t + phi).sin();
+            acc.add(e, r).unwrap();
+        }
+    }
+    criteria(&acc, 0.95).unwrap()
+}
+
+#[test]
+fn figures_from_theorem1_criteria_of_damped_oscillators() {
+    let c = [
+        oscillator_criteria(1e-3),
+        oscillator_criteria(2e-2),
+        oscillator_criteria(50.0),
+    ];
+    let fig3 = Fig3All::from_criteria(&c, "").unwrap();
+    let svg = render_svg(&fig3, (1400, 1400)).unwrap();
+    assert_labels(
+        &svg,
+        &[
+            "(a) output: error e",
+            "(f) actuator: rate e'",
+            "error e (N)",
+        ],
+    );
+    assert_eq!(curves(&svg, 100), 12);
+    let fig9 = Fig9All::from_criteria(&c, "").unwrap();
+    let svg = render_svg(&fig9, (2100, 650)).unwrap();
+    assert_labels(&svg, &["(c) actuator: 2-D KDE of (e, e')", "IV stable"]);
+    assert!(svg.len() < 3_000_000, "{} bytes", svg.len());
+    // the drawn contour encloses the area the criteria report
+    let d = c[0].fig9.as_ref().unwrap();
+    let lines = contour(&d.x, &d.y, &d.z, d.level).unwrap();
+    // the region is an annulus (the envelope decays from a to a/e): the outer loop less the hole
+    let mut areas: Vec<f64> = lines
+        .iter()
+        .filter(|l| l.first() == l.last())
+        .map(|l| polygon_area(l))
+        .collect();
+    areas.sort_by(|a, b| b.total_cmp(a));
+    assert_eq!(areas.len(), 2, "{areas:?}");
+    let drawn = areas[0] - areas[1];
+    let reported = c[0].area_stable + c[0].area_unstable;
+    assert!(
+        (drawn / reported - 1.0).abs() < 0.03,
+        "contour {drawn:e}, criteria {reported:e}"
+    );
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = std::env::var_os("MMI_FIG_PREVIEW")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| tmp.path().to_path_buf());
+    save_and_decode(&dir, "fig3_oscillators", (1400, 1400), &fig3);
+    save_and_decode(&dir, "fig9_oscillators", (2100, 650), &fig9);
+    // criteria without figure data are an error, not a panic
+    let mut empty = c[0].clone();
+    empty.fig3 = None;
+    empty.fig9 = None;
+    assert!(matches!(
+        Fig3Module::from_criteria("output", &empty),
+        Err(ReportError::NoData { .. })
+    ));
+    assert!(Fig9Module::from_criteria("output", &empty).is_err());
+    assert!(Fig3All::from_criteria(&c[..2], "").is_err());
+}

@@ -16,7 +16,7 @@ use super::plot::{
     LABEL_PX, REFERENCE, REF_DASH, RESPONSE, STABLE, TICK_PX, UNSTABLE,
 };
 use super::ReportError;
-use crate::stability::theorem1::{Fig3Data, Fig9Data};
+use crate::stability::theorem1::{Fig3Data, Fig9Data, ModuleCriteria};
 use plotters::coord::ranged1d::ValueFormatter;
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
@@ -375,6 +375,20 @@ impl<'a> Fig3Module<'a> {
     }
 }
 
+impl<'a> Fig3Module<'a> {
+    /// A module's figure from its criteria (its Figure 3 data and `r_cross`); `NoData` when
+    /// the criteria carry no Figure 3 data (a class without samples).
+    pub fn from_criteria(name: &'a str, c: &'a ModuleCriteria) -> Result<Self, ReportError> {
+        let data = c.fig3.as_ref().ok_or_else(|| {
+            no_data(
+                "figure 3",
+                format!("{name}: no class densities (samples {:?})", c.samples),
+            )
+        })?;
+        Ok(Self::new(name, data, Some(c.r_cross)))
+    }
+}
+
 /// One panel of Figure 3: histogram bars and KDE of each class on a common axis.
 struct ClassPanel<'a> {
     caption: String,
@@ -490,17 +504,19 @@ fn class_panel<DB: DrawingBackend>(
             });
     }
     if let Some(r) = cross {
+        // stop short of the legend's corner
+        let top = 1.08 * fmax / k;
         let label = format!("±r_cross = {} {}", num(r * k), s.unit);
         dashed(
             &mut c,
-            vec![(r * k, 0.0), (r * k, yr.1)],
+            vec![(r * k, 0.0), (r * k, top)],
             CROSS,
             CROSS_DASH,
             &label,
         )?;
         dashed(
             &mut c,
-            vec![(-r * k, 0.0), (-r * k, yr.1)],
+            vec![(-r * k, 0.0), (-r * k, top)],
             CROSS,
             CROSS_DASH,
             "",
@@ -575,6 +591,29 @@ pub struct Fig3All<'a> {
     pub modules: Vec<Fig3Module<'a>>,
     /// Figure title (none if empty).
     pub title: String,
+}
+
+impl<'a> Fig3All<'a> {
+    /// One row per module from the criteria of `output`, `base`, `actuator` (in that order,
+    /// as [`crate::stability::theorem1::names`]).
+    pub fn from_criteria(c: &'a [ModuleCriteria], title: &str) -> Result<Self, ReportError> {
+        let names = crate::stability::theorem1::names();
+        if c.len() != names.len() {
+            return Err(invalid(
+                "module criteria",
+                format!("{} modules", c.len()),
+                "need output, base and actuator",
+            ));
+        }
+        Ok(Self {
+            modules: names
+                .iter()
+                .zip(c)
+                .map(|(n, m)| Fig3Module::from_criteria(n, m))
+                .collect::<Result<_, _>>()?,
+            title: title.into(),
+        })
+    }
 }
 
 /// Draw [`Fig3All`].
@@ -789,6 +828,18 @@ impl<'a> Fig9Module<'a> {
             hdr_mass: 0.95,
             title: String::new(),
         }
+    }
+}
+
+impl<'a> Fig9Module<'a> {
+    /// A module's figure from its criteria (its 2-D KDE and quadrant areas); `NoData` when
+    /// the criteria carry no Figure 9 data.
+    pub fn from_criteria(name: &'a str, c: &'a ModuleCriteria) -> Result<Self, ReportError> {
+        let data = c
+            .fig9
+            .as_ref()
+            .ok_or_else(|| no_data("figure 9", format!("{name}: no 2-D KDE")))?;
+        Ok(Self::new(name, data, Some(c.area_quadrants)))
     }
 }
 
@@ -1018,6 +1069,28 @@ pub struct Fig9All<'a> {
     pub modules: Vec<Fig9Module<'a>>,
     /// Figure title (none if empty).
     pub title: String,
+}
+
+impl<'a> Fig9All<'a> {
+    /// One panel per module from the criteria of `output`, `base`, `actuator` (in that order).
+    pub fn from_criteria(c: &'a [ModuleCriteria], title: &str) -> Result<Self, ReportError> {
+        let names = crate::stability::theorem1::names();
+        if c.len() != names.len() {
+            return Err(invalid(
+                "module criteria",
+                format!("{} modules", c.len()),
+                "need output, base and actuator",
+            ));
+        }
+        Ok(Self {
+            modules: names
+                .iter()
+                .zip(c)
+                .map(|(n, m)| Fig9Module::from_criteria(n, m))
+                .collect::<Result<_, _>>()?,
+            title: title.into(),
+        })
+    }
 }
 
 /// Draw [`Fig9All`].
