@@ -12,6 +12,7 @@ pub mod html;
 pub mod pixel;
 pub mod plot;
 pub mod run;
+pub mod stability_figs;
 pub mod timeseries;
 
 use std::path::PathBuf;
