@@ -60,11 +60,23 @@ pub enum ReportError {
     Json(#[from] serde_json::Error),
 }
 
-/// The figures of a check (Figures 3 and 9 per module). Placeholder until the statistical
-/// figures land: writes nothing.
+/// The figures of a check: the paper's Figure 3 (histograms and class KDEs of every module's
+/// error and rate) and Figure 9 (2-D KDE with its 95 % highest-density region and quadrant
+/// areas), all three modules in one figure each, PNG and SVG.
 pub fn check_figures(
-    _out: &std::path::Path,
-    _crits: &[crate::stability::theorem1::ModuleCriteria],
+    out: &std::path::Path,
+    crits: &[crate::stability::theorem1::ModuleCriteria],
 ) -> anyhow::Result<()> {
+    use stability_figs::{Fig3All, Fig9All};
+    let fig3 = Fig3All::from_criteria(
+        crits,
+        "Figure 3: stable (blue) and unstable (red) samples".into(),
+    )?;
+    plot::save_both(out, "fig3_kde", (1500, 1500), &fig3)?;
+    let fig9 = Fig9All::from_criteria(
+        crits,
+        "Figure 9: 2-D KDE and its 95 % highest-density region".into(),
+    )?;
+    plot::save_both(out, "fig9_kde2d", (1800, 640), &fig9)?;
     Ok(())
 }
