@@ -70,12 +70,12 @@ pub fn check_figures(
     use stability_figs::{Fig3All, Fig9All};
     let fig3 = Fig3All::from_criteria(
         crits,
-        "Figure 3: stable (blue) and unstable (red) samples".into(),
+        "Figure 3: stable (blue) and unstable (red) samples",
     )?;
     plot::save_both(out, "fig3_kde", (1500, 1500), &fig3)?;
     let fig9 = Fig9All::from_criteria(
         crits,
-        "Figure 9: 2-D KDE and its 95 % highest-density region".into(),
+        "Figure 9: 2-D KDE and its 95 % highest-density region",
     )?;
     plot::save_both(out, "fig9_kde2d", (1800, 640), &fig9)?;
     Ok(())
