@@ -80,7 +80,8 @@ pub fn run_main_job(args: &RunArgs, quiet: bool) -> anyhow::Result<()> {
                     let _ = std::fs::remove_file(&files.timeseries);
                     // Figures 2 and 7 do not depend on the reference: keep one copy (report size)
                     let keep = |stem: &str| {
-                        kind == ReferenceKind::Harmonic || !matches!(stem, "fig2_generalized" | "fig7_gauge")
+                        kind == ReferenceKind::Harmonic
+                            || !matches!(stem, "fig2_generalized" | "fig7_gauge")
                     };
                     for (stem, saved) in &files.figures {
                         if !keep(stem) {

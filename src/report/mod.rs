@@ -66,17 +66,27 @@ pub enum ReportError {
 pub fn check_figures(
     out: &std::path::Path,
     crits: &[crate::stability::theorem1::ModuleCriteria],
-) -> anyhow::Result<()> {
+) -> anyhow::Result<Vec<String>> {
     use stability_figs::{Fig3All, Fig9All};
-    let fig3 = Fig3All::from_criteria(
-        crits,
-        "Figure 3: stable (blue) and unstable (red) samples",
-    )?;
-    plot::save_both(out, "fig3_kde", (1500, 1500), &fig3)?;
-    let fig9 = Fig9All::from_criteria(
+    // a figure without data (an empty class in a short window) is skipped and named, not fatal
+    let mut skipped = Vec::new();
+    match Fig3All::from_criteria(crits, "Figure 3: stable (blue) and unstable (red) samples") {
+        Ok(fig3) => {
+            plot::save_both(out, "fig3_kde", (1500, 1500), &fig3)?;
+        }
+        Err(e) => skipped.push(format!("fig3_kde: {e}")),
+    }
+    match Fig9All::from_criteria(
         crits,
         "Figure 9: 2-D KDE and its 95 % highest-density region",
-    )?;
-    plot::save_both(out, "fig9_kde2d", (1800, 640), &fig9)?;
-    Ok(())
+    ) {
+        Ok(fig9) => {
+            plot::save_both(out, "fig9_kde2d", (1800, 640), &fig9)?;
+        }
+        Err(e) => skipped.push(format!("fig9_kde2d: {e}")),
+    }
+    for s in &skipped {
+        eprintln!("warning: figure skipped: {s}");
+    }
+    Ok(skipped)
 }
