@@ -3,10 +3,11 @@
 //! `cargo test --release --test validation -- --nocapture` prints the tables of
 //! docs/validation.md; `-- --ignored` runs the larger mixed set.
 use mmi_workbench::cli::PlantKind;
+use mmi_workbench::config::ReferenceKind;
 use mmi_workbench::montecarlo::runner::RunRecord;
 use mmi_workbench::stability::validation::{
-    case_rows, mixed_sources, mmi_case, run_known_case, run_source, CaseVerdict, Confusion,
-    KnownCase, KnownSystem,
+    case_from_runs, case_rows, mixed_sources, mmi_case, run_known_case, run_ratios, run_source,
+    CaseVerdict, Confusion, KnownCase, KnownSystem,
 };
 use std::f64::consts::PI;
 use std::path::Path;
@@ -116,29 +117,73 @@ fn mmi_with_exponents_0_6_fails() {
     );
 }
 
-fn mixed(runs_each: usize) -> Vec<(String, RunRecord)> {
+fn mixed(runs_each: usize, plant: PlantKind) -> Vec<(String, RunRecord)> {
     let sources = mixed_sources(Path::new("experiments")).unwrap();
     let mut all = Vec::new();
+    let mut cases = Vec::new();
+    // per module and number (S_e, S_de, stable share): their spread over the good draws
+    let mut good: [[Vec<f64>; 3]; 3] = Default::default();
     for s in &sources {
-        let (recs, _) = run_source(s, PlantKind::Rigid, runs_each).unwrap();
+        let (recs, traces) = run_source(s, plant, runs_each).unwrap();
+        cases.push(case_from_runs(s, plant, &recs, &traces).unwrap());
+        let reference = s.ctx.exp.reference(ReferenceKind::Harmonic).unwrap();
+        for (r, tr) in recs.iter().zip(&traces) {
+            if r.ground_truth {
+                let q = run_ratios(s, tr, &reference);
+                for m in 0..3 {
+                    for j in 0..3 {
+                        good[m][j].push(q[m][j]);
+                    }
+                }
+            }
+        }
         all.extend(recs.into_iter().map(|r| (s.label.clone(), r)));
+    }
+    // the paper's criteria pooled per source, beside the per-run tables
+    eprintln!("{}", case_rows(&cases));
+    eprintln!("| module | number | min | q10 | median | q90 | max | share > 1 (or > 0.5) |");
+    eprintln!("|---|---|---|---|---|---|---|---|");
+    for (m, name) in ["output", "base", "actuator"].iter().enumerate() {
+        for (j, what) in ["S_e", "S_de", "stable share"].iter().enumerate() {
+            let mut v = good[m][j].clone();
+            v.sort_by(f64::total_cmp);
+            let n = v.len();
+            if n == 0 {
+                continue;
+            }
+            let at = |p: f64| v[((n - 1) as f64 * p).round() as usize];
+            let cut = if j == 2 { 0.5 } else { 1.0 };
+            eprintln!(
+                "| {name} | {what} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.2} |",
+                at(0.0),
+                at(0.1),
+                at(0.5),
+                at(0.9),
+                at(1.0),
+                v.iter().filter(|&&x| x > cut).count() as f64 / n as f64
+            );
+        }
     }
     all
 }
 
 fn report(all: &[(String, RunRecord)]) -> (Confusion, Confusion) {
-    eprintln!("| source | run | ground truth | Theorem 1 | paper | tip RMS mm | sat | decay max (out, base, act) |");
-    eprintln!("|---|---|---|---|---|---|---|---|");
+    eprintln!("| source | run | ground truth | Theorem 1 | paper (out, base, act) | tip RMS mm | resid mm | sat | chatter Hz / N | decay max (out, base, act) |");
+    eprintln!("|---|---|---|---|---|---|---|---|---|---|");
     for (l, r) in all {
         eprintln!(
-            "| {l} | {} | {} | {} | {} | {} | {:.4} | {:.2e} {:.2e} {:.2e} |",
+            "| {l} | {} | {} | {} | {:?} | {} | {} | {:.4} | {:.0} / {:.1} | {:.2e} {:.2e} {:.2e} |",
             r.index,
             r.ground_truth,
             r.theorem1,
-            r.paper_pass,
+            r.paper_module_pass,
             r.tip_rms_error_m
                 .map_or("-".into(), |v| format!("{:.3}", v * 1e3)),
+            r.residual_vibration_m
+                .map_or("-".into(), |v| format!("{:.3}", v * 1e3)),
             r.saturated_fraction,
+            r.chatter_hz.unwrap_or(f64::NAN),
+            r.chatter_amplitude_n.unwrap_or(f64::NAN),
             r.decay_ratio_max[0],
             r.decay_ratio_max[1],
             r.decay_ratio_max[2],
@@ -147,9 +192,35 @@ fn report(all: &[(String, RunRecord)]) -> (Confusion, Confusion) {
     let recs = || all.iter().map(|(_, r)| r);
     let t1 = Confusion::of(recs(), |r| r.theorem1);
     let paper = Confusion::of(recs(), |r| r.paper_pass);
-    for (name, c) in [("theorem1 (decisive)", t1), ("paper_pass (per run)", paper)] {
+    let tables = [
+        ("theorem1 (decisive: 3b and 3c)", t1),
+        (
+            "3b alone (decay)",
+            Confusion::of(recs(), |r| r.decay_pass.iter().all(|&p| p)),
+        ),
+        (
+            "3c alone (saturation)",
+            Confusion::of(recs(), |r| r.saturation_pass),
+        ),
+        ("paper_pass (3a per run)", paper),
+        (
+            "3a per run, output",
+            Confusion::of(recs(), |r| r.paper_module_pass[0]),
+        ),
+        (
+            "3a per run, base",
+            Confusion::of(recs(), |r| r.paper_module_pass[1]),
+        ),
+        (
+            "3a per run, actuator",
+            Confusion::of(recs(), |r| r.paper_module_pass[2]),
+        ),
+    ];
+    eprintln!("| verdict | good: pass | good: fail | bad: pass | bad: fail | pass rate on good | fail rate on bad |");
+    eprintln!("|---|---|---|---|---|---|---|");
+    for (name, c) in tables {
         eprintln!(
-            "{name}: good pass {} fail {}; bad pass {} fail {}; pass rate on good {:.3}, fail rate on bad {:.3}",
+            "| {name} | {} | {} | {} | {} | {:.3} | {:.3} |",
             c.true_pass,
             c.true_fail,
             c.false_pass,
@@ -178,17 +249,113 @@ fn judge(t1: Confusion) {
     );
 }
 
+// 16 draws per source, 64 in all, on each plant: a few seconds in release
 #[test]
-fn decisive_verdict_separates_a_mixed_set() {
-    let all = mixed(16);
+fn decisive_verdict_separates_a_mixed_set_rigid() {
+    let all = mixed(16, PlantKind::Rigid);
     let (t1, _) = report(&all);
     judge(t1);
 }
 
 #[test]
-#[ignore = "larger mixed set, about four times the default test"]
-fn decisive_verdict_separates_a_larger_mixed_set() {
-    let all = mixed(64);
+fn decisive_verdict_separates_a_mixed_set_fe() {
+    let all = mixed(16, PlantKind::Fe);
     let (t1, _) = report(&all);
     judge(t1);
+}
+
+#[test]
+#[ignore = "larger mixed set: 400 draws on the rigid plant"]
+fn decisive_verdict_separates_a_larger_mixed_set_rigid() {
+    let all = mixed(100, PlantKind::Rigid);
+    let (t1, _) = report(&all);
+    judge(t1);
+}
+
+#[test]
+#[ignore = "larger mixed set: 400 draws on the FE plant"]
+fn decisive_verdict_separates_a_larger_mixed_set_fe() {
+    let all = mixed(100, PlantKind::Fe);
+    let (t1, _) = report(&all);
+    judge(t1);
+}
+
+/// Why a draw's verdicts disagree: the decay of each transient, the saturation and chatter of
+/// the plain and the pulsed run. Diagnostic, prints only.
+#[test]
+#[ignore = "diagnostic: prints the disagreeing draws of the mixed set"]
+fn diagnose_disagreements() {
+    use mmi_workbench::cli::ControllerKind;
+    use mmi_workbench::montecarlo::incremental::{decay, pulse_schedule};
+    use mmi_workbench::montecarlo::runner::{draw, saturated_fraction, Batch};
+    use mmi_workbench::montecarlo::sampling::{run_rng, stream};
+    let sources = mixed_sources(Path::new("experiments")).unwrap();
+    let which: Vec<usize> = std::env::var("DIAG_RUNS")
+        .map(|s| s.split(',').map(|x| x.parse().unwrap()).collect())
+        .unwrap_or_else(|_| vec![8, 12]);
+    let src_label = std::env::var("DIAG_SOURCE").unwrap_or_else(|_| "prototype".into());
+    let src = sources.iter().find(|s| s.label == src_label).unwrap();
+    let ctx = &src.ctx;
+    let e = &ctx.exp;
+    let reference = e.reference(ReferenceKind::Harmonic).unwrap();
+    let runs = 16;
+    let batch = Batch::new(ctx, PlantKind::Rigid, ControllerKind::Mmi, reference, runs);
+    for &i in &which {
+        let d = draw(e, &batch.sampler, &batch.reference, i);
+        let mut rng = run_rng(e.seed, stream::PULSES, i as u64);
+        let pulses = pulse_schedule(&e.check, e.sim.duration, &mut rng);
+        let mut setup = ctx.setup(d.reference.clone(), Vec::new(), d.seed);
+        setup.stations.clear();
+        let mut ps = setup.clone();
+        ps.pulses = pulses.clone();
+        let (plain, mp) = ctx
+            .run(PlantKind::Rigid, ControllerKind::Mmi, &d.params, &setup)
+            .unwrap();
+        let (pulsed, mq) = ctx
+            .run(PlantKind::Rigid, ControllerKind::Mmi, &d.params, &ps)
+            .unwrap();
+        let dec = decay(&plain, &pulsed, &pulses, e.check.decay_threshold);
+        eprintln!(
+            "run {i}: pulses {:?}",
+            pulses.iter().map(|p| p.t).collect::<Vec<_>>()
+        );
+        for (m, md) in dec.iter().enumerate() {
+            eprintln!("  module {m}: ratios {:?}", md.ratios);
+        }
+        for (name, tr, mm) in [("plain", &plain, &mp), ("pulsed", &pulsed, &mq)] {
+            eprintln!(
+                "  {name}: sat {:.4} peak u {:?} chatter {:?} Hz amp {:?} N, rms {:?}",
+                saturated_fraction(tr, e.plant.u_max, e.check.startup),
+                mm.peak_command_n,
+                mm.chatter_hz,
+                mm.chatter_amplitude_n,
+                mm.tip_rms_error_m
+            );
+        }
+        // the difference signal, 0.1 s bins: its envelope shows whether it decays or persists
+        for m in 0..3 {
+            let mut line = String::new();
+            for b in (0..plain.samples.len().min(pulsed.samples.len())).step_by(250) {
+                let end = (b + 250).min(plain.samples.len());
+                let mx = (b..end)
+                    .map(|k| {
+                        (pulsed.samples[k].module_errors()[m].0
+                            - plain.samples[k].module_errors()[m].0)
+                            .abs()
+                    })
+                    .fold(0.0, f64::max);
+                line.push_str(&format!("{mx:.1e} "));
+            }
+            eprintln!("  |delta e_{m}| per 0.25 s: {line}");
+        }
+        let du: Vec<f64> = (0..plain.samples.len())
+            .step_by(250)
+            .map(|b| {
+                (b..(b + 250).min(plain.samples.len()))
+                    .map(|k| (plain.samples[k].u_raw).abs())
+                    .fold(0.0, f64::max)
+            })
+            .collect();
+        eprintln!("  plain max|u_raw| per 0.25 s: {du:.0?}");
+    }
 }

@@ -253,6 +253,8 @@ pub struct CaseVerdict {
     pub saturated_fraction_max: Option<f64>,
     /// Share of runs passing the decisive verdict (3b with 3c, no divergence).
     pub theorem1_pass_fraction: f64,
+    /// Share of runs meeting the Monte Carlo ground truth (the MMI loop only).
+    pub ground_truth_fraction: Option<f64>,
 }
 
 impl CaseVerdict {
@@ -349,6 +351,7 @@ pub fn run_known_case(case: &KnownCase) -> anyhow::Result<CaseVerdict> {
         decay_pass: pass_fraction == 1.0,
         saturated_fraction_max: None,
         theorem1_pass_fraction: pass_fraction,
+        ground_truth_fraction: None,
     })
 }
 
@@ -425,6 +428,16 @@ pub fn run_source(
 /// window), 3b and 3c per run.
 pub fn mmi_case(src: &Source, plant: PlantKind, runs: usize) -> anyhow::Result<CaseVerdict> {
     let (records, traces) = run_source(src, plant, runs)?;
+    case_from_runs(src, plant, &records, &traces)
+}
+
+/// [`mmi_case`] on runs already made by [`run_source`].
+pub fn case_from_runs(
+    src: &Source,
+    plant: PlantKind,
+    records: &[RunRecord],
+    traces: &[Trace],
+) -> anyhow::Result<CaseVerdict> {
     let e = &src.ctx.exp;
     let ck = &e.check;
     let reference: Reference = e.reference(crate::config::ReferenceKind::Harmonic)?;
@@ -438,7 +451,7 @@ pub fn mmi_case(src: &Source, plant: PlantKind, runs: usize) -> anyhow::Result<C
         1.5,
     );
     let mut pooled = Pooled::new(limits)?;
-    for tr in &traces {
+    for tr in traces {
         pooled.add_trace(
             tr,
             ck.window,
@@ -453,6 +466,7 @@ pub fn mmi_case(src: &Source, plant: PlantKind, runs: usize) -> anyhow::Result<C
         .map(|a| theorem1::criteria(a, 0.95))
         .collect::<Result<Vec<_>, _>>()?;
     let n = records.len().max(1) as f64;
+    let gt = records.iter().filter(|r| r.ground_truth).count() as f64 / n;
     let decay_ratio_max = records
         .iter()
         .flat_map(|r| r.decay_ratio_max)
@@ -464,8 +478,9 @@ pub fn mmi_case(src: &Source, plant: PlantKind, runs: usize) -> anyhow::Result<C
         / n;
     Ok(CaseVerdict {
         label: format!("MMI {} ({plant:?} plant)", src.label),
-        expected: !src.label.contains("0.6"),
-        runs,
+        // the known answer of a loop is its draws' ground truth
+        expected: gt == 1.0,
+        runs: records.len(),
         paper_pass: paper.iter().all(|c| c.pass),
         paper,
         decay_ratio_max,
@@ -478,6 +493,51 @@ pub fn mmi_case(src: &Source, plant: PlantKind, runs: usize) -> anyhow::Result<C
                 .fold(0.0, f64::max),
         ),
         theorem1_pass_fraction: records.iter().filter(|r| r.theorem1).count() as f64 / n,
+        ground_truth_fraction: Some(gt),
+    })
+}
+
+/// The numbers behind [`theorem1::run_criteria`] for one run, per module: `S_e`, `S_de` and the
+/// share of classified samples that are stable (the per-run stand-in for the area test), so a
+/// disagreement with the ground truth can be read off.
+pub fn run_ratios(src: &Source, tr: &Trace, reference: &Reference) -> [[f64; 3]; 3] {
+    let e = &src.ctx.exp;
+    let ck = &e.check;
+    std::array::from_fn(|m| {
+        let (mut es, mut eu, mut rs, mut ru) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for k in 0..tr.samples.len() {
+            if !theorem1::in_window(
+                tr,
+                k,
+                ck.window,
+                reference,
+                ck.ground_truth.settle_max_s,
+                e.metrics.t_start,
+            ) {
+                continue;
+            }
+            let (x, r) = tr.samples[k].module_errors()[m];
+            if x * r < 0.0 {
+                es.push(x.abs());
+                rs.push(r.abs());
+            } else if x * r > 0.0 {
+                eu.push(x.abs());
+                ru.push(r.abs());
+            }
+        }
+        let q90 = |v: &mut Vec<f64>| -> f64 {
+            if v.is_empty() {
+                return f64::NAN;
+            }
+            let k = ((v.len() as f64 * 0.9) as usize).min(v.len() - 1);
+            *v.select_nth_unstable_by(k, f64::total_cmp).1
+        };
+        let stable_share = es.len() as f64 / (es.len() + eu.len()).max(1) as f64;
+        [
+            q90(&mut es) / q90(&mut eu),
+            q90(&mut rs) / q90(&mut ru),
+            stable_share,
+        ]
     })
 }
 
@@ -532,9 +592,13 @@ pub fn case_rows(cases: &[CaseVerdict]) -> String {
     for c in cases {
         for (m, p) in c.paper.iter().enumerate() {
             s.push_str(&format!(
-                "| {} | {} | {} | {:.3} | {:.3} | {:.3} / {:.3} | {:.3e} | {} | {:.3e} | {:.2} | {} | {:.2} |\n",
+                "| {} | {} | {} | {:.3} | {:.3} | {:.3e} / {:.3e} | {:.3e} | {} | {:.3e} | {:.2} | {} | {:.2} |\n",
                 c.label,
-                if c.expected { "stable" } else { "unstable" },
+                match c.ground_truth_fraction {
+                    Some(g) => format!("ground truth {g:.2}"),
+                    None if c.expected => "stable".into(),
+                    None => "unstable".into(),
+                },
                 theorem1::names()[m],
                 p.spread_ratio_e,
                 p.spread_ratio_rate,
