@@ -74,7 +74,7 @@ fn overdamped_oscillator_decays_but_the_papers_spread_ratio_depends_on_the_windo
 
 #[test]
 fn unstable_oscillator_fails_every_criterion() {
-    // short window (3 slots of 2 growth time constants): the state grows by e^6.5, no blow-up
+    // short window (3 slots of 2 growth time constants): the state grows by e^6.3, no blow-up
     let c = case(
         KnownSystem::Oscillator {
             zeta: -0.05,
