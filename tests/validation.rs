@@ -359,3 +359,43 @@ fn diagnose_disagreements() {
         eprintln!("  plain max|u_raw| per 0.25 s: {du:.0?}");
     }
 }
+
+/// Other failing sources: paper.toml with exponents `PROBE_EXP` (default 0.8, 0.9), or with the
+/// text edit `PROBE_EDIT=from=>to`, to look for draws that miss the ground truth without
+/// saturating. Diagnostic, prints only.
+#[test]
+#[ignore = "diagnostic: probes further sources"]
+fn probe_exponents() {
+    let text = std::fs::read_to_string("experiments/paper.toml").unwrap();
+    let exps: Vec<f64> = std::env::var("PROBE_EXP")
+        .map(|s| s.split(',').map(|x| x.parse().unwrap()).collect())
+        .unwrap_or_else(|_| vec![0.8, 0.9]);
+    let mut all = Vec::new();
+    if let Ok(edit) = std::env::var("PROBE_EDIT") {
+        let (from, to) = edit.split_once("=>").unwrap();
+        let edited = text.replace(from, to);
+        assert_ne!(edited, text, "PROBE_EDIT matches nothing");
+        let s = mmi_workbench::stability::validation::source_from(
+            &edit,
+            &edited,
+            Path::new("experiments/paper.toml"),
+        )
+        .unwrap();
+        let (recs, _) = run_source(&s, PlantKind::Rigid, 32).unwrap();
+        all.extend(recs.into_iter().map(|r| (edit.clone(), r)));
+        report(&all);
+        return;
+    }
+    for x in exps {
+        let label = format!("exponents {x}");
+        let s = mmi_workbench::stability::validation::source_from(
+            &label,
+            &mmi_workbench::stability::validation::with_exponents(&text, x),
+            Path::new("experiments/paper.toml"),
+        )
+        .unwrap();
+        let (recs, _) = run_source(&s, PlantKind::Rigid, 32).unwrap();
+        all.extend(recs.into_iter().map(|r| (label.clone(), r)));
+    }
+    report(&all);
+}

@@ -396,14 +396,17 @@ pub fn mixed_sources(dir: &Path) -> anyhow::Result<Vec<Source>> {
         ("exponents 0.6", exp06, &paper_path),
     ]
     .into_iter()
-    .map(|(label, text, path)| {
-        let exp = Experiment::from_str(&text, path)?;
-        Ok(Source {
-            label: label.into(),
-            ctx: RunContext::new(&exp, false)?,
-        })
-    })
+    .map(|(label, text, path)| source_from(label, &text, path))
     .collect()
+}
+
+/// A source from experiment text (`path` names it in errors).
+pub fn source_from(label: &str, text: &str, path: &Path) -> anyhow::Result<Source> {
+    let exp = Experiment::from_str(text, path)?;
+    Ok(Source {
+        label: label.into(),
+        ctx: RunContext::new(&exp, false)?,
+    })
 }
 
 /// `runs` Monte Carlo runs of a source (harmonic reference), in index order.
