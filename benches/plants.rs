@@ -25,7 +25,11 @@ fn plants(c: &mut Criterion) {
     .expect("experiments/paper.toml");
     let (t_s, sub) = (exp.sim.sample_period, exp.sim.substeps);
     let n = (10.0 / t_s).round() as usize;
-    let mut rigid = RigidPlant::new(exp.plant.clone(), t_s, sub);
+    let mut rigid = RigidPlant::new(
+        exp.plant.clone(),
+        t_s,
+        exp.sim.rigid_substeps.unwrap_or(sub),
+    );
     c.bench_function("rigid_10s", |b| b.iter(|| run(&mut rigid, n, t_s)));
     let model = FeModel::build(&exp.plant, &exp.fe).expect("FE model");
     let mut fe = FePlant::new(exp.plant.clone(), &exp.fe, t_s, sub).expect("FE plant");

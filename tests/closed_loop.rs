@@ -101,7 +101,8 @@ fn halving_the_plant_step_changes_the_tip_rms_by_less_than_1e_6() {
     );
     let (ra, rb) = {
         let mut rf = c.clone();
-        rf.exp.sim.substeps *= 2;
+        rf.exp.sim.rigid_substeps =
+            Some(2 * c.exp.sim.rigid_substeps.unwrap_or(c.exp.sim.substeps));
         let r = |cx: &RunContext| {
             let setup = cx.setup(
                 cx.exp.reference(ReferenceKind::Harmonic).unwrap(),

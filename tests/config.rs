@@ -187,6 +187,12 @@ rule!(
     "sim.sample_period"
 );
 rule!(substeps_at_least_one, "sim.substeps", 0, "sim.substeps");
+rule!(
+    rigid_substeps_at_least_one,
+    "sim.rigid_substeps",
+    0,
+    "sim.rigid_substeps"
+);
 rule!(duration_positive, "sim.duration", -1.0, "sim.duration");
 rule!(duration_two_samples, "sim.duration", 0.0015, "sim.duration");
 rule!(

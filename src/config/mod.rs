@@ -58,6 +58,10 @@ pub struct SimOptions {
     pub sample_period: f64,
     /// Plant substeps per sample (`dt = T / substeps`).
     pub substeps: usize,
+    /// Substeps of the rigid plant's RK4, when different (its stiffest dynamics, the actuator
+    /// at 157 rad/s, are slow next to the FE beam's: 2 substeps are converged to 1e-8).
+    #[serde(default)]
+    pub rigid_substeps: Option<usize>,
     /// Run length, s.
     pub duration: f64,
     /// Initial conditions.

@@ -201,6 +201,11 @@ pub(super) fn validate(raw: RawExperiment, path: &Path) -> Result<Experiment, Co
     if s.substeps < 1 || s.substeps > 10_000 {
         return Err(c.fail("sim.substeps", s.substeps, "must lie in [1, 10000]"));
     }
+    if let Some(n) = s.rigid_substeps {
+        if !(1..=10_000).contains(&n) {
+            return Err(c.fail("sim.rigid_substeps", n, "must lie in [1, 10000]"));
+        }
+    }
     c.positive("sim.duration", s.duration)?;
     if s.duration < 2.0 * s.sample_period || s.duration > 1e4 {
         return Err(c.fail(

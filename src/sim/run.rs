@@ -86,7 +86,7 @@ impl RunContext {
             PlantKind::Rigid => Box::new(RigidPlant::new(
                 actual.clone(),
                 e.sim.sample_period,
-                e.sim.substeps,
+                e.sim.rigid_substeps.unwrap_or(e.sim.substeps),
             )),
             PlantKind::Fe => {
                 let built;
