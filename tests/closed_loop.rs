@@ -139,3 +139,42 @@ fn an_absurd_gain_diverges_with_the_diverged_stop_reason() {
     assert!(m.diverged_at_s.is_some());
     assert!(tr.stop.to_string().contains("diverged at t ="));
 }
+
+#[test]
+fn sensor_noise_and_quantization_reach_the_controller_and_the_loop_still_tracks() {
+    let mut c = ctx().clone();
+    c.exp.sensors.quantization.w = 1e-5;
+    c.exp.sensors.noise.x = 1e-6;
+    let setup = c.setup(c.exp.reference(ReferenceKind::Harmonic).unwrap(), vec![], 7);
+    let (tr, m) = c
+        .run(PlantKind::Fe, ControllerKind::Mmi, &c.exp.plant, &setup)
+        .unwrap();
+    // every fed-back tip deflection is on the quantization grid
+    for s in &tr.samples {
+        let q = s.w_meas / 1e-5;
+        assert!(
+            (q - q.round()).abs() < 1e-6,
+            "w_meas {} not quantized",
+            s.w_meas
+        );
+    }
+    assert!(
+        tr.samples.iter().any(|s| s.w_meas != s.w),
+        "quantization had no effect"
+    );
+    assert!(
+        m.tip_rms_error_m.unwrap() <= 1e-3,
+        "rms {:?}",
+        m.tip_rms_error_m
+    );
+    // the same noise seed gives the same run; another seed another one
+    let (tr2, _) = c
+        .run(PlantKind::Fe, ControllerKind::Mmi, &c.exp.plant, &setup)
+        .unwrap();
+    assert_eq!(tr.samples.last().unwrap().y, tr2.samples.last().unwrap().y);
+    let other = c.setup(c.exp.reference(ReferenceKind::Harmonic).unwrap(), vec![], 8);
+    let (tr3, _) = c
+        .run(PlantKind::Fe, ControllerKind::Mmi, &c.exp.plant, &other)
+        .unwrap();
+    assert_ne!(tr.samples.last().unwrap().y, tr3.samples.last().unwrap().y);
+}
