@@ -489,7 +489,12 @@ proptest! {
         prop_assume!(xs.len() >= 3);
         let mut r = rng(seed);
         let ys: Vec<f64> = xs.iter().map(|x| 0.5 * x + r.sample::<f64, _>(StandardNormal)).collect();
-        let k = kde2(&xs, &ys, None, &Kde2Options::default(), &GridSpec2 { points: 48, ..Default::default() }).unwrap();
+        let k = kde2(&xs, &ys, None, &Kde2Options::default(), &GridSpec2 { points: 48, ..Default::default() });
+        // near-collinear or constant samples are rejected by design (typed errors), not estimated
+        if let Err(e) = &k {
+            prop_assume!(!matches!(e, mmi_workbench::stats::StatsError::SingularCovariance { .. } | mmi_workbench::stats::StatsError::ZeroVariance { .. }));
+        }
+        let k = k.unwrap();
         let (g, d) = k.fine();
         prop_assert!(d.iter().all(|v| *v >= 0.0));
         let m: f64 = d.iter().sum::<f64>() * g.cell_area();
