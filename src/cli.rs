@@ -71,6 +71,70 @@ pub enum Command {
     Check(CheckArgs),
     /// Merge the partial results of `--shard` runs into exactly what one machine produces.
     Merge(MergeArgs),
+    /// A Monte Carlo check batch at every point of a parameter grid or of Sobol points.
+    Sweep(SweepArgs),
+    /// The Theorem 1 criteria of a recorded time series (CSV).
+    Analyze(AnalyzeArgs),
+}
+
+/// `mmi sweep`.
+#[derive(Debug, Args)]
+pub struct SweepArgs {
+    /// The experiment file (TOML).
+    pub experiment: PathBuf,
+    /// A swept field: `NAME=START:STOP:N` (grid; NAME a dotted path into the experiment file,
+    /// e.g. `controller.mmi.base.proximity=0.3:0.9:7`), or `NAME=START:STOP` with `--sobol`.
+    /// Repeat for more parameters (grid: the Cartesian product).
+    #[arg(long = "param", required = true)]
+    pub params: Vec<String>,
+    /// `M` Sobol points in the box of the `--param` ranges instead of the grid.
+    #[arg(long)]
+    pub sobol: Option<usize>,
+    /// Monte Carlo runs per point (default: `check.runs` of the experiment).
+    #[arg(long)]
+    pub runs: Option<usize>,
+    /// A fixed override `NAME=VALUE` applied before the sweep (e.g. `sim.duration=3`).
+    #[arg(long = "set")]
+    pub set: Vec<String>,
+    /// The plant: `rigid` or `fe`.
+    #[arg(long, value_enum, default_value_t = PlantKind::Fe)]
+    pub plant: PlantKind,
+    /// The reference: `harmonic` or `rectangular`.
+    #[arg(long, value_enum, default_value_t = ReferenceKind::Harmonic)]
+    pub reference: ReferenceKind,
+    /// Run only the points of shard `i/n` (numbered from 0): `sweep-part-i-of-n.csv/.json`.
+    #[arg(long)]
+    pub shard: Option<String>,
+    /// Output folder.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Skip the figures.
+    #[arg(long)]
+    pub no_figures: bool,
+}
+
+/// `mmi analyze`.
+#[derive(Debug, Args)]
+pub struct AnalyzeArgs {
+    /// The recorded time series: CSV with a header row.
+    #[arg(long)]
+    pub input: PathBuf,
+    /// The time column.
+    #[arg(long, default_value = "t")]
+    pub time: String,
+    /// A module `NAME=ERRCOL[,RATECOL]`; without RATECOL the rate is the low-pass derivative
+    /// of the error. Repeat for more modules.
+    #[arg(long = "module", required = true)]
+    pub modules: Vec<String>,
+    /// Time constant of the low-pass derivative, s (default: one sample period).
+    #[arg(long)]
+    pub tau: Option<f64>,
+    /// Grid limits: the largest |e| and |e'| of the data times this margin.
+    #[arg(long, default_value_t = 1.5)]
+    pub margin: f64,
+    /// Output folder: `analyze.json`.
+    #[arg(long)]
+    pub out: PathBuf,
 }
 
 /// `mmi check`.
@@ -235,5 +299,7 @@ pub fn run(cli: &Cli) -> anyhow::Result<()> {
         Command::Kde(a) => crate::stats::cmd::run_kde(a),
         Command::Check(a) => crate::montecarlo::cmd::run_check(a, cli.quiet),
         Command::Merge(a) => crate::montecarlo::cmd::run_merge(a, cli.quiet),
+        Command::Sweep(a) => crate::montecarlo::sweep::run_sweep(a, cli.quiet),
+        Command::Analyze(a) => crate::montecarlo::analyze::run_analyze(a, cli.quiet),
     }
 }

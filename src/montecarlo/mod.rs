@@ -1,8 +1,11 @@
 //! The Monte Carlo engine: uncertainty specifications, unit-cube samplers and per-run seeds,
-//! the parallel runner, shards and their merge.
+//! the parallel runner, shards and their merge; parameter sweeps of the check batch and the
+//! analysis of recorded time series.
+pub mod analyze;
 pub mod check;
 pub mod cmd;
 pub mod incremental;
 pub mod runner;
 pub mod sampling;
+pub mod sweep;
 pub mod uncertainty;

@@ -11,6 +11,7 @@ pub mod figures;
 pub mod pixel;
 pub mod plot;
 pub mod run;
+pub mod sweep_figs;
 pub mod timeseries;
 
 use std::path::PathBuf;
