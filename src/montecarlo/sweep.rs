@@ -477,12 +477,12 @@ pub fn run_sweep(args: &SweepArgs, quiet: bool) -> anyhow::Result<()> {
 pub fn table(params: &[ParamSpec], rows: &[PointResult]) -> String {
     let mut s = String::new();
     for p in params {
-        s.push_str(&format!("{:>14} ", short(&p.path)));
+        s.push_str(&format!("{:>22} ", short(&p.path)));
     }
     s.push_str("   T1  pass%  paper  truth%  tip_rms_med  sat_med  div\n");
     for r in rows {
         for x in &r.values {
-            s.push_str(&format!("{x:>14.6} "));
+            s.push_str(&format!("{x:>22.6} "));
         }
         s.push_str(&format!(
             " {:>4} {:>6.1} {:>6} {:>7.1} {:>12.4e} {:>8.4} {:>4}\n",
@@ -500,10 +500,10 @@ pub fn table(params: &[ParamSpec], rows: &[PointResult]) -> String {
 
 fn short(path: &str) -> &str {
     let n = path.len();
-    if n <= 14 {
+    if n <= 22 {
         path
     } else {
-        let mut i = n - 14;
+        let mut i = n - 22;
         while !path.is_char_boundary(i) {
             i += 1;
         }

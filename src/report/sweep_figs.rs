@@ -333,7 +333,7 @@ impl Figure for LinePlot {
 pub const SIZE: (u32, u32) = (1000, 800);
 
 /// Write the figures of a sweep: with two parameters the heat maps of
-/// `theorem1_pass_fraction`, `ground_truth_fraction` and the median tip RMS error plus the
+/// `theorem1_pass_fraction`, `ground_truth_fraction` and the median tip RMS error (log10) plus the
 /// pass/fail map; with one parameter the line plots of the fractions and of the tip RMS
 /// error; with more, none. Returns the stems written.
 pub fn sweep_figures(
@@ -373,9 +373,20 @@ pub fn sweep_figures(
                         Some((0.0, 1.0)),
                     ),
                 ),
+                // the tip error spans decades between tracking and chattering points
                 (
                     "sweep_tip_rms",
-                    map("median tip RMS error (m)", &|r| r.tip_rms_median_m, None),
+                    map(
+                        "median tip RMS error, log10 (m)",
+                        &|r| {
+                            if r.tip_rms_median_m > 0.0 {
+                                r.tip_rms_median_m.log10()
+                            } else {
+                                f64::NAN
+                            }
+                        },
+                        None,
+                    ),
                 ),
             ];
             for (stem, fig) in &figs {
