@@ -255,7 +255,7 @@ fn descending_ranges_and_sobol_points() {
 fn bad_specs_paths_and_values_exit_2_with_the_reason() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("x");
-    let cases: [(&[&str], &str); 8] = [
+    let cases: [(&[&str], &str); 10] = [
         (
             &["--param", "controller.mmi.base.proximity=0.3:0.9"],
             "NAME=START:STOP:N",
@@ -272,10 +272,15 @@ fn bad_specs_paths_and_values_exit_2_with_the_reason() {
             &["--param", "controller.mmi.base.nearness=0.3:0.9:2"],
             "unknown field `nearness`",
         ),
-        (&["--param", "controller.mmi.base=0.3:0.9:2"], "table"),
+        (
+            &["--param", "controller.mmi.base=0.3:0.9:2"],
+            "not a numeric field",
+        ),
         (&["--param", "sim.substeps=1.5:2.5:2"], "whole number"),
         (&["--param", "sim.duration=-1:-2:2"], "sim.duration"),
         (&["--param", "a=1:2:2", "--runs", "0"], "--runs"),
+        (&["--param", "name=1:2:2"], "not a numeric field"),
+        (&["--param", "sim.substeps=5:10:3"], "whole number"),
     ];
     let proto = prototype();
     for (extra, want) in cases {

@@ -200,6 +200,12 @@ pub fn set_path(root: &mut toml::Value, path: &str, value: &str) -> Result<(), I
     Ok(())
 }
 
+/// The value at dotted `path`, if there is one.
+pub fn get_path<'a>(root: &'a toml::Value, path: &str) -> Option<&'a toml::Value> {
+    path.split('.')
+        .try_fold(root, |v, seg| v.as_table()?.get(seg))
+}
+
 /// Validate an edited value as an experiment (anchored at `exp`'s path).
 pub fn revalidate(value: &toml::Value, exp: &Experiment) -> anyhow::Result<Experiment> {
     let text = toml::to_string(value).context("serializing the edited experiment")?;
@@ -413,10 +419,26 @@ pub fn run_sweep(args: &SweepArgs, quiet: bool) -> anyhow::Result<()> {
     }
     let exp = revalidate(&base, &exp0).context("the experiment with the --set overrides")?;
     let (spec, pts) = spec_from_args(args, exp.seed)?;
-    // every path must exist before the first batch runs: check them on the base value
+    // every path must name a number and take every value of the sweep before the first batch
+    // runs (an integer field rejects 7.5 here, not after hours of batches)
     for p in &spec.params {
+        match get_path(&base, &p.path) {
+            Some(toml::Value::Float(_)) | Some(toml::Value::Integer(_)) => {}
+            Some(_) => {
+                return Err(InputError(format!(
+                    "--param {}: not a numeric field (use --set for other values)",
+                    p.path
+                ))
+                .into())
+            }
+            None => {}
+        }
+    }
+    for pt in &pts {
         let mut v = base.clone();
-        set_path(&mut v, &p.path, &format!("{:?}", p.start))?;
+        for (p, x) in spec.params.iter().zip(pt) {
+            set_path(&mut v, &p.path, &format!("{x:?}"))?;
+        }
     }
     let shard = match &args.shard {
         Some(s) => Shard::parse(s).map_err(InputError)?,

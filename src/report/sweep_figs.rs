@@ -416,7 +416,7 @@ pub fn sweep_figures(
             let fr = LinePlot {
                 title: "Theorem 1 and ground truth over the sweep".into(),
                 x_name: names[0].clone(),
-                y_name: "share of runs".into(),
+                y_name: "share (of runs; saturated: of samples)".into(),
                 series: vec![
                     s("Theorem 1 pass", &|r| r.theorem1_pass_fraction),
                     s("ground truth", &|r| r.ground_truth_fraction),
