@@ -132,6 +132,10 @@ pub struct AnalyzeArgs {
     /// Grid limits: the largest |e| and |e'| of the data times this margin.
     #[arg(long, default_value_t = 1.5)]
     pub margin: f64,
+    /// Pool only the samples at `t >= T_START` (a steady window; rates are still filtered from
+    /// the first sample on).
+    #[arg(long)]
+    pub t_start: Option<f64>,
     /// Output folder: `analyze.json`.
     #[arg(long)]
     pub out: PathBuf,

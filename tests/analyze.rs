@@ -257,3 +257,38 @@ fn bad_input_exits_2_naming_file_column_and_row() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("no column `time`"));
 }
+
+#[test]
+fn t_start_pools_only_the_later_samples() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = dir.path().join("osc.csv");
+    std::fs::write(&f, oscillator(0.3, 6.0, 1.0, 0.0, 1e-3, 4000)).unwrap();
+    let out = dir.path().join("a");
+    let o = mmi(&[
+        "analyze",
+        "--input",
+        s(&f),
+        "--module",
+        "osc=x,v",
+        "--t-start",
+        "1",
+        "--out",
+        s(&out),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j = json(&out.join("analyze.json"));
+    assert_eq!(j["modules"]["osc"]["n"], 3000);
+    let o = mmi(&[
+        "analyze",
+        "--input",
+        s(&f),
+        "--module",
+        "osc=x,v",
+        "--t-start",
+        "10",
+        "--out",
+        s(&out),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+}

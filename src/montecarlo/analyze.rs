@@ -175,7 +175,7 @@ pub fn module_json(m: &ModuleResult) -> serde_json::Value {
 }
 
 /// Analyze a table: the modules of `specs`, time column `time`, derivative time constant `tau`
-/// (`None`: one sample period), limit margin `margin`.
+/// (`None`: one sample period), limit margin `margin`, samples pooled from `t_start` on.
 pub fn analyze_table(
     table: &Table,
     file: &Path,
@@ -183,6 +183,7 @@ pub fn analyze_table(
     specs: &[ModuleSpec],
     tau: Option<f64>,
     margin: f64,
+    t_start: Option<f64>,
 ) -> anyhow::Result<(f64, Vec<ModuleResult>)> {
     if table.rows.len() < 2 {
         return Err(InputError(format!(
@@ -213,14 +214,29 @@ pub fn analyze_table(
     if !(margin.is_finite() && margin >= 1.0) {
         return Err(InputError(format!("--margin {margin}: must be a finite number >= 1")).into());
     }
+    let first = match t_start {
+        None => 0,
+        Some(ts) if ts.is_finite() => t.partition_point(|&x| x < ts),
+        Some(ts) => return Err(InputError(format!("--t-start {ts}: must be finite")).into()),
+    };
+    if t.len() - first < 2 {
+        return Err(InputError(format!(
+            "{}: fewer than 2 samples at t >= {}",
+            file.display(),
+            t_start.unwrap_or(f64::NEG_INFINITY)
+        ))
+        .into());
+    }
     let mut out = Vec::new();
     for s in specs {
         let e = table.column(file, &s.error)?;
-        let r = match &s.rate {
+        let mut r = match &s.rate {
             Some(c) => table.column(file, c)?,
             None => lowpass_rate(&e, tau, dt),
         };
-        let (limits, samples, criteria) = analyze_pairs(&e, &r, margin)
+        let e = &e[first..];
+        r.drain(..first);
+        let (limits, samples, criteria) = analyze_pairs(e, &r, margin)
             .with_context(|| format!("the criteria of module {}", s.name))?;
         out.push(ModuleResult {
             spec: s.clone(),
@@ -252,6 +268,7 @@ pub fn run_analyze(args: &AnalyzeArgs, quiet: bool) -> anyhow::Result<()> {
         &specs,
         args.tau,
         args.margin,
+        args.t_start,
     )?;
     let mut modules = serde_json::Map::new();
     for m in &results {
@@ -264,6 +281,7 @@ pub fn run_analyze(args: &AnalyzeArgs, quiet: bool) -> anyhow::Result<()> {
         "sample_period": dt,
         "tau": args.tau.unwrap_or(dt),
         "margin": args.margin,
+        "t_start": args.t_start,
         "paper_criteria": results.iter().all(|m| m.criteria.pass),
         "modules": modules,
     });

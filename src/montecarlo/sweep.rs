@@ -486,7 +486,10 @@ pub fn run_sweep(args: &SweepArgs, quiet: bool) -> anyhow::Result<()> {
     if !args.no_figures && args.shard.is_none() {
         let names: Vec<String> = spec.params.iter().map(|p| p.path.clone()).collect();
         let grid = spec.sobol.is_none();
-        crate::report::sweep_figs::sweep_figures(out, &names, &rows, grid)?;
+        let stems = crate::report::sweep_figs::sweep_figures(out, &names, &rows, grid)?;
+        if stems.is_empty() && !quiet {
+            eprintln!("no figures: they are drawn for one or two parameters");
+        }
     }
     print!("{}", table(&spec.params, &rows));
     if !quiet {
