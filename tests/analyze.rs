@@ -232,6 +232,20 @@ fn bad_input_exits_2_naming_file_column_and_row() {
             assert!(err.contains(w), "{module}: want {w:?} in {err}");
         }
     }
+    // no finite pair
+    let nan = dir.path().join("nan.csv");
+    std::fs::write(&nan, "t,x\n0,NaN\n0.1,NaN\n0.2,NaN\n").unwrap();
+    let o = mmi(&[
+        "analyze",
+        "--input",
+        s(&nan),
+        "--module",
+        "x=x",
+        "--out",
+        s(&out),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("finite"));
     // a bad --module spec and a missing time column
     let o = mmi(&[
         "analyze",

@@ -236,6 +236,20 @@ pub fn analyze_table(
         };
         let e = &e[first..];
         r.drain(..first);
+        let finite = e
+            .iter()
+            .zip(&r)
+            .filter(|(a, b)| a.is_finite() && b.is_finite())
+            .count();
+        if finite < 2 {
+            return Err(InputError(format!(
+                "{}: module {} ({}): {finite} finite (error, rate) pair(s), at least 2 needed",
+                file.display(),
+                s.name,
+                s.error
+            ))
+            .into());
+        }
         let (limits, samples, criteria) = analyze_pairs(e, &r, margin)
             .with_context(|| format!("the criteria of module {}", s.name))?;
         out.push(ModuleResult {
