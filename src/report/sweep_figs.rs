@@ -79,7 +79,10 @@ fn axis_range(values: &[f64], half: f64) -> Result<(f64, f64), ReportError> {
             figure: "sweep map",
             reason: "no finite parameter value".into(),
         })?;
-    Ok((lo - half, hi + half))
+    // cells reach half a step past the outer values; dots (half = 0) get a 5 % margin so that
+    // the outer ones are not cut by the frame
+    let pad = if half > 1e-12 { half } else { 0.05 * (hi - lo) };
+    Ok((lo - pad, hi + pad))
 }
 
 /// A 2-parameter map of one metric.
