@@ -13,6 +13,7 @@ pub mod pixel;
 pub mod plot;
 pub mod run;
 pub mod stability_figs;
+pub mod sweep_figs;
 pub mod timeseries;
 
 use std::path::PathBuf;
