@@ -38,8 +38,9 @@ pub fn pilot_limits(
     std::array::from_fn(|m| {
         let (mut e_max, mut r_max) = (0.0f64, 0.0f64);
         for tr in traces {
+            let mask = window_mask(tr, window, reference, settle, t_start);
             for (k, s) in tr.samples.iter().enumerate() {
-                if !in_window(tr, k, window, reference, settle, t_start) {
+                if !mask[k] {
                     continue;
                 }
                 let (e, r) = s.module_errors()[m];
@@ -54,6 +55,35 @@ pub fn pilot_limits(
             r_max: (r_max * margin).max(1e-12),
         }
     })
+}
+
+/// The window membership of every sample of `tr` (the jumps computed once).
+pub fn window_mask(
+    tr: &Trace,
+    window: Window,
+    reference: &Reference,
+    settle: f64,
+    t_start: f64,
+) -> Vec<bool> {
+    let horizon = tr.samples.last().map_or(0.0, |s| s.t) + 1.0;
+    let jumps = reference.jumps(horizon);
+    let harmonic = matches!(reference, Reference::Harmonic { .. });
+    tr.samples
+        .iter()
+        .map(|s| {
+            let t = s.t;
+            let transient = if harmonic {
+                t < t_start
+            } else {
+                jumps.iter().any(|&(tj, _)| t >= tj && t < tj + settle)
+            };
+            match window {
+                Window::All => true,
+                Window::Steady => !transient,
+                Window::Transients => transient,
+            }
+        })
+        .collect()
 }
 
 /// Is sample `k` of `tr` in the window?
@@ -455,13 +485,11 @@ pub fn run_criteria(
     settle: f64,
     t_start: f64,
 ) -> [bool; 3] {
+    let mask = window_mask(tr, window, reference, settle, t_start);
     std::array::from_fn(|m| {
         let (mut es, mut eu, mut rs, mut ru) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-        for k in 0..tr.samples.len() {
-            if !in_window(tr, k, window, reference, settle, t_start) {
-                continue;
-            }
-            let (e, r) = tr.samples[k].module_errors()[m];
+        for (s, _) in tr.samples.iter().zip(&mask).filter(|(_, &inside)| inside) {
+            let (e, r) = s.module_errors()[m];
             if !(e.is_finite() && r.is_finite()) {
                 continue;
             }

@@ -63,6 +63,27 @@ impl FeModel {
     /// wanted eigenvalues change by < 1e-10 relative; their round-off floor is ~1e-12), for Monte Carlo, where a model is built
     /// per parameter draw and a few modes are kept. [`FeModel::dofs`] is then `modes`.
     pub fn build_lowest(p: &PhysicalParams, fe: &FeOptions, modes: usize) -> Result<Self, FeError> {
+        Self::build_lowest_from(p, fe, modes, None)
+    }
+
+    /// [`Self::build_lowest`] started from the modes of a nearby model (a Monte Carlo draw
+    /// starts from the nominal beam): the subspace iteration then converges in a few steps.
+    /// The result is the same to the iteration's tolerance.
+    pub fn build_lowest_near(
+        p: &PhysicalParams,
+        fe: &FeOptions,
+        modes: usize,
+        near: &FeModel,
+    ) -> Result<Self, FeError> {
+        Self::build_lowest_from(p, fe, modes, Some(near.shapes()))
+    }
+
+    fn build_lowest_from(
+        p: &PhysicalParams,
+        fe: &FeOptions,
+        modes: usize,
+        start: Option<&DMatrix<f64>>,
+    ) -> Result<Self, FeError> {
         let asm = Assembly::new(p, fe)?;
         let nf = asm.m_ff.nrows();
         if modes < 1 || modes > nf {
@@ -84,13 +105,20 @@ impl FeModel {
         let m = &asm.m_ff;
         // start: the mass diagonal, then unit vectors spread along the beam (deterministic)
         let mut x = DMatrix::<f64>::zeros(nf, nv);
-        for i in 0..nf {
-            x[(i, 0)] = m[(i, i)];
-        }
-        for c in 1..nv {
-            let i = (c * nf / nv).min(nf - 1) & !1;
-            x[(i, c)] = 1.0;
-            x[(nf - 2, c)] += 0.5;
+        match start {
+            Some(s0) if s0.nrows() == nf && s0.ncols() >= nv => {
+                x.copy_from(&s0.columns(0, nv));
+            }
+            _ => {
+                for i in 0..nf {
+                    x[(i, 0)] = m[(i, i)];
+                }
+                for c in 1..nv {
+                    let i = (c * nf / nv).min(nf - 1) & !1;
+                    x[(i, c)] = 1.0;
+                    x[(nf - 2, c)] += 0.5;
+                }
+            }
         }
         let mut prev = vec![0.0; modes];
         let mut omega = vec![0.0; modes];
