@@ -501,13 +501,15 @@ pub fn run_sweep(args: &SweepArgs, quiet: bool) -> anyhow::Result<()> {
 /// The printed summary: one line per point.
 pub fn table(params: &[ParamSpec], rows: &[PointResult]) -> String {
     let mut s = String::new();
-    for p in params {
-        s.push_str(&format!("{:>22} ", short(&p.path)));
+    // each parameter column as wide as its full dotted path
+    let widths: Vec<usize> = params.iter().map(|p| p.path.len().max(10)).collect();
+    for (p, w) in params.iter().zip(&widths) {
+        s.push_str(&format!("{:>w$} ", p.path, w = *w));
     }
     s.push_str("   T1  pass%  paper  truth%  tip_rms_med  sat_med  div\n");
     for r in rows {
-        for x in &r.values {
-            s.push_str(&format!("{x:>22.6} "));
+        for (x, w) in r.values.iter().zip(&widths) {
+            s.push_str(&format!("{x:>w$.6} ", w = *w));
         }
         s.push_str(&format!(
             " {:>4} {:>6.1} {:>6} {:>7.1} {:>12.4e} {:>8.4} {:>4}\n",
@@ -521,19 +523,6 @@ pub fn table(params: &[ParamSpec], rows: &[PointResult]) -> String {
         ));
     }
     s
-}
-
-fn short(path: &str) -> &str {
-    let n = path.len();
-    if n <= 22 {
-        path
-    } else {
-        let mut i = n - 22;
-        while !path.is_char_boundary(i) {
-            i += 1;
-        }
-        &path[i..]
-    }
 }
 
 #[cfg(test)]
