@@ -74,6 +74,8 @@ pub enum Command {
     Check(CheckArgs),
     /// Merge the partial results of `--shard` runs into exactly what one machine produces.
     Merge(MergeArgs),
+    /// Write a Slurm job array of a sharded `mmi check` and its dependent merge job.
+    Slurm(SlurmArgs),
     /// A Monte Carlo check batch at every point of a parameter grid or of Sobol points.
     Sweep(SweepArgs),
     /// The Theorem 1 criteria of a recorded time series (CSV).
@@ -167,6 +169,51 @@ pub struct CheckArgs {
     /// Skip the figures.
     #[arg(long)]
     pub no_figures: bool,
+}
+
+/// What `mmi slurm` shards.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum SlurmCommand {
+    /// `mmi check`.
+    Check,
+    /// `mmi sweep` (not supported yet).
+    Sweep,
+    /// `mmi compare` (not supported yet).
+    Compare,
+}
+
+/// `mmi slurm`.
+#[derive(Debug, Args)]
+pub struct SlurmArgs {
+    /// The experiment file (TOML).
+    pub experiment: PathBuf,
+    /// The command to shard.
+    #[arg(long, value_enum)]
+    pub command: SlurmCommand,
+    /// Number of shards (array tasks 0..N-1).
+    #[arg(long)]
+    pub shards: usize,
+    /// Slurm partition.
+    #[arg(long)]
+    pub partition: Option<String>,
+    /// Slurm time limit per task (e.g. 00:30:00).
+    #[arg(long)]
+    pub time: Option<String>,
+    /// Monte Carlo runs (default: `check.runs`).
+    #[arg(long)]
+    pub runs: Option<usize>,
+    /// The plant.
+    #[arg(long, value_enum, default_value_t = PlantKind::Fe)]
+    pub plant: PlantKind,
+    /// The reference.
+    #[arg(long, value_enum, default_value_t = ReferenceKind::Harmonic)]
+    pub reference: ReferenceKind,
+    /// Output folder: `array.sbatch`, `merge.sbatch`, `submit.sh`, `parts/`, `logs/`, `result/`.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Submit both jobs (needs `sbatch` on the PATH).
+    #[arg(long)]
+    pub submit: bool,
 }
 
 /// `mmi merge`.
@@ -317,6 +364,7 @@ pub fn run(cli: &Cli) -> anyhow::Result<()> {
         Command::Kde(a) => crate::stats::cmd::run_kde(a),
         Command::Check(a) => crate::montecarlo::cmd::run_check(a, cli.quiet),
         Command::Merge(a) => crate::montecarlo::cmd::run_merge(a, cli.quiet),
+        Command::Slurm(a) => crate::montecarlo::slurm::run_slurm(a, cli.quiet),
         Command::Sweep(a) => crate::montecarlo::sweep::run_sweep(a, cli.quiet),
         Command::Analyze(a) => crate::montecarlo::analyze::run_analyze(a, cli.quiet),
     }

@@ -7,5 +7,6 @@ pub mod cmd;
 pub mod incremental;
 pub mod runner;
 pub mod sampling;
+pub mod slurm;
 pub mod sweep;
 pub mod uncertainty;
