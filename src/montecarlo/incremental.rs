@@ -4,7 +4,7 @@
 //! `max |delta_e|` over the last quarter of its window, divided by its peak, is below the
 //! threshold.
 use crate::config::CheckOptions;
-use crate::sim::{Pulse, Trace, MODULES};
+use crate::sim::{Pulse, Trace};
 use rand::Rng;
 use serde::Serialize;
 
@@ -73,9 +73,4 @@ pub fn decay(plain: &Trace, pulsed: &Trace, pulses: &[Pulse], threshold: f64) ->
             ratios,
         }
     })
-}
-
-/// The module names, for tables.
-pub fn module_names() -> [&'static str; 3] {
-    MODULES
 }

@@ -16,12 +16,14 @@ use plotters::coord::Shift;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 
-type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+/// A 2-D chart on f64 axes, shared by the figure modules.
+pub(crate) type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
 /// Points kept per series after decimation: about two per horizontal pixel of a 1600 px figure.
 const MAX_POINTS: usize = 3000;
 
-fn titled<DB: DrawingBackend>(
+/// `root` with `title` as its caption (unchanged when the title is empty).
+pub(crate) fn titled<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     title: &str,
 ) -> Result<DrawingArea<DB, Shift>, ReportError> {
@@ -32,7 +34,8 @@ fn titled<DB: DrawingBackend>(
     }
 }
 
-fn chart<'a, DB: DrawingBackend>(
+/// A chart on `area` with the house margins and label areas.
+pub(crate) fn chart<'a, DB: DrawingBackend>(
     area: &'a DrawingArea<DB, Shift>,
     caption: &str,
     x: (f64, f64),
@@ -46,7 +49,8 @@ fn chart<'a, DB: DrawingBackend>(
     b.build_cartesian_2d(x.0..x.1, y.0..y.1).map_err(de)
 }
 
-fn mesh<'a, DB: DrawingBackend + 'a>(
+/// The house mesh: axis descriptions, tick labels, light grid.
+pub(crate) fn mesh<'a, DB: DrawingBackend + 'a>(
     c: &mut Chart<'a, DB>,
     x_desc: &str,
     y_desc: &str,

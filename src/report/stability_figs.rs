@@ -10,10 +10,10 @@
 //! Colour meaning as in [`super::plot`]: stable blue, unstable red (pass blue, fail red),
 //! references black dashed, bounds dark grey long dashes; densities and metrics on a light-to-dark
 //! yellow-green ramp ([`density_ramp`]), which is neither blue nor red.
-use super::figures::tick;
+use super::figures::{chart, mesh, tick, titled};
 use super::plot::{
-    de, decimate, ensure_font, line, padded_range, Figure, BOUND, BOUND_DASH, CAPTION_PX, FONT,
-    LABEL_PX, REFERENCE, REF_DASH, RESPONSE, STABLE, TICK_PX, UNSTABLE,
+    de, decimate, ensure_font, line, padded_range, Figure, BOUND, BOUND_DASH, FONT, LABEL_PX,
+    REFERENCE, REF_DASH, RESPONSE, STABLE, TICK_PX, UNSTABLE,
 };
 use super::ReportError;
 use crate::stability::theorem1::{Fig3Data, Fig9Data, ModuleCriteria};
@@ -24,8 +24,6 @@ use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::collections::HashMap;
-
-type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
 /// Cells drawn grey: not a number, or not evaluated.
 pub const MISSING: RGBColor = RGBColor(190, 190, 190);
@@ -167,50 +165,6 @@ fn invalid(what: &'static str, value: impl Into<String>, reason: &'static str) -
         value: value.into(),
         reason,
     }
-}
-
-fn titled<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    title: &str,
-) -> Result<DrawingArea<DB, Shift>, ReportError> {
-    if title.is_empty() {
-        Ok(root.clone())
-    } else {
-        root.titled(title, (FONT, CAPTION_PX)).map_err(de)
-    }
-}
-
-fn chart<'a, DB: DrawingBackend>(
-    area: &'a DrawingArea<DB, Shift>,
-    caption: &str,
-    x: (f64, f64),
-    y: (f64, f64),
-) -> Result<Chart<'a, DB>, ReportError> {
-    let mut b = ChartBuilder::on(area);
-    b.margin(12).x_label_area_size(48).y_label_area_size(80);
-    if !caption.is_empty() {
-        b.caption(caption, (FONT, LABEL_PX + 1));
-    }
-    b.build_cartesian_2d(x.0..x.1, y.0..y.1).map_err(de)
-}
-
-fn mesh<'a, DB: DrawingBackend + 'a>(
-    c: &mut Chart<'a, DB>,
-    x_desc: &str,
-    y_desc: &str,
-) -> Result<(), ReportError> {
-    c.configure_mesh()
-        .x_desc(x_desc)
-        .y_desc(y_desc)
-        .axis_desc_style((FONT, LABEL_PX))
-        .label_style((FONT, TICK_PX))
-        .x_label_formatter(&tick)
-        .y_label_formatter(&tick)
-        .max_light_lines(2)
-        .light_line_style(RGBColor(240, 240, 240))
-        .bold_line_style(RGBColor(205, 205, 205))
-        .draw()
-        .map_err(de)
 }
 
 fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(

@@ -196,11 +196,9 @@ impl Pooled {
         settle: f64,
         t_start: f64,
     ) -> Result<(), StatsError> {
-        for k in 0..tr.samples.len() {
-            if !in_window(tr, k, window, reference, settle, t_start) {
-                continue;
-            }
-            let errs = tr.samples[k].module_errors();
+        let mask = window_mask(tr, window, reference, settle, t_start);
+        for (s, _) in tr.samples.iter().zip(&mask).filter(|(_, &inside)| inside) {
+            let errs = s.module_errors();
             for (m, acc) in self.modules.iter_mut().enumerate() {
                 let (e, r) = errs[m];
                 if e.is_finite() && r.is_finite() {
