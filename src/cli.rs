@@ -46,6 +46,14 @@ pub enum ControllerKind {
     Mmi,
     /// The PD baseline (cart from the tip reference).
     Pd,
+    /// Zero-vibration input shaping of the tip reference, then PD.
+    Zv,
+    /// Zero-vibration-and-derivative input shaping, then PD.
+    Zvd,
+    /// LQR on the linearized rigid model with reference feed-forward.
+    Lqr,
+    /// Linear MPC with the command and force bounds as constraints.
+    Mpc,
 }
 
 impl ControllerKind {
@@ -54,7 +62,27 @@ impl ControllerKind {
         match self {
             ControllerKind::Mmi => "mmi",
             ControllerKind::Pd => "pd",
+            ControllerKind::Zv => "zv",
+            ControllerKind::Zvd => "zvd",
+            ControllerKind::Lqr => "lqr",
+            ControllerKind::Mpc => "mpc",
         }
+    }
+
+    /// Every controller, MMI first.
+    pub const ALL: [ControllerKind; 6] = [
+        ControllerKind::Mmi,
+        ControllerKind::Pd,
+        ControllerKind::Zv,
+        ControllerKind::Zvd,
+        ControllerKind::Lqr,
+        ControllerKind::Mpc,
+    ];
+
+    /// Does the controller have MMI's three modules (else its decisive verdict judges the tip
+    /// and cart errors only)?
+    pub fn has_modules(&self) -> bool {
+        *self == ControllerKind::Mmi
     }
 }
 

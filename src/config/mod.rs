@@ -148,6 +148,15 @@ pub struct ControllerConfig {
     pub mmi: MmiParams,
     /// The PD baseline.
     pub pd: PdParams,
+    /// The input shapers' mode (ZV and ZVD, followed by the PD loop).
+    #[serde(default)]
+    pub shaper: crate::controller::shaper::ShaperParams,
+    /// The LQR baseline.
+    #[serde(default)]
+    pub lqr: crate::controller::lqr::LqrParams,
+    /// The MPC baseline.
+    #[serde(default)]
+    pub mpc: crate::controller::mpc::MpcParams,
 }
 
 /// How tracking metrics are computed (SPEC section 6).

@@ -1,13 +1,17 @@
 //! Controllers behind one trait: the multimodule imitative (MMI) controller of the paper
-//! (`mmi`) and the baselines it is compared with (`pd`, ...).
+//! (`mmi`) and the baselines it is compared with: `pd`, input-shaped PD (`zv`, `zvd`), `lqr`
+//! and constrained linear `mpc`.
 //!
 //! A controller runs at the sample period `T`: at sample k it reads the measurements and the
 //! reference (with one-step preview: the prescribed trajectory is known ahead) and returns the
 //! command `u(k)`, held by the plant over `[t_k, t_k + T)`.
 pub mod generalized;
+pub mod lqr;
 pub mod mmi;
+pub mod mpc;
 pub mod pd;
 pub mod reference;
+pub mod shaper;
 
 pub use generalized::GParams;
 pub use reference::Reference;

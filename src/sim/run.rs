@@ -4,7 +4,10 @@
 use crate::cli::{ControllerKind, PlantKind, SimulateArgs};
 use crate::config::{Experiment, TipSource};
 use crate::controller::mmi::MmiController;
+use crate::controller::lqr::LqrController;
+use crate::controller::mpc::MpcController;
 use crate::controller::pd::PdController;
+use crate::controller::shaper::{ShapedPd, ShaperKind};
 use crate::controller::{Controller, Reference};
 use crate::plant::fe::{calibrate_gauges_with, FeModel, FePlant, GaugeCalibration};
 use crate::plant::rigid::RigidPlant;
@@ -31,6 +34,37 @@ pub struct RunContext {
     /// Gauge calibration on the nominal FE beam (when the tip is estimated from the gauges, or
     /// asked for).
     pub gauges: Option<GaugeCalibration>,
+    /// The baselines designed once on the nominal model (cloned for every run).
+    pub baselines: Baselines,
+}
+
+/// The baseline controllers whose design costs something (Riccati, QP set-up), designed once
+/// per experiment on the nominal model and cloned for each run.
+#[derive(Clone, Debug)]
+pub struct Baselines {
+    /// ZV-shaped PD.
+    pub zv: ShapedPd,
+    /// ZVD-shaped PD.
+    pub zvd: ShapedPd,
+    /// LQR.
+    pub lqr: LqrController,
+    /// MPC.
+    pub mpc: MpcController,
+}
+
+impl Baselines {
+    /// Design every baseline on the experiment's nominal plant.
+    pub fn design(exp: &Experiment) -> anyhow::Result<Self> {
+        let (c, p, t) = (&exp.controller, &exp.plant, exp.sim.sample_period);
+        Ok(Self {
+            zv: ShapedPd::new(ShaperKind::Zv, &c.shaper, c.pd, p, t)
+                .context("designing the ZV shaper")?,
+            zvd: ShapedPd::new(ShaperKind::Zvd, &c.shaper, c.pd, p, t)
+                .context("designing the ZVD shaper")?,
+            lqr: LqrController::new(&c.lqr, p, t).context("designing the LQR")?,
+            mpc: MpcController::new(&c.mpc, p, t).context("setting up the MPC")?,
+        })
+    }
 }
 
 impl RunContext {
@@ -71,6 +105,7 @@ impl RunContext {
             modes,
             first_mode_hz,
             gauges,
+            baselines: Baselines::design(exp)?,
         })
     }
 
@@ -109,10 +144,10 @@ impl RunContext {
         Ok(plant)
     }
 
-    /// A controller of `kind` on the nominal model.
+    /// A controller of `kind` on the nominal model, reset.
     pub fn controller(&self, kind: ControllerKind) -> Box<dyn Controller> {
         let e = &self.exp;
-        match kind {
+        let mut c: Box<dyn Controller> = match kind {
             ControllerKind::Mmi => Box::new(MmiController::new(
                 e.controller.mmi.clone(),
                 &e.plant,
@@ -123,7 +158,13 @@ impl RunContext {
                 e.plant.u_max,
                 e.sim.sample_period,
             )),
-        }
+            ControllerKind::Zv => Box::new(self.baselines.zv.clone()),
+            ControllerKind::Zvd => Box::new(self.baselines.zvd.clone()),
+            ControllerKind::Lqr => Box::new(self.baselines.lqr.clone()),
+            ControllerKind::Mpc => Box::new(self.baselines.mpc.clone()),
+        };
+        c.reset();
+        c
     }
 
     /// The simulation setup of a run.
