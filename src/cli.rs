@@ -100,6 +100,9 @@ pub enum Command {
     Kde(KdeArgs),
     /// Monte Carlo check of Theorem 1 (and Theorem 2): `check.json`, `runs.csv`, figures.
     Check(CheckArgs),
+    /// Every controller (MMI and the baselines) on the same seeded Monte Carlo set:
+    /// `compare.json`, `timing.json`, figures.
+    Compare(CompareArgs),
     /// Merge the partial results of `--shard` runs into exactly what one machine produces.
     Merge(MergeArgs),
     /// Write a Slurm job array of a sharded `mmi check` and its dependent merge job.
@@ -189,6 +192,35 @@ pub struct CheckArgs {
     #[arg(long, value_enum, default_value_t = ReferenceKind::Harmonic)]
     pub reference: ReferenceKind,
     /// Run only shard `i/n` (numbered from 0) and write `DIR/part-i-of-n.json` for `mmi merge`.
+    #[arg(long)]
+    pub shard: Option<String>,
+    /// Output folder.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Skip the figures.
+    #[arg(long)]
+    pub no_figures: bool,
+}
+
+/// `mmi compare`.
+#[derive(Debug, Args)]
+pub struct CompareArgs {
+    /// The experiment file (TOML).
+    pub experiment: PathBuf,
+    /// Monte Carlo runs per controller (default: `check.runs` of the experiment).
+    #[arg(long)]
+    pub runs: Option<usize>,
+    /// The plant: `rigid` or `fe`.
+    #[arg(long, value_enum, default_value_t = PlantKind::Fe)]
+    pub plant: PlantKind,
+    /// The reference (one per call): `harmonic` or `rectangular`.
+    #[arg(long, value_enum, default_value_t = ReferenceKind::Harmonic)]
+    pub reference: ReferenceKind,
+    /// The controllers, comma separated (default: mmi,pd,zv,zvd,lqr,mpc).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub controllers: Vec<ControllerKind>,
+    /// Run only shard `i/n` (numbered from 0) and write `DIR/compare-part-i-of-n.json` for
+    /// `mmi merge`.
     #[arg(long)]
     pub shard: Option<String>,
     /// Output folder.
@@ -391,6 +423,7 @@ pub fn run(cli: &Cli) -> anyhow::Result<()> {
         Command::Simulate(a) => crate::sim::run::run_simulate(a, cli.quiet),
         Command::Kde(a) => crate::stats::cmd::run_kde(a),
         Command::Check(a) => crate::montecarlo::cmd::run_check(a, cli.quiet),
+        Command::Compare(a) => crate::montecarlo::compare::run_compare(a, cli.quiet),
         Command::Merge(a) => crate::montecarlo::cmd::run_merge(a, cli.quiet),
         Command::Slurm(a) => crate::montecarlo::slurm::run_slurm(a, cli.quiet),
         Command::Sweep(a) => crate::montecarlo::sweep::run_sweep(a, cli.quiet),

@@ -53,6 +53,20 @@ pub fn run_check(args: &CheckArgs, quiet: bool) -> anyhow::Result<()> {
 
 /// `mmi merge`.
 pub fn run_merge(args: &MergeArgs, quiet: bool) -> anyhow::Result<()> {
+    if let Some(first) = args.parts.first() {
+        let fmt = std::fs::read_to_string(first)
+            .ok()
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+            .and_then(|v| v.get("format").and_then(|f| f.as_str()).map(str::to_string));
+        if fmt.as_deref() == Some(super::compare::COMPARE_PART_FORMAT) {
+            return super::compare::run_merge_compare(
+                &args.parts,
+                &args.out,
+                args.no_figures,
+                quiet,
+            );
+        }
+    }
     let mut parts = Vec::new();
     for p in &args.parts {
         let text = std::fs::read_to_string(p)
@@ -64,7 +78,7 @@ pub fn run_merge(args: &MergeArgs, quiet: bool) -> anyhow::Result<()> {
     let parts = validate_parts(parts)?;
     // the experiment is re-read from the echo every part carries through its hash: the merge
     // needs the file the parts came from, found beside the first part or given by its path
-    let exp_path = find_experiment(&args.parts[0], &parts[0])?;
+    let exp_path = find_experiment(&args.parts[0], &parts[0].experiment, &parts[0].hash)?;
     let exp = Experiment::load(&exp_path)?;
     if exp.hash != parts[0].hash {
         return Err(InputError(format!(
@@ -79,15 +93,21 @@ pub fn run_merge(args: &MergeArgs, quiet: bool) -> anyhow::Result<()> {
     write_outputs(&ctx, &parts, &args.out, args.no_figures, quiet)
 }
 
-fn find_experiment(part_path: &Path, part: &Part) -> anyhow::Result<std::path::PathBuf> {
+/// The experiment file a part came from: `experiment.toml` beside it, or
+/// `experiments/NAME.toml`, whichever has the part's hash.
+pub fn find_experiment(
+    part_path: &Path,
+    experiment: &str,
+    hash: &str,
+) -> anyhow::Result<std::path::PathBuf> {
     let dir = part_path.parent().unwrap_or(Path::new("."));
     let candidates = [
         dir.join("experiment.toml"),
-        Path::new("experiments").join(format!("{}.toml", part.experiment)),
+        Path::new("experiments").join(format!("{experiment}.toml")),
     ];
     for c in &candidates {
         if let Ok(e) = Experiment::load(c) {
-            if e.hash == part.hash {
+            if e.hash == hash {
                 return Ok(c.clone());
             }
         }
@@ -95,8 +115,8 @@ fn find_experiment(part_path: &Path, part: &Part) -> anyhow::Result<std::path::P
     Err(InputError(format!(
         "cannot find the experiment of {} (hash {}): put it as experiment.toml beside the parts or as experiments/{}.toml",
         part_path.display(),
-        &part.hash[..12.min(part.hash.len())],
-        part.experiment
+        &hash[..12.min(hash.len())],
+        experiment
     ))
     .into())
 }

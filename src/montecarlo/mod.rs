@@ -4,9 +4,11 @@
 pub mod analyze;
 pub mod check;
 pub mod cmd;
+pub mod compare;
 pub mod incremental;
 pub mod runner;
 pub mod sampling;
+pub mod shards;
 pub mod slurm;
 pub mod sweep;
 pub mod uncertainty;

@@ -125,6 +125,17 @@ pub struct RunRecord {
     pub ground_truth: bool,
 }
 
+/// Which modules (output, base, actuator) the decisive verdict judges for a controller: all
+/// three for MMI; the tip error (output) and the cart error (base) for the baselines, whose
+/// "modules" are the tip reference itself and whose actuator has no reference of its own.
+pub fn judged_modules(controller: ControllerKind) -> [bool; 3] {
+    if controller.has_modules() {
+        [true; 3]
+    } else {
+        [true, true, false]
+    }
+}
+
 /// The fraction of samples at or beyond the command bound after `startup`.
 pub fn saturated_fraction(trace: &Trace, u_max: f64, startup: f64) -> f64 {
     let v: Vec<_> = trace.samples.iter().filter(|s| s.t >= startup).collect();
@@ -268,7 +279,13 @@ impl<'a> Batch<'a> {
             saturation_pass,
             paper_module_pass,
             paper_pass: paper_module_pass.iter().all(|&p| p),
-            theorem1: !diverged && saturation_pass && decay_pass.iter().all(|&p| p),
+            // controllers without MMI's modules are judged on the tip and cart errors only
+            theorem1: !diverged
+                && saturation_pass
+                && decay_pass
+                    .iter()
+                    .zip(judged_modules(self.controller))
+                    .all(|(&p, judged)| p || !judged),
             ground_truth,
         };
         Ok(RunOutput {

@@ -7,6 +7,7 @@
 //! - [`pixel`]: correct PNG text and thick lines (works around plotters 0.3.7);
 //! - [`timeseries`]: `timeseries.csv` of a run;
 //! - [`run`]: everything `mmi simulate` writes for one run, in one call.
+pub mod compare_figs;
 pub mod figures;
 pub mod html;
 pub mod pixel;

@@ -45,12 +45,13 @@ pub const FILTERED: RGBColor = RGBColor(120, 120, 120);
 /// Saturation bounds, drawn with long dashes.
 pub const BOUND: RGBColor = RGBColor(70, 70, 70);
 /// Responses, in order (Okabe-Ito without its blue and vermillion).
-pub const RESPONSE: [RGBColor; 5] = [
+pub const RESPONSE: [RGBColor; 6] = [
     RGBColor(0, 158, 115),
     RGBColor(230, 159, 0),
     RGBColor(204, 121, 167),
     RGBColor(86, 180, 233),
     RGBColor(130, 80, 20),
+    RGBColor(170, 150, 0),
 ];
 
 /// `i` of `n` along a light-to-dark purple ramp: a family of curves (beam nodes, instants).

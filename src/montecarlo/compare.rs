@@ -1,0 +1,626 @@
+//! `mmi compare`: every controller on the same seeded Monte Carlo set.
+//!
+//! Run `i` of every controller draws the same plant, initial conditions, reference, sensor
+//! noise and pulses (they derive from (master seed, i) only), so the controllers differ in
+//! nothing but themselves. Each run is the Monte Carlo issue's run (a plain and a pulsed
+//! simulation, [`Batch::run`]); the summary per controller is the median and the 95th
+//! percentile over draws of the tracking metrics, the share of draws meeting the ground truth
+//! (`stable_fraction`) and the decisive Theorem 1 verdict (for controllers without MMI's
+//! modules, its pulse test on the tip and cart errors: [`judged_modules`]).
+//!
+//! `compare.json` is a function of the run records alone, so a sharded run merged gives it
+//! byte for byte. The compute time of each controller (`timing.json`) is measured apart, by
+//! replaying the measurements of a nominal closed loop through a fresh controller, and kept
+//! out of `compare.json`.
+use super::check::Shard;
+use super::runner::{judged_modules, Batch, RunRecord};
+use crate::cli::{CompareArgs, ControllerKind, InputError, PlantKind};
+use crate::config::ReferenceKind;
+use crate::controller::{Controller, Measurement, Reference, Signals};
+use crate::sim::run::RunContext;
+use crate::sim::{simulate, Trace};
+use anyhow::Context as _;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// The `format` of a compare part.
+pub const COMPARE_PART_FORMAT: &str = "mmi-compare-part-1";
+
+/// What a comparison runs.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct CompareSpec {
+    /// Plant.
+    pub plant: PlantKind,
+    /// Reference.
+    pub reference: ReferenceKind,
+    /// Runs per controller (all shards).
+    pub runs: usize,
+    /// The controllers, in order.
+    pub controllers: Vec<ControllerKind>,
+}
+
+/// One controller's runs of a shard, in index order.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ControllerRuns {
+    /// The controller.
+    pub controller: ControllerKind,
+    /// Its run records.
+    pub records: Vec<RunRecord>,
+}
+
+/// Measured compute time of one controller (not part of the identity of results).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ControllerTiming {
+    /// The controller's own compute per sample, ns (best of several replays of a nominal
+    /// closed loop's measurements).
+    pub step_time_ns: f64,
+    /// Wall time of the controller's Monte Carlo runs in this shard, s.
+    pub wall_s: f64,
+}
+
+/// A partial result: one shard of a comparison.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ComparePart {
+    /// [`COMPARE_PART_FORMAT`].
+    pub format: String,
+    /// The experiment's name.
+    pub experiment: String,
+    /// The experiment's hash.
+    pub hash: String,
+    /// What was run.
+    pub spec: CompareSpec,
+    /// Which shard.
+    pub shard: Shard,
+    /// The runs per controller, in the spec's order.
+    pub runs: Vec<ControllerRuns>,
+    /// Timings by controller name.
+    pub timing: BTreeMap<String, ControllerTiming>,
+}
+
+/// One controller's summary in `compare.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ControllerSummary {
+    /// Median over draws of the harmonic tip RMS error, m (null for a reference without one).
+    pub tip_rms_error_m: Option<f64>,
+    /// Its 95th percentile, m.
+    pub tip_rms_error_m_p95: Option<f64>,
+    /// Median residual vibration, m.
+    pub residual_vibration_m: Option<f64>,
+    /// Its 95th percentile, m.
+    pub residual_vibration_m_p95: Option<f64>,
+    /// Median worst settling time of the jumps, s (null without jumps or when none settles).
+    pub settling_time_s: Option<f64>,
+    /// Its 95th percentile, s.
+    pub settling_time_s_p95: Option<f64>,
+    /// Median worst overshoot, fraction of the jump.
+    pub overshoot_fraction: Option<f64>,
+    /// Its 95th percentile.
+    pub overshoot_fraction_p95: Option<f64>,
+    /// Median saturated fraction of the samples after the start-up.
+    pub saturated_fraction: Option<f64>,
+    /// Its 95th percentile.
+    pub saturated_fraction_p95: Option<f64>,
+    /// Share of the draws meeting the ground truth (tracks within the bounds, no sustained
+    /// saturation, no divergence).
+    pub stable_fraction: f64,
+    /// The decisive Theorem 1 verdict: the share of passing draws reaches `pass_level`.
+    pub theorem1: bool,
+    /// The share of draws passing the decisive test.
+    pub theorem1_pass_fraction: f64,
+    /// The modules the decisive test judges (`output` = tip error, `base` = cart error,
+    /// `actuator`).
+    pub judged_modules: Vec<String>,
+    /// Draws whose run diverged.
+    pub diverged: usize,
+    /// Draws a metric was missing from (settling never reached, say), per metric.
+    pub missing: BTreeMap<String, usize>,
+}
+
+/// `compare.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CompareResult {
+    /// Experiment name.
+    pub experiment: String,
+    /// Experiment hash.
+    pub hash: String,
+    /// Master seed.
+    pub seed: u64,
+    /// Plant.
+    pub plant: String,
+    /// Reference name.
+    pub reference: String,
+    /// Runs per controller.
+    pub runs: usize,
+    /// The level the decisive verdict's pass share must reach.
+    pub pass_level: f64,
+    /// The summaries by controller name.
+    pub controllers: BTreeMap<String, ControllerSummary>,
+}
+
+/// The `q`-quantile (0..=1) of `v` by linear interpolation between order statistics (numpy's
+/// default, R type 7), so the numbers can be checked with `numpy.quantile`. Written here
+/// because statrs' `OrderStatistics` uses a different (type 8) definition. `None` if empty.
+pub fn quantile(v: &[f64], q: f64) -> Option<f64> {
+    let mut s: Vec<f64> = v.iter().copied().filter(|x| !x.is_nan()).collect();
+    if s.is_empty() {
+        return None;
+    }
+    s.sort_by(f64::total_cmp);
+    let h = (s.len() - 1) as f64 * q.clamp(0.0, 1.0);
+    let lo = h.floor() as usize;
+    let hi = h.ceil() as usize;
+    Some(s[lo] + (h - lo as f64) * (s[hi] - s[lo]))
+}
+
+/// Summarize one controller's records.
+/// The harmonic tip RMS error is summarized for references without jumps only (on a rectangle
+/// it measures the jumps, not the controller); `has_jumps` says which.
+pub fn summarize_controller(
+    controller: ControllerKind,
+    records: &[RunRecord],
+    pass_level: f64,
+    has_jumps: bool,
+) -> ControllerSummary {
+    let mut missing = BTreeMap::new();
+    let mut stat = |name: &str, get: &dyn Fn(&RunRecord) -> Option<f64>| {
+        let v: Vec<f64> = records.iter().filter_map(get).collect();
+        missing.insert(name.to_string(), records.len() - v.len());
+        (quantile(&v, 0.5), quantile(&v, 0.95))
+    };
+    let tip = stat("tip_rms_error_m", &|r| {
+        r.tip_rms_error_m.filter(|_| !has_jumps)
+    });
+    let res = stat("residual_vibration_m", &|r| r.residual_vibration_m);
+    let set = stat("settling_time_s", &|r| r.settling_time_s);
+    let ovs = stat("overshoot_fraction", &|r| r.overshoot_fraction);
+    let sat = stat("saturated_fraction", &|r| Some(r.saturated_fraction));
+    let n = records.len().max(1) as f64;
+    let pass = records.iter().filter(|r| r.theorem1).count() as f64 / n;
+    let names = ["output", "base", "actuator"];
+    ControllerSummary {
+        tip_rms_error_m: tip.0,
+        tip_rms_error_m_p95: tip.1,
+        residual_vibration_m: res.0,
+        residual_vibration_m_p95: res.1,
+        settling_time_s: set.0,
+        settling_time_s_p95: set.1,
+        overshoot_fraction: ovs.0,
+        overshoot_fraction_p95: ovs.1,
+        saturated_fraction: sat.0,
+        saturated_fraction_p95: sat.1,
+        stable_fraction: records.iter().filter(|r| r.ground_truth).count() as f64 / n,
+        theorem1: !records.is_empty() && pass >= pass_level,
+        theorem1_pass_fraction: pass,
+        judged_modules: judged_modules(controller)
+            .iter()
+            .zip(names)
+            .filter(|(j, _)| **j)
+            .map(|(_, n)| n.to_string())
+            .collect(),
+        diverged: records.iter().filter(|r| r.stop != "horizon").count(),
+        missing,
+    }
+}
+
+/// A controller wrapper that records the measurements it is fed (for the timing replay).
+struct Recorder {
+    inner: Box<dyn Controller>,
+    log: Vec<Measurement>,
+}
+
+impl Controller for Recorder {
+    fn name(&self) -> &'static str {
+        self.inner.name()
+    }
+    fn reset(&mut self) {
+        self.inner.reset();
+        self.log.clear();
+    }
+    fn step(&mut self, k: usize, meas: &Measurement, reference: &Reference) -> f64 {
+        self.log.push(*meas);
+        self.inner.step(k, meas, reference)
+    }
+    fn signals(&self) -> Signals {
+        self.inner.signals()
+    }
+}
+
+/// The nominal closed loop of a controller (for the figures) and its compute per sample:
+/// the measurements of the loop are replayed through a fresh controller `reps` times (the
+/// controller sees exactly the inputs of the closed loop, without the plant's cost) and the
+/// best time per sample is kept.
+pub fn nominal_and_step_time(
+    ctx: &RunContext,
+    plant: PlantKind,
+    controller: ControllerKind,
+    reference: &Reference,
+    reps: usize,
+) -> anyhow::Result<(Trace, f64)> {
+    let e = &ctx.exp;
+    let setup = ctx.setup(reference.clone(), Vec::new(), e.seed);
+    let mut p = ctx.plant(plant, &e.plant)?;
+    let mut rec = Recorder {
+        inner: ctx.controller(controller),
+        log: Vec::with_capacity(setup.n_samples + 1),
+    };
+    let trace = simulate(p.as_mut(), &mut rec, &setup);
+    let log = rec.log;
+    let mut best = f64::INFINITY;
+    for _ in 0..reps.max(1) {
+        let mut c = ctx.controller(controller);
+        let t0 = std::time::Instant::now();
+        let mut acc = 0.0;
+        for (k, m) in log.iter().enumerate() {
+            acc += c.step(k, m, &setup.reference);
+        }
+        let dt = t0.elapsed().as_secs_f64();
+        std::hint::black_box(acc);
+        best = best.min(dt * 1e9 / log.len().max(1) as f64);
+    }
+    Ok((trace, best))
+}
+
+/// Run one shard of a comparison.
+pub fn run_compare_part(
+    ctx: &RunContext,
+    spec: &CompareSpec,
+    shard: Shard,
+    progress: bool,
+) -> anyhow::Result<ComparePart> {
+    let e = &ctx.exp;
+    let reference = e.reference(spec.reference)?;
+    let range = shard.range(spec.runs);
+    let bar = crate::cli::progress_bar(
+        (range.len() * spec.controllers.len()) as u64,
+        "runs",
+        progress,
+    );
+    let mut runs = Vec::new();
+    let mut timing = BTreeMap::new();
+    for &kind in &spec.controllers {
+        let t0 = std::time::Instant::now();
+        let batch = Batch::new(ctx, spec.plant, kind, reference.clone(), spec.runs);
+        let records: Vec<RunRecord> = range
+            .clone()
+            .into_par_iter()
+            .map(|i| {
+                let r = batch.run(i).map(|o| o.record);
+                bar.inc(1);
+                r
+            })
+            .collect::<anyhow::Result<_>>()
+            .with_context(|| format!("running {}", kind.as_str()))?;
+        let wall_s = t0.elapsed().as_secs_f64();
+        let (_, step_time_ns) = nominal_and_step_time(ctx, spec.plant, kind, &reference, 5)?;
+        timing.insert(
+            kind.as_str().to_string(),
+            ControllerTiming {
+                step_time_ns,
+                wall_s,
+            },
+        );
+        runs.push(ControllerRuns {
+            controller: kind,
+            records,
+        });
+    }
+    bar.finish_and_clear();
+    Ok(ComparePart {
+        format: COMPARE_PART_FORMAT.into(),
+        experiment: e.name.clone(),
+        hash: e.hash.clone(),
+        spec: spec.clone(),
+        shard,
+        runs,
+        timing,
+    })
+}
+
+/// Check a set of compare parts (same format, experiment, spec and split; every shard once)
+/// and put them in shard order.
+pub fn validate_compare_parts(
+    parts: Vec<(String, ComparePart)>,
+) -> anyhow::Result<Vec<ComparePart>> {
+    let Some((name0, p0)) = parts.first().cloned() else {
+        return Err(InputError("no parts given".into()).into());
+    };
+    for (name, p) in &parts {
+        if p.format != COMPARE_PART_FORMAT {
+            return Err(InputError(format!(
+                "{name}: not a compare part (format {:?}, expected {COMPARE_PART_FORMAT:?})",
+                p.format
+            ))
+            .into());
+        }
+        if p.hash != p0.hash {
+            return Err(InputError(format!(
+                "{name}: from a different experiment (hash {} of {:?}) than {name0} (hash {} of {:?})",
+                short(&p.hash),
+                p.experiment,
+                short(&p0.hash),
+                p0.experiment
+            ))
+            .into());
+        }
+        if p.spec != p0.spec {
+            return Err(InputError(format!(
+                "{name}: a different comparison ({:?}) than {name0} ({:?})",
+                p.spec, p0.spec
+            ))
+            .into());
+        }
+    }
+    let order = super::shards::order(parts.iter().map(|(n, p)| (n.as_str(), p.shard)))?;
+    let mut parts: Vec<Option<ComparePart>> = parts.into_iter().map(|(_, p)| Some(p)).collect();
+    Ok(order.into_iter().filter_map(|i| parts[i].take()).collect())
+}
+
+fn short(h: &str) -> &str {
+    &h[..12.min(h.len())]
+}
+
+/// The records of every controller, parts concatenated in shard order.
+pub fn records_by_controller(parts: &[ComparePart]) -> Vec<(ControllerKind, Vec<RunRecord>)> {
+    let Some(p0) = parts.first() else {
+        return Vec::new();
+    };
+    p0.spec
+        .controllers
+        .iter()
+        .enumerate()
+        .map(|(j, &kind)| {
+            let recs = parts
+                .iter()
+                .filter_map(|p| p.runs.get(j))
+                .flat_map(|r| r.records.iter().cloned())
+                .collect();
+            (kind, recs)
+        })
+        .collect()
+}
+
+/// `compare.json` of a complete set of parts.
+pub fn summarize(ctx: &RunContext, parts: &[ComparePart]) -> anyhow::Result<CompareResult> {
+    let e = &ctx.exp;
+    let p0 = parts
+        .first()
+        .ok_or_else(|| InputError("no parts given".into()))?;
+    let reference = e.reference(p0.spec.reference)?;
+    let has_jumps = !reference.jumps(e.sim.duration).is_empty();
+    let controllers = records_by_controller(parts)
+        .into_iter()
+        .map(|(kind, recs)| {
+            (
+                kind.as_str().to_string(),
+                summarize_controller(kind, &recs, e.check.pass_level, has_jumps),
+            )
+        })
+        .collect();
+    Ok(CompareResult {
+        experiment: e.name.clone(),
+        hash: e.hash.clone(),
+        seed: e.seed,
+        plant: p0.spec.plant.as_str().to_string(),
+        reference: reference.name().to_string(),
+        runs: p0.spec.runs,
+        pass_level: e.check.pass_level,
+        controllers,
+    })
+}
+
+/// `timing.json`: per controller the median over shards of the step time and the summed wall
+/// time of its runs.
+pub fn merged_timing(parts: &[ComparePart]) -> serde_json::Value {
+    let mut out = serde_json::Map::new();
+    if let Some(p0) = parts.first() {
+        for kind in &p0.spec.controllers {
+            let name = kind.as_str();
+            let ts: Vec<ControllerTiming> = parts
+                .iter()
+                .filter_map(|p| p.timing.get(name).copied())
+                .collect();
+            let steps: Vec<f64> = ts.iter().map(|t| t.step_time_ns).collect();
+            out.insert(
+                name.to_string(),
+                serde_json::json!({
+                    "step_time_ns": quantile(&steps, 0.5),
+                    "wall_s": ts.iter().map(|t| t.wall_s).sum::<f64>(),
+                }),
+            );
+        }
+    }
+    serde_json::json!({ "controllers": out, "shards": parts.len() })
+}
+
+/// The comparison as a text table.
+pub fn table(r: &CompareResult, order: &[ControllerKind]) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{} plant, {} reference, {} runs per controller (seed {}), medians [95th percentiles]:",
+        r.plant, r.reference, r.runs, r.seed
+    );
+    let _ = writeln!(
+        s,
+        "{:<5} {:>17} {:>17} {:>15} {:>15} {:>15} {:>8} {:>12}",
+        "",
+        "tip RMS mm",
+        "residual mm",
+        "settling s",
+        "overshoot %",
+        "saturated %",
+        "stable",
+        "Theorem 1"
+    );
+    let f = |m: Option<f64>, p: Option<f64>, scale: f64, prec: usize| match (m, p) {
+        (Some(m), Some(p)) => format!("{:.prec$} [{:.prec$}]", m * scale, p * scale),
+        _ => "n/a".to_string(),
+    };
+    for kind in order {
+        let Some(c) = r.controllers.get(kind.as_str()) else {
+            continue;
+        };
+        let _ = writeln!(
+            s,
+            "{:<5} {:>17} {:>17} {:>15} {:>15} {:>15} {:>7.1}% {:>5} {:>5.1}%",
+            kind.as_str(),
+            f(c.tip_rms_error_m, c.tip_rms_error_m_p95, 1e3, 3),
+            f(c.residual_vibration_m, c.residual_vibration_m_p95, 1e3, 3),
+            f(c.settling_time_s, c.settling_time_s_p95, 1.0, 3),
+            f(c.overshoot_fraction, c.overshoot_fraction_p95, 100.0, 2),
+            f(c.saturated_fraction, c.saturated_fraction_p95, 100.0, 2),
+            100.0 * c.stable_fraction,
+            if c.theorem1 { "PASS" } else { "FAIL" },
+            100.0 * c.theorem1_pass_fraction,
+        );
+    }
+    s
+}
+
+/// Write `compare.json`, `timing.json`, `runs-NAME.csv` and (unless `no_figures`) the figures
+/// into `out`; returns the result and the figure stems written.
+pub fn write_outputs(
+    ctx: &RunContext,
+    parts: &[ComparePart],
+    out: &Path,
+    no_figures: bool,
+) -> anyhow::Result<(CompareResult, Vec<String>)> {
+    let result = summarize(ctx, parts)?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    crate::io::write_json(&out.join("compare.json"), &result)
+        .with_context(|| format!("writing {}", out.join("compare.json").display()))?;
+    crate::io::write_json(&out.join("timing.json"), &merged_timing(parts))
+        .with_context(|| format!("writing {}", out.join("timing.json").display()))?;
+    for (kind, recs) in records_by_controller(parts) {
+        super::check::write_runs_csv(&out.join(format!("runs-{}.csv", kind.as_str())), ctx, &recs)?;
+    }
+    let mut stems = Vec::new();
+    if !no_figures {
+        let spec = &parts[0].spec;
+        let reference = ctx.exp.reference(spec.reference)?;
+        let mut traces = Vec::new();
+        for &kind in &spec.controllers {
+            let setup = ctx.setup(reference.clone(), Vec::new(), ctx.exp.seed);
+            let (trace, _) = ctx.run(spec.plant, kind, &ctx.exp.plant, &setup)?;
+            traces.push((kind, trace));
+        }
+        stems = crate::report::compare_figs::compare_figures(
+            out,
+            &result,
+            &spec.controllers,
+            &traces,
+            ctx.exp.plant.u_max,
+        )?;
+    }
+    Ok((result, stems))
+}
+
+/// `mmi compare`.
+pub fn run_compare(args: &CompareArgs, quiet: bool) -> anyhow::Result<()> {
+    let exp = crate::config::Experiment::load(&args.experiment)?;
+    let runs = args.runs.unwrap_or(exp.check.runs);
+    if runs == 0 {
+        return Err(InputError("--runs must be at least 1".into()).into());
+    }
+    if args.reference == ReferenceKind::File {
+        return Err(InputError(
+            "mmi compare runs the harmonic or the rectangular reference".into(),
+        )
+        .into());
+    }
+    let controllers = if args.controllers.is_empty() {
+        ControllerKind::ALL.to_vec()
+    } else {
+        let mut c = args.controllers.clone();
+        c.dedup();
+        c
+    };
+    let shard = match &args.shard {
+        Some(s) => Shard::parse(s).map_err(InputError)?,
+        None => Shard::ALL,
+    };
+    let ctx = RunContext::new(&exp, false)?;
+    let spec = CompareSpec {
+        plant: args.plant,
+        reference: args.reference,
+        runs,
+        controllers,
+    };
+    let part = run_compare_part(&ctx, &spec, shard, !quiet)?;
+    if args.shard.is_some() {
+        let path = args.out.join(format!(
+            "compare-part-{}-of-{}.json",
+            shard.index, shard.count
+        ));
+        crate::io::write_json(&path, &part)
+            .with_context(|| format!("writing {}", path.display()))?;
+        if !quiet {
+            eprintln!("wrote {}", path.display());
+        }
+        return Ok(());
+    }
+    let (result, _) = write_outputs(
+        &ctx,
+        std::slice::from_ref(&part),
+        &args.out,
+        args.no_figures,
+    )?;
+    print!("{}", table(&result, &spec.controllers));
+    if !quiet {
+        eprintln!("wrote {}", args.out.join("compare.json").display());
+    }
+    Ok(())
+}
+
+/// `mmi merge` of compare parts (`compare-part-i-of-n.json`).
+pub fn run_merge_compare(
+    paths: &[std::path::PathBuf],
+    out: &Path,
+    no_figures: bool,
+    quiet: bool,
+) -> anyhow::Result<()> {
+    let mut parts = Vec::new();
+    for p in paths {
+        let text = std::fs::read_to_string(p)
+            .map_err(|e| InputError(format!("{}: cannot read: {e}", p.display())))?;
+        let part: ComparePart = serde_json::from_str(&text).map_err(|e| {
+            InputError(format!(
+                "{}: not a compare partial result: {e}",
+                p.display()
+            ))
+        })?;
+        parts.push((p.display().to_string(), part));
+    }
+    let parts = validate_compare_parts(parts)?;
+    let exp_path = super::cmd::find_experiment(&paths[0], &parts[0].experiment, &parts[0].hash)?;
+    let exp = crate::config::Experiment::load(&exp_path)?;
+    let ctx = RunContext::new(&exp, false)?;
+    let (result, _) = write_outputs(&ctx, &parts, out, no_figures)?;
+    print!("{}", table(&result, &parts[0].spec.controllers));
+    if !quiet {
+        eprintln!("wrote {}", out.join("compare.json").display());
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::quantile;
+
+    #[test]
+    fn quantile_is_numpys_linear_rule() {
+        // numpy.quantile([1, 2, 3, 4], [0.5, 0.95, 0, 1]) = 2.5, 3.85, 1, 4
+        let v = [4.0, 1.0, 3.0, 2.0];
+        assert_eq!(quantile(&v, 0.5), Some(2.5));
+        assert!((quantile(&v, 0.95).unwrap() - 3.85).abs() < 1e-12);
+        assert_eq!(quantile(&v, 0.0), Some(1.0));
+        assert_eq!(quantile(&v, 1.0), Some(4.0));
+        let w: Vec<f64> = (0..=100).map(f64::from).collect();
+        assert_eq!(quantile(&w, 0.95), Some(95.0));
+        assert_eq!(quantile(&[], 0.5), None);
+        assert_eq!(quantile(&[f64::NAN, 7.0], 0.5), Some(7.0));
+    }
+}
