@@ -115,7 +115,9 @@ pub fn compare_figures(
     stems.push("compare_verdicts".into());
 
     // nominal responses
-    let cols: Vec<(&str, Vec<f64>, Vec<f64>, Vec<f64>)> = nominal
+    // name, t, tip y, command u
+    type Columns<'a> = (&'a str, Vec<f64>, Vec<f64>, Vec<f64>);
+    let cols: Vec<Columns> = nominal
         .iter()
         .map(|(k, tr)| {
             let t = tr.samples.iter().map(|s| s.t).collect();
