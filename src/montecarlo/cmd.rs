@@ -1,4 +1,4 @@
-//! `mmi check` and `mmi merge`.
+//! `mmi check` and `mmi merge` (of check, sweep, ... parts: a dispatch on the part's kind).
 use super::check::{
     finalize, run_part, table, validate_parts, write_runs_csv, CheckSpec, Part, Shard,
 };
@@ -51,15 +51,146 @@ pub fn run_check(args: &CheckArgs, quiet: bool) -> anyhow::Result<()> {
     write_outputs(&ctx, &[part], &args.out, args.no_figures, quiet)
 }
 
-/// `mmi merge`.
+/// The kinds of partial result `mmi merge` combines, told apart by the `format` field every
+/// part carries. A new kind is a variant here, its tag in [`PartKind::format`] and one arm in
+/// [`run_merge`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PartKind {
+    /// `mmi check --shard` (`part-i-of-n.json`).
+    Check,
+    /// `mmi sweep --shard` (`sweep-part-i-of-n.json`).
+    Sweep,
+}
+
+impl PartKind {
+    /// Every kind.
+    pub const ALL: [PartKind; 2] = [PartKind::Check, PartKind::Sweep];
+
+    /// The `format` tag of this kind's parts.
+    pub fn format(self) -> &'static str {
+        match self {
+            PartKind::Check => super::check::PART_FORMAT,
+            PartKind::Sweep => super::sweep::PART_FORMAT,
+        }
+    }
+
+    /// The command that writes this kind.
+    pub fn command(self) -> &'static str {
+        match self {
+            PartKind::Check => "mmi check",
+            PartKind::Sweep => "mmi sweep",
+        }
+    }
+
+    /// The kind of a `format` tag.
+    pub fn of(format: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|k| k.format() == format)
+    }
+}
+
+/// The kind of one part's JSON text (`name` for the messages).
+pub fn part_kind(name: &str, text: &str) -> Result<PartKind, InputError> {
+    #[derive(serde::Deserialize)]
+    struct Tag {
+        format: Option<String>,
+    }
+    let known = || {
+        PartKind::ALL
+            .iter()
+            .map(|k| format!("{:?} ({})", k.format(), k.command()))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let tag: Tag = serde_json::from_str(text)
+        .map_err(|e| InputError(format!("{name}: not a partial result: {e}")))?;
+    let Some(f) = tag.format else {
+        return Err(InputError(format!(
+            "{name}: not a partial result (no `format` field; parts are written by --shard i/n)"
+        )));
+    };
+    PartKind::of(&f).ok_or_else(|| {
+        InputError(format!(
+            "{name}: unknown part format {f:?} (known: {})",
+            known()
+        ))
+    })
+}
+
+/// The order (by shard index) of parts that must form exactly one split `0/n .. n-1/n`:
+/// refuses a part of another split, a duplicated and a missing shard, naming them. For any
+/// kind of part.
+pub fn shard_order(parts: &[(String, Shard)]) -> Result<Vec<usize>, InputError> {
+    let Some((name0, s0)) = parts.first() else {
+        return Err(InputError("no parts given".into()));
+    };
+    let n = s0.count;
+    let mut seen: Vec<Option<usize>> = vec![None; n];
+    for (k, (name, s)) in parts.iter().enumerate() {
+        if s.count != n || s.index >= n {
+            return Err(InputError(format!(
+                "{name}: shard {}/{} does not belong to the split into {n} of {name0}",
+                s.index, s.count
+            )));
+        }
+        if let Some(prev) = seen[s.index] {
+            return Err(InputError(format!(
+                "shard {}/{n} given twice: {} and {name}",
+                s.index, parts[prev].0
+            )));
+        }
+        seen[s.index] = Some(k);
+    }
+    let missing: Vec<String> = seen
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| s.is_none())
+        .map(|(i, _)| format!("{i}/{n}"))
+        .collect();
+    if !missing.is_empty() {
+        return Err(InputError(format!(
+            "missing shard(s) {}",
+            missing.join(", ")
+        )));
+    }
+    Ok(seen.into_iter().map(|k| k.expect("checked")).collect())
+}
+
+/// `mmi merge`: read every part, tell its kind from its `format` tag, refuse a mix of kinds
+/// (naming a part of each), then hand the parts to the kind's merge.
 pub fn run_merge(args: &MergeArgs, quiet: bool) -> anyhow::Result<()> {
-    let mut parts = Vec::new();
+    let mut texts = Vec::new();
+    let mut kinds = Vec::new();
     for p in &args.parts {
+        let name = p.display().to_string();
         let text = std::fs::read_to_string(p)
-            .map_err(|e| InputError(format!("{}: cannot read: {e}", p.display())))?;
-        let part: Part = serde_json::from_str(&text)
-            .map_err(|e| InputError(format!("{}: not a partial result: {e}", p.display())))?;
-        parts.push((p.display().to_string(), part));
+            .map_err(|e| InputError(format!("{name}: cannot read: {e}")))?;
+        kinds.push(part_kind(&name, &text)?);
+        texts.push((name, text));
+    }
+    let kind = kinds[0];
+    if let Some(k) = kinds.iter().position(|&k| k != kind) {
+        return Err(InputError(format!(
+            "cannot merge parts of different commands: {} is a part of `{}`, {} of `{}`",
+            texts[0].0,
+            kind.command(),
+            texts[k].0,
+            kinds[k].command()
+        ))
+        .into());
+    }
+    match kind {
+        PartKind::Check => merge_check(args, &texts, quiet),
+        PartKind::Sweep => super::sweep::merge(&texts, &args.out, args.no_figures, quiet),
+    }
+}
+
+/// The merge of `mmi check` parts.
+fn merge_check(args: &MergeArgs, texts: &[(String, String)], quiet: bool) -> anyhow::Result<()> {
+    let mut parts = Vec::new();
+    for (name, text) in texts {
+        let part: Part = serde_json::from_str(text)
+            .map_err(|e| InputError(format!("{name}: not a check part: {e}")))?;
+        parts.push((name.clone(), part));
     }
     let parts = validate_parts(parts)?;
     // the experiment is re-read from the echo every part carries through its hash: the merge

@@ -11,10 +11,10 @@ use crate::cli::{ControllerKind, InputError, SweepArgs};
 use crate::config::{Experiment, ReferenceKind};
 use crate::sim::run::RunContext;
 use anyhow::Context as _;
-use serde::Serialize;
+use serde::{Deserialize, Deserializer, Serialize};
 
 /// One `--param` range.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ParamSpec {
     /// Dotted path into the experiment file (`controller.mmi.base.proximity`).
     pub path: String,
@@ -212,8 +212,14 @@ pub fn revalidate(value: &toml::Value, exp: &Experiment) -> anyhow::Result<Exper
     Ok(Experiment::from_str(&text, &exp.path)?)
 }
 
+/// JSON has no NaN: serde_json writes a non-finite number as `null` (a metric no run had);
+/// read `null` back as NaN so a part's numbers survive the round trip.
+fn num_or_null<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
 /// The numbers of one sweep point.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PointResult {
     /// Point index (order of the grid or of the Sobol sequence).
     pub point: usize,
@@ -226,22 +232,30 @@ pub struct PointResult {
     /// The decisive Theorem 1 verdict.
     pub theorem1: bool,
     /// Share of runs passing the decisive test.
+    #[serde(deserialize_with = "num_or_null")]
     pub theorem1_pass_fraction: f64,
     /// The paper's criteria on pooled samples.
     pub paper_criteria: bool,
     /// Share of runs meeting the ground truth.
+    #[serde(deserialize_with = "num_or_null")]
     pub ground_truth_fraction: f64,
     /// Median tip RMS error over runs, m.
+    #[serde(deserialize_with = "num_or_null")]
     pub tip_rms_median_m: f64,
     /// 95th percentile of the tip RMS error, m.
+    #[serde(deserialize_with = "num_or_null")]
     pub tip_rms_p95_m: f64,
     /// Median residual vibration, m.
+    #[serde(deserialize_with = "num_or_null")]
     pub residual_median_m: f64,
     /// Median settling time, s.
+    #[serde(deserialize_with = "num_or_null")]
     pub settling_median_s: f64,
     /// Median overshoot fraction.
+    #[serde(deserialize_with = "num_or_null")]
     pub overshoot_median: f64,
     /// Median saturated fraction of the command.
+    #[serde(deserialize_with = "num_or_null")]
     pub saturated_fraction_median: f64,
 }
 
@@ -407,8 +421,69 @@ pub fn spec_from_args(
     Ok((spec, pts))
 }
 
-/// `mmi sweep`.
-pub fn run_sweep(args: &SweepArgs, quiet: bool) -> anyhow::Result<()> {
+/// Format tag of a sweep's partial result (`sweep-part-i-of-n.json`).
+pub const PART_FORMAT: &str = "mmi-sweep-part/1";
+
+/// `sweep.json`: what the sweep ran and its results. A one-machine sweep and the merge of its
+/// shards write it through the same [`write_outputs`], so the two are byte-identical.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SweepResult {
+    /// The experiment's name.
+    pub experiment: String,
+    /// The experiment's hash (with the `--set` overrides applied).
+    pub hash: String,
+    /// Master seed.
+    pub seed: u64,
+    /// Plant (`rigid`, `fe`).
+    pub plant: String,
+    /// Reference (`harmonic`, `rectangular`).
+    pub reference: String,
+    /// `grid` or `sobol`.
+    pub mode: String,
+    /// The ranges.
+    pub params: Vec<ParamSpec>,
+    /// The `--set` overrides, as given.
+    pub set: Vec<String>,
+    /// Points of the whole sweep.
+    pub points: usize,
+    /// The shard these results cover (`0/1` for the whole sweep).
+    pub shard: Shard,
+    /// Theorem 2 at the points (always off in a sweep).
+    pub theorem2: bool,
+    /// One entry per point of the shard, in point order.
+    pub results: Vec<PointResult>,
+}
+
+/// A sweep shard's partial result: what `mmi merge` reads.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SweepPart {
+    /// [`PART_FORMAT`].
+    pub format: String,
+    /// `--runs` as given (`None`: each point's `check.runs`): parts of different batch sizes
+    /// are refused.
+    pub runs: Option<usize>,
+    /// Wall time of the shard, s (not part of the identity of results).
+    pub timing_s: f64,
+    /// The shard's results.
+    pub sweep: SweepResult,
+}
+
+/// A sweep ready to run: the experiment with its overrides, the TOML every point edits, the
+/// spec and the points. Everything the command line can get wrong is found here, before the
+/// first batch (and by `mmi slurm` before anything is submitted).
+pub struct Prepared {
+    /// The experiment with the `--set` overrides.
+    pub exp: Experiment,
+    /// Its complete TOML value.
+    pub base: toml::Value,
+    /// The spec.
+    pub spec: SweepSpec,
+    /// The points.
+    pub points: Vec<Vec<f64>>,
+}
+
+/// Load, apply `--set`, parse the ranges and check that every point can be made.
+pub fn prepare(args: &SweepArgs) -> anyhow::Result<Prepared> {
     let exp0 = Experiment::load(&args.experiment)?;
     let mut base = full_value(&exp0)?;
     for s in &args.set {
@@ -440,6 +515,22 @@ pub fn run_sweep(args: &SweepArgs, quiet: bool) -> anyhow::Result<()> {
             set_path(&mut v, &p.path, &format!("{x:?}"))?;
         }
     }
+    Ok(Prepared {
+        exp,
+        base,
+        spec,
+        points: pts,
+    })
+}
+
+/// `mmi sweep`.
+pub fn run_sweep(args: &SweepArgs, quiet: bool) -> anyhow::Result<()> {
+    let Prepared {
+        exp,
+        base,
+        spec,
+        points: pts,
+    } = prepare(args)?;
     let shard = match &args.shard {
         Some(s) => Shard::parse(s).map_err(InputError)?,
         None => Shard::ALL,
@@ -453,49 +544,174 @@ pub fn run_sweep(args: &SweepArgs, quiet: bool) -> anyhow::Result<()> {
         bar.inc(1);
     }
     bar.finish_and_clear();
-    let out = &args.out;
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let stem = if args.shard.is_some() {
-        format!("sweep-part-{}-of-{}", shard.index, shard.count)
-    } else {
-        "sweep".to_string()
+    let timing_s = t0.elapsed().as_secs_f64();
+    let result = SweepResult {
+        experiment: exp.name.clone(),
+        hash: exp.hash.clone(),
+        seed: exp.seed,
+        plant: spec.plant.as_str().to_string(),
+        reference: format!("{:?}", spec.reference).to_lowercase(),
+        mode: if spec.sobol.is_some() {
+            "sobol"
+        } else {
+            "grid"
+        }
+        .to_string(),
+        params: spec.params.clone(),
+        set: args.set.clone(),
+        points: pts.len(),
+        shard,
+        theorem2: false,
+        results: rows,
     };
-    let csv = csv_text(&spec.params, &rows)?;
-    let csv_path = out.join(format!("{stem}.csv"));
+    let out = &args.out;
+    if args.shard.is_some() {
+        std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+        let stem = format!("sweep-part-{}-of-{}", shard.index, shard.count);
+        let csv = csv_text(&result.params, &result.results)?;
+        let csv_path = out.join(format!("{stem}.csv"));
+        crate::io::write_atomic_str(&csv_path, &csv)
+            .with_context(|| format!("writing {}", csv_path.display()))?;
+        let part = SweepPart {
+            format: PART_FORMAT.into(),
+            runs: spec.runs,
+            timing_s,
+            sweep: result,
+        };
+        let path = out.join(format!("{stem}.json"));
+        crate::io::write_json(&path, &part)
+            .with_context(|| format!("writing {}", path.display()))?;
+        print!("{}", table(&part.sweep.params, &part.sweep.results));
+        if !quiet {
+            eprintln!(
+                "wrote {} ({} points, {timing_s:.1} s)",
+                path.display(),
+                part.sweep.results.len()
+            );
+        }
+        return Ok(());
+    }
+    let timing = [(shard, timing_s, result.results.len())];
+    write_outputs(&result, &timing, out, args.no_figures, quiet)
+}
+
+/// Write `sweep.csv`, `sweep.json`, `timing.json` (per shard: wall time and points; not part
+/// of the identity of results) and the figures; print the table.
+pub fn write_outputs(
+    result: &SweepResult,
+    timing: &[(Shard, f64, usize)],
+    out: &std::path::Path,
+    no_figures: bool,
+    quiet: bool,
+) -> anyhow::Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let csv = csv_text(&result.params, &result.results)?;
+    let csv_path = out.join("sweep.csv");
     crate::io::write_atomic_str(&csv_path, &csv)
         .with_context(|| format!("writing {}", csv_path.display()))?;
-    let json = serde_json::json!({
-        "experiment": exp.name,
-        "hash": exp.hash,
-        "seed": exp.seed,
-        "plant": spec.plant.as_str(),
-        "reference": format!("{:?}", spec.reference).to_lowercase(),
-        "mode": if spec.sobol.is_some() { "sobol" } else { "grid" },
-        "params": spec.params,
-        "set": args.set,
-        "points": pts.len(),
-        "shard": shard,
-        "theorem2": false,
-        "results": rows,
+    crate::io::write_json(&out.join("sweep.json"), result)?;
+    let t = serde_json::json!({
+        "shards": timing.iter().map(|(s, t, n)| serde_json::json!({"shard": s, "timing_s": t, "points": n})).collect::<Vec<_>>(),
+        "total_s": timing.iter().map(|(_, t, _)| t).sum::<f64>(),
     });
-    crate::io::write_json(&out.join(format!("{stem}.json")), &json)?;
-    crate::io::write_json(
-        &out.join(format!("{stem}-timing.json")),
-        &serde_json::json!({"total_s": t0.elapsed().as_secs_f64(), "points": rows.len()}),
-    )?;
-    if !args.no_figures && args.shard.is_none() {
-        let names: Vec<String> = spec.params.iter().map(|p| p.path.clone()).collect();
-        let grid = spec.sobol.is_none();
-        let stems = crate::report::sweep_figs::sweep_figures(out, &names, &rows, grid)?;
+    crate::io::write_json(&out.join("timing.json"), &t)?;
+    if !no_figures {
+        let names: Vec<String> = result.params.iter().map(|p| p.path.clone()).collect();
+        let grid = result.mode == "grid";
+        let stems = crate::report::sweep_figs::sweep_figures(out, &names, &result.results, grid)?;
         if stems.is_empty() && !quiet {
             eprintln!("no figures: they are drawn for one or two parameters");
         }
     }
-    print!("{}", table(&spec.params, &rows));
+    print!("{}", table(&result.params, &result.results));
     if !quiet {
         eprintln!("wrote {}", out.display());
     }
     Ok(())
+}
+
+/// What must agree between two parts of one sweep: `None`, or the first field that differs.
+fn differs(a: &SweepPart, b: &SweepPart) -> Option<String> {
+    let (x, y) = (&a.sweep, &b.sweep);
+    let show = |v: &dyn std::fmt::Debug| format!("{v:?}");
+    let fields: [(&str, String, String); 9] = [
+        ("seed", show(&x.seed), show(&y.seed)),
+        ("plant", show(&x.plant), show(&y.plant)),
+        ("reference", show(&x.reference), show(&y.reference)),
+        ("mode", show(&x.mode), show(&y.mode)),
+        ("params", show(&x.params), show(&y.params)),
+        ("set", show(&x.set), show(&y.set)),
+        ("points", show(&x.points), show(&y.points)),
+        ("runs", show(&a.runs), show(&b.runs)),
+        ("theorem2", show(&x.theorem2), show(&y.theorem2)),
+    ];
+    fields
+        .into_iter()
+        .find(|(_, p, q)| p != q)
+        .map(|(f, p, q)| format!("{f} {q} vs {p}"))
+}
+
+/// `mmi merge` of sweep parts (`(file name, text)` pairs, every one tagged [`PART_FORMAT`]):
+/// refuses parts of another experiment or sweep and a missing or duplicated shard, naming
+/// them; writes exactly what the one-machine sweep writes.
+pub fn merge(
+    texts: &[(String, String)],
+    out: &std::path::Path,
+    no_figures: bool,
+    quiet: bool,
+) -> anyhow::Result<()> {
+    let mut parts: Vec<(String, SweepPart)> = Vec::new();
+    for (name, text) in texts {
+        let p: SweepPart = serde_json::from_str(text)
+            .map_err(|e| InputError(format!("{name}: not a sweep part: {e}")))?;
+        parts.push((name.clone(), p));
+    }
+    let Some((name0, p0)) = parts.first() else {
+        return Err(InputError("no parts given".into()).into());
+    };
+    for (name, p) in &parts {
+        if p.sweep.hash != p0.sweep.hash {
+            return Err(InputError(format!(
+                "{name}: from a different experiment (hash {} of {:?}) than {name0} (hash {} of {:?})",
+                short(&p.sweep.hash), p.sweep.experiment, short(&p0.sweep.hash), p0.sweep.experiment
+            ))
+            .into());
+        }
+        if let Some(d) = differs(p0, p) {
+            return Err(InputError(format!("{name}: a different sweep than {name0} ({d})")).into());
+        }
+    }
+    let shards: Vec<(String, Shard)> = parts
+        .iter()
+        .map(|(n, p)| (n.clone(), p.sweep.shard))
+        .collect();
+    let order = super::cmd::shard_order(&shards)?;
+    let mut results = Vec::with_capacity(p0.sweep.points);
+    let mut timing = Vec::new();
+    for &k in &order {
+        let (name, p) = &parts[k];
+        let want = p.sweep.shard.range(p.sweep.points);
+        let got: Vec<usize> = p.sweep.results.iter().map(|r| r.point).collect();
+        if got != want.clone().collect::<Vec<_>>() {
+            return Err(InputError(format!(
+                "{name}: holds points {got:?}, but shard {}/{} covers {want:?}",
+                p.sweep.shard.index, p.sweep.shard.count
+            ))
+            .into());
+        }
+        results.extend(p.sweep.results.iter().cloned());
+        timing.push((p.sweep.shard, p.timing_s, p.sweep.results.len()));
+    }
+    let merged = SweepResult {
+        shard: Shard::ALL,
+        results,
+        ..p0.sweep.clone()
+    };
+    write_outputs(&merged, &timing, out, no_figures, quiet)
+}
+
+fn short(h: &str) -> &str {
+    &h[..12.min(h.len())]
 }
 
 /// The printed summary: one line per point.
