@@ -102,7 +102,7 @@ pub enum Command {
     Check(CheckArgs),
     /// Merge the partial results of `--shard` runs into exactly what one machine produces.
     Merge(MergeArgs),
-    /// Write a Slurm job array of a sharded `mmi check` and its dependent merge job.
+    /// Write a Slurm job array of a sharded `mmi check` or `mmi sweep` and its dependent merge job.
     Slurm(SlurmArgs),
     /// A Monte Carlo check batch at every point of a parameter grid or of Sobol points.
     Sweep(SweepArgs),
@@ -204,7 +204,7 @@ pub struct CheckArgs {
 pub enum SlurmCommand {
     /// `mmi check`.
     Check,
-    /// `mmi sweep` (not supported yet).
+    /// `mmi sweep` (its points are sharded).
     Sweep,
     /// `mmi compare` (not supported yet).
     Compare,
@@ -227,9 +227,19 @@ pub struct SlurmArgs {
     /// Slurm time limit per task (e.g. 00:30:00).
     #[arg(long)]
     pub time: Option<String>,
-    /// Monte Carlo runs (default: `check.runs`).
+    /// Monte Carlo runs (default: `check.runs`; for a sweep, per point).
     #[arg(long)]
     pub runs: Option<usize>,
+    /// `--command sweep`: a swept field `NAME=START:STOP:N` (or `NAME=START:STOP` with
+    /// `--sobol`), as for `mmi sweep`; repeat for more parameters.
+    #[arg(long = "param")]
+    pub params: Vec<String>,
+    /// `--command sweep`: `M` Sobol points instead of the grid.
+    #[arg(long)]
+    pub sobol: Option<usize>,
+    /// `--command sweep`: a fixed override `NAME=VALUE`, as for `mmi sweep`.
+    #[arg(long = "set")]
+    pub set: Vec<String>,
     /// The plant.
     #[arg(long, value_enum, default_value_t = PlantKind::Fe)]
     pub plant: PlantKind,
@@ -247,7 +257,8 @@ pub struct SlurmArgs {
 /// `mmi merge`.
 #[derive(Debug, Args)]
 pub struct MergeArgs {
-    /// The partial results (`part-i-of-n.json`), every shard exactly once.
+    /// The partial results (`part-i-of-n.json` of `mmi check` or `sweep-part-i-of-n.json` of
+    /// `mmi sweep`, one kind), every shard exactly once.
     #[arg(required = true)]
     pub parts: Vec<PathBuf>,
     /// Output folder.

@@ -1,6 +1,8 @@
 //! `mmi slurm`: the job array and the merge it writes, executed task by task with bash exactly as
 //! Slurm would (each task sees its SLURM_ARRAY_TASK_ID), give a `check.json` byte-identical to the
 //! one-machine run; a re-run of one task changes nothing; a missing shard is refused by name.
+//! The same for a sweep (`sweep.csv`, `sweep.json`), whose `--param` / `--set` values reach
+//! every task verbatim however many quotes and `$(..)` they hold.
 use std::path::Path;
 use std::process::Command;
 
@@ -112,6 +114,115 @@ fn job_array_then_merge_equals_one_machine() {
 }
 
 #[test]
+fn sweep_job_array_then_merge_equals_one_machine() {
+    let t = tempfile::tempdir().unwrap();
+    let job = t.path().join("job");
+    // bash must pass this through untouched: quotes, a command substitution, backticks
+    let set = "description=Bob's sweep; $(touch PWNED) `touch PWNED` \"q\" $HOME";
+    let grid = [
+        "--param",
+        "controller.mmi.base.proximity=0.6:0.8:2",
+        "--param",
+        "controller.mmi.actuator.proximity=0.5:0.7:2",
+    ];
+    let mut a = vec![
+        "--quiet",
+        "slurm",
+        "tests/data/small.toml",
+        "--command",
+        "sweep",
+        "--shards",
+        "3",
+        "--plant",
+        "rigid",
+        "--runs",
+        "2",
+        "--set",
+        set,
+    ];
+    a.extend(grid);
+    a.push("--out");
+    let o = mmi().args(&a).arg(&job).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let array = std::fs::read_to_string(job.join("array.sbatch")).unwrap();
+    assert!(array.contains("#SBATCH --array=0-2\n"), "{array}");
+    assert!(
+        array.contains("#SBATCH --job-name=mmi-small-sweep\n"),
+        "{array}"
+    );
+    assert!(array.contains(" --quiet sweep "), "{array}");
+    assert!(
+        array.contains("--shard \"${SLURM_ARRAY_TASK_ID}/3\""),
+        "{array}"
+    );
+    for p in [
+        "controller.mmi.base.proximity=0.6:0.8:2",
+        "controller.mmi.actuator.proximity=0.5:0.7:2",
+    ] {
+        assert!(array.contains(&format!("--param '{p}'")), "{array}");
+    }
+    let merge = std::fs::read_to_string(job.join("merge.sbatch")).unwrap();
+    for i in 0..3 {
+        assert!(
+            merge.contains(&format!("sweep-part-{i}-of-3.json")),
+            "{merge}"
+        );
+    }
+
+    // every task, then the merge, run by bash from an empty folder as Slurm would
+    let run_in = |script: &Path, task: Option<usize>| {
+        let mut c = Command::new("bash");
+        c.arg(script).current_dir(t.path());
+        if let Some(k) = task {
+            c.env("SLURM_ARRAY_TASK_ID", k.to_string());
+        }
+        let o = c.output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    for task in 0..3 {
+        run_in(&job.join("array.sbatch"), Some(task));
+    }
+    run_in(&job.join("merge.sbatch"), None);
+    assert!(
+        !t.path().join("PWNED").exists(),
+        "the --set value was executed"
+    );
+
+    let whole = t.path().join("whole");
+    let mut a = vec![
+        "--quiet",
+        "sweep",
+        "tests/data/small.toml",
+        "--plant",
+        "rigid",
+        "--runs",
+        "2",
+        "--no-figures",
+        "--set",
+        set,
+    ];
+    a.extend(grid);
+    a.push("--out");
+    let o = mmi().args(&a).arg(&whole).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in ["sweep.csv", "sweep.json"] {
+        assert_eq!(
+            std::fs::read(whole.join(f)).unwrap(),
+            std::fs::read(job.join("result").join(f)).unwrap(),
+            "{f} of the job array differs from one machine"
+        );
+    }
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(job.join("result/sweep.json")).unwrap())
+            .unwrap();
+    assert_eq!(
+        v["set"],
+        serde_json::json!([set]),
+        "the --set value was altered"
+    );
+}
+
+#[test]
 fn unsupported_commands_are_input_errors() {
     let t = tempfile::tempdir().unwrap();
     let o = mmi()
@@ -129,4 +240,62 @@ fn unsupported_commands_are_input_errors() {
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--command compare"), "{err}");
+    let bad: [(&[&str], &str); 4] = [
+        // a sweep flag with check
+        (
+            &[
+                "--command",
+                "check",
+                "--shards",
+                "2",
+                "--param",
+                "sim.duration=1:2:2",
+            ],
+            "--param belongs to --command sweep",
+        ),
+        // a sweep without ranges
+        (
+            &["--command", "sweep", "--shards", "2"],
+            "at least one --param",
+        ),
+        // more shards than points
+        (
+            &[
+                "--command",
+                "sweep",
+                "--shards",
+                "3",
+                "--param",
+                "sim.duration=1:2:2",
+            ],
+            "more shards than the sweep's 2 points",
+        ),
+        // a bad path is found now, not in the array tasks
+        (
+            &[
+                "--command",
+                "sweep",
+                "--shards",
+                "2",
+                "--param",
+                "sim.durration=1:2:2",
+            ],
+            "unknown field `durration`",
+        ),
+    ];
+    for (extra, want) in bad {
+        let o = mmi()
+            .args(["--quiet", "slurm", "tests/data/small.toml"])
+            .args(extra)
+            .arg("--out")
+            .arg(t.path().join("x"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(err.contains(want), "{extra:?}: {err}");
+        assert!(!t.path().join("x/array.sbatch").exists());
+    }
 }

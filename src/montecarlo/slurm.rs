@@ -1,9 +1,12 @@
-//! `mmi slurm`: a ready Slurm job array for a sharded `mmi check` — one array task per shard,
-//! numbered from 0 like Slurm's array indices and with the shard count written out (so that
-//! re-submitting one index, `sbatch --array=K`, still means the same shard), and the merge as a
-//! job that depends on the whole array.
-use crate::cli::{InputError, SlurmArgs, SlurmCommand};
-use crate::config::Experiment;
+//! `mmi slurm`: a ready Slurm job array for a sharded `mmi check` or `mmi sweep` — one array
+//! task per shard, numbered from 0 like Slurm's array indices and with the shard count written
+//! out (so that re-submitting one index, `sbatch --array=K`, still means the same shard), and
+//! the merge as a job that depends on the whole array.
+//!
+//! What differs between the commands is only the [`Task`]: the subcommand, its arguments and
+//! the name of a shard's part file. The scripts around it are the same for every command.
+use crate::cli::{InputError, SlurmArgs, SlurmCommand, SweepArgs};
+use crate::config::{Experiment, ReferenceKind};
 use anyhow::Context as _;
 use std::path::{Path, PathBuf};
 
@@ -14,8 +17,122 @@ fn abs(p: &Path) -> anyhow::Result<PathBuf> {
     Ok(std::env::current_dir()?.join(p))
 }
 
-fn quote(s: &str) -> String {
+/// A word for bash, single-quoted (a `'` inside becomes `'\''`): nothing in it is expanded.
+pub fn quote(s: &str) -> String {
     format!("'{}'", s.replace('\'', "'\\''"))
+}
+
+fn reference_name(r: ReferenceKind) -> &'static str {
+    match r {
+        ReferenceKind::Harmonic => "harmonic",
+        ReferenceKind::Rectangular => "rectangular",
+        ReferenceKind::File => "file",
+    }
+}
+
+/// What every array task runs, but for its shard.
+#[derive(Clone, Debug)]
+pub struct Task {
+    /// The subcommand (`check`, `sweep`), also in the job names.
+    pub command: &'static str,
+    /// Its arguments after the subcommand, ready for bash (values quoted); the script appends
+    /// `--shard "${SLURM_ARRAY_TASK_ID}/N" --out DIR/parts`.
+    pub args: Vec<String>,
+    /// The part file that shard `i` of `n` writes into `parts/`.
+    pub part_file: fn(usize, usize) -> String,
+}
+
+/// The task of `--command`: one arm per command that shards.
+pub fn task(args: &SlurmArgs, exp: &Experiment) -> anyhow::Result<Task> {
+    match args.command {
+        SlurmCommand::Check => check_task(args, exp),
+        SlurmCommand::Sweep => sweep_task(args),
+        SlurmCommand::Compare => Err(InputError(
+            "mmi slurm --command compare: not supported yet (the merge of compare shards is not built); use --command check or --command sweep"
+                .into(),
+        )
+        .into()),
+    }
+}
+
+fn check_task(args: &SlurmArgs, exp: &Experiment) -> anyhow::Result<Task> {
+    let sweep_only = [
+        (!args.params.is_empty(), "--param"),
+        (args.sobol.is_some(), "--sobol"),
+        (!args.set.is_empty(), "--set"),
+    ];
+    if let Some((_, flag)) = sweep_only.iter().find(|(given, _)| *given) {
+        return Err(InputError(format!(
+            "{flag} belongs to --command sweep, not --command check"
+        ))
+        .into());
+    }
+    if args.reference == ReferenceKind::File {
+        return Err(
+            InputError("mmi check runs the harmonic or the rectangular reference".into()).into(),
+        );
+    }
+    let runs = args.runs.unwrap_or(exp.check.runs);
+    if runs == 0 {
+        return Err(InputError("--runs must be at least 1".into()).into());
+    }
+    Ok(Task {
+        command: "check",
+        args: vec![
+            quote(&abs(&args.experiment)?.display().to_string()),
+            format!("--runs {runs}"),
+            format!("--plant {}", args.plant.as_str()),
+            format!("--reference {}", reference_name(args.reference)),
+        ],
+        part_file: |i, n| format!("part-{i}-of-{n}.json"),
+    })
+}
+
+fn sweep_task(args: &SlurmArgs) -> anyhow::Result<Task> {
+    let exp_path = abs(&args.experiment)?;
+    let sa = SweepArgs {
+        experiment: exp_path.clone(),
+        params: args.params.clone(),
+        sobol: args.sobol,
+        runs: args.runs,
+        set: args.set.clone(),
+        plant: args.plant,
+        reference: args.reference,
+        shard: None,
+        out: args.out.clone(),
+        no_figures: true,
+    };
+    // the ranges, overrides and every point are checked now, not in the array tasks
+    let prep = super::sweep::prepare(&sa)?;
+    if args.shards > prep.points.len() {
+        return Err(InputError(format!(
+            "--shards {}: more shards than the sweep's {} points",
+            args.shards,
+            prep.points.len()
+        ))
+        .into());
+    }
+    let mut a = vec![quote(&exp_path.display().to_string())];
+    for p in &args.params {
+        a.push(format!("--param {}", quote(p)));
+    }
+    if let Some(m) = args.sobol {
+        a.push(format!("--sobol {m}"));
+    }
+    if let Some(r) = args.runs {
+        a.push(format!("--runs {r}"));
+    }
+    for s in &args.set {
+        a.push(format!("--set {}", quote(s)));
+    }
+    a.push(format!("--plant {}", args.plant.as_str()));
+    a.push(format!("--reference {}", reference_name(args.reference)));
+    a.push("--no-figures".into());
+    Ok(Task {
+        command: "sweep",
+        args: a,
+        part_file: |i, n| format!("sweep-part-{i}-of-{n}.json"),
+    })
 }
 
 /// The three files `mmi slurm` writes: the array, the merge and the submission script.
@@ -36,8 +153,8 @@ pub fn scripts(
     mmi: &Path,
     out: &Path,
 ) -> anyhow::Result<SlurmScripts> {
+    let task = task(args, exp)?;
     let n = args.shards;
-    let exp_path = abs(&args.experiment)?;
     let parts = out.join("parts");
     let logs = out.join("logs");
     let head = |job: &str| {
@@ -50,8 +167,8 @@ pub fn scripts(
         }
         h
     };
-    let runs = args.runs.unwrap_or(exp.check.runs);
-    let mut array = head(&format!("mmi-{}-check", exp.name));
+    let mmi = quote(&mmi.display().to_string());
+    let mut array = head(&format!("mmi-{}-{}", exp.name, task.command));
     array += &format!("#SBATCH --array=0-{}\n", n - 1);
     array += &format!("#SBATCH --output={}/%A_%a.out\n", logs.display());
     array += "set -euo pipefail\n";
@@ -60,33 +177,19 @@ pub fn scripts(
         out.join("array.sbatch").display()
     );
     array += &format!(
-        "{} --quiet check {} --runs {runs} --plant {} --reference {} --shard \"${{SLURM_ARRAY_TASK_ID}}/{n}\" --out {}\n",
-        quote(&mmi.display().to_string()),
-        quote(&exp_path.display().to_string()),
-        args.plant.as_str(),
-        match args.reference {
-            crate::config::ReferenceKind::Harmonic => "harmonic",
-            crate::config::ReferenceKind::Rectangular => "rectangular",
-            crate::config::ReferenceKind::File => "file",
-        },
+        "{mmi} --quiet {} {} --shard \"${{SLURM_ARRAY_TASK_ID}}/{n}\" --out {}\n",
+        task.command,
+        task.args.join(" "),
         quote(&parts.display().to_string()),
     );
     let mut merge = head(&format!("mmi-{}-merge", exp.name));
     merge += &format!("#SBATCH --output={}/merge-%j.out\n", logs.display());
     merge += "set -euo pipefail\n";
     let list: Vec<String> = (0..n)
-        .map(|i| {
-            quote(
-                &parts
-                    .join(format!("part-{i}-of-{n}.json"))
-                    .display()
-                    .to_string(),
-            )
-        })
+        .map(|i| quote(&parts.join((task.part_file)(i, n)).display().to_string()))
         .collect();
     merge += &format!(
-        "{} --quiet merge --out {} {}\n",
-        quote(&mmi.display().to_string()),
+        "{mmi} --quiet merge --out {} {}\n",
         quote(&out.join("result").display().to_string()),
         list.join(" ")
     );
@@ -104,13 +207,6 @@ pub fn scripts(
 
 /// `mmi slurm`.
 pub fn run_slurm(args: &SlurmArgs, quiet: bool) -> anyhow::Result<()> {
-    if args.command != SlurmCommand::Check {
-        return Err(InputError(format!(
-            "mmi slurm --command {:?}: only `check` is supported so far (the merge of sweep and compare shards is not built yet)",
-            args.command
-        ))
-        .into());
-    }
     if args.shards < 1 || args.shards > 100_000 {
         return Err(
             InputError(format!("--shards {}: must lie in [1, 100000]", args.shards)).into(),
@@ -122,7 +218,7 @@ pub fn run_slurm(args: &SlurmArgs, quiet: bool) -> anyhow::Result<()> {
     let s = scripts(args, &exp, &mmi, &out)?;
     std::fs::create_dir_all(out.join("parts"))?;
     std::fs::create_dir_all(out.join("logs"))?;
-    // the merge finds the experiment beside the parts and checks its hash
+    // the merge of check parts finds the experiment beside them and checks its hash
     crate::io::write_atomic(
         &out.join("parts").join("experiment.toml"),
         &std::fs::read(&args.experiment)?,
