@@ -2,7 +2,9 @@
 # Integration test on a real single-node Slurm cluster on localhost (started with
 # shared/tools/slurm-local.sh): a 4-shard `mmi check` of a small experiment submitted as a job
 # array with its dependent merge, byte-identical to the one-machine check.json; then the merge's
-# refusal of a missing shard. Run by .ci/run after `cargo test --release` (needs root).
+# refusal of a missing shard; then a 2-shard `mmi sweep` (2 x 2 grid) through the cluster,
+# byte-identical to the one-machine sweep.csv and sweep.json. Run by .ci/run after
+# `cargo test --release` (needs root).
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
 tools=${SLURM_TOOLS:-$here/../shared/tools}
@@ -44,4 +46,18 @@ if "$mmi" --quiet merge --no-figures --out "$work/bad" "$work"/job/parts/part-{0
 fi
 grep -q "missing shard(s) 1/4" "$work/err" || { echo "FAIL: refusal does not name the shard"; cat "$work/err"; exit 1; }
 echo "slurm: merge refuses the missing shard 1/4"
-echo "1 passed, 0 failed"
+# a sweep: 2 shards of a 2 x 2 grid through the cluster, merged by the dependent job
+t_sweep=$SECONDS
+grid=(--plant rigid --runs 2 --param controller.mmi.base.proximity=0.6:0.8:2 --param controller.mmi.actuator.proximity=0.5:0.7:2)
+"$mmi" --quiet sweep tests/data/small.toml "${grid[@]}" --no-figures --out "$work/sweep-whole" >/dev/null
+"$mmi" --quiet slurm tests/data/small.toml --command sweep --shards 2 "${grid[@]}" --out "$work/sweep-job" --submit
+for _ in $(seq 1 1200); do
+  [ -z "$(squeue -h -o %i 2>/dev/null)" ] && break
+  sleep 0.25
+done
+[ -z "$(squeue -h -o %i 2>/dev/null)" ] || { echo "FAIL: sweep jobs still queued"; squeue; exit 1; }
+for f in sweep.csv sweep.json; do
+  cmp "$work/sweep-whole/$f" "$work/sweep-job/result/$f" || { echo "FAIL: $f of the Slurm sweep differs"; cat "$work"/sweep-job/logs/* || true; exit 1; }
+done
+echo "slurm: 2-shard sweep job array merged, sweep.csv and sweep.json identical to one machine ($((SECONDS - t_sweep)) s)"
+echo "2 passed, 0 failed"
