@@ -190,6 +190,13 @@ fn merge_check(args: &MergeArgs, texts: &[(String, String)], quiet: bool) -> any
     for (name, text) in texts {
         let part: Part = serde_json::from_str(text)
             .map_err(|e| InputError(format!("{name}: not a check part: {e}")))?;
+        if part.shard.index >= part.shard.count {
+            return Err(InputError(format!(
+                "{name}: shard {}/{} is not a shard (need 0 <= i < n)",
+                part.shard.index, part.shard.count
+            ))
+            .into());
+        }
         parts.push((name.clone(), part));
     }
     let parts = validate_parts(parts)?;
