@@ -1,8 +1,9 @@
 //! `mmi merge` of `mmi sweep --shard` parts: a 2 x 2 grid of tests/data/small.toml on the rigid
 //! plant run at once and as three shards (given in any order) merges into byte-identical
-//! `sweep.csv` and `sweep.json` and the same figures; a missing, a duplicated and a foreign
-//! shard (another sweep, another experiment, another split) and a mix of check and sweep parts
-//! are refused as input errors that name the offending file or shard.
+//! `sweep.csv` and `sweep.json` and the same figures, and so does a Sobol sweep in two shards;
+//! a missing, a duplicated and a foreign shard (another sweep, another experiment, another
+//! split) and a mix of check and sweep parts are refused as input errors that name the
+//! offending file or shard.
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -100,6 +101,10 @@ fn three_sweep_shards_merge_to_the_one_machine_sweep_and_bad_sets_are_refused() 
             "{f}: the merge of 3 shards differs from one machine"
         );
     }
+    // metrics no run had (settling under the harmonic reference) are NaN: `null` in the JSON,
+    // read back as NaN by the merge, an empty cell in the CSV
+    let json = std::fs::read_to_string(merged.join("sweep.json")).unwrap();
+    assert!(json.contains("\"settling_median_s\": null"), "{json}");
     // the same outputs: figures (drawn from the same rows) and timing.json
     assert_eq!(files(&whole), files(&merged));
     assert!(files(&merged).iter().any(|f| f.ends_with(".png")));
@@ -195,4 +200,50 @@ fn three_sweep_shards_merge_to_the_one_machine_sweep_and_bad_sets_are_refused() 
     );
     // the one-machine sweep.json is a result, not a part
     refused(&[whole.join("sweep.json")], &bad, &["no `format` field"]);
+}
+
+#[test]
+fn sobol_sweep_shards_merge_to_the_one_machine_sweep() {
+    let t = tempfile::tempdir().unwrap();
+    let run = |out: &Path, shard: Option<&str>| {
+        let mut a = vec![
+            "--quiet",
+            "sweep",
+            "tests/data/small.toml",
+            "--plant",
+            "rigid",
+            "--runs",
+            "1",
+            "--sobol",
+            "3",
+            "--param",
+            "controller.mmi.base.proximity=0.6:0.8",
+            "--out",
+            s(out),
+        ];
+        if let Some(sh) = shard {
+            a.extend(["--no-figures", "--shard", sh]);
+        }
+        ok(&mmi(&a));
+    };
+    let whole = t.path().join("whole");
+    run(&whole, None);
+    let parts = t.path().join("parts");
+    run(&parts, Some("0/2"));
+    run(&parts, Some("1/2"));
+    let merged = t.path().join("merged");
+    ok(&merge(
+        &[part(&parts, 0, 2), part(&parts, 1, 2)],
+        &merged,
+        true,
+    ));
+    for f in ["sweep.csv", "sweep.json"] {
+        assert_eq!(
+            std::fs::read(whole.join(f)).unwrap(),
+            std::fs::read(merged.join(f)).unwrap(),
+            "{f}: the merge of 2 Sobol shards differs from one machine"
+        );
+    }
+    // one parameter: line plots, the same files
+    assert_eq!(files(&whole), files(&merged));
 }
