@@ -352,7 +352,8 @@ pub fn validate_compare_parts(
             .into());
         }
     }
-    let order = super::shards::order(parts.iter().map(|(n, p)| (n.as_str(), p.shard)))?;
+    let shards: Vec<(String, Shard)> = parts.iter().map(|(n, p)| (n.clone(), p.shard)).collect();
+    let order = super::cmd::shard_order(&shards)?;
     let mut parts: Vec<Option<ComparePart>> = parts.into_iter().map(|(_, p)| Some(p)).collect();
     Ok(order.into_iter().filter_map(|i| parts[i].take()).collect())
 }
@@ -575,33 +576,26 @@ pub fn run_compare(args: &CompareArgs, quiet: bool) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// `mmi merge` of compare parts (`compare-part-i-of-n.json`).
-pub fn run_merge_compare(
-    paths: &[std::path::PathBuf],
-    out: &Path,
-    no_figures: bool,
+/// `mmi merge` of compare parts (`compare-part-i-of-n.json`, their texts read by the caller).
+pub fn merge(
+    args: &crate::cli::MergeArgs,
+    texts: &[(String, String)],
     quiet: bool,
 ) -> anyhow::Result<()> {
     let mut parts = Vec::new();
-    for p in paths {
-        let text = std::fs::read_to_string(p)
-            .map_err(|e| InputError(format!("{}: cannot read: {e}", p.display())))?;
-        let part: ComparePart = serde_json::from_str(&text).map_err(|e| {
-            InputError(format!(
-                "{}: not a compare partial result: {e}",
-                p.display()
-            ))
-        })?;
-        parts.push((p.display().to_string(), part));
+    for (name, text) in texts {
+        let part: ComparePart = serde_json::from_str(text)
+            .map_err(|e| InputError(format!("{name}: not a compare part: {e}")))?;
+        parts.push((name.clone(), part));
     }
     let parts = validate_compare_parts(parts)?;
-    let exp_path = super::cmd::find_experiment(&paths[0], &parts[0].experiment, &parts[0].hash)?;
+    let exp_path = super::cmd::find_experiment(&args.parts[0], &parts[0].experiment, &parts[0].hash)?;
     let exp = crate::config::Experiment::load(&exp_path)?;
     let ctx = RunContext::new(&exp, false)?;
-    let (result, _) = write_outputs(&ctx, &parts, out, no_figures)?;
+    let (result, _) = write_outputs(&ctx, &parts, &args.out, args.no_figures)?;
     print!("{}", table(&result, &parts[0].spec.controllers));
     if !quiet {
-        eprintln!("wrote {}", out.join("compare.json").display());
+        eprintln!("wrote {}", args.out.join("compare.json").display());
     }
     Ok(())
 }

@@ -8,7 +8,6 @@ pub mod compare;
 pub mod incremental;
 pub mod runner;
 pub mod sampling;
-pub mod shards;
 pub mod slurm;
 pub mod sweep;
 pub mod uncertainty;
