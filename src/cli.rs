@@ -238,7 +238,7 @@ pub enum SlurmCommand {
     Check,
     /// `mmi sweep` (its points are sharded).
     Sweep,
-    /// `mmi compare` (not supported yet).
+    /// `mmi compare`.
     Compare,
 }
 
@@ -272,6 +272,9 @@ pub struct SlurmArgs {
     /// `--command sweep`: a fixed override `NAME=VALUE`, as for `mmi sweep`.
     #[arg(long = "set")]
     pub set: Vec<String>,
+    /// `--command compare`: the controllers, comma separated (default: all six).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub controllers: Vec<ControllerKind>,
     /// The plant.
     #[arg(long, value_enum, default_value_t = PlantKind::Fe)]
     pub plant: PlantKind,

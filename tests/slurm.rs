@@ -2,7 +2,8 @@
 //! Slurm would (each task sees its SLURM_ARRAY_TASK_ID), give a `check.json` byte-identical to the
 //! one-machine run; a re-run of one task changes nothing; a missing shard is refused by name.
 //! The same for a sweep (`sweep.csv`, `sweep.json`), whose `--param` / `--set` values reach
-//! every task verbatim however many quotes and `$(..)` they hold.
+//! every task verbatim however many quotes and `$(..)` they hold; and for a comparison of
+//! controllers (`compare.json`).
 use std::path::Path;
 use std::process::Command;
 
@@ -223,6 +224,71 @@ fn sweep_job_array_then_merge_equals_one_machine() {
 }
 
 #[test]
+fn compare_job_array_then_merge_equals_one_machine() {
+    let t = tempfile::tempdir().unwrap();
+    let job = t.path().join("job");
+    let o = mmi()
+        .args([
+            "--quiet",
+            "slurm",
+            "tests/data/small.toml",
+            "--command",
+            "compare",
+            "--controllers",
+            "mmi,pd",
+            "--shards",
+            "3",
+            "--plant",
+            "rigid",
+            "--reference",
+            "rectangular",
+            "--out",
+        ])
+        .arg(&job)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let array = std::fs::read_to_string(job.join("array.sbatch")).unwrap();
+    assert!(array.contains("#SBATCH --array=0-2\n"), "{array}");
+    assert!(array.contains(" compare "), "{array}");
+    assert!(array.contains("--controllers mmi,pd"), "{array}");
+    assert!(
+        array.contains("--shard \"${SLURM_ARRAY_TASK_ID}/3\""),
+        "{array}"
+    );
+    for task in 0..3 {
+        bash(&job.join("array.sbatch"), Some(task));
+    }
+    bash(&job.join("merge.sbatch"), None);
+    let whole = t.path().join("whole");
+    let o = mmi()
+        .args([
+            "--quiet",
+            "compare",
+            "tests/data/small.toml",
+            "--controllers",
+            "mmi,pd",
+            "--plant",
+            "rigid",
+            "--reference",
+            "rectangular",
+            "--no-figures",
+            "--out",
+        ])
+        .arg(&whole)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in ["compare.json", "runs-mmi.csv", "runs-pd.csv"] {
+        assert_eq!(
+            std::fs::read(whole.join(f)).unwrap(),
+            std::fs::read(job.join("result").join(f)).unwrap(),
+            "{f} of the job array differs from one machine"
+        );
+    }
+}
+
+#[test]
 fn unsupported_commands_are_input_errors() {
     let t = tempfile::tempdir().unwrap();
     let o = mmi()
@@ -231,7 +297,9 @@ fn unsupported_commands_are_input_errors() {
             "slurm",
             "tests/data/small.toml",
             "--command",
-            "compare",
+            "check",
+            "--controllers",
+            "pd",
             "--shards",
             "2",
             "--out",
@@ -241,7 +309,10 @@ fn unsupported_commands_are_input_errors() {
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("--command compare"), "{err}");
+    assert!(
+        err.contains("--controllers belongs to --command compare"),
+        "{err}"
+    );
     let bad: [(&[&str], &str); 4] = [
         // a sweep flag with check
         (

@@ -589,7 +589,8 @@ pub fn merge(
         parts.push((name.clone(), part));
     }
     let parts = validate_compare_parts(parts)?;
-    let exp_path = super::cmd::find_experiment(&args.parts[0], &parts[0].experiment, &parts[0].hash)?;
+    let exp_path =
+        super::cmd::find_experiment(&args.parts[0], &parts[0].experiment, &parts[0].hash)?;
     let exp = crate::config::Experiment::load(&exp_path)?;
     let ctx = RunContext::new(&exp, false)?;
     let (result, _) = write_outputs(&ctx, &parts, &args.out, args.no_figures)?;

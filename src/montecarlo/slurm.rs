@@ -47,11 +47,7 @@ pub fn task(args: &SlurmArgs, exp: &Experiment) -> anyhow::Result<Task> {
     match args.command {
         SlurmCommand::Check => check_task(args, exp),
         SlurmCommand::Sweep => sweep_task(args),
-        SlurmCommand::Compare => Err(InputError(
-            "mmi slurm --command compare: not supported yet (the merge of compare shards is not built); use --command check or --command sweep"
-                .into(),
-        )
-        .into()),
+        SlurmCommand::Compare => compare_task(args, exp),
     }
 }
 
@@ -63,9 +59,17 @@ fn check_task(args: &SlurmArgs, exp: &Experiment) -> anyhow::Result<Task> {
     ];
     if let Some((_, flag)) = sweep_only.iter().find(|(given, _)| *given) {
         return Err(InputError(format!(
-            "{flag} belongs to --command sweep, not --command check"
+            "{flag} belongs to --command sweep, not --command {}",
+            if args.command == SlurmCommand::Compare {
+                "compare"
+            } else {
+                "check"
+            }
         ))
         .into());
+    }
+    if args.command != SlurmCommand::Compare && !args.controllers.is_empty() {
+        return Err(InputError("--controllers belongs to --command compare".into()).into());
     }
     if args.reference == ReferenceKind::File {
         return Err(
@@ -88,7 +92,22 @@ fn check_task(args: &SlurmArgs, exp: &Experiment) -> anyhow::Result<Task> {
     })
 }
 
+fn compare_task(args: &SlurmArgs, exp: &Experiment) -> anyhow::Result<Task> {
+    // the same checks as check's (harmonic or rectangular, runs >= 1, no sweep flags)
+    let mut t = check_task(args, exp)?;
+    t.command = "compare";
+    if !args.controllers.is_empty() {
+        let names: Vec<&str> = args.controllers.iter().map(|c| c.as_str()).collect();
+        t.args.push(format!("--controllers {}", names.join(",")));
+    }
+    t.part_file = |i, n| format!("compare-part-{i}-of-{n}.json");
+    Ok(t)
+}
+
 fn sweep_task(args: &SlurmArgs) -> anyhow::Result<Task> {
+    if !args.controllers.is_empty() {
+        return Err(InputError("--controllers belongs to --command compare".into()).into());
+    }
     let exp_path = abs(&args.experiment)?;
     let sa = SweepArgs {
         experiment: exp_path.clone(),
