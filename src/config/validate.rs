@@ -281,6 +281,40 @@ pub(super) fn validate(raw: RawExperiment, path: &Path) -> Result<Experiment, Co
     c.non_negative("controller.mmi.feedforward_ramp", m.feedforward_ramp)?;
     c.non_negative("controller.pd.kp", raw.controller.pd.kp)?;
     c.non_negative("controller.pd.kd", raw.controller.pd.kd)?;
+    let sh = &raw.controller.shaper;
+    if let Some(f) = sh.frequency_hz {
+        c.positive("controller.shaper.frequency_hz", f)?;
+    }
+    if let Some(z) = sh.damping {
+        c.finite("controller.shaper.damping", z)?;
+        if !(0.0..1.0).contains(&z) {
+            return Err(c.fail(
+                "controller.shaper.damping",
+                z,
+                "the shaped mode's damping ratio must lie in [0, 1) (an underdamped mode)",
+            ));
+        }
+    }
+    let lq = &raw.controller.lqr;
+    for (name, v) in [
+        ("q_tip", lq.q_tip),
+        ("q_deflection", lq.q_deflection),
+        ("q_tip_rate", lq.q_tip_rate),
+        ("q_deflection_rate", lq.q_deflection_rate),
+        ("q_force", lq.q_force),
+        ("q_force_rate", lq.q_force_rate),
+        ("disturbance_tau", lq.disturbance_tau),
+    ] {
+        c.non_negative(&format!("controller.lqr.{name}"), v)?;
+    }
+    c.positive("controller.lqr.r", lq.r)?;
+    if lq.q_tip == 0.0 {
+        return Err(c.fail(
+            "controller.lqr.q_tip",
+            lq.q_tip,
+            "must be > 0: without a tip weight the LQR does not track",
+        ));
+    }
 
     c.non_negative("metrics.t_start", raw.metrics.t_start)?;
     if raw.metrics.t_start >= s.duration {
