@@ -52,14 +52,14 @@ pub struct LqrParams {
 impl Default for LqrParams {
     fn default() -> Self {
         Self {
-            q_tip: 1.0e6,
+            q_tip: 10.0,
             q_deflection: 0.0,
-            q_tip_rate: 0.0,
+            q_tip_rate: 0.1,
             q_deflection_rate: 0.0,
             q_force: 0.0,
             q_force_rate: 0.0,
             r: 1.0e-6,
-            disturbance_tau: 0.02,
+            disturbance_tau: 0.005,
         }
     }
 }
@@ -197,7 +197,6 @@ pub struct LqrController {
     gain: [f64; 6],
     p: PhysicalParams,
     k_e: f64,
-    c_e: f64,
     m_e: f64,
     m_b: f64,
     t: f64,
@@ -276,7 +275,6 @@ impl LqrController {
         Ok(Self {
             gain,
             k_e: nominal.k_e(),
-            c_e: nominal.c_e(),
             m_e: nominal.m_e(),
             m_b: nominal.m_b(),
             p: nominal.clone(),
@@ -336,13 +334,15 @@ impl LqrController {
         ([x, x1, y, y1, f0, f1], u)
     }
 
-    /// The cart force the nominal linear-plus-foundation model does not explain, from two
-    /// consecutive measurements (trapezoidal), N.
+    /// The force on the system the nominal model does not explain, from two consecutive
+    /// measurements: the momentum balance of cart and tip `m_b x'' + m_e y'' = F - f(x, x') + d`
+    /// (trapezoidal), N. The beam force cancels out of the total momentum, so the estimate does
+    /// not depend on the beam's stiffness model (the finite-element beam's quasi-static tip
+    /// deflection is 15 % above the rigid equivalent's).
     fn unexplained_force(&self, a: &Measurement, b: &Measurement) -> f64 {
-        let known = |m: &Measurement| {
-            m.f + self.k_e * m.w + self.c_e * m.wd - self.p.foundation_force(m.x, m.xd)
-        };
-        self.m_b * (b.xd - a.xd) / self.t - 0.5 * (known(a) + known(b))
+        let known = |m: &Measurement| m.f - self.p.foundation_force(m.x, m.xd);
+        let momentum = |m: &Measurement| self.m_b * m.xd + self.m_e * (m.xd + m.wd);
+        (momentum(b) - momentum(a)) / self.t - 0.5 * (known(a) + known(b))
     }
 }
 
@@ -364,7 +364,10 @@ impl Controller for LqrController {
             }
         }
         self.prev = Some(*m);
-        let (zr, ur) = self.feedforward(r, tk);
+        let (mut zr, ur) = self.feedforward(r, tk);
+        // the disturbance compensation is part of the force reference, else the force
+        // feedback would undo it
+        zr[4] -= self.d_hat;
         let z = [m.x, m.xd, m.x + m.w, m.xd + m.wd, m.f, m.fd];
         let fb: f64 = (0..6).map(|i| self.gain[i] * (z[i] - zr[i])).sum();
         let u_raw = ur - fb - self.d_hat;
