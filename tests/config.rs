@@ -299,6 +299,66 @@ rule!(
     "controller.mmi.second_derivative_tau"
 );
 rule!(
+    shaper_frequency_positive,
+    "controller.shaper.frequency_hz",
+    0.0,
+    "controller.shaper.frequency_hz"
+);
+rule!(
+    shaper_frequency_finite,
+    "controller.shaper.frequency_hz",
+    f64::INFINITY,
+    "controller.shaper.frequency_hz"
+);
+rule!(
+    shaper_damping_below_one,
+    "controller.shaper.damping",
+    1.0,
+    "controller.shaper.damping"
+);
+rule!(
+    shaper_damping_non_negative,
+    "controller.shaper.damping",
+    -0.01,
+    "controller.shaper.damping"
+);
+rule!(
+    lqr_tip_weight_positive,
+    "controller.lqr.q_tip",
+    0.0,
+    "controller.lqr.q_tip"
+);
+rule!(
+    lqr_rate_weight_non_negative,
+    "controller.lqr.q_tip_rate",
+    -0.1,
+    "controller.lqr.q_tip_rate"
+);
+rule!(
+    lqr_deflection_weight_non_negative,
+    "controller.lqr.q_deflection",
+    -1.0,
+    "controller.lqr.q_deflection"
+);
+rule!(
+    lqr_force_weight_finite,
+    "controller.lqr.q_force",
+    f64::NAN,
+    "controller.lqr.q_force"
+);
+rule!(
+    lqr_command_weight_positive,
+    "controller.lqr.r",
+    0.0,
+    "controller.lqr.r"
+);
+rule!(
+    lqr_disturbance_tau_non_negative,
+    "controller.lqr.disturbance_tau",
+    -0.005,
+    "controller.lqr.disturbance_tau"
+);
+rule!(
     ramp_non_negative,
     "controller.mmi.feedforward_ramp",
     -0.2,
