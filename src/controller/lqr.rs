@@ -154,7 +154,7 @@ pub fn solve_dare(
         );
     }
     let res = dare_residual(a, b, q, r, &hk);
-    if !(res < 1e-8) {
+    if res.is_nan() || res >= 1e-8 {
         anyhow::bail!("the discrete Riccati solution has a relative residual {res:e} (> 1e-8)");
     }
     Ok(hk)
@@ -260,7 +260,7 @@ impl LqrController {
             .iter()
             .map(|l| l.norm())
             .fold(0.0, f64::max);
-        if !(rho < 1.0) {
+        if rho.is_nan() || rho >= 1.0 {
             anyhow::bail!("the LQR closed loop is not stable (spectral radius {rho})");
         }
         let mut gain = [0.0; 6];

@@ -170,9 +170,9 @@ mod tests {
 
     #[test]
     fn amplitudes_sum_to_one_and_times_are_half_periods() {
-        let (w, z) = (2.0 * PI * 15.0, 0.05);
-        let td = 2.0 * PI / (w * (1.0 - z * z as f64).sqrt());
-        let k = (-z * PI / (1.0 - z * z as f64).sqrt()).exp();
+        let (w, z): (f64, f64) = (2.0 * PI * 15.0, 0.05);
+        let td = 2.0 * PI / (w * (1.0 - z * z).sqrt());
+        let k = (-z * PI / (1.0 - z * z).sqrt()).exp();
         for kind in [ShaperKind::Zv, ShaperKind::Zvd] {
             let imp = impulses(kind, w, z).unwrap();
             let s: f64 = imp.iter().map(|i| i.1).sum();
