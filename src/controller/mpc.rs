@@ -1,26 +1,650 @@
 //! Linear MPC on the rigid model with the actuator states, command and force bounds as
-//! constraints, one QP per sample, warm-started.
+//! constraints, one QP per sample, warm-started (docs/mpc.md).
+//!
+//! - **Model**: the linear part of the rigid plant (P1), state `s = [x, x', y, y', F, F']`:
+//!   `m_b x'' = F - k1 x - c1 x' + k_e (y - x) + c_e (y' - x') + d`,
+//!   `m_e y'' = -k_e (y - x) - c_e (y' - x')`, `F'' = w_a^2 (u - F) - 2 z_a w_a F'`,
+//!   discretized exactly (zero-order hold on `u` and on `d`, matrix exponential at `T`). The
+//!   nonlinear foundation terms and the disturbance `D0 - D3 x'^3` are not modelled: they go
+//!   into `d`, a constant force on the cart estimated every sample (offset-free MPC, below).
+//! - **Offset-free**: the disturbance estimate `d^` follows the one-step prediction error of
+//!   the full measured state projected on the disturbance's own column `E` of the discrete
+//!   model: `d^ <- d^ + g E'(s_k - A s_{k-1} - B u_{k-1} - E d^) / E'E`, `g =
+//!   disturbance_gain`. The prediction carries `d^` as a constant state, and the input weight
+//!   penalizes `u - u_ss` with `u_ss = k1 y_d - d^` (the force that holds the model at rest at
+//!   the reference), so neither `D0` nor the unmodelled static forces leave an offset.
+//! - **Move blocking**: `horizon` blocks of `step` samples, the command held over each block,
+//!   so the QP has `horizon` variables and covers `horizon * step * T`.
+//! - **Cost** over the block ends `j = 1..N` (reference known ahead, [`Reference::value`]):
+//!   `q_tip (y - y_d)^2 + q_tip_rate (y' - y_d')^2 + q_deflection (y - x)^2` (times
+//!   `q_terminal` at `j = N`) `+ r (u_j - u_ss_j)^2 + r_rate (u_j - u_{j-1})^2`, `u_0` the
+//!   command of the previous sample.
+//! - **Constraints**: `|u_j| <= u_max` and `|F_j| <= f_max` at every block end.
+//! - **Condensed** QP in the blocked inputs `U` (`N` variables, `2 N` constraints): the
+//!   Hessian and the constraint matrix are constant (set up once in [`MpcController::new`]);
+//!   each sample only updates the linear cost and the force bounds.
+//! - **Solver**: OSQP (the `osqp` crate, ADMM). Chosen over Clarabel (pure Rust, but an
+//!   interior-point method that restarts from scratch every sample) because the MPC runs
+//!   ~10,000 samples per simulation and thousands of simulations: OSQP factors the constant KKT
+//!   matrix once and warm-starts from the previous primal/dual solution, so a sample costs a few
+//!   ADMM iterations. Its build script needs `cmake` (the 0.6 line; 1.0 also downloads QDLDL at
+//!   build time, which fails offline).
+//! - **Exact shortcut**: the unconstrained minimizer `U* = -P^-1 q` (precomputed `P^-1`) is
+//!   computed first; when it satisfies every constraint it *is* the QP's solution (convex QP),
+//!   and OSQP is not called. OSQP runs only while a bound is active (large jumps).
+//! - **Failures**: a QP that OSQP does not solve (infeasible, max iterations, non-finite data)
+//!   never panics: the previous plan shifted by the samples since it was made is applied, or,
+//!   past its end, the unconstrained first move clipped at `u_max`; [`MpcStats::qp_failures`]
+//!   counts them.
 use super::{Controller, Measurement, Reference, Signals};
 use crate::plant::PhysicalParams;
+use anyhow::{bail, Context as _};
+use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
 /// MPC settings (`[controller.mpc]`).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct MpcParams {}
-
-/// The MPC controller.
-#[derive(Clone, Debug)]
-pub struct MpcController {
-    sig: Signals,
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MpcParams {
+    /// Number of blocks (QP variables) in the prediction horizon.
+    pub horizon: usize,
+    /// Samples per block (move blocking): the horizon covers `horizon * step * T`.
+    pub step: usize,
+    /// Weight of the tip tracking error, 1/m^2.
+    pub q_tip: f64,
+    /// Weight of the tip rate error, s^2/m^2.
+    pub q_tip_rate: f64,
+    /// Weight of the beam deflection `y - x`, 1/m^2.
+    pub q_deflection: f64,
+    /// Factor on the output weights at the last block (terminal weight).
+    pub q_terminal: f64,
+    /// Weight of the command's distance to the static holding force, 1/N^2.
+    pub r: f64,
+    /// Weight of the command's change from block to block, 1/N^2.
+    pub r_rate: f64,
+    /// Gain of the disturbance estimator in (0, 1] (per sample).
+    pub disturbance_gain: f64,
+    /// OSQP iteration limit per sample.
+    pub max_iter: u32,
+    /// OSQP absolute and relative tolerance.
+    pub eps: f64,
 }
 
+impl Default for MpcParams {
+    fn default() -> Self {
+        Self {
+            horizon: 25,
+            step: 10,
+            q_tip: 1.0e6,
+            q_tip_rate: 0.0,
+            q_deflection: 1.0e6,
+            q_terminal: 5.0,
+            r: 0.0,
+            r_rate: 1.0e-2,
+            disturbance_gain: 0.1,
+            max_iter: 400,
+            eps: 1e-4,
+        }
+    }
+}
+
+/// Counters of one run (since the last reset).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct MpcStats {
+    /// Samples.
+    pub steps: usize,
+    /// Samples whose unconstrained optimum was feasible (OSQP not called).
+    pub unconstrained: usize,
+    /// Samples solved by OSQP.
+    pub qp_solves: usize,
+    /// Samples whose QP was not solved (fallback applied).
+    pub qp_failures: usize,
+    /// OSQP iterations, summed.
+    pub qp_iterations: u64,
+    /// Largest `|F|` predicted at a block end by an applied plan, N.
+    pub max_predicted_force: f64,
+    /// Largest `|u|` of an applied plan (before the final clamp), N.
+    pub max_planned_command: f64,
+}
+
+/// The condensed prediction of the blocked model: the augmented state `z = [s; d]` (7) at the
+/// end of block `j` (0-based) is `phi[j] z0 + sum_i gamma[j][i] U_i`.
+#[derive(Clone, Debug)]
+pub struct Prediction {
+    /// `7 N x 7`: block rows `A_z^{j+1}`.
+    pub phi: DMatrix<f64>,
+    /// `7 N x N`: block `(j, i)` is `A_z^{j-i} B_z` for `i <= j`, else 0.
+    pub gamma: DMatrix<f64>,
+}
+
+/// The MPC controller.
+pub struct MpcController {
+    p: MpcParams,
+    t: f64,
+    u_max: f64,
+    f_max: f64,
+    k1: f64,
+    n: usize,
+    // one-sample discrete model (observer)
+    a1: [[f64; 6]; 6],
+    b1: [f64; 6],
+    e1: [f64; 6],
+    e1_norm2: f64,
+    // condensed data (row-major dense)
+    pred: Prediction,
+    p_mat: DMatrix<f64>,
+    p_inv: Vec<f64>,
+    /// q = qz z + qy Yref + qss Uss + qprev u_prev: `N x 7`, `N x 3N`
+    qz: Vec<f64>,
+    qy: Vec<f64>,
+    r_w: f64,
+    r_rate: f64,
+    /// force predictions `F = fz z + fu U`: `N x 7`, `N x N`
+    fz: Vec<f64>,
+    fu: Vec<f64>,
+    // run state
+    solver: Option<osqp::Problem>,
+    prev_s: Option<[f64; 6]>,
+    u_prev: f64,
+    d_hat: f64,
+    plan: Vec<f64>,
+    duals: Vec<f64>,
+    duals_valid: bool,
+    plan_age: usize,
+    have_plan: bool,
+    cand: Vec<f64>,
+    stats: MpcStats,
+    sig: Signals,
+    // scratch
+    yref: Vec<f64>,
+    uss: Vec<f64>,
+    q: Vec<f64>,
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+    fpred: Vec<f64>,
+}
+
+impl Clone for MpcController {
+    /// Clones the design; the OSQP workspace is not cloneable and is re-created on the first
+    /// constrained sample of the clone.
+    fn clone(&self) -> Self {
+        Self {
+            p: self.p,
+            t: self.t,
+            u_max: self.u_max,
+            f_max: self.f_max,
+            k1: self.k1,
+            n: self.n,
+            a1: self.a1,
+            b1: self.b1,
+            e1: self.e1,
+            e1_norm2: self.e1_norm2,
+            pred: self.pred.clone(),
+            p_mat: self.p_mat.clone(),
+            p_inv: self.p_inv.clone(),
+            qz: self.qz.clone(),
+            qy: self.qy.clone(),
+            r_w: self.r_w,
+            r_rate: self.r_rate,
+            fz: self.fz.clone(),
+            fu: self.fu.clone(),
+            solver: None,
+            prev_s: self.prev_s,
+            u_prev: self.u_prev,
+            d_hat: self.d_hat,
+            plan: self.plan.clone(),
+            duals: self.duals.clone(),
+            duals_valid: false,
+            plan_age: self.plan_age,
+            have_plan: self.have_plan,
+            cand: self.cand.clone(),
+            stats: self.stats,
+            sig: self.sig,
+            yref: self.yref.clone(),
+            uss: self.uss.clone(),
+            q: self.q.clone(),
+            lo: self.lo.clone(),
+            hi: self.hi.clone(),
+            fpred: self.fpred.clone(),
+        }
+    }
+}
+
+impl std::fmt::Debug for MpcController {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("MpcController")
+            .field("params", &self.p)
+            .field("t", &self.t)
+            .field("stats", &self.stats)
+            .finish_non_exhaustive()
+    }
+}
+
+/// The continuous linear model `s' = A s + B u + E d` of the rigid plant with the actuator
+/// (the nonlinear foundation terms, the beam's cubic stiffening and `D(x')` left out).
+pub fn continuous_model(p: &PhysicalParams) -> (DMatrix<f64>, DVector<f64>, DVector<f64>) {
+    let (k_e, c_e, m_e, m_b) = (p.k_e(), p.c_e(), p.m_e(), p.m_b());
+    let (wa, za) = (p.act_omega, p.act_zeta);
+    #[rustfmt::skip]
+    let a = DMatrix::from_row_slice(6, 6, &[
+        0.0, 1.0, 0.0, 0.0, 0.0, 0.0,
+        -(p.k1 + k_e) / m_b, -(p.c1 + c_e) / m_b, k_e / m_b, c_e / m_b, 1.0 / m_b, 0.0,
+        0.0, 0.0, 0.0, 1.0, 0.0, 0.0,
+        k_e / m_e, c_e / m_e, -k_e / m_e, -c_e / m_e, 0.0, 0.0,
+        0.0, 0.0, 0.0, 0.0, 0.0, 1.0,
+        0.0, 0.0, 0.0, 0.0, -wa * wa, -2.0 * za * wa,
+    ]);
+    let b = DVector::from_row_slice(&[0.0, 0.0, 0.0, 0.0, 0.0, wa * wa]);
+    let e = DVector::from_row_slice(&[0.0, 1.0 / m_b, 0.0, 0.0, 0.0, 0.0]);
+    (a, b, e)
+}
+
+/// Exact zero-order-hold discretization at `h` of `s' = A s + B u + E d`: `(A_d, B_d, E_d)`.
+pub fn discretize(
+    a: &DMatrix<f64>,
+    b: &DVector<f64>,
+    e: &DVector<f64>,
+    h: f64,
+) -> (DMatrix<f64>, DVector<f64>, DVector<f64>) {
+    let n = a.nrows();
+    let mut m = DMatrix::zeros(n + 2, n + 2);
+    m.view_mut((0, 0), (n, n)).copy_from(&(a * h));
+    m.view_mut((0, n), (n, 1)).copy_from(&(b * h));
+    m.view_mut((0, n + 1), (n, 1)).copy_from(&(e * h));
+    let x = m.exp();
+    (
+        x.view((0, 0), (n, n)).into_owned(),
+        x.view((0, n), (n, 1)).column(0).into_owned(),
+        x.view((0, n + 1), (n, 1)).column(0).into_owned(),
+    )
+}
+
+// outputs per block end: tip y, tip rate y', deflection y - x
+const NY: usize = 3;
+const NZ: usize = 7;
+
 impl MpcController {
-    /// Design on the nominal model at sample period `t`.
-    pub fn new(_p: &MpcParams, _nominal: &PhysicalParams, _t: f64) -> anyhow::Result<Self> {
+    /// Set up on the nominal model at sample period `t`: discretization, condensed prediction,
+    /// Hessian and its inverse, constraint matrix.
+    pub fn new(p: &MpcParams, nominal: &PhysicalParams, t: f64) -> anyhow::Result<Self> {
+        if p.horizon == 0 || p.step == 0 {
+            bail!("controller.mpc: horizon and step must be >= 1");
+        }
+        if !(t.is_finite() && t > 0.0) {
+            bail!("controller.mpc: the sample period must be > 0, got {t}");
+        }
+        let n = p.horizon;
+        let (ac, bc, ec) = continuous_model(nominal);
+        let (a1, b1, e1) = discretize(&ac, &bc, &ec, t);
+        let (ab, bb, eb) = discretize(&ac, &bc, &ec, t * p.step as f64);
+        // augmented block model: z = [s; d], d constant
+        let mut az = DMatrix::zeros(NZ, NZ);
+        az.view_mut((0, 0), (6, 6)).copy_from(&ab);
+        az.view_mut((0, 6), (6, 1)).copy_from(&eb);
+        az[(6, 6)] = 1.0;
+        let mut bz = DVector::zeros(NZ);
+        bz.rows_mut(0, 6).copy_from(&bb);
+        let pred = Self::condense(&az, &bz, n);
+
+        // outputs: C (3 x 7) per block
+        let mut c = DMatrix::zeros(NY, NZ);
+        c[(0, 2)] = 1.0;
+        c[(1, 3)] = 1.0;
+        c[(2, 2)] = 1.0;
+        c[(2, 0)] = -1.0;
+        let mut cbar = DMatrix::zeros(NY * n, NZ * n);
+        let mut qdiag = DVector::zeros(NY * n);
+        for j in 0..n {
+            cbar.view_mut((NY * j, NZ * j), (NY, NZ)).copy_from(&c);
+            let f = if j + 1 == n { p.q_terminal } else { 1.0 };
+            qdiag[NY * j] = p.q_tip * f;
+            qdiag[NY * j + 1] = p.q_tip_rate * f;
+            qdiag[NY * j + 2] = p.q_deflection * f;
+        }
+        let g = &cbar * &pred.gamma; // 3N x N
+        let gtq = g.transpose() * DMatrix::from_diagonal(&qdiag); // N x 3N
+                                                                    // rate operator D: (D U)_j = U_j - U_{j-1}, U_{-1} outside
+        let mut d = DMatrix::<f64>::identity(n, n);
+        for j in 1..n {
+            d[(j, j - 1)] = -1.0;
+        }
+        let p_mat = &gtq * &g
+            + DMatrix::<f64>::identity(n, n) * p.r
+            + d.transpose() * &d * p.r_rate;
+        let p_inv = p_mat
+            .clone()
+            .cholesky()
+            .context("controller.mpc: the QP Hessian is not positive definite (weights too small)")?
+            .inverse();
+        if !p_inv.iter().all(|v| v.is_finite()) {
+            bail!("controller.mpc: the QP Hessian is singular");
+        }
+        let qz = &gtq * &cbar * &pred.phi; // N x 7
+        let qy = -gtq; // N x 3N
+        let mut cf = DMatrix::zeros(n, NZ * n);
+        for j in 0..n {
+            cf[(j, NZ * j + 4)] = 1.0;
+        }
+        let fz = &cf * &pred.phi;
+        let fu = &cf * &pred.gamma;
+        let row_major = |m: &DMatrix<f64>| m.transpose().as_slice().to_vec();
+        let arr6 = |m: &DMatrix<f64>| {
+            let mut o = [[0.0; 6]; 6];
+            for (i, row) in o.iter_mut().enumerate() {
+                for (j, v) in row.iter_mut().enumerate() {
+                    *v = m[(i, j)];
+                }
+            }
+            o
+        };
+        let vec6 = |v: &DVector<f64>| [v[0], v[1], v[2], v[3], v[4], v[5]];
+        let e1a = vec6(&e1);
         Ok(Self {
+            p: *p,
+            t,
+            u_max: nominal.u_max,
+            f_max: nominal.f_max,
+            k1: nominal.k1,
+            n,
+            a1: arr6(&a1),
+            b1: vec6(&b1),
+            e1: e1a,
+            e1_norm2: e1a.iter().map(|v| v * v).sum(),
+            pred,
+            p_inv: row_major(&p_inv),
+            p_mat,
+            qz: row_major(&qz),
+            qy: row_major(&qy),
+            r_w: p.r,
+            r_rate: p.r_rate,
+            fz: row_major(&fz),
+            fu: row_major(&fu),
+            solver: None,
+            prev_s: None,
+            u_prev: 0.0,
+            d_hat: 0.0,
+            plan: vec![0.0; n],
+            duals: vec![0.0; 2 * n],
+            duals_valid: false,
+            plan_age: 0,
+            have_plan: false,
+            cand: vec![0.0; n],
+            stats: MpcStats::default(),
             sig: Signals::default(),
+            yref: vec![0.0; NY * n],
+            uss: vec![0.0; n],
+            q: vec![0.0; n],
+            lo: vec![0.0; 2 * n],
+            hi: vec![0.0; 2 * n],
+            fpred: vec![0.0; n],
         })
+    }
+
+    fn condense(az: &DMatrix<f64>, bz: &DVector<f64>, n: usize) -> Prediction {
+        let mut phi = DMatrix::zeros(NZ * n, NZ);
+        let mut gamma = DMatrix::zeros(NZ * n, n);
+        // powers A_z^k B_z, k = 0..n-1
+        let mut pows_b = Vec::with_capacity(n);
+        let mut v = bz.clone();
+        for _ in 0..n {
+            pows_b.push(v.clone());
+            v = az * v;
+        }
+        let mut apow = az.clone();
+        for j in 0..n {
+            phi.view_mut((NZ * j, 0), (NZ, NZ)).copy_from(&apow);
+            apow = az * apow;
+            for i in 0..=j {
+                gamma
+                    .view_mut((NZ * j, i), (NZ, 1))
+                    .copy_from(&pows_b[j - i]);
+            }
+        }
+        Prediction { phi, gamma }
+    }
+
+    /// The settings.
+    pub fn params(&self) -> &MpcParams {
+        &self.p
+    }
+
+    /// The condensed prediction matrices.
+    pub fn prediction(&self) -> &Prediction {
+        &self.pred
+    }
+
+    /// The QP Hessian `P` (cost `U' P U / 2 + q' U`, up to the factor 2 on both).
+    pub fn hessian(&self) -> &DMatrix<f64> {
+        &self.p_mat
+    }
+
+    /// The one-sample discrete model `(A, B, E)` of the observer, row-major.
+    pub fn discrete_model(&self) -> ([[f64; 6]; 6], [f64; 6], [f64; 6]) {
+        (self.a1, self.b1, self.e1)
+    }
+
+    /// The counters of the run so far.
+    pub fn stats(&self) -> MpcStats {
+        self.stats
+    }
+
+    /// The disturbance estimate `d^`, N.
+    pub fn disturbance_estimate(&self) -> f64 {
+        self.d_hat
+    }
+
+    /// The plan of the last sample (the blocked commands `U`), N.
+    pub fn plan(&self) -> &[f64] {
+        &self.plan
+    }
+
+    /// The sample times of the block ends, relative to the current sample, s.
+    pub fn block_end_offsets(&self) -> Vec<f64> {
+        (1..=self.n)
+            .map(|j| (j * self.p.step) as f64 * self.t)
+            .collect()
+    }
+
+    /// Fill the stacked reference `[y_d, y_d', 0]` at the block ends of sample time `tk`.
+    fn fill_reference(&mut self, tk: f64, r: &Reference) {
+        let h = self.p.step as f64 * self.t;
+        let need_rate = self.p.q_tip_rate != 0.0;
+        for j in 0..self.n {
+            let tj = tk + (j + 1) as f64 * h;
+            let y = r.value(tj);
+            self.yref[NY * j] = y;
+            self.yref[NY * j + 1] = if need_rate {
+                r.smooth_derivatives(tj, self.t).0
+            } else {
+                0.0
+            };
+            self.yref[NY * j + 2] = 0.0;
+            self.uss[j] = self.k1 * y - self.d_hat;
+        }
+    }
+
+    /// The linear cost `q` for the augmented state `z`, the stacked reference and `u_prev`.
+    fn fill_linear_cost(&mut self, z: &[f64; NZ]) {
+        let n = self.n;
+        for i in 0..n {
+            let rz = &self.qz[i * NZ..(i + 1) * NZ];
+            let mut s: f64 = rz.iter().zip(z).map(|(a, b)| a * b).sum();
+            let ry = &self.qy[i * NY * n..(i + 1) * NY * n];
+            s += ry.iter().zip(&self.yref).map(|(a, b)| a * b).sum::<f64>();
+            s -= self.r_w * self.uss[i];
+            if i == 0 {
+                s -= self.r_rate * self.u_prev;
+            }
+            self.q[i] = s;
+        }
+    }
+
+    /// The unconstrained minimizer `-P^-1 q` into `out`.
+    fn unconstrained_into(&self, out: &mut [f64]) {
+        let n = self.n;
+        for (i, o) in out.iter_mut().enumerate() {
+            let row = &self.p_inv[i * n..(i + 1) * n];
+            *o = -row.iter().zip(&self.q).map(|(a, b)| a * b).sum::<f64>();
+        }
+    }
+
+    /// Force predictions at the block ends of the plan `u` from `z` into `self.fpred`.
+    fn predict_force(&mut self, z: &[f64; NZ], u: &[f64]) {
+        let n = self.n;
+        for j in 0..n {
+            let rz = &self.fz[j * NZ..(j + 1) * NZ];
+            let mut s: f64 = rz.iter().zip(z).map(|(a, b)| a * b).sum();
+            // fu is lower triangular
+            let ru = &self.fu[j * n..j * n + j + 1];
+            s += ru.iter().zip(u).map(|(a, b)| a * b).sum::<f64>();
+            self.fpred[j] = s;
+        }
+    }
+
+    fn feasible(&self, u: &[f64]) -> bool {
+        u.iter().all(|v| v.abs() <= self.u_max) && self.fpred.iter().all(|f| f.abs() <= self.f_max)
+    }
+
+    fn build_solver(&self) -> Result<osqp::Problem, osqp::SetupError> {
+        let n = self.n;
+        let pu = osqp::CscMatrix::from_column_iter_dense(n, n, self.p_mat.iter().copied())
+            .into_upper_tri();
+        // A = [I; F_U] (F_U lower triangular: its zeros dropped)
+        let mut a = DMatrix::zeros(2 * n, n);
+        for i in 0..n {
+            a[(i, i)] = 1.0;
+            for j in 0..=i {
+                a[(n + i, j)] = self.fu[i * n + j];
+            }
+        }
+        let settings = osqp::Settings::default()
+            .verbose(false)
+            .warm_start(true)
+            .polish(true)
+            .max_iter(self.p.max_iter)
+            .eps_abs(self.p.eps)
+            .eps_rel(self.p.eps);
+        let q = vec![0.0; n];
+        let mut lo = vec![-self.u_max; 2 * n];
+        let mut hi = vec![self.u_max; 2 * n];
+        for i in n..2 * n {
+            lo[i] = -self.f_max;
+            hi[i] = self.f_max;
+        }
+        osqp::Problem::new(pu, &q, sparse_of(&a), &lo, &hi, &settings)
+    }
+
+    /// Plan for the augmented state `z = [s; d]` (`d` the disturbance force on the cart) at
+    /// sample time `tk`, with `u_prev` the command of the previous sample: the unconstrained
+    /// optimum when it meets every bound (unless `force_qp`), else OSQP, warm-started from the
+    /// last plan and duals. The result is [`MpcController::candidate`]; returns `false` when the
+    /// QP was not solved (the candidate then holds the unconstrained optimum).
+    pub fn solve(
+        &mut self,
+        z: &[f64; NZ],
+        u_prev: f64,
+        tk: f64,
+        r: &Reference,
+        force_qp: bool,
+    ) -> bool {
+        self.u_prev = u_prev;
+        self.fill_reference(tk, r);
+        self.fill_linear_cost(z);
+        let mut u = std::mem::take(&mut self.cand);
+        self.unconstrained_into(&mut u);
+        self.predict_force(z, &u);
+        let finite = u.iter().all(|v| v.is_finite()) && z.iter().all(|v| v.is_finite());
+        if !finite {
+            u.fill(0.0);
+            self.cand = u;
+            return false;
+        }
+        if !force_qp && self.feasible(&u) {
+            self.cand = u;
+            self.duals_valid = false;
+            self.stats.unconstrained += 1;
+            return true;
+        }
+        // constrained: the force bounds shifted by the free response
+        let n = self.n;
+        for j in 0..n {
+            self.lo[j] = -self.u_max;
+            self.hi[j] = self.u_max;
+            let rz = &self.fz[j * NZ..(j + 1) * NZ];
+            let free: f64 = rz.iter().zip(z).map(|(a, b)| a * b).sum();
+            self.lo[n + j] = -self.f_max - free;
+            self.hi[n + j] = self.f_max - free;
+        }
+        if self.solver.is_none() {
+            self.solver = self.build_solver().ok();
+        }
+        // warm start: the last plan (the unconstrained optimum, clipped, when there is none)
+        // and the last duals (zero after an unconstrained sample)
+        let start: Vec<f64> = if self.have_plan {
+            self.plan.clone()
+        } else {
+            u.iter().map(|v| v.clamp(-self.u_max, self.u_max)).collect()
+        };
+        if !self.duals_valid {
+            self.duals.fill(0.0);
+        }
+        let Some(solver) = self.solver.as_mut() else {
+            self.cand = u;
+            return false;
+        };
+        solver.update_lin_cost(&self.q);
+        solver.update_bounds(&self.lo, &self.hi);
+        solver.warm_start(&start, &self.duals);
+        let status = solver.solve();
+        self.stats.qp_iterations += u64::from(status.iter());
+        let solved = match &status {
+            osqp::Status::Solved(s) | osqp::Status::SolvedInaccurate(s)
+                if s.x().iter().all(|v| v.is_finite()) =>
+            {
+                u.copy_from_slice(s.x());
+                self.duals.copy_from_slice(s.y());
+                true
+            }
+            _ => false,
+        };
+        self.duals_valid = solved;
+        if solved {
+            self.stats.qp_solves += 1;
+            self.predict_force(z, &u);
+        }
+        self.cand = u;
+        solved
+    }
+
+    /// The plan computed by the last [`MpcController::solve`] (blocked commands), N.
+    pub fn candidate(&self) -> &[f64] {
+        &self.cand
+    }
+
+    /// The force predicted at the block ends for the candidate, N.
+    pub fn predicted_force(&self) -> &[f64] {
+        &self.fpred
+    }
+
+    /// The augmented state `[x, x', y, y', F, F', d^]` from a measurement, after the
+    /// disturbance estimator's update.
+    fn observe(&mut self, m: &Measurement) -> [f64; NZ] {
+        let s = [m.x, m.xd, m.x + m.w, m.xd + m.wd, m.f, m.fd];
+        if let Some(ps) = self.prev_s {
+            let mut num = 0.0;
+            for i in 0..6 {
+                let pred: f64 = (0..6).map(|j| self.a1[i][j] * ps[j]).sum::<f64>()
+                    + self.b1[i] * self.u_prev
+                    + self.e1[i] * self.d_hat;
+                num += self.e1[i] * (s[i] - pred);
+            }
+            let upd = self.p.disturbance_gain * num / self.e1_norm2;
+            if upd.is_finite() {
+                self.d_hat += upd;
+            }
+        }
+        self.prev_s = Some(s);
+        [s[0], s[1], s[2], s[3], s[4], s[5], self.d_hat]
     }
 }
 
@@ -29,12 +653,94 @@ impl Controller for MpcController {
         "mpc"
     }
     fn reset(&mut self) {
+        self.prev_s = None;
+        self.u_prev = 0.0;
+        self.d_hat = 0.0;
+        self.plan.fill(0.0);
+        self.cand.fill(0.0);
+        self.duals.fill(0.0);
+        self.duals_valid = false;
+        self.plan_age = 0;
+        self.have_plan = false;
+        self.stats = MpcStats::default();
         self.sig = Signals::default();
     }
-    fn step(&mut self, _k: usize, _m: &Measurement, _r: &Reference) -> f64 {
-        todo!("MPC")
+    fn step(&mut self, k: usize, m: &Measurement, r: &Reference) -> f64 {
+        let tk = k as f64 * self.t;
+        let z = self.observe(m);
+        let u_prev = self.u_prev;
+        self.stats.steps += 1;
+        let u_raw = if self.solve(&z, u_prev, tk, r, false) {
+            std::mem::swap(&mut self.plan, &mut self.cand);
+            self.plan_age = 0;
+            self.have_plan = true;
+            let fmax = self.fpred.iter().fold(0.0_f64, |a, f| a.max(f.abs()));
+            self.stats.max_predicted_force = self.stats.max_predicted_force.max(fmax);
+            let umax = self.plan.iter().fold(0.0_f64, |a, u| a.max(u.abs()));
+            self.stats.max_planned_command = self.stats.max_planned_command.max(umax);
+            self.plan[0]
+        } else {
+            self.stats.qp_failures += 1;
+            self.plan_age += 1;
+            let block = self.plan_age / self.p.step;
+            if self.have_plan && block < self.n {
+                // the last plan, shifted by the samples since it was made
+                self.plan[block]
+            } else {
+                // the unconstrained first move (LQR-like), clipped below
+                self.have_plan = false;
+                self.cand[0]
+            }
+        };
+        let u = if u_raw.is_finite() {
+            u_raw.clamp(-self.u_max, self.u_max)
+        } else {
+            0.0
+        };
+        self.u_prev = u;
+        let (rate, _) = r.smooth_derivatives(tk, self.t);
+        let y_d = r.value(tk);
+        self.sig = Signals {
+            y_f: y_d,
+            y_f_rate: rate,
+            x_d: y_d,
+            x_d_rate: rate,
+            f_d: u,
+            f_f: u,
+            f_f_rate: 0.0,
+            s_x: 0.0,
+            s_f: 0.0,
+            u_raw,
+        };
+        u
     }
     fn signals(&self) -> Signals {
         self.sig
+    }
+}
+
+/// The dense matrix `a` as a CSC matrix without its zeros.
+fn sparse_of(a: &DMatrix<f64>) -> osqp::CscMatrix<'static> {
+    let (nrows, ncols) = a.shape();
+    let mut indptr = Vec::with_capacity(ncols + 1);
+    let mut indices = Vec::new();
+    let mut data = Vec::new();
+    indptr.push(0);
+    for j in 0..ncols {
+        for i in 0..nrows {
+            let v = a[(i, j)];
+            if v != 0.0 {
+                indices.push(i);
+                data.push(v);
+            }
+        }
+        indptr.push(indices.len());
+    }
+    osqp::CscMatrix {
+        nrows,
+        ncols,
+        indptr: indptr.into(),
+        indices: indices.into(),
+        data: data.into(),
     }
 }
