@@ -64,6 +64,11 @@ pub struct MpcParams {
     pub r_rate: f64,
     /// Gain of the disturbance estimator in (0, 1] (per sample).
     pub disturbance_gain: f64,
+    /// Preview the reference's jumps over the horizon. `false` (default): the continuous part
+    /// of the reference is previewed over the whole horizon, its jumps only one sample ahead,
+    /// as the other controllers see them (a previewed jump makes the tip leave before it,
+    /// which the jump metrics count as not settled / overshoot of the previous hold).
+    pub preview_jumps: bool,
     /// OSQP iteration limit per sample.
     pub max_iter: u32,
     /// OSQP absolute and relative tolerance.
@@ -76,12 +81,13 @@ impl Default for MpcParams {
             horizon: 25,
             step: 10,
             q_tip: 1.0e6,
-            q_tip_rate: 0.0,
-            q_deflection: 1.0e6,
+            q_tip_rate: 5.0e3,
+            q_deflection: 0.0,
             q_terminal: 5.0,
             r: 0.0,
-            r_rate: 1.0e-2,
-            disturbance_gain: 0.1,
+            r_rate: 4.0e-3,
+            disturbance_gain: 0.5,
+            preview_jumps: false,
             max_iter: 400,
             eps: 1e-4,
         }
@@ -449,9 +455,18 @@ impl MpcController {
     fn fill_reference(&mut self, tk: f64, r: &Reference) {
         let h = self.p.step as f64 * self.t;
         let need_rate = self.p.q_tip_rate != 0.0;
+        let jumps_now = if self.p.preview_jumps {
+            0.0
+        } else {
+            r.jumps_up_to(tk + self.t)
+        };
         for j in 0..self.n {
             let tj = tk + (j + 1) as f64 * h;
-            let y = r.value(tj);
+            let y = if self.p.preview_jumps {
+                r.value(tj)
+            } else {
+                r.smooth_value(tj) + jumps_now
+            };
             self.yref[NY * j] = y;
             self.yref[NY * j + 1] = if need_rate {
                 r.smooth_derivatives(tj, self.t).0
