@@ -1,0 +1,69 @@
+//! One control step of MPC, MMI and PD on paper.toml (the cost per sample that the Monte Carlo
+//! comparison pays ~10,000 times per simulation). Each controller runs a nominal closed loop on
+//! the rigid plant, warmed up over 500 samples; the timed part is the `step` call only (the
+//! plant advance between two steps is outside the timer). The loop restarts at the end of the
+//! 10 s run, so the rectangular case averages over its jumps (constrained QPs) and holds.
+use criterion::{criterion_group, criterion_main, Criterion};
+use mmi_workbench::cli::{ControllerKind, PlantKind};
+use mmi_workbench::config::{Experiment, ReferenceKind};
+use mmi_workbench::controller::Measurement;
+use mmi_workbench::sim::run::RunContext;
+use std::time::{Duration, Instant};
+
+fn controllers(c: &mut Criterion) {
+    let exp = Experiment::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/experiments/paper.toml"
+    )))
+    .expect("experiments/paper.toml");
+    let ctx = RunContext::new(&exp, false).expect("context");
+    let n = exp.n_samples();
+    for (reference, rname) in [
+        (ReferenceKind::Harmonic, "harmonic"),
+        (ReferenceKind::Rectangular, "rectangular"),
+    ] {
+        let r = exp.reference(reference).unwrap();
+        for kind in [ControllerKind::Mpc, ControllerKind::Mmi, ControllerKind::Pd] {
+            let mut plant = ctx.plant(PlantKind::Rigid, &exp.plant).unwrap();
+            let mut ctl = ctx.controller(kind);
+            let mut k = 0usize;
+            let mut one = |timed: bool| -> Duration {
+                if k == n {
+                    k = 0;
+                    plant.reset(&exp.sim.initial);
+                    ctl.reset();
+                }
+                let o = plant.outputs();
+                let m = Measurement {
+                    t: k as f64 * exp.sim.sample_period,
+                    x: o.x,
+                    xd: o.xd,
+                    w: o.tip_deflection(),
+                    wd: o.tip_deflection_rate(),
+                    f: o.f,
+                    fd: o.fd,
+                };
+                let t0 = timed.then(Instant::now);
+                let u = ctl.step(k, &m, &r);
+                let dt = t0.map_or(Duration::ZERO, |t0| t0.elapsed());
+                plant.advance(std::hint::black_box(u), 0.0);
+                k += 1;
+                dt
+            };
+            for _ in 0..500 {
+                one(false);
+            }
+            c.bench_function(
+                &format!("step_{}_{rname}", kind.as_str()),
+                |b| b.iter_custom(|iters| (0..iters).map(|_| one(true)).sum()),
+            );
+        }
+    }
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(20);
+    targets = controllers
+}
+criterion_main!(benches);
