@@ -26,7 +26,10 @@ fn load(v: &toml::Value) -> Result<Experiment, ConfigError> {
 }
 
 fn expect_invalid(path: &str, new: toml::Value, field: &str) {
-    let mut v = paper_value();
+    expect_invalid_in(paper_value(), path, new, field)
+}
+
+fn expect_invalid_in(mut v: toml::Value, path: &str, new: toml::Value, field: &str) {
     set(&mut v, path, new);
     match load(&v) {
         Err(ConfigError::Invalid {
@@ -412,4 +415,110 @@ fn reference_csv_is_loaded_and_bad_cells_named() {
     let err = Experiment::from_str(&text, &dir.path().join("e.toml")).unwrap_err();
     let msg = err.to_string();
     assert!(msg.contains("row 3") && msg.contains("abc"), "{msg}");
+}
+
+// [controller.mpc]
+rule!(
+    mpc_horizon_positive,
+    "controller.mpc.horizon",
+    0,
+    "controller.mpc.horizon"
+);
+rule!(
+    mpc_horizon_bounded,
+    "controller.mpc.horizon",
+    1000,
+    "controller.mpc.horizon"
+);
+rule!(
+    mpc_step_positive,
+    "controller.mpc.step",
+    0,
+    "controller.mpc.step"
+);
+rule!(
+    mpc_step_bounded,
+    "controller.mpc.step",
+    5000,
+    "controller.mpc.step"
+);
+rule!(
+    mpc_q_tip_positive,
+    "controller.mpc.q_tip",
+    0.0,
+    "controller.mpc.q_tip"
+);
+rule!(
+    mpc_q_tip_rate_non_negative,
+    "controller.mpc.q_tip_rate",
+    -1.0,
+    "controller.mpc.q_tip_rate"
+);
+rule!(
+    mpc_q_deflection_non_negative,
+    "controller.mpc.q_deflection",
+    -1.0,
+    "controller.mpc.q_deflection"
+);
+rule!(
+    mpc_q_terminal_positive,
+    "controller.mpc.q_terminal",
+    0.0,
+    "controller.mpc.q_terminal"
+);
+rule!(
+    mpc_r_non_negative,
+    "controller.mpc.r",
+    -1e-3,
+    "controller.mpc.r"
+);
+rule!(
+    mpc_r_rate_non_negative,
+    "controller.mpc.r_rate",
+    -1e-3,
+    "controller.mpc.r_rate"
+);
+rule!(
+    mpc_disturbance_gain_in_unit_interval,
+    "controller.mpc.disturbance_gain",
+    1.5,
+    "controller.mpc.disturbance_gain"
+);
+rule!(
+    mpc_max_iter_positive,
+    "controller.mpc.max_iter",
+    0,
+    "controller.mpc.max_iter"
+);
+rule!(
+    mpc_eps_in_range,
+    "controller.mpc.eps",
+    0.5,
+    "controller.mpc.eps"
+);
+
+#[test]
+fn mpc_needs_an_input_weight() {
+    // r = 0 already in paper.toml: r_rate = 0 leaves no input weight
+    let mut v = paper_value();
+    set(&mut v, "controller.mpc.r", toml::Value::from(0.0));
+    expect_invalid_in(
+        v,
+        "controller.mpc.r_rate",
+        toml::Value::from(0.0),
+        "controller.mpc.r_rate",
+    );
+}
+
+#[test]
+fn mpc_section_is_optional_with_the_paper_values_as_defaults() {
+    let e = Experiment::load(Path::new("experiments/paper.toml")).unwrap();
+    let mut v = paper_value();
+    v.get_mut("controller")
+        .unwrap()
+        .as_table_mut()
+        .unwrap()
+        .remove("mpc");
+    let d = load(&v).unwrap();
+    assert_eq!(d.controller.mpc, e.controller.mpc);
 }

@@ -281,6 +281,55 @@ pub(super) fn validate(raw: RawExperiment, path: &Path) -> Result<Experiment, Co
     c.non_negative("controller.mmi.feedforward_ramp", m.feedforward_ramp)?;
     c.non_negative("controller.pd.kp", raw.controller.pd.kp)?;
     c.non_negative("controller.pd.kd", raw.controller.pd.kd)?;
+    let mpc = &raw.controller.mpc;
+    if mpc.horizon < 1 || mpc.horizon > 200 {
+        return Err(c.fail(
+            "controller.mpc.horizon",
+            mpc.horizon,
+            "must lie in [1, 200] blocks (the QP has one variable per block)",
+        ));
+    }
+    if mpc.step < 1 || mpc.step > 1000 {
+        return Err(c.fail(
+            "controller.mpc.step",
+            mpc.step,
+            "must lie in [1, 1000] samples per block",
+        ));
+    }
+    c.positive("controller.mpc.q_tip", mpc.q_tip)?;
+    c.non_negative("controller.mpc.q_tip_rate", mpc.q_tip_rate)?;
+    c.non_negative("controller.mpc.q_deflection", mpc.q_deflection)?;
+    c.positive("controller.mpc.q_terminal", mpc.q_terminal)?;
+    c.non_negative("controller.mpc.r", mpc.r)?;
+    c.non_negative("controller.mpc.r_rate", mpc.r_rate)?;
+    if mpc.r == 0.0 && mpc.r_rate == 0.0 {
+        return Err(c.fail(
+            "controller.mpc.r_rate",
+            mpc.r_rate,
+            "r and r_rate are both zero: the QP Hessian may be singular (no input weight)",
+        ));
+    }
+    c.range(
+        "controller.mpc.disturbance_gain",
+        mpc.disturbance_gain,
+        0.0,
+        1.0,
+        "must lie in [0, 1] (0: no disturbance estimate)",
+    )?;
+    if mpc.max_iter < 1 || mpc.max_iter > 1_000_000 {
+        return Err(c.fail(
+            "controller.mpc.max_iter",
+            mpc.max_iter,
+            "must lie in [1, 1000000]",
+        ));
+    }
+    c.range(
+        "controller.mpc.eps",
+        mpc.eps,
+        1e-10,
+        0.1,
+        "must lie in [1e-10, 0.1]",
+    )?;
 
     c.non_negative("metrics.t_start", raw.metrics.t_start)?;
     if raw.metrics.t_start >= s.duration {

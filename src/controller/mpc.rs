@@ -165,6 +165,8 @@ pub struct MpcController {
     yref: Vec<f64>,
     uss: Vec<f64>,
     q: Vec<f64>,
+    q_scaled: Vec<f64>,
+    cost_scale: f64,
     lo: Vec<f64>,
     hi: Vec<f64>,
     fpred: Vec<f64>,
@@ -209,6 +211,8 @@ impl Clone for MpcController {
             yref: self.yref.clone(),
             uss: self.uss.clone(),
             q: self.q.clone(),
+            q_scaled: self.q_scaled.clone(),
+            cost_scale: self.cost_scale,
             lo: self.lo.clone(),
             hi: self.hi.clone(),
             fpred: self.fpred.clone(),
@@ -309,14 +313,13 @@ impl MpcController {
         }
         let g = &cbar * &pred.gamma; // 3N x N
         let gtq = g.transpose() * DMatrix::from_diagonal(&qdiag); // N x 3N
-                                                                    // rate operator D: (D U)_j = U_j - U_{j-1}, U_{-1} outside
+                                                                  // rate operator D: (D U)_j = U_j - U_{j-1}, U_{-1} outside
         let mut d = DMatrix::<f64>::identity(n, n);
         for j in 1..n {
             d[(j, j - 1)] = -1.0;
         }
-        let p_mat = &gtq * &g
-            + DMatrix::<f64>::identity(n, n) * p.r
-            + d.transpose() * &d * p.r_rate;
+        let p_mat =
+            &gtq * &g + DMatrix::<f64>::identity(n, n) * p.r + d.transpose() * &d * p.r_rate;
         let p_inv = p_mat
             .clone()
             .cholesky()
@@ -333,6 +336,7 @@ impl MpcController {
         }
         let fz = &cf * &pred.phi;
         let fu = &cf * &pred.gamma;
+        let cost_scale = n as f64 / p_mat.trace();
         let row_major = |m: &DMatrix<f64>| m.transpose().as_slice().to_vec();
         let arr6 = |m: &DMatrix<f64>| {
             let mut o = [[0.0; 6]; 6];
@@ -358,13 +362,13 @@ impl MpcController {
             e1_norm2: e1a.iter().map(|v| v * v).sum(),
             pred,
             p_inv: row_major(&p_inv),
-            p_mat,
             qz: row_major(&qz),
             qy: row_major(&qy),
             r_w: p.r,
             r_rate: p.r_rate,
             fz: row_major(&fz),
             fu: row_major(&fu),
+            p_mat,
             solver: None,
             prev_s: None,
             u_prev: 0.0,
@@ -380,6 +384,8 @@ impl MpcController {
             yref: vec![0.0; NY * n],
             uss: vec![0.0; n],
             q: vec![0.0; n],
+            q_scaled: vec![0.0; n],
+            cost_scale,
             lo: vec![0.0; 2 * n],
             hi: vec![0.0; 2 * n],
             fpred: vec![0.0; n],
@@ -451,8 +457,9 @@ impl MpcController {
             .collect()
     }
 
-    /// Fill the stacked reference `[y_d, y_d', 0]` at the block ends of sample time `tk`.
-    fn fill_reference(&mut self, tk: f64, r: &Reference) {
+    /// Fill the stacked reference `[y_d, y_d', 0]` at the block ends of sample time `tk`, and
+    /// the static holding forces `u_ss = k1 y_d - d`.
+    fn fill_reference(&mut self, tk: f64, r: &Reference, d: f64) {
         let h = self.p.step as f64 * self.t;
         let need_rate = self.p.q_tip_rate != 0.0;
         let jumps_now = if self.p.preview_jumps {
@@ -474,7 +481,7 @@ impl MpcController {
                 0.0
             };
             self.yref[NY * j + 2] = 0.0;
-            self.uss[j] = self.k1 * y - self.d_hat;
+            self.uss[j] = self.k1 * y - d;
         }
     }
 
@@ -522,7 +529,10 @@ impl MpcController {
 
     fn build_solver(&self) -> Result<osqp::Problem, osqp::SetupError> {
         let n = self.n;
-        let pu = osqp::CscMatrix::from_column_iter_dense(n, n, self.p_mat.iter().copied())
+        // the cost scaled to a unit mean diagonal (same minimizer, better conditioned ADMM and
+        // polish steps: OSQP's regularizations sigma and delta are absolute)
+        let cs = self.cost_scale;
+        let pu = osqp::CscMatrix::from_column_iter_dense(n, n, self.p_mat.iter().map(|v| v * cs))
             .into_upper_tri();
         // A = [I; F_U] (F_U lower triangular: its zeros dropped)
         let mut a = DMatrix::zeros(2 * n, n);
@@ -563,7 +573,7 @@ impl MpcController {
         force_qp: bool,
     ) -> bool {
         self.u_prev = u_prev;
-        self.fill_reference(tk, r);
+        self.fill_reference(tk, r, z[6]);
         self.fill_linear_cost(z);
         let mut u = std::mem::take(&mut self.cand);
         self.unconstrained_into(&mut u);
@@ -607,7 +617,10 @@ impl MpcController {
             self.cand = u;
             return false;
         };
-        solver.update_lin_cost(&self.q);
+        for (qs, q) in self.q_scaled.iter_mut().zip(&self.q) {
+            *qs = q * self.cost_scale;
+        }
+        solver.update_lin_cost(&self.q_scaled);
         solver.update_bounds(&self.lo, &self.hi);
         solver.warm_start(&start, &self.duals);
         let status = solver.solve();
@@ -616,7 +629,11 @@ impl MpcController {
             osqp::Status::Solved(s) | osqp::Status::SolvedInaccurate(s)
                 if s.x().iter().all(|v| v.is_finite()) =>
             {
-                u.copy_from_slice(s.x());
+                // OSQP meets the bounds to its tolerance (eps_rel |u|): project the plan on
+                // the command box so that the bound holds exactly
+                for (ui, xi) in u.iter_mut().zip(s.x()) {
+                    *ui = xi.clamp(-self.u_max, self.u_max);
+                }
                 self.duals.copy_from_slice(s.y());
                 true
             }

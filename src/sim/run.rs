@@ -3,8 +3,8 @@
 //! and `mmi simulate` writes one run to a folder.
 use crate::cli::{ControllerKind, PlantKind, SimulateArgs};
 use crate::config::{Experiment, TipSource};
-use crate::controller::mmi::MmiController;
 use crate::controller::lqr::LqrController;
+use crate::controller::mmi::MmiController;
 use crate::controller::mpc::MpcController;
 use crate::controller::pd::PdController;
 use crate::controller::shaper::{ShapedPd, ShaperKind};
