@@ -53,10 +53,9 @@ fn controllers(c: &mut Criterion) {
             for _ in 0..500 {
                 one(false);
             }
-            c.bench_function(
-                &format!("step_{}_{rname}", kind.as_str()),
-                |b| b.iter_custom(|iters| (0..iters).map(|_| one(true)).sum()),
-            );
+            c.bench_function(&format!("step_{}_{rname}", kind.as_str()), |b| {
+                b.iter_custom(|iters| (0..iters).map(|_| one(true)).sum())
+            });
         }
     }
 }
