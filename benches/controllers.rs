@@ -6,7 +6,8 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use mmi_workbench::cli::{ControllerKind, PlantKind};
 use mmi_workbench::config::{Experiment, ReferenceKind};
-use mmi_workbench::controller::Measurement;
+use mmi_workbench::controller::mpc::{MpcController, MpcParams};
+use mmi_workbench::controller::{Controller, Measurement, Reference};
 use mmi_workbench::sim::run::RunContext;
 use std::time::{Duration, Instant};
 
@@ -18,14 +19,41 @@ fn controllers(c: &mut Criterion) {
     .expect("experiments/paper.toml");
     let ctx = RunContext::new(&exp, false).expect("context");
     let n = exp.n_samples();
+    // the aggressive case of tests/mpc.rs: a 3 m rectangle, weights that keep the bounds active
+    // on ~70 % of the samples (an OSQP solve almost every sample)
+    let aggressive = MpcParams {
+        q_tip: 1e8,
+        q_tip_rate: 0.0,
+        r_rate: 1e-6,
+        ..exp.controller.mpc
+    };
+    let aggressive = MpcController::new(&aggressive, &exp.plant, exp.sim.sample_period).unwrap();
+    let big = Reference::Rectangular {
+        amplitude: 3.0,
+        omega: exp.reference.omega,
+    };
+    let mut cases: Vec<(String, Box<dyn Controller>, Reference)> = Vec::new();
     for (reference, rname) in [
         (ReferenceKind::Harmonic, "harmonic"),
         (ReferenceKind::Rectangular, "rectangular"),
     ] {
-        let r = exp.reference(reference).unwrap();
         for kind in [ControllerKind::Mpc, ControllerKind::Mmi, ControllerKind::Pd] {
+            cases.push((
+                format!("step_{}_{rname}", kind.as_str()),
+                ctx.controller(kind),
+                exp.reference(reference).unwrap(),
+            ));
+        }
+    }
+    cases.push((
+        "step_mpc_aggressive_3m_rectangle".to_string(),
+        Box::new(aggressive),
+        big,
+    ));
+    {
+        for (name, mut ctl, r) in cases {
             let mut plant = ctx.plant(PlantKind::Rigid, &exp.plant).unwrap();
-            let mut ctl = ctx.controller(kind);
+            ctl.reset();
             let mut k = 0usize;
             let mut one = |timed: bool| -> Duration {
                 if k == n {
@@ -53,7 +81,7 @@ fn controllers(c: &mut Criterion) {
             for _ in 0..500 {
                 one(false);
             }
-            c.bench_function(&format!("step_{}_{rname}", kind.as_str()), |b| {
+            c.bench_function(&name, |b| {
                 b.iter_custom(|iters| (0..iters).map(|_| one(true)).sum())
             });
         }

@@ -664,11 +664,11 @@ impl MpcController {
         let s = [m.x, m.xd, m.x + m.w, m.xd + m.wd, m.f, m.fd];
         if let Some(ps) = self.prev_s {
             let mut num = 0.0;
-            for i in 0..6 {
-                let pred: f64 = (0..6).map(|j| self.a1[i][j] * ps[j]).sum::<f64>()
+            for (i, (row, si)) in self.a1.iter().zip(&s).enumerate() {
+                let pred: f64 = row.iter().zip(&ps).map(|(a, b)| a * b).sum::<f64>()
                     + self.b1[i] * self.u_prev
                     + self.e1[i] * self.d_hat;
-                num += self.e1[i] * (s[i] - pred);
+                num += self.e1[i] * (si - pred);
             }
             let upd = self.p.disturbance_gain * num / self.e1_norm2;
             if upd.is_finite() {
