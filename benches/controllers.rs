@@ -50,41 +50,39 @@ fn controllers(c: &mut Criterion) {
         Box::new(aggressive),
         big,
     ));
-    {
-        for (name, mut ctl, r) in cases {
-            let mut plant = ctx.plant(PlantKind::Rigid, &exp.plant).unwrap();
-            ctl.reset();
-            let mut k = 0usize;
-            let mut one = |timed: bool| -> Duration {
-                if k == n {
-                    k = 0;
-                    plant.reset(&exp.sim.initial);
-                    ctl.reset();
-                }
-                let o = plant.outputs();
-                let m = Measurement {
-                    t: k as f64 * exp.sim.sample_period,
-                    x: o.x,
-                    xd: o.xd,
-                    w: o.tip_deflection(),
-                    wd: o.tip_deflection_rate(),
-                    f: o.f,
-                    fd: o.fd,
-                };
-                let t0 = timed.then(Instant::now);
-                let u = ctl.step(k, &m, &r);
-                let dt = t0.map_or(Duration::ZERO, |t0| t0.elapsed());
-                plant.advance(std::hint::black_box(u), 0.0);
-                k += 1;
-                dt
-            };
-            for _ in 0..500 {
-                one(false);
+    for (name, mut ctl, r) in cases {
+        let mut plant = ctx.plant(PlantKind::Rigid, &exp.plant).unwrap();
+        ctl.reset();
+        let mut k = 0usize;
+        let mut one = |timed: bool| -> Duration {
+            if k == n {
+                k = 0;
+                plant.reset(&exp.sim.initial);
+                ctl.reset();
             }
-            c.bench_function(&name, |b| {
-                b.iter_custom(|iters| (0..iters).map(|_| one(true)).sum())
-            });
+            let o = plant.outputs();
+            let m = Measurement {
+                t: k as f64 * exp.sim.sample_period,
+                x: o.x,
+                xd: o.xd,
+                w: o.tip_deflection(),
+                wd: o.tip_deflection_rate(),
+                f: o.f,
+                fd: o.fd,
+            };
+            let t0 = timed.then(Instant::now);
+            let u = ctl.step(k, &m, &r);
+            let dt = t0.map_or(Duration::ZERO, |t0| t0.elapsed());
+            plant.advance(std::hint::black_box(u), 0.0);
+            k += 1;
+            dt
+        };
+        for _ in 0..500 {
+            one(false);
         }
+        c.bench_function(&name, |b| {
+            b.iter_custom(|iters| (0..iters).map(|_| one(true)).sum())
+        });
     }
 }
 
