@@ -217,6 +217,9 @@ impl Controller for MmiController {
     fn name(&self) -> &'static str {
         "mmi"
     }
+    fn box_clone(&self) -> Option<Box<dyn Controller>> {
+        Some(Box::new(self.clone()))
+    }
 
     fn reset(&mut self) {
         *self = Self::new(self.par.clone(), &self.nominal.clone(), self.t);

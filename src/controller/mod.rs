@@ -72,4 +72,10 @@ pub trait Controller: Send {
     fn step(&mut self, k: usize, meas: &Measurement, reference: &Reference) -> f64;
     /// The internal signals of the last step.
     fn signals(&self) -> Signals;
+    /// A copy of the controller in its current state, for runs that share a common prefix
+    /// (see [`crate::plant::Plant::box_clone`]). `None` (the default) when the controller
+    /// cannot be copied; the callers then simulate from the start.
+    fn box_clone(&self) -> Option<Box<dyn Controller>> {
+        None
+    }
 }

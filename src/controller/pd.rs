@@ -38,6 +38,9 @@ impl Controller for PdController {
     fn name(&self) -> &'static str {
         "pd"
     }
+    fn box_clone(&self) -> Option<Box<dyn Controller>> {
+        Some(Box::new(self.clone()))
+    }
     fn reset(&mut self) {
         self.sig = Signals::default();
     }

@@ -137,50 +137,45 @@ pub fn run_part(
     let bar = crate::cli::progress_bar(range.len() as u64, "runs", progress);
     let ck = &e.check;
     let empty = Pooled::new(limits)?;
-    // each thread folds its runs into its own accumulators; the merge is exact, so the result
-    // does not depend on how rayon splits the work
-    let (records, pooled) = range
+    // the records go straight into their index slots (no per-thread vectors to merge, no
+    // sort, capacity exactly the shard's); each run pools its samples into one of a few
+    // accumulators taken from a stack and put back, and the merge is exact, so the result
+    // does not depend on which thread pooled what
+    let spare = std::sync::Mutex::new(Vec::<Pooled>::new());
+    let results: Vec<anyhow::Result<RunRecord>> = range
         .clone()
         .into_par_iter()
-        .map(
-            |i| -> anyhow::Result<(
-                RunRecord,
-                Option<crate::sim::Trace>,
-                crate::controller::Reference,
-            )> {
-                let o = batch.run(i)?;
-                bar.inc(1);
-                Ok((o.record, Some(o.plain), o.reference))
-            },
-        )
-        .try_fold(
-            || (Vec::new(), empty.clone()),
-            |(mut recs, mut pool), r| -> anyhow::Result<_> {
-                let (rec, plain, reference) = r?;
-                if let Some(tr) = plain {
-                    pool.add_trace(
-                        &tr,
-                        ck.window,
-                        &reference,
-                        ck.ground_truth.settle_max_s,
-                        e.metrics.t_start,
-                    )?;
-                }
-                recs.push(rec);
-                Ok((recs, pool))
-            },
-        )
-        .try_reduce(
-            || (Vec::new(), empty.clone()),
-            |(mut a, mut pa), (b, pb)| {
-                a.extend(b);
-                pa.merge(&pb)?;
-                Ok((a, pa))
-            },
-        )?;
+        .map(|i| -> anyhow::Result<RunRecord> {
+            let o = batch.run(i)?;
+            let taken = spare.lock().ok().and_then(|mut s| s.pop());
+            let mut pool = taken.unwrap_or_else(|| empty.clone());
+            let added = pool.add_trace(
+                &o.plain,
+                ck.window,
+                &o.reference,
+                ck.ground_truth.settle_max_s,
+                e.metrics.t_start,
+            );
+            if let Ok(mut s) = spare.lock() {
+                s.push(pool);
+            }
+            added?;
+            bar.inc(1);
+            Ok(o.record)
+        })
+        .collect();
     bar.finish_and_clear();
-    let mut records = records;
-    records.sort_by_key(|r| r.index);
+    let mut records = Vec::with_capacity(results.len());
+    for r in results {
+        records.push(r?);
+    }
+    let mut pooled = empty;
+    let spare = spare
+        .into_inner()
+        .map_err(|_| anyhow::anyhow!("a Monte Carlo thread panicked"))?;
+    for p in &spare {
+        pooled.merge(p)?;
+    }
     Ok(Part {
         format: PART_FORMAT.into(),
         experiment: e.name.clone(),
@@ -400,10 +395,11 @@ pub fn finalize(
             .merge(&p.pooled)
             .context("merging pooled statistics")?;
     }
-    let mut records: Vec<RunRecord> = parts
-        .iter()
-        .flat_map(|p| p.records.iter().cloned())
-        .collect();
+    let mut records: Vec<RunRecord> =
+        Vec::with_capacity(parts.iter().map(|p| p.records.len()).sum());
+    for p in parts {
+        records.extend(p.records.iter().cloned());
+    }
     records.sort_by_key(|r| r.index);
     let n = records.len();
     let ck = &e.check;
@@ -558,9 +554,19 @@ pub fn theorem2(
     )?)
 }
 
-/// Write `runs.csv`.
+/// Write `runs.csv`, row by row through a buffered file beside it, renamed into place at the
+/// end (the table is never held in memory whole).
 pub fn write_runs_csv(path: &Path, ctx: &RunContext, records: &[RunRecord]) -> anyhow::Result<()> {
-    let mut w = csv::Writer::from_writer(Vec::new());
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty());
+    if let Some(d) = dir {
+        std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
+    }
+    let mut tmp_name = path.file_name().unwrap_or_default().to_os_string();
+    tmp_name.push(".tmp");
+    let tmp = path.with_file_name(tmp_name);
+    let file =
+        std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+    let mut w = csv::Writer::from_writer(std::io::BufWriter::new(file));
     let mut head: Vec<String> = vec!["index".into(), "seed".into()];
     head.extend(ctx.exp.uncertainty.items.iter().map(|i| i.name.clone()));
     for h in [
@@ -618,8 +624,15 @@ pub fn write_runs_csv(path: &Path, ctx: &RunContext, records: &[RunRecord]) -> a
         ]);
         w.write_record(&row)?;
     }
-    let bytes = w.into_inner().map_err(|e| anyhow::anyhow!("csv: {e}"))?;
-    crate::io::write_atomic(path, &bytes)?;
+    let buf = w
+        .into_inner()
+        .map_err(|e| anyhow::anyhow!("{}: {e}", tmp.display()))?;
+    let file = buf
+        .into_inner()
+        .map_err(|e| anyhow::anyhow!("{}: {e}", tmp.display()))?;
+    file.sync_all()
+        .with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }
 

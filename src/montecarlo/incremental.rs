@@ -42,26 +42,38 @@ pub fn decay(plain: &Trace, pulsed: &Trace, pulses: &[Pulse], threshold: f64) ->
     let t_s = plain.sample_period;
     let end_t = n as f64 * t_s;
     let horizon = plain.samples.len() as f64 * t_s;
-    std::array::from_fn(|m| {
-        let mut ratios = Vec::with_capacity(pulses.len());
-        for (j, p) in pulses.iter().enumerate() {
-            let t1 = pulses.get(j + 1).map_or(horizon, |q| q.t);
-            if t1 > end_t + 1e-9 {
-                ratios.push(f64::NAN);
-                continue;
+    // every module's ratios in one pass over each window (the tail is inside the window)
+    let mut ratios: [Vec<f64>; 3] = std::array::from_fn(|_| Vec::with_capacity(pulses.len()));
+    for (j, p) in pulses.iter().enumerate() {
+        let t1 = pulses.get(j + 1).map_or(horizon, |q| q.t);
+        if t1 > end_t + 1e-9 {
+            for r in &mut ratios {
+                r.push(f64::NAN);
             }
-            let k0 = (p.t / t_s).round() as usize;
-            let k1 = ((t1 / t_s).round() as usize).min(n);
-            let kq = k0 + (3 * (k1 - k0)) / 4;
-            let d = |k: usize| {
-                let a = pulsed.samples[k].module_errors()[m].0;
-                let b = plain.samples[k].module_errors()[m].0;
-                (a - b).abs()
-            };
-            let peak = (k0..k1).map(d).fold(0.0, f64::max);
-            let tail = (kq..k1).map(d).fold(0.0, f64::max);
-            ratios.push(if peak > 0.0 { tail / peak } else { 0.0 });
+            continue;
         }
+        let k0 = (p.t / t_s).round() as usize;
+        let k1 = ((t1 / t_s).round() as usize).min(n);
+        let kq = k0 + (3 * (k1 - k0)) / 4;
+        let (mut peak, mut tail) = ([0.0f64; 3], [0.0f64; 3]);
+        for k in k0..k1 {
+            let a = pulsed.samples[k].module_errors();
+            let b = plain.samples[k].module_errors();
+            for (m, (pk, tl)) in peak.iter_mut().zip(tail.iter_mut()).enumerate() {
+                let d = (a[m].0 - b[m].0).abs();
+                *pk = pk.max(d);
+                if k >= kq {
+                    *tl = tl.max(d);
+                }
+            }
+        }
+        for ((r, pk), tl) in ratios.iter_mut().zip(peak).zip(tail) {
+            r.push(if pk > 0.0 { tl / pk } else { 0.0 });
+        }
+    }
+    let mut ratios = ratios.into_iter();
+    std::array::from_fn(|_| {
+        let ratios = ratios.next().unwrap_or_default();
         // a window cut by divergence counts as not decayed
         let max_ratio = ratios
             .iter()

@@ -215,17 +215,19 @@ impl<'a> Batch<'a> {
         let pulses = pulse_schedule(ck, e.sim.duration, &mut rng);
         let mut plain_setup = self.ctx.setup(d.reference.clone(), Vec::new(), d.seed);
         plain_setup.stations.clear();
-        let mut pulsed_setup = plain_setup.clone();
-        pulsed_setup.pulses = pulses.clone();
-        // one plant build serves both runs (reset in between)
+        // one plant build serves both runs: the pulsed run continues from a copy of the plain
+        // run's state at the first pulse (bit-identical to simulating it from the start)
         let mut p = self.ctx.plant(self.plant, &d.params)?;
-        let mut run = |setup: &crate::sim::SimSetup| -> Trace {
-            p.reset(&d.initial);
-            let mut c = self.ctx.controller(self.controller);
-            crate::sim::simulate(p.as_mut(), c.as_mut(), setup)
-        };
-        let plain = run(&plain_setup);
-        let pulsed = run(&pulsed_setup);
+        p.reset(&d.initial);
+        let mut c = self.ctx.controller(self.controller);
+        let initial = d.initial;
+        let (plain, pulsed) = crate::sim::simulate_pair(
+            p.as_mut(),
+            c.as_mut(),
+            &plain_setup,
+            &pulses,
+            &|p| p.reset(&initial),
+        );
         let m = crate::sim::metrics::compute(
             &plain,
             &plain_setup.reference,

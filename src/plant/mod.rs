@@ -82,6 +82,13 @@ pub trait Plant: Send {
     fn beam_energy(&self) -> f64 {
         f64::NAN
     }
+    /// A copy of the plant in its current state (parameters, state, held inputs), for runs
+    /// that share a common prefix (the Monte Carlo pulsed run continues from the plain run's
+    /// state at the first pulse). `None` (the default) when the plant cannot be copied; the
+    /// callers then simulate from the start.
+    fn box_clone(&self) -> Option<Box<dyn Plant>> {
+        None
+    }
 }
 
 /// Compile-time check that what rayon shares is `Send + Sync`.

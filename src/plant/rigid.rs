@@ -67,6 +67,9 @@ impl Plant for RigidPlant {
     fn name(&self) -> &'static str {
         "rigid"
     }
+    fn box_clone(&self) -> Option<Box<dyn Plant>> {
+        Some(Box::new(self.clone()))
+    }
 
     fn reset(&mut self, ic: &InitialConditions) {
         self.s = [ic.x0, ic.v0, ic.x0 + ic.w0, ic.v0, 0.0, 0.0];

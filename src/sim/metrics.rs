@@ -401,8 +401,13 @@ pub fn spectral_peak(x: &[f64], fs: f64) -> Option<(f64, f64)> {
         wsum = w.iter().sum();
         x.iter().zip(&w).map(|(a, b)| a * b).collect()
     };
-    let mut planner = realfft::RealFftPlanner::<f64>::new();
-    let fft = planner.plan_fft_forward(n);
+    // one planner per thread: a Monte Carlo batch asks for the same length every run, and the
+    // planner hands back the plan it made the first time (the same plan, the same bits)
+    thread_local! {
+        static PLANNER: std::cell::RefCell<realfft::RealFftPlanner<f64>> =
+            std::cell::RefCell::new(realfft::RealFftPlanner::new());
+    }
+    let fft = PLANNER.with(|p| p.borrow_mut().plan_fft_forward(n));
     let mut spec = fft.make_output_vec();
     fft.process(&mut buf, &mut spec).ok()?;
     let mag: Vec<f64> = spec.iter().map(|c| c.norm()).collect();

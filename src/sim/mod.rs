@@ -186,28 +186,42 @@ fn quantize(v: f64, q: f64) -> f64 {
     }
 }
 
-/// Run one closed loop.
-pub fn simulate<P, C>(plant: &mut P, controller: &mut C, setup: &SimSetup) -> Trace
-where
-    P: Plant + ?Sized,
-    C: Controller + ?Sized,
-{
-    let t_s = setup.sample_period;
-    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(setup.noise_seed);
-    let noise = setup.sensors.noise;
-    let quant = setup.sensors.quantization;
-    let any_noise = [noise.x, noise.xd, noise.w, noise.wd, noise.f, noise.fd]
-        .iter()
-        .any(|&s| s > 0.0);
-    let mut w_rate_est = crate::controller::generalized::LowPassDerivative::new(t_s, t_s);
-    let n_st = setup.stations.len();
-    let mut samples = Vec::with_capacity(setup.n_samples);
-    let mut stations_w = Vec::with_capacity(setup.n_samples * n_st);
-    let mut st_buf = vec![0.0; n_st];
-    let mut stop = StopReason::Horizon;
-    controller.reset();
+/// The loop's own state between samples (sensor-noise generator, gauge-rate estimator), so a
+/// run can be copied at a sample and continued (see [`simulate_pair`]).
+#[derive(Clone)]
+struct LoopState {
+    rng: rand_pcg::Pcg64Mcg,
+    w_rate_est: crate::controller::generalized::LowPassDerivative,
+    st_buf: Vec<f64>,
+}
 
-    for k in 0..setup.n_samples {
+impl LoopState {
+    fn new(setup: &SimSetup) -> Self {
+        let t_s = setup.sample_period;
+        Self {
+            rng: rand_pcg::Pcg64Mcg::seed_from_u64(setup.noise_seed),
+            w_rate_est: crate::controller::generalized::LowPassDerivative::new(t_s, t_s),
+            st_buf: vec![0.0; setup.stations.len()],
+        }
+    }
+
+    /// Sample `k`: measure, command, record into `out`, advance the plant. `Err` is the
+    /// divergence detected at this sample (nothing recorded).
+    fn step<P, C>(
+        &mut self,
+        k: usize,
+        plant: &mut P,
+        controller: &mut C,
+        setup: &SimSetup,
+        out: &mut Recording,
+    ) -> Result<(), StopReason>
+    where
+        P: Plant + ?Sized,
+        C: Controller + ?Sized,
+    {
+        let t_s = setup.sample_period;
+        let noise = setup.sensors.noise;
+        let quant = setup.sensors.quantization;
         let t = k as f64 * t_s;
         let o = plant.outputs();
         let w_true = o.tip_deflection();
@@ -215,11 +229,10 @@ where
             || o.x.abs() > setup.divergence_bound
             || w_true.abs() > setup.divergence_bound
         {
-            stop = StopReason::Diverged {
+            return Err(StopReason::Diverged {
                 t,
                 state: [o.x, o.xd, o.y, o.yd, o.f, o.fd],
-            };
-            break;
+            });
         }
         let w_gauge = setup
             .gauge_coeffs
@@ -228,7 +241,7 @@ where
             TipSource::True => (w_true, o.tip_deflection_rate()),
             TipSource::Gauges => {
                 let w = if w_gauge.is_finite() { w_gauge } else { w_true };
-                (w, w_rate_est.update(w))
+                (w, self.w_rate_est.update(w))
             }
         };
         let mut meas = Measurement {
@@ -240,10 +253,14 @@ where
             f: o.f,
             fd: o.fd,
         };
+        let any_noise = [noise.x, noise.xd, noise.w, noise.wd, noise.f, noise.fd]
+            .iter()
+            .any(|&s| s > 0.0);
         if any_noise {
+            let rng = &mut self.rng;
             let mut g = |s: f64| -> f64 {
                 if s > 0.0 {
-                    let z: f64 = StandardNormal.sample(&mut rng);
+                    let z: f64 = StandardNormal.sample(&mut *rng);
                     s * z
                 } else {
                     0.0
@@ -271,11 +288,11 @@ where
             .filter(|p| t >= p.t - 1e-12 && t < p.t + p.duration - 1e-12)
             .map(|p| p.force)
             .sum();
-        if n_st > 0 {
-            plant.deflection_at(&setup.stations, &mut st_buf);
-            stations_w.extend_from_slice(&st_buf);
+        if !self.st_buf.is_empty() {
+            plant.deflection_at(&setup.stations, &mut self.st_buf);
+            out.stations_w.extend_from_slice(&self.st_buf);
         }
-        samples.push(Sample {
+        out.samples.push(Sample {
             t,
             y_d: setup.reference.value(t),
             y_f: sig.y_f,
@@ -302,12 +319,143 @@ where
             f_ext,
         });
         plant.advance(u, f_ext);
+        Ok(())
     }
-    Trace {
-        sample_period: t_s,
-        samples,
-        stations: setup.stations.clone(),
-        stations_w,
-        stop,
+}
+
+/// What a run records, before it becomes a [`Trace`].
+#[derive(Clone)]
+struct Recording {
+    samples: Vec<Sample>,
+    stations_w: Vec<f64>,
+}
+
+impl Recording {
+    fn new(setup: &SimSetup) -> Self {
+        Self {
+            samples: Vec::with_capacity(setup.n_samples),
+            stations_w: Vec::with_capacity(setup.n_samples * setup.stations.len()),
+        }
     }
+
+    fn into_trace(self, setup: &SimSetup, stop: StopReason) -> Trace {
+        Trace {
+            sample_period: setup.sample_period,
+            samples: self.samples,
+            stations: setup.stations.clone(),
+            stations_w: self.stations_w,
+            stop,
+        }
+    }
+}
+
+/// Samples `from..setup.n_samples`, stopping at divergence.
+fn run_samples<P, C>(
+    from: usize,
+    ls: &mut LoopState,
+    plant: &mut P,
+    controller: &mut C,
+    setup: &SimSetup,
+    out: &mut Recording,
+) -> StopReason
+where
+    P: Plant + ?Sized,
+    C: Controller + ?Sized,
+{
+    for k in from..setup.n_samples {
+        if let Err(stop) = ls.step(k, plant, controller, setup, out) {
+            return stop;
+        }
+    }
+    StopReason::Horizon
+}
+
+/// Run one closed loop.
+pub fn simulate<P, C>(plant: &mut P, controller: &mut C, setup: &SimSetup) -> Trace
+where
+    P: Plant + ?Sized,
+    C: Controller + ?Sized,
+{
+    let mut ls = LoopState::new(setup);
+    let mut out = Recording::new(setup);
+    controller.reset();
+    let stop = run_samples(0, &mut ls, plant, controller, setup, &mut out);
+    out.into_trace(setup, stop)
+}
+
+/// The first sample at which any of `pulses` acts (`n_samples` when none does): before it the
+/// loop with the pulses is the loop without them.
+pub fn first_pulse_sample(setup: &SimSetup, pulses: &[Pulse]) -> usize {
+    let t0 = pulses.iter().map(|p| p.t).fold(f64::INFINITY, f64::min);
+    let mut k = 0;
+    // the same test as the loop's: sample k is pulse-free while k T < t_p - 1e-12
+    while k < setup.n_samples && (k as f64 * setup.sample_period) < t0 - 1e-12 {
+        k += 1;
+    }
+    k
+}
+
+/// Run the loop of `setup` twice, without pulses and with `pulses` (any in `setup` are
+/// ignored), from the same plant and controller states: the two runs are identical up to the
+/// first pulse, so the pulsed run is continued from a copy of the plain run's plant,
+/// controller and loop state there ([`Plant::box_clone`], [`Controller::box_clone`]); its
+/// samples before the copy are the plain run's. The result is bit-identical to two
+/// [`simulate`] calls; a plant or controller that cannot be copied is reset to `reset_plant`'s
+/// state and simulated again from the start. Returns `(plain, pulsed)`.
+pub fn simulate_pair<P, C>(
+    plant: &mut P,
+    controller: &mut C,
+    setup: &SimSetup,
+    pulses: &[Pulse],
+    reset_plant: &dyn Fn(&mut P),
+) -> (Trace, Trace)
+where
+    P: Plant + ?Sized,
+    C: Controller + ?Sized,
+{
+    let mut plain_setup = setup.clone();
+    plain_setup.pulses.clear();
+    let mut pulsed_setup = plain_setup.clone();
+    pulsed_setup.pulses = pulses.to_vec();
+    let kc = first_pulse_sample(&plain_setup, pulses);
+    let mut ls = LoopState::new(&plain_setup);
+    let mut out = Recording::new(&plain_setup);
+    controller.reset();
+    let mut stop = StopReason::Horizon;
+    for k in 0..kc {
+        if let Err(s) = ls.step(k, plant, controller, &plain_setup, &mut out) {
+            stop = s;
+            break;
+        }
+    }
+    if stop.diverged() {
+        // diverged before any pulse: the pulsed run is the same run
+        let plain = out.into_trace(&plain_setup, stop);
+        let mut pulsed = plain.clone();
+        pulsed.stations = pulsed_setup.stations.clone();
+        return (plain, pulsed);
+    }
+    let copies = plant.box_clone().zip(controller.box_clone());
+    let Some((mut p2, mut c2)) = copies else {
+        let stop = run_samples(kc, &mut ls, plant, controller, &plain_setup, &mut out);
+        let plain = out.into_trace(&plain_setup, stop);
+        reset_plant(plant);
+        let pulsed = simulate(plant, controller, &pulsed_setup);
+        return (plain, pulsed);
+    };
+    let mut ls2 = ls.clone();
+    let mut out2 = Recording::new(&pulsed_setup);
+    out2.samples.extend_from_slice(&out.samples);
+    out2.stations_w.extend_from_slice(&out.stations_w);
+    let stop = run_samples(kc, &mut ls, plant, controller, &plain_setup, &mut out);
+    let plain = out.into_trace(&plain_setup, stop);
+    let stop2 = run_samples(
+        kc,
+        &mut ls2,
+        p2.as_mut(),
+        c2.as_mut(),
+        &pulsed_setup,
+        &mut out2,
+    );
+    (plain, out2.into_trace(&pulsed_setup, stop2))
 }

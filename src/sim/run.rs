@@ -3,8 +3,8 @@
 //! and `mmi simulate` writes one run to a folder.
 use crate::cli::{ControllerKind, PlantKind, SimulateArgs};
 use crate::config::{Experiment, TipSource};
-use crate::controller::mmi::MmiController;
 use crate::controller::lqr::LqrController;
+use crate::controller::mmi::MmiController;
 use crate::controller::mpc::MpcController;
 use crate::controller::pd::PdController;
 use crate::controller::shaper::{ShapedPd, ShaperKind};
@@ -110,7 +110,8 @@ impl RunContext {
     }
 
     /// A plant of `kind` with the actual parameters `actual` (the nominal FE model is reused
-    /// when `actual` is the nominal set).
+    /// when `actual` is the nominal set; any other set builds its kept modes by
+    /// [`FeModel::build_lowest_near`] from the nominal model).
     pub fn plant(
         &self,
         kind: PlantKind,
@@ -128,8 +129,10 @@ impl RunContext {
                 let model = if actual == &e.plant {
                     &self.fe_model
                 } else {
-                    built =
-                        FeModel::build(actual, &e.fe).context("building the FE beam of a draw")?;
+                    // the kept modes only, by subspace iteration started from the nominal
+                    // beam's modes (a few iterations instead of the dense eigenproblem)
+                    built = FeModel::build_lowest_near(actual, &e.fe, self.modes, &self.fe_model)
+                        .context("building the FE beam of a draw")?;
                     &built
                 };
                 Box::new(FePlant::from_model(

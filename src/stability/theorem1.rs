@@ -166,6 +166,54 @@ impl ModuleAccum {
     }
 }
 
+/// One run's pairs of one module, split as [`ModuleAccum::add`] splits them.
+struct PairBuffers {
+    e: Vec<f64>,
+    r: Vec<f64>,
+    e_stable: Vec<f64>,
+    r_stable: Vec<f64>,
+    e_unstable: Vec<f64>,
+    r_unstable: Vec<f64>,
+}
+
+impl PairBuffers {
+    fn with_capacity(n: usize) -> Self {
+        let v = || Vec::with_capacity(n);
+        Self {
+            e: v(),
+            r: v(),
+            e_stable: v(),
+            r_stable: v(),
+            e_unstable: v(),
+            r_unstable: v(),
+        }
+    }
+    fn clear(&mut self) {
+        for v in [
+            &mut self.e,
+            &mut self.r,
+            &mut self.e_stable,
+            &mut self.r_stable,
+            &mut self.e_unstable,
+            &mut self.r_unstable,
+        ] {
+            v.clear();
+        }
+    }
+    fn push(&mut self, e: f64, r: f64) {
+        let p = e * r;
+        if p < 0.0 {
+            self.e_stable.push(e);
+            self.r_stable.push(r);
+        } else if p > 0.0 {
+            self.e_unstable.push(e);
+            self.r_unstable.push(r);
+        }
+        self.e.push(e);
+        self.r.push(r);
+    }
+}
+
 /// The pooled accumulators of all three modules.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Pooled {
@@ -196,15 +244,24 @@ impl Pooled {
         settle: f64,
         t_start: f64,
     ) -> Result<(), StatsError> {
+        // per module, the run's pairs split by class, binned a slice at a time (the
+        // accumulators' sums are exact integers: the same bits as one sample at a time)
         let mask = window_mask(tr, window, reference, settle, t_start);
-        for (s, _) in tr.samples.iter().zip(&mask).filter(|(_, &inside)| inside) {
-            let errs = s.module_errors();
-            for (m, acc) in self.modules.iter_mut().enumerate() {
-                let (e, r) = errs[m];
+        let cap = mask.iter().filter(|&&inside| inside).count();
+        let mut buf = PairBuffers::with_capacity(cap);
+        for (m, acc) in self.modules.iter_mut().enumerate() {
+            buf.clear();
+            for (s, _) in tr.samples.iter().zip(&mask).filter(|(_, &inside)| inside) {
+                let (e, r) = s.module_errors()[m];
                 if e.is_finite() && r.is_finite() {
-                    acc.add(e, r)?;
+                    buf.push(e, r);
                 }
             }
+            acc.e_stable.extend(&buf.e_stable)?;
+            acc.r_stable.extend(&buf.r_stable)?;
+            acc.e_unstable.extend(&buf.e_unstable)?;
+            acc.r_unstable.extend(&buf.r_unstable)?;
+            acc.joint.extend(&buf.e, &buf.r, None)?;
         }
         Ok(())
     }

@@ -409,6 +409,9 @@ impl Plant for FePlant {
     fn name(&self) -> &'static str {
         "fe"
     }
+    fn box_clone(&self) -> Option<Box<dyn Plant>> {
+        Some(Box::new(self.clone()))
+    }
 
     fn reset(&mut self, ic: &InitialConditions) {
         let n = self.n;
