@@ -88,6 +88,10 @@ pub struct Part {
     pub pooled: Pooled,
     /// Wall time of the shard, s (not part of the identity of results).
     pub timing_s: f64,
+    /// Theorem 2, computed beside the runs when the part is the whole batch (it does not
+    /// depend on the runs; [`finalize`] computes it when absent). Not written to part files.
+    #[serde(skip)]
+    pub robust: Option<crate::stability::RobustReport>,
 }
 
 /// The grid of the pooled statistics, from a deterministic pilot every shard computes alike:
@@ -142,33 +146,43 @@ pub fn run_part(
     // accumulators taken from a stack and put back, and the merge is exact, so the result
     // does not depend on which thread pooled what
     let spare = std::sync::Mutex::new(Vec::<Pooled>::new());
-    let results: Vec<anyhow::Result<RunRecord>> = range
-        .clone()
-        .into_par_iter()
-        .map(|i| -> anyhow::Result<RunRecord> {
-            let o = batch.run(i)?;
-            let taken = spare.lock().ok().and_then(|mut s| s.pop());
-            let mut pool = taken.unwrap_or_else(|| empty.clone());
-            let added = pool.add_trace(
-                &o.plain,
-                ck.window,
-                &o.reference,
-                ck.ground_truth.settle_max_s,
-                e.metrics.t_start,
-            );
-            if let Ok(mut s) = spare.lock() {
-                s.push(pool);
-            }
-            added?;
-            bar.inc(1);
-            Ok(o.record)
-        })
-        .collect();
+    // Theorem 2 needs nothing of the runs: on one machine it runs beside them, so that no
+    // core idles through its serial parts
+    let robust_task = || -> anyhow::Result<Option<crate::stability::RobustReport>> {
+        if shard.count == 1 && ck.theorem2 {
+            Ok(Some(theorem2(ctx, spec).context("Theorem 2")?))
+        } else {
+            Ok(None)
+        }
+    };
+    let runs_task = || -> Vec<anyhow::Result<RunRecord>> {
+        range
+            .clone()
+            .into_par_iter()
+            .map(|i| -> anyhow::Result<RunRecord> {
+                let o = batch.run(i)?;
+                let taken = spare.lock().ok().and_then(|mut s| s.pop());
+                let mut pool = taken.unwrap_or_else(|| empty.clone());
+                let added = pool.add_trace(
+                    &o.plain,
+                    ck.window,
+                    &o.reference,
+                    ck.ground_truth.settle_max_s,
+                    e.metrics.t_start,
+                );
+                if let Ok(mut s) = spare.lock() {
+                    s.push(pool);
+                }
+                added?;
+                bar.inc(1);
+                Ok(o.record)
+            })
+            .collect()
+    };
+    let (results, robust) = rayon::join(runs_task, robust_task);
+    let robust = robust?;
     bar.finish_and_clear();
-    let mut records = Vec::with_capacity(results.len());
-    for r in results {
-        records.push(r?);
-    }
+    let records = results.into_iter().collect::<anyhow::Result<Vec<_>>>()?;
     let mut pooled = empty;
     let spare = spare
         .into_inner()
@@ -185,6 +199,7 @@ pub fn run_part(
         records,
         pooled,
         timing_s: t0.elapsed().as_secs_f64(),
+        robust,
     })
 }
 
@@ -382,11 +397,16 @@ pub struct CheckResult {
     pub settings: serde_json::Value,
 }
 
-/// Merge parts and judge.
-pub fn finalize(
+/// Merge parts and judge. The records come back in index order: borrowed from a single part
+/// that holds them so (no copy of the table), else merged into a new table.
+pub fn finalize<'a>(
     ctx: &RunContext,
-    parts: &[Part],
-) -> anyhow::Result<(CheckResult, Vec<RunRecord>, Vec<ModuleCriteria>)> {
+    parts: &'a [Part],
+) -> anyhow::Result<(
+    CheckResult,
+    std::borrow::Cow<'a, [RunRecord]>,
+    Vec<ModuleCriteria>,
+)> {
     let e = &ctx.exp;
     let spec = parts[0].spec;
     let mut pooled = parts[0].pooled.clone();
@@ -395,12 +415,18 @@ pub fn finalize(
             .merge(&p.pooled)
             .context("merging pooled statistics")?;
     }
-    let mut records: Vec<RunRecord> =
-        Vec::with_capacity(parts.iter().map(|p| p.records.len()).sum());
-    for p in parts {
-        records.extend(p.records.iter().cloned());
-    }
-    records.sort_by_key(|r| r.index);
+    let records: std::borrow::Cow<'a, [RunRecord]> = match parts {
+        [p] if p.records.is_sorted_by_key(|r| r.index) => std::borrow::Cow::Borrowed(&p.records),
+        _ => {
+            let mut v: Vec<RunRecord> =
+                Vec::with_capacity(parts.iter().map(|p| p.records.len()).sum());
+            for p in parts {
+                v.extend(p.records.iter().cloned());
+            }
+            v.sort_by_key(|r| r.index);
+            std::borrow::Cow::Owned(v)
+        }
+    };
     let n = records.len();
     let ck = &e.check;
     let frac = |f: &dyn Fn(&RunRecord) -> bool| {
@@ -478,10 +504,15 @@ pub fn finalize(
         "overshoot_fraction": spread(records.iter().filter_map(|r| r.overshoot_fraction)),
         "peak_command_n": spread(records.iter().filter_map(|r| r.peak_command_n)),
     });
-    let robust = if ck.theorem2 {
-        Some(theorem2(ctx, &spec).context("Theorem 2")?)
-    } else {
+    let robust = if !ck.theorem2 {
         None
+    } else if let [Part {
+        robust: Some(r), ..
+    }] = parts
+    {
+        Some(r.clone())
+    } else {
+        Some(theorem2(ctx, &spec).context("Theorem 2")?)
     };
     let result = CheckResult {
         experiment: e.name.clone(),

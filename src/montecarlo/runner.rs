@@ -221,13 +221,10 @@ impl<'a> Batch<'a> {
         p.reset(&d.initial);
         let mut c = self.ctx.controller(self.controller);
         let initial = d.initial;
-        let (plain, pulsed) = crate::sim::simulate_pair(
-            p.as_mut(),
-            c.as_mut(),
-            &plain_setup,
-            &pulses,
-            &|p| p.reset(&initial),
-        );
+        let (plain, pulsed) =
+            crate::sim::simulate_pair(p.as_mut(), c.as_mut(), &plain_setup, &pulses, &|p| {
+                p.reset(&initial)
+            });
         let m = crate::sim::metrics::compute(
             &plain,
             &plain_setup.reference,

@@ -309,8 +309,8 @@ pub fn run_point(
         controller: ControllerKind::Mmi,
         runs,
     };
-    let part = run_part(&ctx, &cs, Shard::ALL, false)?;
-    let (r, records, _) = finalize(&ctx, &[part])?;
+    let parts = [run_part(&ctx, &cs, Shard::ALL, false)?];
+    let (r, records, _) = finalize(&ctx, &parts)?;
     let tip = spread(records.iter().filter_map(|r| r.tip_rms_error_m));
     Ok(PointResult {
         point,
