@@ -1,0 +1,108 @@
+//! `sim::simulate_pair` (the Monte Carlo's plain and pulsed runs sharing their prefix) against
+//! two independent `sim::simulate` calls from the start: the same samples, bit for bit, on
+//! both plants, and through the fallback for a plant that cannot be copied.
+use mmi_workbench::cli::{ControllerKind, PlantKind};
+use mmi_workbench::config::{Experiment, ReferenceKind};
+use mmi_workbench::montecarlo::incremental::pulse_schedule;
+use mmi_workbench::montecarlo::runner::{draw, Batch};
+use mmi_workbench::montecarlo::sampling::{run_rng, stream};
+use mmi_workbench::plant::{InitialConditions, Plant, PlantOutputs};
+use mmi_workbench::sim::run::RunContext;
+use mmi_workbench::sim::{first_pulse_sample, simulate, simulate_pair, Trace};
+
+fn exp() -> Experiment {
+    Experiment::load(std::path::Path::new("tests/data/small.toml")).unwrap()
+}
+
+/// Every sample field, printed (Debug prints the shortest round-trip form, so equal strings
+/// are equal bits; NaN compares equal to NaN here, as the gauge field needs).
+fn bits(t: &Trace) -> Vec<String> {
+    t.samples.iter().map(|s| format!("{s:?}")).collect()
+}
+
+/// A plant that hides its `box_clone` (the trait's default `None`).
+struct Opaque(Box<dyn Plant>);
+
+impl Plant for Opaque {
+    fn name(&self) -> &'static str {
+        "opaque"
+    }
+    fn reset(&mut self, ic: &InitialConditions) {
+        self.0.reset(ic)
+    }
+    fn advance(&mut self, u: f64, f_ext: f64) {
+        self.0.advance(u, f_ext)
+    }
+    fn outputs(&self) -> PlantOutputs {
+        self.0.outputs()
+    }
+    fn deflection_at(&self, s: &[f64], out: &mut [f64]) {
+        self.0.deflection_at(s, out)
+    }
+}
+
+fn compare(plant_kind: PlantKind, opaque: bool) {
+    let e = exp();
+    let ctx = RunContext::new(&e, false).unwrap();
+    let reference = e.reference(ReferenceKind::Harmonic).unwrap();
+    let batch = Batch::new(&ctx, plant_kind, ControllerKind::Mmi, reference, 8);
+    for i in [1, 5] {
+        let d = draw(&e, &batch.sampler, &batch.reference, i);
+        let pulses = pulse_schedule(
+            &e.check,
+            e.sim.duration,
+            &mut run_rng(e.seed, stream::PULSES, i as u64),
+        );
+        let setup = ctx.setup(d.reference.clone(), Vec::new(), d.seed);
+        let mut pulsed_setup = setup.clone();
+        pulsed_setup.pulses = pulses.clone();
+        assert!(first_pulse_sample(&setup, &pulses) > 0);
+        let fresh = || -> Box<dyn Plant> {
+            let mut p = ctx.plant(plant_kind, &d.params).unwrap();
+            p.reset(&d.initial);
+            if opaque {
+                Box::new(Opaque(p))
+            } else {
+                p
+            }
+        };
+        // reference: each run on its own plant and controller, from the start
+        let plain_ref = simulate(
+            fresh().as_mut(),
+            ctx.controller(ControllerKind::Mmi).as_mut(),
+            &setup,
+        );
+        let pulsed_ref = simulate(
+            fresh().as_mut(),
+            ctx.controller(ControllerKind::Mmi).as_mut(),
+            &pulsed_setup,
+        );
+        let mut p = fresh();
+        let mut c = ctx.controller(ControllerKind::Mmi);
+        let init = d.initial;
+        let (plain, pulsed) =
+            simulate_pair(p.as_mut(), c.as_mut(), &setup, &pulses, &|p| p.reset(&init));
+        assert_eq!(plain.samples.len(), e.n_samples());
+        assert_eq!(bits(&plain), bits(&plain_ref), "plain run {i}");
+        assert_eq!(bits(&pulsed), bits(&pulsed_ref), "pulsed run {i}");
+        assert_eq!(pulsed.stations_w, pulsed_ref.stations_w);
+        assert_eq!(plain.stations_w, plain_ref.stations_w);
+        // the pulses did act: the pulsed run differs after the first one
+        assert_ne!(bits(&plain), bits(&pulsed));
+    }
+}
+
+#[test]
+fn pair_equals_two_runs_rigid() {
+    compare(PlantKind::Rigid, false);
+}
+
+#[test]
+fn pair_equals_two_runs_fe() {
+    compare(PlantKind::Fe, false);
+}
+
+#[test]
+fn pair_without_copies_equals_two_runs() {
+    compare(PlantKind::Rigid, true);
+}
