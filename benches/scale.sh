@@ -13,20 +13,21 @@ EXP=${EXPERIMENT:-experiments/paper.toml}
 OUT=$(mktemp -d)
 trap 'rm -rf "$OUT"' EXIT
 
-# run THREADS N: prints "wall_s max_rss_kb"
+# run THREADS N: prints "wall_s max_rss_kb cpu_s"
 run() {
-  RAYON_NUM_THREADS=$1 /usr/bin/time -f "%e %M" -o "$OUT/time" \
+  RAYON_NUM_THREADS=$1 /usr/bin/time -f "%e %M %U" -o "$OUT/time" \
     "$BIN" --quiet check "$EXP" --plant "$PLANT" --runs "$2" --out "$OUT/check-$1-$2" --no-figures >/dev/null
   cat "$OUT/time"
 }
 
-read -r wall_big rss_big < <(run 2 "$RUNS")
-echo "$PLANT, $RUNS runs, 2 threads: wall ${wall_big} s, max RSS $((rss_big / 1024)) MB"
-read -r wall_1k rss_1k < <(run 2 1000)
-echo "$PLANT, 1000 runs, 2 threads: wall ${wall_1k} s, max RSS $((rss_1k / 1024)) MB"
+echo "load average before: $(cut -d' ' -f1-3 /proc/loadavg)"
+read -r wall_big rss_big cpu_big < <(run 2 "$RUNS")
+echo "$PLANT, $RUNS runs, 2 threads: wall ${wall_big} s, user CPU ${cpu_big} s, max RSS $((rss_big / 1024)) MB"
+read -r wall_1k rss_1k cpu_1k < <(run 2 1000)
+echo "$PLANT, 1000 runs, 2 threads: wall ${wall_1k} s, user CPU ${cpu_1k} s, max RSS $((rss_1k / 1024)) MB"
 echo "peak memory ${RUNS} vs 1000 runs: $(awk -v a="$rss_big" -v b="$rss_1k" 'BEGIN{printf "%+.1f %%", 100*(a-b)/b}')"
-read -r wall_s1 _ < <(run 1 "$SPEEDUP_RUNS")
-read -r wall_s2 _ < <(run 2 "$SPEEDUP_RUNS")
+read -r wall_s1 _ _ < <(run 1 "$SPEEDUP_RUNS")
+read -r wall_s2 _ _ < <(run 2 "$SPEEDUP_RUNS")
 echo "$PLANT, $SPEEDUP_RUNS runs: 1 thread ${wall_s1} s, 2 threads ${wall_s2} s, speedup $(awk -v a="$wall_s1" -v b="$wall_s2" 'BEGIN{printf "%.2f", a/b}')"
 if cmp -s "$OUT/check-1-$SPEEDUP_RUNS/check.json" "$OUT/check-2-$SPEEDUP_RUNS/check.json"; then
   echo "check.json identical at 1 and 2 threads"
@@ -34,3 +35,4 @@ else
   echo "check.json DIFFERS between 1 and 2 threads" >&2
   exit 1
 fi
+echo "load average after: $(cut -d' ' -f1-3 /proc/loadavg)"
