@@ -88,6 +88,10 @@ pub struct Part {
     pub pooled: Pooled,
     /// Wall time of the shard, s (not part of the identity of results).
     pub timing_s: f64,
+    /// Theorem 2, computed beside the runs when the part is the whole batch (it does not
+    /// depend on the runs; [`finalize`] computes it when absent). Not written to part files.
+    #[serde(skip)]
+    pub robust: Option<crate::stability::RobustReport>,
 }
 
 /// The grid of the pooled statistics, from a deterministic pilot every shard computes alike:
@@ -137,50 +141,55 @@ pub fn run_part(
     let bar = crate::cli::progress_bar(range.len() as u64, "runs", progress);
     let ck = &e.check;
     let empty = Pooled::new(limits)?;
-    // each thread folds its runs into its own accumulators; the merge is exact, so the result
-    // does not depend on how rayon splits the work
-    let (records, pooled) = range
-        .clone()
-        .into_par_iter()
-        .map(
-            |i| -> anyhow::Result<(
-                RunRecord,
-                Option<crate::sim::Trace>,
-                crate::controller::Reference,
-            )> {
+    // the records go straight into their index slots (no per-thread vectors to merge, no
+    // sort, capacity exactly the shard's); each run pools its samples into one of a few
+    // accumulators taken from a stack and put back, and the merge is exact, so the result
+    // does not depend on which thread pooled what
+    let spare = std::sync::Mutex::new(Vec::<Pooled>::new());
+    // Theorem 2 needs nothing of the runs: on one machine it runs beside them, so that no
+    // core idles through its serial parts
+    let robust_task = || -> anyhow::Result<Option<crate::stability::RobustReport>> {
+        if shard.count == 1 && ck.theorem2 {
+            Ok(Some(theorem2(ctx, spec).context("Theorem 2")?))
+        } else {
+            Ok(None)
+        }
+    };
+    let runs_task = || -> Vec<anyhow::Result<RunRecord>> {
+        range
+            .clone()
+            .into_par_iter()
+            .map(|i| -> anyhow::Result<RunRecord> {
                 let o = batch.run(i)?;
-                bar.inc(1);
-                Ok((o.record, Some(o.plain), o.reference))
-            },
-        )
-        .try_fold(
-            || (Vec::new(), empty.clone()),
-            |(mut recs, mut pool), r| -> anyhow::Result<_> {
-                let (rec, plain, reference) = r?;
-                if let Some(tr) = plain {
-                    pool.add_trace(
-                        &tr,
-                        ck.window,
-                        &reference,
-                        ck.ground_truth.settle_max_s,
-                        e.metrics.t_start,
-                    )?;
+                let taken = spare.lock().ok().and_then(|mut s| s.pop());
+                let mut pool = taken.unwrap_or_else(|| empty.clone());
+                let added = pool.add_trace(
+                    &o.plain,
+                    ck.window,
+                    &o.reference,
+                    ck.ground_truth.settle_max_s,
+                    e.metrics.t_start,
+                );
+                if let Ok(mut s) = spare.lock() {
+                    s.push(pool);
                 }
-                recs.push(rec);
-                Ok((recs, pool))
-            },
-        )
-        .try_reduce(
-            || (Vec::new(), empty.clone()),
-            |(mut a, mut pa), (b, pb)| {
-                a.extend(b);
-                pa.merge(&pb)?;
-                Ok((a, pa))
-            },
-        )?;
+                added?;
+                bar.inc(1);
+                Ok(o.record)
+            })
+            .collect()
+    };
+    let (results, robust) = rayon::join(runs_task, robust_task);
+    let robust = robust?;
     bar.finish_and_clear();
-    let mut records = records;
-    records.sort_by_key(|r| r.index);
+    let records = results.into_iter().collect::<anyhow::Result<Vec<_>>>()?;
+    let mut pooled = empty;
+    let spare = spare
+        .into_inner()
+        .map_err(|_| anyhow::anyhow!("a Monte Carlo thread panicked"))?;
+    for p in &spare {
+        pooled.merge(p)?;
+    }
     Ok(Part {
         format: PART_FORMAT.into(),
         experiment: e.name.clone(),
@@ -190,6 +199,7 @@ pub fn run_part(
         records,
         pooled,
         timing_s: t0.elapsed().as_secs_f64(),
+        robust,
     })
 }
 
@@ -387,11 +397,16 @@ pub struct CheckResult {
     pub settings: serde_json::Value,
 }
 
-/// Merge parts and judge.
-pub fn finalize(
+/// Merge parts and judge. The records come back in index order: borrowed from a single part
+/// that holds them so (no copy of the table), else merged into a new table.
+pub fn finalize<'a>(
     ctx: &RunContext,
-    parts: &[Part],
-) -> anyhow::Result<(CheckResult, Vec<RunRecord>, Vec<ModuleCriteria>)> {
+    parts: &'a [Part],
+) -> anyhow::Result<(
+    CheckResult,
+    std::borrow::Cow<'a, [RunRecord]>,
+    Vec<ModuleCriteria>,
+)> {
     let e = &ctx.exp;
     let spec = parts[0].spec;
     let mut pooled = parts[0].pooled.clone();
@@ -400,11 +415,18 @@ pub fn finalize(
             .merge(&p.pooled)
             .context("merging pooled statistics")?;
     }
-    let mut records: Vec<RunRecord> = parts
-        .iter()
-        .flat_map(|p| p.records.iter().cloned())
-        .collect();
-    records.sort_by_key(|r| r.index);
+    let records: std::borrow::Cow<'a, [RunRecord]> = match parts {
+        [p] if p.records.is_sorted_by_key(|r| r.index) => std::borrow::Cow::Borrowed(&p.records),
+        _ => {
+            let mut v: Vec<RunRecord> =
+                Vec::with_capacity(parts.iter().map(|p| p.records.len()).sum());
+            for p in parts {
+                v.extend(p.records.iter().cloned());
+            }
+            v.sort_by_key(|r| r.index);
+            std::borrow::Cow::Owned(v)
+        }
+    };
     let n = records.len();
     let ck = &e.check;
     let frac = |f: &dyn Fn(&RunRecord) -> bool| {
@@ -482,10 +504,15 @@ pub fn finalize(
         "overshoot_fraction": spread(records.iter().filter_map(|r| r.overshoot_fraction)),
         "peak_command_n": spread(records.iter().filter_map(|r| r.peak_command_n)),
     });
-    let robust = if ck.theorem2 {
-        Some(theorem2(ctx, &spec).context("Theorem 2")?)
-    } else {
+    let robust = if !ck.theorem2 {
         None
+    } else if let [Part {
+        robust: Some(r), ..
+    }] = parts
+    {
+        Some(r.clone())
+    } else {
+        Some(theorem2(ctx, &spec).context("Theorem 2")?)
     };
     let result = CheckResult {
         experiment: e.name.clone(),
@@ -558,9 +585,19 @@ pub fn theorem2(
     )?)
 }
 
-/// Write `runs.csv`.
+/// Write `runs.csv`, row by row through a buffered file beside it, renamed into place at the
+/// end (the table is never held in memory whole).
 pub fn write_runs_csv(path: &Path, ctx: &RunContext, records: &[RunRecord]) -> anyhow::Result<()> {
-    let mut w = csv::Writer::from_writer(Vec::new());
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty());
+    if let Some(d) = dir {
+        std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
+    }
+    let mut tmp_name = path.file_name().unwrap_or_default().to_os_string();
+    tmp_name.push(".tmp");
+    let tmp = path.with_file_name(tmp_name);
+    let file =
+        std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+    let mut w = csv::Writer::from_writer(std::io::BufWriter::new(file));
     let mut head: Vec<String> = vec!["index".into(), "seed".into()];
     head.extend(ctx.exp.uncertainty.items.iter().map(|i| i.name.clone()));
     for h in [
@@ -618,8 +655,15 @@ pub fn write_runs_csv(path: &Path, ctx: &RunContext, records: &[RunRecord]) -> a
         ]);
         w.write_record(&row)?;
     }
-    let bytes = w.into_inner().map_err(|e| anyhow::anyhow!("csv: {e}"))?;
-    crate::io::write_atomic(path, &bytes)?;
+    let buf = w
+        .into_inner()
+        .map_err(|e| anyhow::anyhow!("{}: {e}", tmp.display()))?;
+    let file = buf
+        .into_inner()
+        .map_err(|e| anyhow::anyhow!("{}: {e}", tmp.display()))?;
+    file.sync_all()
+        .with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }
 
