@@ -1,6 +1,6 @@
 //! `mmi run`: the main job. Everything the experiment file asks for — the FE modes, the nominal
 //! runs (both references, both plants, MMI and PD), the gauge calibration, the Theorem 1 and 2
-//! check on both references — written as `index.html` (a page that needs nothing but its own
+//! check on both references, the sweeps the file lists — written as `index.html` (a page that needs nothing but its own
 //! folder) and `summary.json` with every number on the page. Everything is written into a
 //! temporary sibling folder and renamed into place at the end: an interrupted run leaves the
 //! previous report intact.
@@ -166,6 +166,15 @@ pub fn run_main_job(args: &RunArgs, quiet: bool) -> anyhow::Result<()> {
         check.insert(name, serde_json::to_value(&result)?);
     }
     timing.insert("check".into(), t.elapsed().as_secs_f64().into());
+
+    // 5. (the comparison of controllers goes here)
+
+    // 6. the sweeps the file lists
+    let t = std::time::Instant::now();
+    let sweeps = run_sweeps(&exp, &tmp, &mut page, quiet)?;
+    timing.insert("sweeps".into(), t.elapsed().as_secs_f64().into());
+
+    // 7. summary, page, echo, and the atomic swap
     let total = t0.elapsed().as_secs_f64();
     timing.insert("total".into(), total.into());
 
@@ -179,7 +188,7 @@ pub fn run_main_job(args: &RunArgs, quiet: bool) -> anyhow::Result<()> {
         "gauges": gauges,
         "check": check,
         "compare": serde_json::Value::Null,
-        "sweeps": [],
+        "sweeps": sweeps,
         "timing_s": timing,
     });
     crate::io::write_json(&tmp.join("summary.json"), &summary)?;
@@ -209,6 +218,72 @@ pub fn run_main_job(args: &RunArgs, quiet: bool) -> anyhow::Result<()> {
         total
     );
     Ok(())
+}
+
+/// Step 6: every `[[sweep]]` of the experiment through the code of `mmi sweep`
+/// ([`crate::montecarlo::sweep`]): `sweep-<name>/sweep.csv` and its figures in the report, a
+/// table and the figures on the page; returns the summary's `sweeps` array.
+fn run_sweeps(
+    exp: &Experiment,
+    tmp: &Path,
+    page: &mut Page,
+    quiet: bool,
+) -> anyhow::Result<serde_json::Value> {
+    use crate::montecarlo::sweep::{csv_text, full_value, run_point};
+    let mut out = Vec::new();
+    if exp.sweeps.is_empty() {
+        return Ok(serde_json::Value::Array(out));
+    }
+    // the points are edited copies of the experiment without its sweeps
+    let mut base = full_value(exp)?;
+    if let Some(t) = base.as_table_mut() {
+        t.remove("sweep");
+    }
+    for sw in &exp.sweeps {
+        let spec = &sw.spec;
+        let runs = spec.runs.unwrap_or(exp.check.runs);
+        if !quiet {
+            eprintln!(
+                "sweep {}: {} points x {runs} runs ...",
+                sw.name,
+                sw.points.len()
+            );
+        }
+        let bar = crate::cli::progress_bar(sw.points.len() as u64, "points", !quiet);
+        let mut rows = Vec::with_capacity(sw.points.len());
+        for (i, pt) in sw.points.iter().enumerate() {
+            rows.push(
+                run_point(&base, exp, spec, i, pt).with_context(|| format!("sweep {}", sw.name))?,
+            );
+            bar.inc(1);
+        }
+        bar.finish_and_clear();
+        let dir = tmp.join(format!("sweep-{}", sw.name));
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        crate::io::write_atomic_str(&dir.join("sweep.csv"), &csv_text(&spec.params, &rows)?)?;
+        let names: Vec<String> = spec.params.iter().map(|p| p.path.clone()).collect();
+        let stems =
+            crate::report::sweep_figs::sweep_figures(&dir, &names, &rows, spec.sobol.is_none())?;
+        page.sweep(sw, runs, &rows);
+        for stem in &stems {
+            page.figure(
+                Section::Sweep,
+                &rel(tmp, &dir.join(format!("{stem}.png"))),
+                &rel(tmp, &dir.join(format!("{stem}.svg"))),
+                &format!("{stem}: sweep {}", sw.name),
+            );
+        }
+        out.push(json!({
+            "name": sw.name,
+            "params": spec.params,
+            "runs": runs,
+            "sobol": spec.sobol,
+            "plant": spec.plant.as_str(),
+            "reference": format!("{:?}", spec.reference).to_lowercase(),
+            "points": rows,
+        }));
+    }
+    Ok(serde_json::Value::Array(out))
 }
 
 fn tmp_sibling(out: &Path) -> PathBuf {

@@ -413,3 +413,179 @@ fn reference_csv_is_loaded_and_bad_cells_named() {
     let msg = err.to_string();
     assert!(msg.contains("row 3") && msg.contains("abc"), "{msg}");
 }
+
+// ---------------------------------------------------------------------------------------------
+// [[sweep]] tables: one rule each
+
+/// `[[sweep]]` tables written as TOML (each string one table's body), as the value of `sweep`.
+fn sweeps(bodies: &[&str]) -> toml::Value {
+    let text: String = bodies.iter().map(|b| format!("[[sweep]]\n{b}\n")).collect();
+    let v: toml::Value = toml::from_str(&text).unwrap();
+    v["sweep"].clone()
+}
+
+const OK_PARAMS: &str = r#"params = ["controller.mmi.base.slope=40:90:3"]"#;
+
+fn one_sweep(extra: &str) -> toml::Value {
+    sweeps(&[&format!("{OK_PARAMS}\n{extra}")])
+}
+
+#[test]
+fn a_valid_sweep_table_gives_its_grid() {
+    let mut v = paper_value();
+    set(
+        &mut v,
+        "sweep",
+        sweeps(&[
+            r#"name = "g"
+params = ["controller.mmi.base.slope=40:90:3", "controller.mmi.base.proximity=0.5:0.9:5"]
+runs = 4
+plant = "rigid"
+reference = "rectangular""#,
+            r#"name = "s"
+params = ["plant.k1=1:5", "plant.c1=1:2"]
+sobol = 7"#,
+        ]),
+    );
+    let e = load(&v).unwrap();
+    assert_eq!(e.sweeps.len(), 2);
+    let g = &e.sweeps[0];
+    assert_eq!(g.points.len(), 15);
+    assert_eq!(g.points[0], vec![40.0, 0.5]);
+    assert_eq!(g.points[14], vec![90.0, 0.9]);
+    assert_eq!(g.spec.runs, Some(4));
+    assert_eq!(g.spec.plant, mmi_workbench::cli::PlantKind::Rigid);
+    let s = &e.sweeps[1];
+    assert_eq!(s.points.len(), 7);
+    assert!(s.points.iter().all(|p| (1.0..=5.0).contains(&p[0])));
+    assert_eq!(s.spec.plant, mmi_workbench::cli::PlantKind::Fe);
+    // the sweeps are part of the content: echoed and hashed
+    assert!(e.echo_toml().contains("[[sweep]]"));
+    assert_ne!(e.hash, load(&paper_value_without_sweeps()).unwrap().hash);
+}
+
+fn paper_value_without_sweeps() -> toml::Value {
+    let mut v = paper_value();
+    v.as_table_mut().unwrap().remove("sweep");
+    v
+}
+
+#[test]
+fn an_unknown_sweep_path_names_the_fields_that_exist() {
+    let mut v = paper_value();
+    set(
+        &mut v,
+        "sweep",
+        sweeps(&[r#"name = "a"
+params = ["controller.mmi.base.slop=1:2:2"]"#]),
+    );
+    let e = load(&v).unwrap_err().to_string();
+    assert!(
+        e.contains("sweep[0].params[0]") && e.contains("slop") && e.contains("proximity"),
+        "{e}"
+    );
+}
+
+rule!(
+    sweep_name_must_be_a_folder_name,
+    "sweep",
+    one_sweep(r#"name = "a/b""#),
+    "sweep[0].name"
+);
+rule!(
+    sweep_names_must_be_unique,
+    "sweep",
+    sweeps(&[
+        &format!("name = \"a\"\n{OK_PARAMS}"),
+        &format!("name = \"a\"\n{OK_PARAMS}")
+    ]),
+    "sweep[1].name"
+);
+rule!(
+    sweep_needs_a_range,
+    "sweep",
+    sweeps(&["name = \"a\"\nparams = []"]),
+    "sweep[0].params"
+);
+rule!(
+    sweep_range_must_parse,
+    "sweep",
+    sweeps(&["name = \"a\"\nparams = [\"controller.mmi.base.slope=40:90\"]"]),
+    "sweep[0].params[0]"
+);
+rule!(
+    sweep_range_count_must_be_whole,
+    "sweep",
+    sweeps(&["name = \"a\"\nparams = [\"controller.mmi.base.slope=40:90:2.5\"]"]),
+    "sweep[0].params[0]"
+);
+rule!(
+    sweep_path_swept_once,
+    "sweep",
+    sweeps(&[
+        "name = \"a\"\nparams = [\"plant.k1=1:2:2\", \"controller.mmi.base.slope=40:90:2\", \"plant.k1=3:4:2\"]"
+    ]),
+    "sweep[0].params[2]"
+);
+rule!(
+    sweep_path_must_exist,
+    "sweep",
+    sweeps(&["name = \"a\"\nparams = [\"plant.k9=1:2:2\"]"]),
+    "sweep[0].params[0]"
+);
+rule!(
+    sweep_path_must_be_numeric,
+    "sweep",
+    sweeps(&["name = \"a\"\nparams = [\"check.window=1:2:2\"]"]),
+    "sweep[0].params[0]"
+);
+rule!(
+    sweep_path_must_not_be_a_table,
+    "sweep",
+    sweeps(&["name = \"a\"\nparams = [\"controller.mmi.base=1:2:2\"]"]),
+    "sweep[0].params[0]"
+);
+rule!(
+    sweep_integer_field_takes_whole_values,
+    "sweep",
+    sweeps(&["name = \"a\"\nparams = [\"fe.elements=10:15:3\"]"]),
+    "sweep[0].params[0]"
+);
+rule!(
+    sweep_sobol_at_least_one,
+    "sweep",
+    sweeps(&["name = \"a\"\nsobol = 0\nparams = [\"plant.k1=1:2\"]"]),
+    "sweep[0].sobol"
+);
+rule!(
+    sweep_sobol_ranges_have_no_count,
+    "sweep",
+    sweeps(&["name = \"a\"\nsobol = 4\nparams = [\"plant.k1=1:2:3\"]"]),
+    "sweep[0].params[0]"
+);
+rule!(
+    sweep_runs_at_least_one,
+    "sweep",
+    one_sweep("name = \"a\"\nruns = 0"),
+    "sweep[0].runs"
+);
+rule!(
+    sweep_plant_rigid_or_fe,
+    "sweep",
+    one_sweep("name = \"a\"\nplant = \"beam\""),
+    "sweep[0].plant"
+);
+rule!(
+    sweep_reference_harmonic_or_rectangular,
+    "sweep",
+    one_sweep("name = \"a\"\nreference = \"file\""),
+    "sweep[0].reference"
+);
+rule!(
+    sweep_grid_not_too_large,
+    "sweep",
+    sweeps(&[
+        "name = \"a\"\nparams = [\"plant.k1=1:2:1000\", \"plant.k3=1:2:1000\", \"plant.c1=1:2:2\"]"
+    ]),
+    "sweep[0].params"
+);

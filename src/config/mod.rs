@@ -377,6 +377,50 @@ pub struct RawExperiment {
     /// The Theorem 1 / 2 check.
     #[serde(default)]
     pub check: CheckOptions,
+    /// The sweeps `mmi run` runs (`[[sweep]]` tables; none by default).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub sweep: Vec<RawSweep>,
+}
+
+/// One `[[sweep]]` table as written: a Monte Carlo check batch at every point of a parameter
+/// grid (or of Sobol points), the same as `mmi sweep` with these flags.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawSweep {
+    /// Name (the sweep's folder in the report is `sweep-<name>/`).
+    pub name: String,
+    /// Ranges as `mmi sweep --param`: `PATH=START:STOP:N` (grid) or `PATH=START:STOP` (Sobol).
+    pub params: Vec<String>,
+    /// Sobol points instead of the grid.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sobol: Option<usize>,
+    /// Monte Carlo runs per point (default: `check.runs`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub runs: Option<usize>,
+    /// Plant: `"rigid"` or `"fe"` (default `"fe"`).
+    #[serde(default = "sweep_plant")]
+    pub plant: String,
+    /// Reference: `"harmonic"` or `"rectangular"` (default `"harmonic"`).
+    #[serde(default = "sweep_reference")]
+    pub reference: String,
+}
+
+fn sweep_plant() -> String {
+    "fe".into()
+}
+fn sweep_reference() -> String {
+    "harmonic".into()
+}
+
+/// A validated `[[sweep]]`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SweepConfig {
+    /// Name.
+    pub name: String,
+    /// What runs at every point.
+    pub spec: crate::montecarlo::sweep::SweepSpec,
+    /// The points (grid in order, last parameter fastest, or the Sobol points).
+    pub points: Vec<Vec<f64>>,
 }
 
 /// A validated experiment: the only configuration type the workbench runs.
@@ -414,6 +458,10 @@ pub struct Experiment {
     pub uncertainty: Uncertainty,
     /// The Theorem 1 / 2 check.
     pub check: CheckOptions,
+    /// The `[[sweep]]` tables as written (echoed).
+    pub sweep_raw: Vec<RawSweep>,
+    /// The validated sweeps, in file order.
+    pub sweeps: Vec<SweepConfig>,
 }
 
 /// Which built-in reference to run.
@@ -502,6 +550,7 @@ impl Experiment {
             metrics: self.metrics.clone(),
             uncertainty: self.uncertainty_raw.clone(),
             check: self.check.clone(),
+            sweep: self.sweep_raw.clone(),
         }
     }
 }

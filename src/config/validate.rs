@@ -1,5 +1,5 @@
 //! One rule per field: the validation that turns a [`RawExperiment`] into an [`Experiment`].
-use super::{hash_raw, ConfigError, Experiment, RawExperiment};
+use super::{hash_raw, ConfigError, Experiment, RawExperiment, SweepConfig};
 use crate::controller::{GParams, Reference};
 use std::path::Path;
 
@@ -368,6 +368,8 @@ pub(super) fn validate(raw: RawExperiment, path: &Path) -> Result<Experiment, Co
         ck.ground_truth.residual_max_m,
     )?;
 
+    let sweeps = validate_sweeps(&c, &raw)?;
+
     let hash = hash_raw(&raw);
     Ok(Experiment {
         path: path.to_path_buf(),
@@ -386,7 +388,166 @@ pub(super) fn validate(raw: RawExperiment, path: &Path) -> Result<Experiment, Co
         uncertainty_raw: raw.uncertainty,
         uncertainty,
         check: raw.check,
+        sweep_raw: raw.sweep,
+        sweeps,
     })
+}
+
+/// Largest number of points a `[[sweep]]` may have.
+const MAX_SWEEP_POINTS: usize = 1_000_000;
+
+/// The `[[sweep]]` tables: each range parsed as `mmi sweep --param` would, each path naming a
+/// numeric field of the experiment (an integer field only taking whole values), names unique.
+fn validate_sweeps(c: &Checker, raw: &RawExperiment) -> Result<Vec<SweepConfig>, ConfigError> {
+    use crate::montecarlo::sweep::{get_path, points, set_path, ParamSpec, SweepSpec};
+    if raw.sweep.is_empty() {
+        return Ok(Vec::new());
+    }
+    let full = toml::Value::try_from(raw).map_err(|e| {
+        c.fail(
+            "sweep",
+            "(the experiment)",
+            &format!("cannot serialize: {e}"),
+        )
+    })?;
+    let mut out: Vec<SweepConfig> = Vec::with_capacity(raw.sweep.len());
+    for (i, sw) in raw.sweep.iter().enumerate() {
+        let f = |k: &str| format!("sweep[{i}].{k}");
+        if sw.name.trim().is_empty()
+            || !sw
+                .name
+                .chars()
+                .all(|ch| ch.is_ascii_alphanumeric() || "-_.".contains(ch))
+            || sw.name.starts_with('.')
+        {
+            return Err(c.fail(
+                &f("name"),
+                format!("{:?}", sw.name),
+                "must be non-empty, letters, digits, '-', '_' or '.', not starting with '.' (it names the sweep's folder)",
+            ));
+        }
+        if let Some(j) = out.iter().position(|o| o.name == sw.name) {
+            return Err(c.fail(
+                &f("name"),
+                format!("{:?}", sw.name),
+                &format!("already the name of sweep[{j}]: sweep names must be unique"),
+            ));
+        }
+        if let Some(0) = sw.sobol {
+            return Err(c.fail(&f("sobol"), 0, "must be at least 1 (Sobol points)"));
+        }
+        if let Some(r) = sw.runs {
+            if !(1..=10_000_000).contains(&r) {
+                return Err(c.fail(&f("runs"), r, "must lie in [1, 1e7]"));
+            }
+        }
+        let plant = match sw.plant.as_str() {
+            "rigid" => crate::cli::PlantKind::Rigid,
+            "fe" => crate::cli::PlantKind::Fe,
+            other => {
+                return Err(c.fail(
+                    &f("plant"),
+                    format!("{other:?}"),
+                    "must be \"rigid\" or \"fe\"",
+                ))
+            }
+        };
+        let reference = match sw.reference.as_str() {
+            "harmonic" => super::ReferenceKind::Harmonic,
+            "rectangular" => super::ReferenceKind::Rectangular,
+            other => {
+                return Err(c.fail(
+                    &f("reference"),
+                    format!("{other:?}"),
+                    "must be \"harmonic\" or \"rectangular\"",
+                ))
+            }
+        };
+        if sw.params.is_empty() {
+            return Err(c.fail(
+                &f("params"),
+                "[]",
+                "needs at least one range PATH=START:STOP:N (or PATH=START:STOP with sobol)",
+            ));
+        }
+        let mut params: Vec<ParamSpec> = Vec::with_capacity(sw.params.len());
+        for (j, text) in sw.params.iter().enumerate() {
+            let field = f(&format!("params[{j}]"));
+            let p = ParamSpec::parse(text, sw.sobol.is_some())
+                .map_err(|e| c.fail(&field, format!("{text:?}"), &e.0))?;
+            if params.iter().any(|q| q.path == p.path) {
+                return Err(c.fail(
+                    &field,
+                    format!("{text:?}"),
+                    &format!("`{}` is already swept by an earlier range", p.path),
+                ));
+            }
+            match get_path(&full, &p.path) {
+                Some(toml::Value::Float(_)) => {}
+                Some(toml::Value::Integer(_)) => {
+                    let whole = |x: f64| x.fract() == 0.0 && x.abs() <= 9.0e15;
+                    let vals = match p.n {
+                        Some(_) => p.values(),
+                        None => vec![p.start, p.stop],
+                    };
+                    if sw.sobol.is_some() || !vals.iter().all(|&x| whole(x)) {
+                        return Err(c.fail(
+                            &field,
+                            format!("{text:?}"),
+                            &format!("`{}` is a whole-number field: every grid value must be whole (and Sobol points are not)", p.path),
+                        ));
+                    }
+                }
+                Some(_) => {
+                    return Err(c.fail(
+                        &field,
+                        format!("{text:?}"),
+                        &format!("`{}` is not a numeric field", p.path),
+                    ))
+                }
+                None => {
+                    // set_path names the unknown segment and the fields that exist there
+                    let why = set_path(&mut full.clone(), &p.path, "0")
+                        .err()
+                        .map_or_else(|| format!("`{}` is not a field", p.path), |e| e.0);
+                    return Err(c.fail(&field, format!("{text:?}"), &why));
+                }
+            }
+            params.push(p);
+        }
+        let count = match sw.sobol {
+            Some(m) => m,
+            None => params
+                .iter()
+                .try_fold(1usize, |a, p| a.checked_mul(p.n.unwrap_or(1)))
+                .unwrap_or(usize::MAX),
+        };
+        if count > MAX_SWEEP_POINTS {
+            return Err(c.fail(
+                &f(if sw.sobol.is_some() {
+                    "sobol"
+                } else {
+                    "params"
+                }),
+                count,
+                "too many points (at most 1e6)",
+            ));
+        }
+        let spec = SweepSpec {
+            params,
+            sobol: sw.sobol,
+            runs: sw.runs,
+            plant,
+            reference,
+        };
+        let pts = points(&spec.params, spec.sobol, raw.seed);
+        out.push(SweepConfig {
+            name: sw.name.clone(),
+            spec,
+            points: pts,
+        });
+    }
+    Ok(out)
 }
 
 fn load_reference_csv(c: &Checker, exp_path: &Path, file: &str) -> Result<Reference, ConfigError> {

@@ -263,7 +263,7 @@ pub const METRIC_COLUMNS: [&str; 13] = [
 ];
 
 /// What a sweep runs at every point.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct SweepSpec {
     /// The ranges.
     pub params: Vec<ParamSpec>,

@@ -1,7 +1,9 @@
 //! The report page: plain HTML with the figures beside it by relative path, no network and no
 //! JavaScript. The verdicts come first, then the tables, the figures, and the experiment echo.
 use crate::config::Experiment;
+use crate::config::SweepConfig;
 use crate::montecarlo::check::CheckResult;
+use crate::montecarlo::sweep::PointResult;
 use crate::plant::fe::GaugeCalibration;
 use crate::sim::metrics::Metrics;
 
@@ -12,6 +14,8 @@ pub enum Section {
     Nominal,
     /// Monte Carlo check.
     Check,
+    /// Parameter sweeps.
+    Sweep,
 }
 
 /// The page under construction.
@@ -155,6 +159,70 @@ impl Page {
         self.tables.push(t);
     }
 
+    /// A sweep's table (one row per point) and its verdict line.
+    pub fn sweep(&mut self, sw: &SweepConfig, runs: usize, rows: &[PointResult]) {
+        let spec = &sw.spec;
+        let passing = rows.iter().filter(|r| r.theorem1).count();
+        let ranges = spec
+            .params
+            .iter()
+            .map(|p| match p.n {
+                Some(n) => format!("{} from {} to {} ({n} values)", p.path, p.start, p.stop),
+                None => format!(
+                    "{} in [{}, {}]",
+                    p.path,
+                    p.start.min(p.stop),
+                    p.start.max(p.stop)
+                ),
+            })
+            .collect::<Vec<_>>()
+            .join(" &times; ");
+        let how = match spec.sobol {
+            Some(m) => format!("{m} Sobol points"),
+            None => format!("{} grid points", rows.len()),
+        };
+        let reference = format!("{:?}", spec.reference).to_lowercase();
+        self.verdicts.push(format!(
+            "<li><b>sweep {}</b> ({}, {} plant, {reference} reference, {runs} runs per point): Theorem 1 passes at <b>{passing} of {}</b> points.</li>",
+            esc(&sw.name),
+            esc(&ranges),
+            spec.plant.as_str(),
+            rows.len()
+        ));
+        let mut t = format!(
+            "<h2>Sweep {}</h2><p>{}: {how}, {runs} Monte Carlo runs each ({} plant, {reference} reference, MMI, Theorem 2 off). Files: <code>sweep-{}/sweep.csv</code>.</p><table><tr>",
+            esc(&sw.name),
+            esc(&ranges),
+            spec.plant.as_str(),
+            esc(&sw.name)
+        );
+        for p in &spec.params {
+            t += &format!("<th>{}</th>", esc(&p.path));
+        }
+        t += "<th>Theorem 1</th><th>pass (%)</th><th>paper</th><th>ground truth (%)</th><th>tip RMS median (mm)</th><th>tip RMS p95 (mm)</th><th>saturated median (%)</th><th>diverged</th></tr>";
+        for r in rows {
+            t += "<tr>";
+            for v in &r.values {
+                t += &format!("<td>{}</td>", crate::report::stability_figs::num(*v));
+            }
+            let fin = |x: f64, scale: f64, d: usize| num(x.is_finite().then_some(x), scale, d);
+            t += &format!(
+                "<td class=\"{}\">{}</td><td>{:.1}</td><td>{}</td><td>{:.1}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+                if r.theorem1 { "pass" } else { "fail" },
+                if r.theorem1 { "pass" } else { "fail" },
+                100.0 * r.theorem1_pass_fraction,
+                if r.paper_criteria { "pass" } else { "fail" },
+                100.0 * r.ground_truth_fraction,
+                fin(r.tip_rms_median_m, 1e3, 3),
+                fin(r.tip_rms_p95_m, 1e3, 3),
+                fin(r.saturated_fraction_median, 100.0, 2),
+                r.diverged
+            );
+        }
+        t += "</table>";
+        self.tables.push(t);
+    }
+
     /// A figure (PNG shown, SVG linked), path relative to the page.
     pub fn figure(&mut self, section: Section, png: &str, svg: &str, caption: &str) {
         self.figures
@@ -181,7 +249,11 @@ impl Page {
         for (sec, title) in [
             (Section::Nominal, "Figures: nominal runs"),
             (Section::Check, "Figures: Monte Carlo check"),
+            (Section::Sweep, "Figures: parameter sweeps"),
         ] {
+            if !self.figures.iter().any(|f| f.0 == sec) {
+                continue;
+            }
             h += &format!("<h2>{title}</h2>\n");
             for (s, png, svg, cap) in &self.figures {
                 if *s == sec {
