@@ -100,6 +100,44 @@ pub fn run_main_job(args: &RunArgs, quiet: bool) -> anyhow::Result<()> {
                         );
                     }
                 }
+                if matches!(
+                    (plant, controller),
+                    (PlantKind::Rigid, ControllerKind::Mmi) | (PlantKind::Fe, ControllerKind::Pd)
+                ) {
+                    // the design model and the baseline: Figure 8 only (report size)
+                    let fig = crate::report::figures::Fig8Time {
+                        trace: &trace,
+                        opts: crate::report::figures::Fig8Options {
+                            u_max: exp.plant.u_max,
+                            title: format!(
+                                "{} / {} / {}: tracking (Figure 8)",
+                                if plant == PlantKind::Fe {
+                                    "FE"
+                                } else {
+                                    "rigid"
+                                },
+                                controller.as_str().to_uppercase(),
+                                setup.reference.name()
+                            ),
+                            ..Default::default()
+                        },
+                    };
+                    let dir = tmp.join("nominal").join(&key);
+                    let saved =
+                        crate::report::plot::save_both(&dir, "fig8_time", (1100, 760), &fig)?;
+                    crate::io::write_json(&dir.join("metrics.json"), &m)?;
+                    page.figure(
+                        Section::Nominal,
+                        &rel(&tmp, &saved.png),
+                        &rel(&tmp, &saved.svg),
+                        &format!(
+                            "fig8_time: {} plant, {}, {} reference",
+                            plant.as_str(),
+                            controller.as_str().to_uppercase(),
+                            setup.reference.name()
+                        ),
+                    );
+                }
                 rows.push((
                     plant.as_str(),
                     controller.as_str(),

@@ -19,8 +19,10 @@ use plotters::prelude::*;
 /// A 2-D chart on f64 axes, shared by the figure modules.
 pub(crate) type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
-/// Points kept per series after decimation: about two per horizontal pixel of a 1600 px figure.
-const MAX_POINTS: usize = 3000;
+/// Points kept per series after decimation ([`decimate`]: the minimum and the maximum of each
+/// of 750 buckets, so peaks survive): about 1.5 per horizontal pixel of the 1100 px report
+/// figures, which keeps the report's SVGs small.
+const MAX_POINTS: usize = 1500;
 
 /// `root` with `title` as its caption (unchanged when the title is empty).
 pub(crate) fn titled<DB: DrawingBackend>(

@@ -136,26 +136,99 @@ pub fn save_both<F: Figure>(
     let svg_path = dir.join(format!("{stem}.svg"));
     let png_path = dir.join(format!("{stem}.png"));
 
-    let svg = render_svg(fig, size)?;
+    let svg = compact_svg(&render_svg(fig, size)?);
     crate::io::write_atomic(&svg_path, svg.as_bytes()).map_err(io(&svg_path))?;
 
-    // the extension must stay `.png`: the bitmap backend picks the encoder from it
-    let tmp = dir.join(format!(".{stem}.{}.tmp.png", std::process::id()));
-    let drawn = (|| {
-        let root = super::pixel::PixelFix::new(BitMapBackend::new(&tmp, size))?.into_drawing_area();
+    // drawn into memory, encoded at the best deflate level (the bitmap backend's own encoder
+    // writes files about 1.6 times larger), written atomically
+    let mut rgb = vec![0u8; size.0 as usize * size.1 as usize * 3];
+    {
+        let root = super::pixel::PixelFix::new(BitMapBackend::with_buffer(&mut rgb, size))?
+            .into_drawing_area();
         root.fill(&WHITE).map_err(de)?;
         fig.draw(&root)?;
-        root.present().map_err(de)
-    })();
-    if let Err(e) = drawn {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(e);
+        root.present().map_err(de)?;
     }
-    std::fs::rename(&tmp, &png_path).map_err(io(&png_path))?;
+    let bytes = encode_png(&rgb, size).map_err(|e| ReportError::Draw(format!("PNG: {e}")))?;
+    crate::io::write_atomic(&png_path, &bytes).map_err(io(&png_path))?;
     Ok(Saved {
         png: png_path,
         svg: svg_path,
     })
+}
+
+/// The same drawing in fewer bytes, for the files [`save_both`] writes: drops the default
+/// `opacity="1"` and `stroke="none"` attributes and, in every `points="..."` list (integer pixel coordinates on the
+/// SVG backend), repeated points and the inner points of straight horizontal or vertical runs
+/// that keep their direction. The path drawn is the same set of segments; a decimated time
+/// series, which revisits its pixel column many times, shrinks by about half.
+pub fn compact_svg(svg: &str) -> String {
+    // `stroke="none"` is the SVG default too (the backend writes no groups that could inherit)
+    let svg = svg
+        .replace(" opacity=\"1\"", "")
+        .replace(" stroke=\"none\"", "");
+    let mut out = String::with_capacity(svg.len());
+    let mut rest = svg.as_str();
+    const KEY: &str = "points=\"";
+    while let Some(i) = rest.find(KEY) {
+        let (head, tail) = rest.split_at(i + KEY.len());
+        out.push_str(head);
+        let Some(end) = tail.find('"') else {
+            rest = tail;
+            break;
+        };
+        out.push_str(&compact_points(&tail[..end]));
+        rest = &tail[end..];
+    }
+    out.push_str(rest);
+    out
+}
+
+/// [`compact_svg`] on one point list `x,y x,y ...`; a list that is not all integer pairs is
+/// returned unchanged.
+fn compact_points(list: &str) -> String {
+    let mut pts: Vec<(i64, i64)> = Vec::new();
+    for tok in list.split_whitespace() {
+        let parsed = tok
+            .split_once(',')
+            .and_then(|(a, b)| Some((a.parse::<i64>().ok()?, b.parse::<i64>().ok()?)));
+        let Some(p) = parsed else {
+            return list.to_string();
+        };
+        if pts.last() == Some(&p) {
+            continue;
+        }
+        if let [.., a, b] = pts[..] {
+            let same_dir = |u: i64, v: i64, w: i64| (v - u) * (w - v) >= 0;
+            let straight = (a.0 == b.0 && b.0 == p.0 && same_dir(a.1, b.1, p.1))
+                || (a.1 == b.1 && b.1 == p.1 && same_dir(a.0, b.0, p.0));
+            if straight {
+                *pts.last_mut().expect("two points") = p;
+                continue;
+            }
+        }
+        pts.push(p);
+    }
+    let mut s = String::with_capacity(list.len());
+    for (x, y) in pts {
+        s.push_str(&format!("{x},{y} "));
+    }
+    s
+}
+
+/// An 8-bit RGB image as PNG bytes: best deflate level, adaptive row filters.
+pub fn encode_png(rgb: &[u8], (w, h): (u32, u32)) -> Result<Vec<u8>, png::EncodingError> {
+    let mut out = Vec::new();
+    {
+        let mut enc = png::Encoder::new(&mut out, w, h);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        enc.set_compression(png::Compression::Best);
+        enc.set_adaptive_filter(png::AdaptiveFilterType::Adaptive);
+        let mut writer = enc.write_header()?;
+        writer.write_image_data(rgb)?;
+    }
+    Ok(out)
 }
 
 fn check_size((w, h): (u32, u32)) -> Result<(), ReportError> {
@@ -251,12 +324,119 @@ mod tests {
     }
 
     #[test]
+    fn decimation_keeps_the_exact_min_and_max_of_every_bucket() {
+        // an irregular signal: a chirp plus spikes, with NaNs in it
+        let n: usize = 10_007;
+        let pts: Vec<(f64, f64)> = (0..n)
+            .map(|k| {
+                let t = k as f64 * 1e-3;
+                let y = if k % 997 == 3 {
+                    f64::NAN
+                } else {
+                    (t * t * 40.0).sin() + if k % 613 == 0 { 5.0 } else { 0.0 }
+                };
+                (t, y)
+            })
+            .collect();
+        for max in [64, 500, 1500, 3000] {
+            let d = decimate(&pts, max);
+            assert!(d.len() <= max + 2, "{max}: {}", d.len());
+            assert!(d.windows(2).all(|w| w[0].0 < w[1].0));
+            // the documented buckets: max/2 runs of ceil(n / (max/2)) consecutive samples
+            let size = n.div_ceil(max / 2);
+            for chunk in pts.chunks(size) {
+                let fin: Vec<&(f64, f64)> = chunk.iter().filter(|p| p.1.is_finite()).collect();
+                let lo = fin.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
+                let hi = fin.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
+                let (t0, t1) = (chunk[0].0, chunk[chunk.len() - 1].0);
+                let kept: Vec<f64> = d
+                    .iter()
+                    .filter(|p| p.0 >= t0 && p.0 <= t1)
+                    .map(|p| p.1)
+                    .collect();
+                assert!(kept.len() <= 2);
+                assert!(
+                    kept.contains(&lo) && kept.contains(&hi),
+                    "{max}: {kept:?} {lo} {hi}"
+                );
+            }
+        }
+    }
+
+    /// The segments a point list draws, each as an unordered pair, split into unit steps along
+    /// horizontal and vertical runs (so that merging a run does not change the set).
+    fn unit_segments(list: &str) -> std::collections::BTreeSet<((i64, i64), (i64, i64))> {
+        let p: Vec<(i64, i64)> = list
+            .split_whitespace()
+            .map(|t| {
+                let (a, b) = t.split_once(',').unwrap();
+                (a.parse().unwrap(), b.parse().unwrap())
+            })
+            .collect();
+        let mut out = std::collections::BTreeSet::new();
+        for w in p.windows(2) {
+            let (a, b) = (w[0], w[1]);
+            if a == b {
+                continue;
+            }
+            if a.0 == b.0 || a.1 == b.1 {
+                let steps = (b.0 - a.0).abs().max((b.1 - a.1).abs());
+                let d = ((b.0 - a.0).signum(), (b.1 - a.1).signum());
+                for k in 0..steps {
+                    let u = (a.0 + k * d.0, a.1 + k * d.1);
+                    let v = (u.0 + d.0, u.1 + d.1);
+                    out.insert((u.min(v), u.max(v)));
+                }
+            } else {
+                out.insert((a.min(b), a.max(b)));
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn compact_svg_draws_the_same_segments_in_fewer_points() {
+        let list = "1,5 1,5 2,5 3,5 4,5 4,6 4,9 4,9 4,7 5,1 6,2 6,2 7,2 ";
+        let c = compact_points(list);
+        assert_eq!(unit_segments(&c), unit_segments(list));
+        assert_eq!(c, "1,5 4,5 4,9 4,7 5,1 6,2 7,2 ");
+        // the turn back (4,9 -> 4,7) is kept, the straight run 1,5 .. 4,5 is one segment
+        let svg = format!(
+            "<polyline fill=\"none\" opacity=\"1\" stroke=\"#000000\" points=\"{list}\"/><text opacity=\"0.5\">a</text>"
+        );
+        let out = compact_svg(&svg);
+        assert!(out.contains(&format!("points=\"{c}\"")), "{out}");
+        assert!(!out.contains("opacity=\"1\"") && out.contains("opacity=\"0.5\""));
+        let r = compact_svg("<rect x=\"1\" fill=\"#FFFFFF\" stroke=\"none\"/><rect fill=\"none\" stroke=\"#000000\"/>");
+        assert_eq!(
+            r,
+            "<rect x=\"1\" fill=\"#FFFFFF\"/><rect fill=\"none\" stroke=\"#000000\"/>"
+        );
+        // non-integer lists are left alone
+        assert_eq!(compact_points("1.5,2 1.5,2"), "1.5,2 1.5,2");
+    }
+
+    #[test]
     fn padded_range_handles_flat_and_empty() {
         assert_eq!(padded_range([f64::NAN], 0.05), None);
         let (lo, hi) = padded_range([2.0, 2.0], 0.05).unwrap();
         assert!(lo < 2.0 && hi > 2.0);
         let (lo, hi) = padded_range([0.0, 10.0], 0.1).unwrap();
         assert_eq!((lo, hi), (-1.0, 11.0));
+    }
+
+    #[test]
+    fn encoded_png_decodes_to_the_same_pixels() {
+        let (w, h) = (37u32, 11u32);
+        let rgb: Vec<u8> = (0..w * h * 3).map(|i| (i * 7 % 251) as u8).collect();
+        let bytes = encode_png(&rgb, (w, h)).unwrap();
+        let dec = png::Decoder::new(std::io::Cursor::new(bytes));
+        let mut r = dec.read_info().unwrap();
+        let mut buf = vec![0; r.output_buffer_size()];
+        let info = r.next_frame(&mut buf).unwrap();
+        assert_eq!((info.width, info.height), (w, h));
+        assert_eq!(info.color_type, png::ColorType::Rgb);
+        assert_eq!(&buf[..info.buffer_size()], &rgb[..]);
     }
 
     #[test]

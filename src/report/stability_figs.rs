@@ -901,12 +901,33 @@ fn fig9_panel<DB: DrawingBackend>(
     let colour = |b: usize| density_ramp(b as f64 / (DENSITY_BANDS - 1) as f64);
     let ex = cell_edges(&d.x);
     let ey = cell_edges(&d.y);
+    // runs of one band along y in each column, merged with the same run of the next columns
+    // (rows start, end and band equal): one rectangle for each, far fewer in the SVG
     let mut cells = Vec::new();
+    let mut open: HashMap<(usize, usize, usize), f64> = HashMap::new();
+    let mut close = |open: &mut HashMap<(usize, usize, usize), f64>,
+                     keep: &dyn Fn(&(usize, usize, usize)) -> bool,
+                     x1: f64| {
+        let mut done: Vec<_> = open.keys().filter(|k| !keep(k)).copied().collect();
+        done.sort_unstable();
+        for k in done {
+            let x0 = open.remove(&k).expect("open run");
+            let (y0, y1) = (ey[k.0].max(yr.0), ey[k.1].min(yr.1));
+            if y1 > y0 && x1 > x0 {
+                cells.push(Rectangle::new(
+                    [(x0 * kx, y0 * ky), (x1 * kx, y1 * ky)],
+                    colour(k.2).filled(),
+                ));
+            }
+        }
+    };
+    let mut last_x1 = xr.0;
     for ix in 0..nx {
         let (x0, x1) = (ex[ix].max(xr.0), ex[ix + 1].min(xr.1));
         if x1 <= x0 {
             continue;
         }
+        let mut runs = Vec::new();
         let mut iy = 0;
         while iy < ny {
             let b = band(d.z[ix * ny + iy]);
@@ -915,15 +936,17 @@ fn fig9_panel<DB: DrawingBackend>(
                 iy += 1;
             }
             // band 0 is the white of the background: skipping it keeps the SVG small
-            let (y0, y1) = (ey[start].max(yr.0), ey[iy].min(yr.1));
-            if b > 0 && y1 > y0 {
-                cells.push(Rectangle::new(
-                    [(x0 * kx, y0 * ky), (x1 * kx, y1 * ky)],
-                    colour(b).filled(),
-                ));
+            if b > 0 {
+                runs.push((start, iy, b));
             }
         }
+        close(&mut open, &|k| runs.contains(k), x0);
+        for r in runs {
+            open.entry(r).or_insert(x0);
+        }
+        last_x1 = x1;
     }
+    close(&mut open, &|_| false, last_x1);
     c.draw_series(cells).map_err(de)?;
 
     let axis = line(RGBColor(90, 90, 90), 1);

@@ -1,333 +1,80 @@
-//! The figures of `mmi sweep`: a heat map with a colour bar ([`HeatMap`]), the pass/fail map
-//! of the decisive Theorem 1 verdict (stable blue, unstable red, [`PassFailMap`]) and line
-//! plots over one parameter ([`LinePlot`]). A grid sweep draws one cell per point; a Sobol
-//! sweep draws one dot per point. [`sweep_figures`] writes them all for a sweep's results.
-use super::plot::{
-    de, ensure_font, line, padded_range, save_both, Figure, CAPTION_PX, FONT, LABEL_PX, RESPONSE,
-    STABLE, TICK_PX, UNSTABLE,
+//! The figures of `mmi sweep` and of the sweeps of `mmi run`: [`sweep_figures`] puts a sweep's
+//! results onto the sweep figures of [`super::stability_figs`] — on a grid the heat maps
+//! ([`SweepHeatmap`]) and the Theorem 1 verdict map (stable blue, unstable red,
+//! [`SweepPassFail`]); over one parameter the line plots ([`SweepLines`]). Sobol points over two
+//! parameters are not a grid: they get a dot map ([`SobolMap`]) in the same colours.
+use super::figures::{chart, mesh, titled};
+use super::plot::{de, ensure_font, padded_range, save_both, Figure, FONT, TICK_PX};
+use super::plot::{STABLE, UNSTABLE};
+use super::stability_figs::{
+    density_ramp, num, NamedSeries, SweepHeatmap, SweepLines, SweepPassFail, MISSING,
 };
 use super::ReportError;
 use crate::montecarlo::sweep::PointResult;
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::path::Path;
 
-/// Tick labels: at most four significant decimals, no `-0`.
-fn tick(v: &f64) -> String {
-    // float noise of an axis end computed as lo - half-width
-    if v.abs() < 1e-15 {
-        return "0".into();
-    }
-    let s = if v.abs() >= 1e4 || (v.abs() < 1e-3 && *v != 0.0) {
-        format!("{v:.2e}")
-    } else {
-        let s = format!("{v:.4}");
-        s.trim_end_matches('0').trim_end_matches('.').to_string()
-    };
-    if s == "-0" {
-        "0".into()
-    } else {
-        s
-    }
-}
-
-/// A light-yellow to dark-purple colour ramp at `f` in `[0, 1]` (viridis-like anchors).
-pub fn colour(f: f64) -> RGBColor {
-    const A: [(f64, f64, f64); 5] = [
-        (68.0, 1.0, 84.0),
-        (59.0, 82.0, 139.0),
-        (33.0, 145.0, 140.0),
-        (94.0, 201.0, 98.0),
-        (253.0, 231.0, 37.0),
-    ];
-    let f = if f.is_finite() {
-        f.clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    let x = f * (A.len() - 1) as f64;
-    let i = (x.floor() as usize).min(A.len() - 2);
-    let t = x - i as f64;
-    let l = |a: f64, b: f64| (a + (b - a) * t).round() as u8;
-    RGBColor(
-        l(A[i].0, A[i + 1].0),
-        l(A[i].1, A[i + 1].1),
-        l(A[i].2, A[i + 1].2),
-    )
-}
-
-/// Cell half-widths of a grid axis: half the smallest gap between distinct values (or a tenth
-/// of the value's size for a single value).
-fn half_width(values: &[f64]) -> f64 {
-    let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
-    v.sort_by(f64::total_cmp);
-    v.dedup();
-    let gap = v
-        .windows(2)
-        .map(|w| w[1] - w[0])
-        .fold(f64::INFINITY, f64::min);
-    if gap.is_finite() {
-        gap / 2.0
-    } else {
-        v.first().map_or(0.5, |x| (0.1 * x.abs()).max(1e-9))
-    }
-}
-
-fn axis_range(values: &[f64], half: f64) -> Result<(f64, f64), ReportError> {
-    let (lo, hi) =
-        padded_range(values.iter().copied(), 0.0).ok_or_else(|| ReportError::NoData {
-            figure: "sweep map",
-            reason: "no finite parameter value".into(),
-        })?;
-    // cells reach half a step past the outer values; dots (half = 0) get a 5 % margin so that
-    // the outer ones are not cut by the frame
-    let pad = if half > 1e-12 { half } else { 0.05 * (hi - lo) };
-    Ok((lo - pad, hi + pad))
-}
-
-/// A 2-parameter map of one metric.
-pub struct HeatMap {
-    /// Caption.
-    pub title: String,
-    /// Axis names (the dotted paths).
-    pub x_name: String,
-    /// Second parameter.
-    pub y_name: String,
-    /// Points `(x, y, value)`; a non-finite value is drawn grey.
-    pub points: Vec<(f64, f64, f64)>,
-    /// Cells (grid sweep) or dots (Sobol sweep).
-    pub cells: bool,
-    /// Colour range (`None`: the finite values' range).
-    pub range: Option<(f64, f64)>,
-}
-
-impl Figure for HeatMap {
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), ReportError> {
-        ensure_font()?;
-        let (lo, hi) = match self.range {
-            Some(r) => r,
-            None => padded_range(self.points.iter().map(|p| p.2), 0.0).unwrap_or((0.0, 1.0)),
-        };
-        let norm = |v: f64| if hi > lo { (v - lo) / (hi - lo) } else { 0.5 };
-        let (main, bar) = root.split_horizontally(root.dim_in_pixel().0.saturating_sub(140));
-        let xs: Vec<f64> = self.points.iter().map(|p| p.0).collect();
-        let ys: Vec<f64> = self.points.iter().map(|p| p.1).collect();
-        let (hx, hy) = if self.cells {
-            (half_width(&xs), half_width(&ys))
-        } else {
-            (0.0, 0.0)
-        };
-        let xr = axis_range(&xs, hx.max(1e-12))?;
-        let yr = axis_range(&ys, hy.max(1e-12))?;
-        let mut c = ChartBuilder::on(&main)
-            .caption(&self.title, (FONT, CAPTION_PX))
-            .margin(12)
-            .x_label_area_size(48)
-            .y_label_area_size(80)
-            .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
-            .map_err(de)?;
-        c.configure_mesh()
-            .disable_mesh()
-            .x_desc(self.x_name.as_str())
-            .y_desc(self.y_name.as_str())
-            .axis_desc_style((FONT, LABEL_PX))
-            .label_style((FONT, TICK_PX))
-            .x_label_formatter(&tick)
-            .y_label_formatter(&tick)
-            .draw()
-            .map_err(de)?;
-        let fill = |v: f64| {
-            if v.is_finite() {
-                colour(norm(v)).filled()
-            } else {
-                RGBColor(190, 190, 190).filled()
-            }
-        };
-        if self.cells {
-            c.draw_series(
-                self.points.iter().map(|&(x, y, v)| {
-                    Rectangle::new([(x - hx, y - hy), (x + hx, y + hy)], fill(v))
-                }),
-            )
-            .map_err(de)?;
-        } else {
-            c.draw_series(
-                self.points
-                    .iter()
-                    .map(|&(x, y, v)| Circle::new((x, y), 7, fill(v))),
-            )
-            .map_err(de)?;
-        }
-        // the colour bar: 100 bands from lo (bottom) to hi (top)
-        let mut b = ChartBuilder::on(&bar)
-            .margin_top(50)
-            .margin_bottom(60)
-            .margin_right(10)
-            .y_label_area_size(80)
-            .build_cartesian_2d(0.0..1.0, lo..(if hi > lo { hi } else { lo + 1.0 }))
-            .map_err(de)?;
-        b.configure_mesh()
-            .disable_mesh()
-            .disable_x_axis()
-            .label_style((FONT, TICK_PX))
-            .y_label_formatter(&tick)
-            .draw()
-            .map_err(de)?;
-        let top = if hi > lo { hi } else { lo + 1.0 };
-        let n = 100;
-        b.draw_series((0..n).map(|i| {
-            let a = lo + (top - lo) * i as f64 / n as f64;
-            let z = lo + (top - lo) * (i + 1) as f64 / n as f64;
-            Rectangle::new(
-                [(0.0, a), (1.0, z)],
-                colour(i as f64 / (n - 1) as f64).filled(),
-            )
-        }))
-        .map_err(de)?;
-        Ok(())
-    }
-}
-
-/// The decisive Theorem 1 verdict over two parameters: passing points blue, failing red.
-pub struct PassFailMap {
-    /// Caption.
+/// Sobol points over two parameters: one dot per point, in a given colour, with a key.
+#[derive(Clone, Debug)]
+pub struct SobolMap {
+    /// Figure title.
     pub title: String,
     /// First parameter.
     pub x_name: String,
     /// Second parameter.
     pub y_name: String,
-    /// Points `(x, y, pass)`.
-    pub points: Vec<(f64, f64, bool)>,
-    /// Cells (grid) or dots (Sobol).
-    pub cells: bool,
+    /// Points `(x, y)`.
+    pub points: Vec<(f64, f64)>,
+    /// The colour of each point.
+    pub colours: Vec<RGBColor>,
+    /// Key entries `(colour, text)`.
+    pub key: Vec<(RGBColor, String)>,
 }
 
-impl Figure for PassFailMap {
+impl Figure for SobolMap {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), ReportError> {
         ensure_font()?;
-        let xs: Vec<f64> = self.points.iter().map(|p| p.0).collect();
-        let ys: Vec<f64> = self.points.iter().map(|p| p.1).collect();
-        let (hx, hy) = if self.cells {
-            (half_width(&xs), half_width(&ys))
-        } else {
-            (0.0, 0.0)
-        };
-        let xr = axis_range(&xs, hx.max(1e-12))?;
-        let yr = axis_range(&ys, hy.max(1e-12))?;
-        let mut c = ChartBuilder::on(root)
-            .caption(&self.title, (FONT, CAPTION_PX))
-            .margin(12)
-            .x_label_area_size(48)
-            .y_label_area_size(80)
-            .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
-            .map_err(de)?;
-        c.configure_mesh()
-            .disable_mesh()
-            .x_desc(self.x_name.as_str())
-            .y_desc(self.y_name.as_str())
-            .axis_desc_style((FONT, LABEL_PX))
-            .label_style((FONT, TICK_PX))
-            .x_label_formatter(&tick)
-            .y_label_formatter(&tick)
-            .draw()
-            .map_err(de)?;
-        for (pass, colour, label) in [(true, STABLE, "pass"), (false, UNSTABLE, "fail")] {
-            let pts: Vec<(f64, f64)> = self
-                .points
-                .iter()
-                .filter(|p| p.2 == pass)
-                .map(|p| (p.0, p.1))
-                .collect();
-            if pts.is_empty() {
-                continue;
-            }
-            let s = if self.cells {
-                c.draw_series(pts.iter().map(|&(x, y)| {
-                    Rectangle::new([(x - hx, y - hy), (x + hx, y + hy)], colour.filled())
-                }))
-                .map_err(de)?
-            } else {
-                c.draw_series(pts.iter().map(|&p| Circle::new(p, 7, colour.filled())))
-                    .map_err(de)?
-            };
-            s.label(label).legend(move |(x, y)| {
-                Rectangle::new([(x, y - 6), (x + 12, y + 6)], colour.filled())
+        if self.colours.len() != self.points.len() {
+            return Err(ReportError::Invalid {
+                what: "Sobol map colours",
+                value: format!("{} for {} points", self.colours.len(), self.points.len()),
+                reason: "one colour per point",
             });
         }
-        c.configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font((FONT, TICK_PX))
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(150, 150, 150))
-            .draw()
-            .map_err(de)?;
-        Ok(())
-    }
-}
-
-/// Metrics over one parameter: one line (with dots) per series.
-pub struct LinePlot {
-    /// Caption.
-    pub title: String,
-    /// The parameter.
-    pub x_name: String,
-    /// The y axis.
-    pub y_name: String,
-    /// `(label, points)`, drawn in x order.
-    pub series: Vec<(String, Vec<(f64, f64)>)>,
-}
-
-impl Figure for LinePlot {
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), ReportError> {
-        ensure_font()?;
-        let all = || self.series.iter().flat_map(|s| s.1.iter());
-        let nodata = |what: &str| ReportError::NoData {
-            figure: "sweep line plot",
-            reason: format!("no finite {what}"),
+        let nodata = || ReportError::NoData {
+            figure: "Sobol map",
+            reason: "no finite parameter value".into(),
         };
-        let xr = padded_range(all().map(|p| p.0), 0.03).ok_or_else(|| nodata("parameter"))?;
-        let yr = padded_range(all().map(|p| p.1), 0.05).ok_or_else(|| nodata("value"))?;
-        let mut c = ChartBuilder::on(root)
-            .caption(&self.title, (FONT, CAPTION_PX))
-            .margin(12)
-            .x_label_area_size(48)
-            .y_label_area_size(80)
-            .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
-            .map_err(de)?;
-        c.configure_mesh()
-            .x_desc(self.x_name.as_str())
-            .y_desc(self.y_name.as_str())
-            .axis_desc_style((FONT, LABEL_PX))
-            .label_style((FONT, TICK_PX))
-            .x_label_formatter(&tick)
-            .y_label_formatter(&tick)
-            .light_line_style(RGBColor(240, 240, 240))
-            .bold_line_style(RGBColor(205, 205, 205))
-            .draw()
-            .map_err(de)?;
-        for (i, (label, pts)) in self.series.iter().enumerate() {
-            let mut pts: Vec<(f64, f64)> = pts
+        let xr = padded_range(self.points.iter().map(|p| p.0), 0.05).ok_or_else(nodata)?;
+        let yr = padded_range(self.points.iter().map(|p| p.1), 0.05).ok_or_else(nodata)?;
+        let root = titled(root, &self.title)?;
+        let (w, _) = root.dim_in_pixel();
+        let key_w = 170.min(w / 3);
+        let (main, key) = root.split_horizontally(w - key_w);
+        let mut c = chart(&main, "", xr, yr)?;
+        mesh(&mut c, &self.x_name, &self.y_name)?;
+        c.draw_series(
+            self.points
                 .iter()
-                .copied()
-                .filter(|p| p.0.is_finite() && p.1.is_finite())
-                .collect();
-            pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-            let col = RESPONSE[i % RESPONSE.len()];
-            let style = line(col, 2);
-            c.draw_series(LineSeries::new(pts.clone(), style))
-                .map_err(de)?
-                .label(label.as_str())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], style));
-            c.draw_series(pts.iter().map(|&p| Circle::new(p, 4, col.filled())))
+                .zip(&self.colours)
+                .map(|(&p, &col)| Circle::new(p, 7, col.filled())),
+        )
+        .map_err(de)?;
+        for (i, (col, text)) in self.key.iter().enumerate() {
+            let y = 24 + 26 * i as i32;
+            key.draw(&Rectangle::new([(8, y), (26, y + 18)], col.filled()))
                 .map_err(de)?;
-        }
-        c.configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font((FONT, TICK_PX))
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(150, 150, 150))
-            .draw()
+            key.draw(&Text::new(
+                text.clone(),
+                (32, y + 9),
+                TextStyle::from((FONT, TICK_PX))
+                    .color(&BLACK)
+                    .pos(Pos::new(HPos::Left, VPos::Center)),
+            ))
             .map_err(de)?;
+        }
         Ok(())
     }
 }
@@ -335,10 +82,39 @@ impl Figure for LinePlot {
 /// Figure size of the sweep figures, px.
 pub const SIZE: (u32, u32) = (1000, 800);
 
-/// Write the figures of a sweep: with two parameters the heat maps of
-/// `theorem1_pass_fraction`, `ground_truth_fraction` and the median tip RMS error (log10) plus the
-/// pass/fail map; with one parameter the line plots of the fractions and of the tip RMS
-/// error; with more, none. Returns the stems written.
+/// The distinct finite values of `v`, ascending.
+fn axis(v: impl Iterator<Item = f64>) -> Vec<f64> {
+    let mut a: Vec<f64> = v.filter(|x| x.is_finite()).collect();
+    a.sort_by(f64::total_cmp);
+    a.dedup();
+    a
+}
+
+/// The grid cell `ix * ny + iy` of each row (the grid's axes ascending, whatever the order of
+/// the ranges).
+fn cells(rows: &[PointResult], x: &[f64], y: &[f64]) -> Vec<Option<usize>> {
+    let find = |a: &[f64], v: f64| a.iter().position(|&u| u == v);
+    rows.iter()
+        .map(|r| Some(find(x, r.values[0])? * y.len() + find(y, r.values[1])?))
+        .collect()
+}
+
+/// A mapped metric: file stem, title, colour-bar label, value of a point.
+type Metric = (&'static str, &'static str, &'static str, fn(&PointResult) -> f64);
+
+/// log10 of the median tip RMS error in mm (NaN if there is none).
+fn log_tip_mm(r: &PointResult) -> f64 {
+    if r.tip_rms_median_m > 0.0 {
+        (r.tip_rms_median_m * 1e3).log10()
+    } else {
+        f64::NAN
+    }
+}
+
+/// Write the figures of a sweep: with two parameters the maps of `theorem1_pass_fraction`,
+/// `ground_truth_fraction` and the median tip RMS error (log10, mm) plus the Theorem 1 verdict;
+/// with one parameter the line plots of the fractions and of the tip RMS error; with more,
+/// none. A grid sweep draws cells, a Sobol sweep dots. Returns the stems written.
 pub fn sweep_figures(
     out: &Path,
     names: &[String],
@@ -346,105 +122,183 @@ pub fn sweep_figures(
     grid: bool,
 ) -> Result<Vec<String>, ReportError> {
     let mut stems = Vec::new();
+    let metrics: [Metric; 3] = [
+        (
+            "sweep_theorem1_pass_fraction",
+            "Theorem 1: share of passing runs",
+            "share of runs passing Theorem 1",
+            |r| r.theorem1_pass_fraction,
+        ),
+        (
+            "sweep_ground_truth_fraction",
+            "ground truth: share of runs meeting it",
+            "share of runs meeting the ground truth",
+            |r| r.ground_truth_fraction,
+        ),
+        // the tip error spans decades between tracking and chattering points
+        (
+            "sweep_tip_rms",
+            "median tip RMS error, log10 (mm)",
+            "log10 median tip RMS error (mm)",
+            log_tip_mm,
+        ),
+    ];
     match names.len() {
-        2 => {
-            let map = |title: &str, f: &dyn Fn(&PointResult) -> f64, range| HeatMap {
-                title: title.into(),
-                x_name: names[0].clone(),
-                y_name: names[1].clone(),
-                points: rows
-                    .iter()
-                    .map(|r| (r.values[0], r.values[1], f(r)))
-                    .collect(),
-                cells: grid,
-                range,
+        2 if grid => {
+            let x = axis(rows.iter().map(|r| r.values[0]));
+            let y = axis(rows.iter().map(|r| r.values[1]));
+            let at = cells(rows, &x, &y);
+            let n = x.len() * y.len();
+            let layout = |f: &dyn Fn(&PointResult) -> f64| {
+                let mut z = vec![f64::NAN; n];
+                for (r, k) in rows.iter().zip(&at) {
+                    if let Some(k) = k {
+                        z[*k] = f(r);
+                    }
+                }
+                z
             };
-            let figs = [
-                (
-                    "sweep_theorem1_pass_fraction",
-                    map(
-                        "Theorem 1: share of passing runs",
-                        &|r| r.theorem1_pass_fraction,
-                        Some((0.0, 1.0)),
-                    ),
-                ),
-                (
-                    "sweep_ground_truth_fraction",
-                    map(
-                        "ground truth: share of runs meeting it",
-                        &|r| r.ground_truth_fraction,
-                        Some((0.0, 1.0)),
-                    ),
-                ),
-                // the tip error spans decades between tracking and chattering points
-                (
-                    "sweep_tip_rms",
-                    map(
-                        "median tip RMS error, log10 (m)",
-                        &|r| {
-                            if r.tip_rms_median_m > 0.0 {
-                                r.tip_rms_median_m.log10()
-                            } else {
-                                f64::NAN
-                            }
-                        },
-                        None,
-                    ),
-                ),
-            ];
-            for (stem, fig) in &figs {
-                save_both(out, stem, SIZE, fig)?;
+            for (stem, title, z_name, f) in metrics {
+                let z = layout(&f);
+                let fig = SweepHeatmap {
+                    x_name: &names[0],
+                    x: &x,
+                    y_name: &names[1],
+                    y: &y,
+                    z: &z,
+                    z_name,
+                    annotate: true,
+                    title: title.into(),
+                };
+                save_both(out, stem, SIZE, &fig)?;
                 stems.push(stem.to_string());
             }
-            let pf = PassFailMap {
+            let mut pass = vec![None; n];
+            for (r, k) in rows.iter().zip(&at) {
+                if let Some(k) = k {
+                    pass[*k] = Some(r.theorem1);
+                }
+            }
+            let share = layout(&|r| r.theorem1_pass_fraction);
+            let fig = SweepPassFail {
+                x_name: &names[0],
+                x: &x,
+                y_name: &names[1],
+                y: &y,
+                pass: &pass,
+                values: Some(&share),
+                title: "Theorem 1 verdict (decisive), share of passing runs in the cells".into(),
+            };
+            save_both(out, "sweep_theorem1_verdict", SIZE, &fig)?;
+            stems.push("sweep_theorem1_verdict".into());
+        }
+        2 => {
+            let points: Vec<(f64, f64)> = rows.iter().map(|r| (r.values[0], r.values[1])).collect();
+            for (stem, title, _, f) in metrics {
+                let v: Vec<f64> = rows.iter().map(f).collect();
+                let (lo, hi) = padded_range(v.iter().copied(), 0.0).unwrap_or((0.0, 1.0));
+                let norm = |x: f64| if hi > lo { (x - lo) / (hi - lo) } else { 0.5 };
+                let colours = v
+                    .iter()
+                    .map(|&x| {
+                        if x.is_finite() {
+                            density_ramp(norm(x))
+                        } else {
+                            MISSING
+                        }
+                    })
+                    .collect();
+                let fig = SobolMap {
+                    title: title.into(),
+                    x_name: names[0].clone(),
+                    y_name: names[1].clone(),
+                    points: points.clone(),
+                    colours,
+                    key: vec![
+                        (density_ramp(0.0), format!("lowest {}", num(lo))),
+                        (density_ramp(1.0), format!("highest {}", num(hi))),
+                        (MISSING, "no value".into()),
+                    ],
+                };
+                save_both(out, stem, SIZE, &fig)?;
+                stems.push(stem.to_string());
+            }
+            let count = |p: bool| rows.iter().filter(|r| r.theorem1 == p).count();
+            let fig = SobolMap {
                 title: "Theorem 1 verdict (decisive)".into(),
                 x_name: names[0].clone(),
                 y_name: names[1].clone(),
-                points: rows
+                points,
+                colours: rows
                     .iter()
-                    .map(|r| (r.values[0], r.values[1], r.theorem1))
+                    .map(|r| if r.theorem1 { STABLE } else { UNSTABLE })
                     .collect(),
-                cells: grid,
+                key: vec![
+                    (STABLE, format!("pass ({})", count(true))),
+                    (UNSTABLE, format!("fail ({})", count(false))),
+                ],
             };
-            save_both(out, "sweep_theorem1_verdict", SIZE, &pf)?;
+            save_both(out, "sweep_theorem1_verdict", SIZE, &fig)?;
             stems.push("sweep_theorem1_verdict".into());
         }
         1 => {
-            let s = |label: &str, f: &dyn Fn(&PointResult) -> f64| {
-                (
-                    label.to_string(),
-                    rows.iter().map(|r| (r.values[0], f(r))).collect(),
-                )
-            };
-            let fr = LinePlot {
+            let mut sorted: Vec<&PointResult> = rows.iter().collect();
+            sorted.sort_by(|a, b| a.values[0].total_cmp(&b.values[0]));
+            let x: Vec<f64> = sorted.iter().map(|r| r.values[0]).collect();
+            let col = |f: &dyn Fn(&PointResult) -> f64| sorted.iter().map(|r| f(r)).collect();
+            let (t1, gt, sat): (Vec<f64>, Vec<f64>, Vec<f64>) = (
+                col(&|r| r.theorem1_pass_fraction),
+                col(&|r| r.ground_truth_fraction),
+                col(&|r| r.saturated_fraction_median),
+            );
+            let fig = SweepLines {
+                x_name: &names[0],
+                x: &x,
+                y_name: "share (of runs; saturated: of samples)",
+                series: vec![
+                    NamedSeries {
+                        name: "Theorem 1 pass",
+                        values: &t1,
+                    },
+                    NamedSeries {
+                        name: "ground truth",
+                        values: &gt,
+                    },
+                    NamedSeries {
+                        name: "saturated fraction (median)",
+                        values: &sat,
+                    },
+                ],
+                threshold: None,
+                log_y: false,
                 title: "Theorem 1 and ground truth over the sweep".into(),
-                x_name: names[0].clone(),
-                y_name: "share (of runs; saturated: of samples)".into(),
-                series: vec![
-                    s("Theorem 1 pass", &|r| r.theorem1_pass_fraction),
-                    s("ground truth", &|r| r.ground_truth_fraction),
-                    s("saturated fraction (median)", &|r| {
-                        r.saturated_fraction_median
-                    }),
-                ],
             };
-            save_both(out, "sweep_fractions", SIZE, &fr)?;
+            save_both(out, "sweep_fractions", SIZE, &fig)?;
             stems.push("sweep_fractions".into());
-            let tip = LinePlot {
-                title: "tip RMS error over the sweep".into(),
-                x_name: names[0].clone(),
-                y_name: "tip RMS error (m)".into(),
-                series: vec![
-                    s("median", &|r| r.tip_rms_median_m),
-                    s("95th percentile", &|r| r.tip_rms_p95_m),
-                ],
-            };
-            if tip
-                .series
-                .iter()
-                .any(|s| s.1.iter().any(|p| p.1.is_finite()))
-            {
-                save_both(out, "sweep_tip_rms", SIZE, &tip)?;
+            let (med, p95): (Vec<f64>, Vec<f64>) = (
+                col(&|r| r.tip_rms_median_m * 1e3),
+                col(&|r| r.tip_rms_p95_m * 1e3),
+            );
+            if med.iter().chain(&p95).any(|v| v.is_finite() && *v > 0.0) {
+                let fig = SweepLines {
+                    x_name: &names[0],
+                    x: &x,
+                    y_name: "tip RMS error (mm)",
+                    series: vec![
+                        NamedSeries {
+                            name: "median",
+                            values: &med,
+                        },
+                        NamedSeries {
+                            name: "95th percentile",
+                            values: &p95,
+                        },
+                    ],
+                    threshold: None,
+                    log_y: true,
+                    title: "tip RMS error over the sweep".into(),
+                };
+                save_both(out, "sweep_tip_rms", SIZE, &fig)?;
                 stems.push("sweep_tip_rms".into());
             }
         }
@@ -458,39 +312,60 @@ mod tests {
     use super::*;
     use crate::report::plot::render_svg;
 
-    #[test]
-    fn colour_ramp_ends_at_its_anchors() {
-        assert_eq!(colour(0.0), RGBColor(68, 1, 84));
-        assert_eq!(colour(1.0), RGBColor(253, 231, 37));
-        assert_eq!(colour(f64::NAN), colour(0.0));
+    fn row(point: usize, a: f64, b: f64, pass: bool) -> PointResult {
+        PointResult {
+            point,
+            values: vec![a, b],
+            runs: 4,
+            diverged: 0,
+            theorem1: pass,
+            theorem1_pass_fraction: if pass { 1.0 } else { 0.25 },
+            paper_criteria: pass,
+            ground_truth_fraction: 0.5,
+            tip_rms_median_m: 1e-3 * (1.0 + a),
+            tip_rms_p95_m: 2e-3,
+            residual_median_m: 1e-5,
+            settling_median_s: f64::NAN,
+            overshoot_median: f64::NAN,
+            saturated_fraction_median: 0.0,
+        }
     }
 
     #[test]
-    fn heat_map_and_pass_fail_map_render() {
-        let pts = vec![
-            (0.0, 0.0, 0.1),
-            (1.0, 0.0, 0.5),
-            (0.0, 1.0, f64::NAN),
-            (1.0, 1.0, 1.0),
+    fn a_descending_grid_lands_in_ascending_cells() {
+        // ranges 2:1:2 and 10:20:2, last fastest: (2,10) (2,20) (1,10) (1,20)
+        let rows = vec![
+            row(0, 2.0, 10.0, true),
+            row(1, 2.0, 20.0, false),
+            row(2, 1.0, 10.0, false),
+            row(3, 1.0, 20.0, true),
         ];
-        let h = HeatMap {
+        let x = axis(rows.iter().map(|r| r.values[0]));
+        let y = axis(rows.iter().map(|r| r.values[1]));
+        assert_eq!((x.clone(), y.clone()), (vec![1.0, 2.0], vec![10.0, 20.0]));
+        assert_eq!(
+            cells(&rows, &x, &y),
+            vec![Some(2), Some(3), Some(0), Some(1)]
+        );
+    }
+
+    #[test]
+    fn sobol_map_draws_one_dot_per_point_and_checks_colours() {
+        let fig = SobolMap {
             title: "t".into(),
             x_name: "a".into(),
             y_name: "b".into(),
-            points: pts.clone(),
-            cells: true,
-            range: None,
+            points: vec![(0.0, 0.0), (1.0, 0.5), (0.3, 1.0)],
+            colours: vec![STABLE, UNSTABLE, STABLE],
+            key: vec![(STABLE, "pass (2)".into()), (UNSTABLE, "fail (1)".into())],
         };
-        let svg = render_svg(&h, (600, 400)).unwrap();
-        assert!(svg.contains("<rect"));
-        let p = PassFailMap {
-            title: "v".into(),
-            x_name: "a".into(),
-            y_name: "b".into(),
-            points: pts.iter().map(|p| (p.0, p.1, p.2 > 0.4)).collect(),
-            cells: false,
+        let svg = render_svg(&fig, (600, 400)).unwrap();
+        assert_eq!(svg.matches("<circle").count(), 3, "{svg}");
+        assert!(svg.contains("pass (2)") && svg.contains("fail (1)"));
+        let bad = SobolMap {
+            colours: vec![STABLE],
+            ..fig
         };
-        let svg = render_svg(&p, (600, 400)).unwrap();
-        assert!(svg.contains("pass") && svg.contains("fail"));
+        assert!(render_svg(&bad, (600, 400)).is_err());
     }
 }
