@@ -147,3 +147,78 @@ fn an_interrupted_run_leaves_the_previous_report_intact() {
     assert_eq!(summary["check"], old["check"]);
     assert_eq!(summary["nominal"], old["nominal"]);
 }
+
+#[test]
+fn the_sweeps_of_the_file_are_run_and_shown_as_mmi_sweep_computes_them() {
+    let t = tempfile::tempdir().unwrap();
+    let exp = t.path().join("with-sweep.toml");
+    let mut text = std::fs::read_to_string("tests/data/small.toml").unwrap();
+    text += r#"
+[[sweep]]
+name = "prox"
+params = ["controller.mmi.base.proximity=0.6:0.8:2", "controller.mmi.actuator.proximity=0.5:0.7:2"]
+runs = 2
+plant = "rigid"
+"#;
+    std::fs::write(&exp, text).unwrap();
+    let out = t.path().join("report");
+    let o = mmi()
+        .args(["--quiet", "run"])
+        .arg(&exp)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    let sw = &summary["sweeps"][0];
+    assert_eq!(sw["name"], "prox");
+    assert_eq!(sw["plant"], "rigid");
+    assert_eq!(sw["reference"], "harmonic");
+    assert_eq!(sw["runs"], 2);
+    assert_eq!(sw["params"].as_array().unwrap().len(), 2);
+    let pts = sw["points"].as_array().unwrap();
+    assert_eq!(pts.len(), 4);
+    assert!(out.join("sweep-prox/sweep.csv").exists());
+
+    // the same sweep by `mmi sweep` (the sweeps removed from the file, as the job does)
+    let plain = t.path().join("plain.toml");
+    std::fs::copy("tests/data/small.toml", &plain).unwrap();
+    let sweep_out = t.path().join("sweep");
+    let o = mmi()
+        .args(["--quiet", "sweep"])
+        .arg(&plain)
+        .args([
+            "--plant",
+            "rigid",
+            "--runs",
+            "2",
+            "--param",
+            "controller.mmi.base.proximity=0.6:0.8:2",
+            "--param",
+            "controller.mmi.actuator.proximity=0.5:0.7:2",
+            "--no-figures",
+            "--out",
+        ])
+        .arg(&sweep_out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let direct: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(sweep_out.join("sweep.json")).unwrap()).unwrap();
+    assert_eq!(&direct["results"], &sw["points"]);
+
+    // the page shows the sweep's table and its figures, which exist and decode
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert!(html.contains("Sweep prox"), "no sweep table");
+    let maps: Vec<String> = links(&html, "src")
+        .into_iter()
+        .filter(|s| s.starts_with("sweep-prox/"))
+        .collect();
+    assert_eq!(maps.len(), 4, "{maps:?}");
+    for src in &maps {
+        let img = image::open(out.join(src)).unwrap_or_else(|e| panic!("{src}: {e}"));
+        assert!(img.width() > 100, "{src}");
+    }
+}
