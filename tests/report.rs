@@ -260,9 +260,9 @@ fn fig7_overlay_and_scatter() {
         ],
     );
     assert!(texts(&svg).iter().any(|x| x.starts_with("R² = 0.99")));
-    // one dot per sample up to the scatter cap
+    // one dot per sample up to the scatter cap (1,500 of the 3,000 samples, plus the legend's)
     let dots = count(&svg, "circle");
-    assert!((2000..=3100).contains(&dots), "{dots} circles");
+    assert!((1400..=1600).contains(&dots), "{dots} circles");
     // calibration data without a clock: against the sample index
     let fig = Fig7Gauge {
         data: GaugeSeries {
