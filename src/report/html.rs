@@ -175,6 +175,7 @@ impl Page {
                     p.start.max(p.stop)
                 ),
             })
+            .map(|r| esc(&r))
             .collect::<Vec<_>>()
             .join(" &times; ");
         let how = match spec.sobol {
@@ -185,14 +186,14 @@ impl Page {
         self.verdicts.push(format!(
             "<li><b>sweep {}</b> ({}, {} plant, {reference} reference, {runs} runs per point): Theorem 1 passes at <b>{passing} of {}</b> points.</li>",
             esc(&sw.name),
-            esc(&ranges),
+            ranges,
             spec.plant.as_str(),
             rows.len()
         ));
         let mut t = format!(
             "<h2>Sweep {}</h2><p>{}: {how}, {runs} Monte Carlo runs each ({} plant, {reference} reference, MMI, Theorem 2 off). Files: <code>sweep-{}/sweep.csv</code>.</p><table><tr>",
             esc(&sw.name),
-            esc(&ranges),
+            ranges,
             spec.plant.as_str(),
             esc(&sw.name)
         );
