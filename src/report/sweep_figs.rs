@@ -100,7 +100,12 @@ fn cells(rows: &[PointResult], x: &[f64], y: &[f64]) -> Vec<Option<usize>> {
 }
 
 /// A mapped metric: file stem, title, colour-bar label, value of a point.
-type Metric = (&'static str, &'static str, &'static str, fn(&PointResult) -> f64);
+type Metric = (
+    &'static str,
+    &'static str,
+    &'static str,
+    fn(&PointResult) -> f64,
+);
 
 /// log10 of the median tip RMS error in mm (NaN if there is none).
 fn log_tip_mm(r: &PointResult) -> f64 {
