@@ -205,7 +205,57 @@ pub fn run_main_job(args: &RunArgs, quiet: bool) -> anyhow::Result<()> {
     }
     timing.insert("check".into(), t.elapsed().as_secs_f64().into());
 
-    // 5. (the comparison of controllers goes here)
+    // 5. the comparison of controllers, both references
+    let t = std::time::Instant::now();
+    let mut compare = serde_json::Map::new();
+    let mut step_times = serde_json::Map::new();
+    let controllers = exp.compare.controllers();
+    let compare_runs = exp.compare.runs.unwrap_or(exp.check.runs);
+    for kind in [ReferenceKind::Harmonic, ReferenceKind::Rectangular] {
+        say(&format!(
+            "comparison of controllers, {kind:?} reference, {compare_runs} runs each ..."
+        ));
+        let spec = crate::montecarlo::compare::CompareSpec {
+            plant: PlantKind::Fe,
+            reference: kind,
+            runs: compare_runs,
+            controllers: controllers.clone(),
+        };
+        let part = crate::montecarlo::compare::run_compare_part(&ctx, &spec, Shard::ALL, !quiet)?;
+        let name = exp.reference(kind)?.name().to_string();
+        let dir = tmp.join(format!("compare-{name}"));
+        let (result, stems) = crate::montecarlo::compare::write_outputs(
+            &ctx,
+            std::slice::from_ref(&part),
+            &dir,
+            false,
+        )?;
+        for stem in stems {
+            page.figure(
+                Section::Compare,
+                &rel(&tmp, &dir.join(format!("{stem}.png"))),
+                &rel(&tmp, &dir.join(format!("{stem}.svg"))),
+                &format!("{stem}: {name} reference"),
+            );
+        }
+        // the per-run rows stay out of the committed report (size); compare.json has the
+        // summary and `mmi compare` writes them
+        for k in &controllers {
+            let _ = std::fs::remove_file(dir.join(format!("runs-{}.csv", k.as_str())));
+        }
+        let timing_json = crate::montecarlo::compare::merged_timing(std::slice::from_ref(&part));
+        if !quiet {
+            eprint!(
+                "{}",
+                crate::montecarlo::compare::table(&result, &controllers)
+            );
+        }
+        page.compare(&result, &controllers, &timing_json);
+        step_times.insert(name.clone(), timing_json["controllers"].clone());
+        compare.insert(name, serde_json::to_value(&result)?);
+    }
+    timing.insert("compare".into(), t.elapsed().as_secs_f64().into());
+    timing.insert("step_time_ns".into(), step_times.into());
 
     // 6. the sweeps the file lists
     let t = std::time::Instant::now();
@@ -225,7 +275,7 @@ pub fn run_main_job(args: &RunArgs, quiet: bool) -> anyhow::Result<()> {
         "nominal": nominal,
         "gauges": gauges,
         "check": check,
-        "compare": serde_json::Value::Null,
+        "compare": compare,
         "sweeps": sweeps,
         "timing_s": timing,
     });

@@ -758,3 +758,32 @@ rule!(
     ]),
     "sweep[0].params"
 );
+
+// [compare]
+rule!(compare_runs_at_least_one, "compare.runs", 0, "compare.runs");
+rule!(
+    compare_controllers_listed_once,
+    "compare.controllers",
+    toml::Value::Array(vec!["mmi".into(), "lqr".into(), "mmi".into()]),
+    "compare.controllers"
+);
+
+#[test]
+fn compare_unknown_controller_is_named() {
+    let mut v = paper_value();
+    set(
+        &mut v,
+        "compare.controllers",
+        toml::Value::Array(vec!["mmi".into(), "hinf".into()]),
+    );
+    let e = load(&v).unwrap_err().to_string();
+    assert!(e.contains("hinf"), "{e}");
+}
+
+#[test]
+fn compare_section_defaults_to_every_controller() {
+    let e = Experiment::load(Path::new("tests/data/small.toml")).unwrap();
+    let names: Vec<&str> = e.compare.controllers().iter().map(|c| c.as_str()).collect();
+    assert_eq!(names, ["mmi", "pd", "zv", "zvd", "lqr", "mpc"]);
+    assert_eq!(e.compare.runs, None);
+}

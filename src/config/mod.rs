@@ -244,6 +244,34 @@ impl Default for GroundTruth {
     }
 }
 
+/// Settings of the comparison of controllers that `mmi run` includes (`[compare]`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CompareOptions {
+    /// Monte Carlo runs per controller and reference (default: `check.runs`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub runs: Option<usize>,
+    /// The controllers (default: all six, MMI first).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub controllers: Vec<crate::cli::ControllerKind>,
+}
+
+impl CompareOptions {
+    /// Nothing set (the section is left out of the echo and the hash).
+    pub fn is_default(&self) -> bool {
+        self == &Self::default()
+    }
+
+    /// The controllers compared: the listed ones, or all six.
+    pub fn controllers(&self) -> Vec<crate::cli::ControllerKind> {
+        if self.controllers.is_empty() {
+            crate::cli::ControllerKind::ALL.to_vec()
+        } else {
+            self.controllers.clone()
+        }
+    }
+}
+
 /// Settings of the Theorem 1 / Theorem 2 check (`mmi check`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -377,6 +405,9 @@ pub struct RawExperiment {
     /// The Theorem 1 / 2 check.
     #[serde(default)]
     pub check: CheckOptions,
+    /// The comparison of controllers in `mmi run`.
+    #[serde(default, skip_serializing_if = "CompareOptions::is_default")]
+    pub compare: CompareOptions,
     /// The sweeps `mmi run` runs (`[[sweep]]` tables; none by default).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub sweep: Vec<RawSweep>,
@@ -458,6 +489,8 @@ pub struct Experiment {
     pub uncertainty: Uncertainty,
     /// The Theorem 1 / 2 check.
     pub check: CheckOptions,
+    /// The comparison of controllers in `mmi run`.
+    pub compare: CompareOptions,
     /// The `[[sweep]]` tables as written (echoed).
     pub sweep_raw: Vec<RawSweep>,
     /// The validated sweeps, in file order.
@@ -550,6 +583,7 @@ impl Experiment {
             metrics: self.metrics.clone(),
             uncertainty: self.uncertainty_raw.clone(),
             check: self.check.clone(),
+            compare: self.compare.clone(),
             sweep: self.sweep_raw.clone(),
         }
     }

@@ -452,6 +452,21 @@ pub(super) fn validate(raw: RawExperiment, path: &Path) -> Result<Experiment, Co
     )?;
 
     let sweeps = validate_sweeps(&c, &raw)?;
+    if raw.compare.runs == Some(0) {
+        return Err(c.fail("compare.runs", 0, "must be at least 1"));
+    }
+    let kinds = &raw.compare.controllers;
+    if let Some(k) = kinds
+        .iter()
+        .enumerate()
+        .find_map(|(i, k)| kinds[..i].contains(k).then_some(k))
+    {
+        return Err(c.fail(
+            "compare.controllers",
+            k.as_str(),
+            "lists this controller twice",
+        ));
+    }
 
     let hash = hash_raw(&raw);
     Ok(Experiment {
@@ -471,6 +486,7 @@ pub(super) fn validate(raw: RawExperiment, path: &Path) -> Result<Experiment, Co
         uncertainty_raw: raw.uncertainty,
         uncertainty,
         check: raw.check,
+        compare: raw.compare,
         sweep_raw: raw.sweep,
         sweeps,
     })

@@ -350,6 +350,9 @@ impl Controller for LqrController {
     fn name(&self) -> &'static str {
         "lqr"
     }
+    fn box_clone(&self) -> Option<Box<dyn Controller>> {
+        Some(Box::new(self.clone()))
+    }
     fn reset(&mut self) {
         self.d_hat = 0.0;
         self.prev = None;

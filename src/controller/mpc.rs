@@ -684,6 +684,9 @@ impl Controller for MpcController {
     fn name(&self) -> &'static str {
         "mpc"
     }
+    fn box_clone(&self) -> Option<Box<dyn Controller>> {
+        Some(Box::new(self.clone()))
+    }
     fn reset(&mut self) {
         self.prev_s = None;
         self.u_prev = 0.0;

@@ -137,6 +137,9 @@ impl Controller for ShapedPd {
             ShaperKind::Zvd => "zvd",
         }
     }
+    fn box_clone(&self) -> Option<Box<dyn Controller>> {
+        Some(Box::new(self.clone()))
+    }
     fn reset(&mut self) {
         self.sig = Signals::default();
     }

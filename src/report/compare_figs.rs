@@ -8,6 +8,9 @@ use crate::montecarlo::compare::{CompareResult, ControllerSummary};
 use crate::sim::Trace;
 use std::path::Path;
 
+/// The nominal responses are drawn over the first this many seconds.
+pub const RESPONSE_WINDOW_S: f64 = 5.0;
+
 type Getter = fn(&ControllerSummary) -> (Option<f64>, Option<f64>);
 
 /// The metrics drawn: stem, axis label, scale to the axis unit, getter.
@@ -48,6 +51,14 @@ pub fn compare_figures(
         r.plant, r.reference, r.runs
     );
     for (stem, label, scale, get) in METRICS {
+        // a chart of zeros says nothing a table does not (saturation on the harmonic reference)
+        let all_zero = summaries.iter().all(|(_, c)| {
+            let (m, p) = get(c);
+            m.unwrap_or(0.0) == 0.0 && p.unwrap_or(0.0) == 0.0
+        });
+        if all_zero {
+            continue;
+        }
         let groups: Vec<BarGroup> = summaries
             .iter()
             .filter_map(|(name, c)| {
@@ -141,7 +152,10 @@ pub fn compare_figures(
                 y: &y_ref,
             }),
             bound: None,
-            title: format!("Tip, nominal {} plant, {} reference", r.plant, r.reference),
+            title: format!(
+                "Tip, nominal {} plant, {} reference (first {RESPONSE_WINDOW_S} s)",
+                r.plant, r.reference
+            ),
         };
         save_both(out, "compare_tip", (1200, 640), &tip)?;
         stems.push("compare_tip".into());
@@ -154,7 +168,7 @@ pub fn compare_figures(
             reference: None,
             bound: Some(u_max),
             title: format!(
-                "Command, nominal {} plant, {} reference",
+                "Command, nominal {} plant, {} reference (first {RESPONSE_WINDOW_S} s)",
                 r.plant, r.reference
             ),
         };

@@ -14,6 +14,8 @@ pub enum Section {
     Nominal,
     /// Monte Carlo check.
     Check,
+    /// Comparison of controllers.
+    Compare,
     /// Parameter sweeps.
     Sweep,
 }
@@ -159,6 +161,68 @@ impl Page {
         self.tables.push(t);
     }
 
+    /// The comparison of controllers on one reference: its verdict line and table (medians
+    /// with 95th percentiles, the share meeting the ground truth, the decisive verdict, the
+    /// measured compute per sample from `timing`, `timing.json`'s content).
+    pub fn compare(
+        &mut self,
+        r: &crate::montecarlo::compare::CompareResult,
+        order: &[crate::cli::ControllerKind],
+        timing: &serde_json::Value,
+    ) {
+        let rows: Vec<_> = order
+            .iter()
+            .filter_map(|k| r.controllers.get(k.as_str()).map(|c| (k.as_str(), c)))
+            .collect();
+        let passing: Vec<&str> = rows
+            .iter()
+            .filter(|(_, c)| c.theorem1)
+            .map(|(n, _)| *n)
+            .collect();
+        let tracking: Vec<String> = rows
+            .iter()
+            .map(|(n, c)| format!("{n} {:.0} %", 100.0 * c.stable_fraction))
+            .collect();
+        self.verdicts.push(format!(
+            "<li><b>controllers side by side, {} reference, {} {} runs each:</b> the decisive Theorem 1 test passes for {}; draws meeting the ground truth: {}.</li>",
+            esc(&r.reference),
+            r.runs,
+            esc(&r.plant),
+            if passing.is_empty() { "none".to_string() } else { passing.join(", ") },
+            tracking.join(", ")
+        ));
+        let mut t = format!(
+            "<h2>Controllers side by side, {} reference</h2><p>{} Monte Carlo draws per controller on the {} plant, the same draws for each; medians with the 95th percentile in brackets. Files: <code>compare-{}/compare.json</code>, <code>timing.json</code>, <code>runs-NAME.csv</code>.</p><table><tr><th>controller</th><th>tip RMS (mm)</th><th>residual (mm)</th><th>settling (s)</th><th>overshoot (%)</th><th>saturated (%)</th><th>ground truth (%)</th><th>Theorem 1</th><th>pass (%)</th><th>diverged</th><th>step time (ns)</th></tr>",
+            esc(&r.reference),
+            r.runs,
+            esc(&r.plant),
+            esc(&r.reference)
+        );
+        let pair = |m: Option<f64>, p: Option<f64>, scale: f64, d: usize| match (m, p) {
+            (Some(_), _) => format!("{} [{}]", num(m, scale, d), num(p, scale, d)),
+            _ => "&ndash;".to_string(),
+        };
+        for (n, c) in rows {
+            let step = timing["controllers"][n]["step_time_ns"].as_f64();
+            t += &format!(
+                "<tr><td>{n}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{:.1}</td><td class=\"{}\">{}</td><td>{:.1}</td><td>{}</td><td>{}</td></tr>",
+                pair(c.tip_rms_error_m, c.tip_rms_error_m_p95, 1e3, 3),
+                pair(c.residual_vibration_m, c.residual_vibration_m_p95, 1e3, 4),
+                pair(c.settling_time_s, c.settling_time_s_p95, 1.0, 3),
+                pair(c.overshoot_fraction, c.overshoot_fraction_p95, 100.0, 2),
+                pair(c.saturated_fraction, c.saturated_fraction_p95, 100.0, 2),
+                100.0 * c.stable_fraction,
+                if c.theorem1 { "pass" } else { "fail" },
+                if c.theorem1 { "pass" } else { "fail" },
+                100.0 * c.theorem1_pass_fraction,
+                c.diverged,
+                num(step, 1.0, 0)
+            );
+        }
+        t += "</table><p>Baselines have no module references of their own: their decisive test judges the tip and cart errors. Step times are each controller's own compute per sample, measured on this machine (they vary between runs).</p>";
+        self.tables.push(t);
+    }
+
     /// A sweep's table (one row per point) and its verdict line.
     pub fn sweep(&mut self, sw: &SweepConfig, runs: usize, rows: &[PointResult]) {
         let spec = &sw.spec;
@@ -250,6 +314,7 @@ impl Page {
         for (sec, title) in [
             (Section::Nominal, "Figures: nominal runs"),
             (Section::Check, "Figures: Monte Carlo check"),
+            (Section::Compare, "Figures: controllers side by side"),
             (Section::Sweep, "Figures: parameter sweeps"),
         ] {
             if !self.figures.iter().any(|f| f.0 == sec) {
