@@ -1,5 +1,5 @@
-//! One control step of MPC, MMI and PD on paper.toml (the cost per sample that the Monte Carlo
-//! comparison pays ~10,000 times per simulation). Each controller runs a nominal closed loop on
+//! One control step of every controller (MMI, PD, ZV, ZVD, LQR, MPC) on paper.toml: the cost
+//! per sample the Monte Carlo comparison pays ~10,000 times per simulation. Each controller runs a nominal closed loop on
 //! the rigid plant, warmed up over 500 samples; the timed part is the `step` call only (the
 //! plant advance between two steps is outside the timer). The loop restarts at the end of the
 //! 10 s run, so the rectangular case averages over its jumps (constrained QPs) and holds.
@@ -37,7 +37,7 @@ fn controllers(c: &mut Criterion) {
         (ReferenceKind::Harmonic, "harmonic"),
         (ReferenceKind::Rectangular, "rectangular"),
     ] {
-        for kind in [ControllerKind::Mpc, ControllerKind::Mmi, ControllerKind::Pd] {
+        for kind in ControllerKind::ALL {
             cases.push((
                 format!("step_{}_{rname}", kind.as_str()),
                 ctx.controller(kind),
