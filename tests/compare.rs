@@ -189,6 +189,8 @@ fn shards_merged_equal_one_machine_and_merge_refuses_gaps() {
     for s in ["0/3", "1/3", "2/3"] {
         compare(&parts, &["--controllers", "mmi,lqr", "--shard", s]);
     }
+    // the merge finds the experiment beside the parts
+    std::fs::copy("tests/data/small.toml", parts.join("experiment.toml")).unwrap();
     let p = |i: usize| {
         parts
             .join(format!("compare-part-{i}-of-3.json"))

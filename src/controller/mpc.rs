@@ -231,42 +231,25 @@ impl std::fmt::Debug for MpcController {
 }
 
 /// The continuous linear model `s' = A s + B u + E d` of the rigid plant with the actuator
-/// (the nonlinear foundation terms, the beam's cubic stiffening and `D(x')` left out).
+/// (the nonlinear foundation terms, the beam's cubic stiffening and `D(x')` left out): the
+/// LQR's design model ([`super::lqr::rigid_linear_model`]) with a cart force input `d`.
 pub fn continuous_model(p: &PhysicalParams) -> (DMatrix<f64>, DVector<f64>, DVector<f64>) {
-    let (k_e, c_e, m_e, m_b) = (p.k_e(), p.c_e(), p.m_e(), p.m_b());
-    let (wa, za) = (p.act_omega, p.act_zeta);
-    #[rustfmt::skip]
-    let a = DMatrix::from_row_slice(6, 6, &[
-        0.0, 1.0, 0.0, 0.0, 0.0, 0.0,
-        -(p.k1 + k_e) / m_b, -(p.c1 + c_e) / m_b, k_e / m_b, c_e / m_b, 1.0 / m_b, 0.0,
-        0.0, 0.0, 0.0, 1.0, 0.0, 0.0,
-        k_e / m_e, c_e / m_e, -k_e / m_e, -c_e / m_e, 0.0, 0.0,
-        0.0, 0.0, 0.0, 0.0, 0.0, 1.0,
-        0.0, 0.0, 0.0, 0.0, -wa * wa, -2.0 * za * wa,
-    ]);
-    let b = DVector::from_row_slice(&[0.0, 0.0, 0.0, 0.0, 0.0, wa * wa]);
-    let e = DVector::from_row_slice(&[0.0, 1.0 / m_b, 0.0, 0.0, 0.0, 0.0]);
-    (a, b, e)
+    let (a, b) = super::lqr::rigid_linear_model(p);
+    let e = DVector::from_row_slice(&[0.0, 1.0 / p.m_b(), 0.0, 0.0, 0.0, 0.0]);
+    (a, b.column(0).into_owned(), e)
 }
 
-/// Exact zero-order-hold discretization at `h` of `s' = A s + B u + E d`: `(A_d, B_d, E_d)`.
+/// Exact zero-order-hold discretization at `h` of `s' = A s + B u + E d`: `(A_d, B_d, E_d)`
+/// ([`super::lqr::discretize`] with the two inputs side by side).
 pub fn discretize(
     a: &DMatrix<f64>,
     b: &DVector<f64>,
     e: &DVector<f64>,
     h: f64,
 ) -> (DMatrix<f64>, DVector<f64>, DVector<f64>) {
-    let n = a.nrows();
-    let mut m = DMatrix::zeros(n + 2, n + 2);
-    m.view_mut((0, 0), (n, n)).copy_from(&(a * h));
-    m.view_mut((0, n), (n, 1)).copy_from(&(b * h));
-    m.view_mut((0, n + 1), (n, 1)).copy_from(&(e * h));
-    let x = m.exp();
-    (
-        x.view((0, 0), (n, n)).into_owned(),
-        x.view((0, n), (n, 1)).column(0).into_owned(),
-        x.view((0, n + 1), (n, 1)).column(0).into_owned(),
-    )
+    let inputs = DMatrix::from_columns(&[b.clone(), e.clone()]);
+    let (ad, bd) = super::lqr::discretize(a, &inputs, h);
+    (ad, bd.column(0).into_owned(), bd.column(1).into_owned())
 }
 
 // outputs per block end: tip y, tip rate y', deflection y - x
