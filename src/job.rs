@@ -1,6 +1,7 @@
 //! `mmi run`: the main job. Everything the experiment file asks for — the FE modes, the nominal
 //! runs (both references, both plants, MMI and PD), the gauge calibration, the Theorem 1 and 2
-//! check on both references, the sweeps the file lists — written as `index.html` (a page that needs nothing but its own
+//! check on both references, the comparison of controllers on both references (`[compare]`),
+//! the sweeps the file lists — written as `index.html` (a page that needs nothing but its own
 //! folder) and `summary.json` with every number on the page. Everything is written into a
 //! temporary sibling folder and renamed into place at the end: an interrupted run leaves the
 //! previous report intact.
