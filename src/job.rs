@@ -1,5 +1,5 @@
 //! `mmi run`: the main job. Everything the experiment file asks for — the FE modes, the nominal
-//! runs (both references, both plants, MMI and PD), the gauge calibration, the Theorem 1 and 2
+//! runs (both references, both plants, MMI and the baselines), the gauge calibration, the Theorem 1 and 2
 //! check on both references, the comparison of controllers on both references (`[compare]`),
 //! the sweeps the file lists — written as `index.html` (a page that needs nothing but its own
 //! folder) and `summary.json` with every number on the page. Everything is written into a
@@ -52,8 +52,15 @@ pub fn run_main_job(args: &RunArgs, quiet: bool) -> anyhow::Result<()> {
     say("nominal runs ...");
     let mut nominal = serde_json::Map::new();
     let mut rows = Vec::new();
+    // every controller of the comparison (MMI and the baselines); Figure 8 for some of them
+    let mut nominal_controllers = exp.compare.controllers();
+    for c in [ControllerKind::Mmi, ControllerKind::Pd] {
+        if !nominal_controllers.contains(&c) {
+            nominal_controllers.push(c);
+        }
+    }
     for plant in [PlantKind::Rigid, PlantKind::Fe] {
-        for controller in [ControllerKind::Mmi, ControllerKind::Pd] {
+        for &controller in &nominal_controllers {
             for kind in [ReferenceKind::Harmonic, ReferenceKind::Rectangular] {
                 let setup = ctx.setup(exp.reference(kind)?, Vec::new(), exp.seed);
                 let (trace, m) = ctx.run(plant, controller, &exp.plant, &setup)?;

@@ -8,6 +8,9 @@ use crate::montecarlo::compare::{CompareResult, ControllerSummary};
 use crate::sim::Trace;
 use std::path::Path;
 
+/// The tip responses are drawn from every this many samples.
+pub const TIP_STRIDE: usize = 4;
+
 /// The nominal responses are drawn over the first this many seconds.
 pub const RESPONSE_WINDOW_S: f64 = 5.0;
 
@@ -125,26 +128,48 @@ pub fn compare_figures(
     save_both(out, "compare_verdicts", (900, 560), &verdicts)?;
     stems.push("compare_verdicts".into());
 
-    // nominal responses
+    // nominal responses over the first RESPONSE_WINDOW_S (the pattern repeats; report size)
+    let shown = |tr: &Trace| -> Vec<crate::sim::Sample> {
+        tr.samples
+            .iter()
+            .filter(|s| s.t <= RESPONSE_WINDOW_S)
+            .copied()
+            .collect()
+    };
     // name, t, tip y, command u
     type Columns<'a> = (&'a str, Vec<f64>, Vec<f64>, Vec<f64>);
     let cols: Vec<Columns> = nominal
         .iter()
         .map(|(k, tr)| {
-            let t = tr.samples.iter().map(|s| s.t).collect();
-            let y = tr.samples.iter().map(|s| s.y).collect();
-            let u = tr.samples.iter().map(|s| s.u).collect();
+            let v = shown(tr);
+            let t = v.iter().map(|s| s.t).collect();
+            let y = v.iter().map(|s| s.y).collect();
+            let u = v.iter().map(|s| s.u).collect();
             (k.as_str(), t, y, u)
         })
         .collect();
+    // the tip moves slowly (its fastest content is the first mode, ~16 Hz): every
+    // TIP_STRIDE-th sample draws it faithfully at a fraction of the file size; the command
+    // keeps every sample (its chatter, if any, is what that figure must show)
+    let tip_cols: Vec<(Vec<f64>, Vec<f64>)> = cols
+        .iter()
+        .map(|(_, t, y, _)| {
+            (
+                t.iter().step_by(TIP_STRIDE).copied().collect(),
+                y.iter().step_by(TIP_STRIDE).copied().collect(),
+            )
+        })
+        .collect();
     if let Some((_, tr)) = nominal.first() {
-        let t_ref: Vec<f64> = tr.samples.iter().map(|s| s.t).collect();
-        let y_ref: Vec<f64> = tr.samples.iter().map(|s| s.y_d).collect();
+        let v = shown(tr);
+        let t_ref: Vec<f64> = v.iter().map(|s| s.t).collect();
+        let y_ref: Vec<f64> = v.iter().map(|s| s.y_d).collect();
         let tip = Responses {
             y_desc: "tip position y (m)",
             series: cols
                 .iter()
-                .map(|(n, t, y, _)| TimeSeries { name: n, t, y })
+                .zip(&tip_cols)
+                .map(|((n, ..), (t, y))| TimeSeries { name: n, t, y })
                 .collect(),
             reference: Some(TimeSeries {
                 name: "reference y_d",
