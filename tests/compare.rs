@@ -238,3 +238,37 @@ fn bad_inputs_are_refused_clearly() {
         assert!(!err.contains("panicked"), "{err}");
     }
 }
+
+#[test]
+fn thread_count_does_not_change_the_comparison() {
+    let t = tempfile::tempdir().unwrap();
+    let mut out = Vec::new();
+    for threads in ["1", "2"] {
+        let d = t.path().join(threads);
+        let o = mmi()
+            .env("RAYON_NUM_THREADS", threads)
+            .args([
+                "--quiet",
+                "compare",
+                "tests/data/small.toml",
+                "--plant",
+                "rigid",
+                "--controllers",
+                "mmi,zvd,mpc",
+                "--no-figures",
+                "--out",
+            ])
+            .arg(&d)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        out.push(d);
+    }
+    for f in ["compare.json", "runs-mmi.csv", "runs-zvd.csv", "runs-mpc.csv"] {
+        assert_eq!(
+            read(out[0].join(f)),
+            read(out[1].join(f)),
+            "{f} differs between 1 and 2 threads"
+        );
+    }
+}
