@@ -264,7 +264,12 @@ fn thread_count_does_not_change_the_comparison() {
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         out.push(d);
     }
-    for f in ["compare.json", "runs-mmi.csv", "runs-zvd.csv", "runs-mpc.csv"] {
+    for f in [
+        "compare.json",
+        "runs-mmi.csv",
+        "runs-zvd.csv",
+        "runs-mpc.csv",
+    ] {
         assert_eq!(
             read(out[0].join(f)),
             read(out[1].join(f)),

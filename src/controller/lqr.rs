@@ -375,18 +375,7 @@ impl Controller for LqrController {
         let fb: f64 = (0..6).map(|i| self.gain[i] * (z[i] - zr[i])).sum();
         let u_raw = ur - fb - self.d_hat;
         let u = u_raw.clamp(-self.p.u_max, self.p.u_max);
-        self.sig = Signals {
-            y_f: zr[2],
-            y_f_rate: zr[3],
-            x_d: zr[0],
-            x_d_rate: zr[1],
-            f_d: u,
-            f_f: u,
-            f_f_rate: 0.0,
-            s_x: 0.0,
-            s_f: 0.0,
-            u_raw,
-        };
+        self.sig = Signals::baseline((zr[2], zr[3]), (zr[0], zr[1]), u, u_raw);
         u
     }
     fn signals(&self) -> Signals {

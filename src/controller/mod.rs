@@ -61,6 +61,26 @@ pub struct Signals {
     pub u_raw: f64,
 }
 
+impl Signals {
+    /// The signals of a baseline without MMI's modules: the tip reference it tracks
+    /// (`y_f`, `y_f_rate`), its cart reference (`x_d`, `x_d_rate`; the tip reference when it has
+    /// none), the command standing in for the force references, no sliding variables.
+    pub fn baseline(tip: (f64, f64), cart: (f64, f64), u: f64, u_raw: f64) -> Self {
+        Self {
+            y_f: tip.0,
+            y_f_rate: tip.1,
+            x_d: cart.0,
+            x_d_rate: cart.1,
+            f_d: u,
+            f_f: u,
+            f_f_rate: 0.0,
+            s_x: 0.0,
+            s_f: 0.0,
+            u_raw,
+        }
+    }
+}
+
 /// A controller.
 pub trait Controller: Send {
     /// Short name (`mmi`, `pd`, ...).

@@ -718,18 +718,7 @@ impl Controller for MpcController {
         self.u_prev = u;
         let (rate, _) = r.smooth_derivatives(tk, self.t);
         let y_d = r.value(tk);
-        self.sig = Signals {
-            y_f: y_d,
-            y_f_rate: rate,
-            x_d: y_d,
-            x_d_rate: rate,
-            f_d: u,
-            f_f: u,
-            f_f_rate: 0.0,
-            s_x: 0.0,
-            s_f: 0.0,
-            u_raw,
-        };
+        self.sig = Signals::baseline((y_d, rate), (y_d, rate), u, u_raw);
         u
     }
     fn signals(&self) -> Signals {

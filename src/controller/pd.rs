@@ -51,18 +51,7 @@ impl Controller for PdController {
         let u_raw = self.gains.kp * (y_d - m.x) + self.gains.kd * (rate - m.xd);
         let u = u_raw.clamp(-self.u_max, self.u_max);
         // PD has no module references: the tip reference stands in for all of them
-        self.sig = Signals {
-            y_f: y_d,
-            y_f_rate: rate,
-            x_d: y_d,
-            x_d_rate: rate,
-            f_d: u,
-            f_f: u,
-            f_f_rate: 0.0,
-            s_x: 0.0,
-            s_f: 0.0,
-            u_raw,
-        };
+        self.sig = Signals::baseline((y_d, rate), (y_d, rate), u, u_raw);
         u
     }
     fn signals(&self) -> Signals {

@@ -148,18 +148,7 @@ impl Controller for ShapedPd {
         let (y_s, rate) = self.shaped(r, tk);
         let u_raw = self.gains.kp * (y_s - m.x) + self.gains.kd * (rate - m.xd);
         let u = u_raw.clamp(-self.u_max, self.u_max);
-        self.sig = Signals {
-            y_f: y_s,
-            y_f_rate: rate,
-            x_d: y_s,
-            x_d_rate: rate,
-            f_d: u,
-            f_f: u,
-            f_f_rate: 0.0,
-            s_x: 0.0,
-            s_f: 0.0,
-            u_raw,
-        };
+        self.sig = Signals::baseline((y_s, rate), (y_s, rate), u, u_raw);
         u
     }
     fn signals(&self) -> Signals {

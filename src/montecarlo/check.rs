@@ -205,7 +205,7 @@ pub fn run_part(
 
 /// Check that parts form one complete batch: same format, experiment hash and spec, shards
 /// 0..n-1 each exactly once. Returns them in shard order.
-pub fn validate_parts(mut parts: Vec<(String, Part)>) -> anyhow::Result<Vec<Part>> {
+pub fn validate_parts(parts: Vec<(String, Part)>) -> anyhow::Result<Vec<Part>> {
     use crate::cli::InputError;
     if parts.is_empty() {
         return Err(InputError("no parts given".into()).into());
@@ -241,29 +241,10 @@ pub fn validate_parts(mut parts: Vec<(String, Part)>) -> anyhow::Result<Vec<Part
             .into());
         }
     }
-    let n = p0.shard.count;
-    let mut seen: Vec<Option<String>> = vec![None; n];
-    for (name, p) in &parts {
-        if let Some(prev) = &seen[p.shard.index] {
-            return Err(InputError(format!(
-                "shard {}/{n} given twice: {prev} and {name}",
-                p.shard.index
-            ))
-            .into());
-        }
-        seen[p.shard.index] = Some(name.clone());
-    }
-    let missing: Vec<String> = seen
-        .iter()
-        .enumerate()
-        .filter(|(_, s)| s.is_none())
-        .map(|(i, _)| format!("{i}/{n}"))
-        .collect();
-    if !missing.is_empty() {
-        return Err(InputError(format!("missing shard(s) {}", missing.join(", "))).into());
-    }
-    parts.sort_by_key(|(_, p)| p.shard.index);
-    Ok(parts.into_iter().map(|(_, p)| p).collect())
+    let shards: Vec<(String, Shard)> = parts.iter().map(|(n, p)| (n.clone(), p.shard)).collect();
+    let order = super::cmd::shard_order(&shards)?;
+    let mut parts: Vec<Option<Part>> = parts.into_iter().map(|(_, p)| Some(p)).collect();
+    Ok(order.into_iter().filter_map(|i| parts[i].take()).collect())
 }
 
 /// Counts of a criterion's verdicts against the ground truth.
