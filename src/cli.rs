@@ -89,8 +89,9 @@ impl ControllerKind {
 /// Subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// The main job: modes, nominal runs, gauge calibration, the Theorem 1 / 2 check on both
-    /// references, written as `index.html` + `summary.json` (default `reports/<name>/`).
+    /// The main job: modes, nominal runs, gauge calibration, the Theorem 1 / 2 check and the
+    /// comparison of controllers on both references, the listed sweeps, written as
+    /// `index.html` + `summary.json` (default `reports/<name>/`).
     Run(RunArgs),
     /// FE natural frequencies beside the exact frequency equation and the rigid equivalent.
     Modes(ModesArgs),
