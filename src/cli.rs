@@ -106,7 +106,8 @@ pub enum Command {
     Compare(CompareArgs),
     /// Merge the partial results of `--shard` runs into exactly what one machine produces.
     Merge(MergeArgs),
-    /// Write a Slurm job array of a sharded `mmi check` or `mmi sweep` and its dependent merge job.
+    /// Write a Slurm job array of a sharded `mmi check`, `mmi sweep` or `mmi compare` and its
+    /// dependent merge job.
     Slurm(SlurmArgs),
     /// A Monte Carlo check batch at every point of a parameter grid or of Sobol points.
     Sweep(SweepArgs),
