@@ -1266,6 +1266,27 @@ impl Figure for SweepHeatmap<'_> {
     }
 }
 
+/// A colour key beside a map: a filled square and its text per entry, top down.
+pub fn colour_key<DB: DrawingBackend>(
+    key: &DrawingArea<DB, Shift>,
+    entries: &[(RGBColor, String)],
+) -> Result<(), ReportError> {
+    for (i, (col, text)) in entries.iter().enumerate() {
+        let y = 24 + 26 * i as i32;
+        key.draw(&Rectangle::new([(8, y), (26, y + 18)], col.filled()))
+            .map_err(de)?;
+        key.draw(&Text::new(
+            text.clone(),
+            (32, y + 9),
+            TextStyle::from((FONT, TICK_PX))
+                .color(&BLACK)
+                .pos(Pos::new(HPos::Left, VPos::Center)),
+        ))
+        .map_err(de)?;
+    }
+    Ok(())
+}
+
 /// A verdict over a 2-parameter sweep grid: what [`sweep_passfail`] draws.
 #[derive(Clone, Debug)]
 pub struct SweepPassFail<'a> {
@@ -1327,20 +1348,7 @@ pub fn sweep_passfail<DB: DrawingBackend>(
         (UNSTABLE, format!("fail ({})", counts(Some(false)))),
         (MISSING, format!("not evaluated ({})", counts(None))),
     ];
-    let top = 24;
-    for (i, (col, text)) in entries.iter().enumerate() {
-        let y = top + 26 * i as i32;
-        key.draw(&Rectangle::new([(8, y), (26, y + 18)], col.filled()))
-            .map_err(de)?;
-        key.draw(&Text::new(
-            text.clone(),
-            (32, y + 9),
-            TextStyle::from((FONT, TICK_PX))
-                .color(&BLACK)
-                .pos(Pos::new(HPos::Left, VPos::Center)),
-        ))
-        .map_err(de)?;
-    }
+    colour_key(&key, &entries)?;
     Ok(())
 }
 

@@ -4,7 +4,7 @@
 //! [`SweepPassFail`]); over one parameter the line plots ([`SweepLines`]). Sobol points over two
 //! parameters are not a grid: they get a dot map ([`SobolMap`]) in the same colours.
 use super::figures::{chart, mesh, titled};
-use super::plot::{de, ensure_font, padded_range, save_both, Figure, FONT, TICK_PX};
+use super::plot::{de, ensure_font, padded_range, save_both, Figure};
 use super::plot::{STABLE, UNSTABLE};
 use super::stability_figs::{
     density_ramp, num, NamedSeries, SweepHeatmap, SweepLines, SweepPassFail, MISSING,
@@ -13,7 +13,6 @@ use super::ReportError;
 use crate::montecarlo::sweep::PointResult;
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::path::Path;
 
 /// Sobol points over two parameters: one dot per point, in a given colour, with a key.
@@ -62,19 +61,7 @@ impl Figure for SobolMap {
                 .map(|(&p, &col)| Circle::new(p, 7, col.filled())),
         )
         .map_err(de)?;
-        for (i, (col, text)) in self.key.iter().enumerate() {
-            let y = 24 + 26 * i as i32;
-            key.draw(&Rectangle::new([(8, y), (26, y + 18)], col.filled()))
-                .map_err(de)?;
-            key.draw(&Text::new(
-                text.clone(),
-                (32, y + 9),
-                TextStyle::from((FONT, TICK_PX))
-                    .color(&BLACK)
-                    .pos(Pos::new(HPos::Left, VPos::Center)),
-            ))
-            .map_err(de)?;
-        }
+        super::stability_figs::colour_key(&key, &self.key)?;
         Ok(())
     }
 }
