@@ -251,13 +251,13 @@ impl Controller for MmiController {
         } else {
             1.0
         };
-        let (yd_ref, ydd_ref) = r.smooth_derivatives(tk, t_s);
+        let (v_ref, yd_ref, ydd_ref) = r.value_and_smooth_derivatives(tk, t_s);
         let (rate_ff, acc_ff) = (ramp * yd_ref, ramp * ydd_ref);
         // Every stage, the output filter included, takes the previous stage's value and the
         // raw reference rate and acceleration (with the previous stage's rate and acceleration
         // instead, the cascade has zeros and overshoots 10-18 %, and the output filter with
         // full feed-forward of its input would imitate it exactly and filter nothing).
-        let mut v = r.value(tk);
+        let mut v = v_ref;
         for st in self.stages.iter_mut() {
             let e = st.z - v;
             let ed = st.zd - rate_ff;

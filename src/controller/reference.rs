@@ -112,15 +112,23 @@ impl Reference {
     /// Rate and acceleration of the continuous part at `t` by central differences with step
     /// `dt` (the prescribed trajectory is known one step ahead).
     pub fn smooth_derivatives(&self, t: f64, dt: f64) -> (f64, f64) {
+        let (_, rate, acc) = self.value_and_smooth_derivatives(t, dt);
+        (rate, acc)
+    }
+
+    /// `y_d(t)` and [`Self::smooth_derivatives`] together, `y_d(t)` evaluated once (the
+    /// controller needs all three every sample).
+    pub fn value_and_smooth_derivatives(&self, t: f64, dt: f64) -> (f64, f64, f64) {
+        let v = self.value(t);
         let yp = self.smooth_value(t + dt);
-        let y0 = self.smooth_value(t);
+        let y0 = v - self.jumps_up_to(t);
         let ym = if t - dt < 0.0 {
             // before the start the trajectory is at rest at its initial value
             self.smooth_value(0.0)
         } else {
             self.smooth_value(t - dt)
         };
-        ((yp - ym) / (2.0 * dt), (yp - 2.0 * y0 + ym) / (dt * dt))
+        (v, (yp - ym) / (2.0 * dt), (yp - 2.0 * y0 + ym) / (dt * dt))
     }
 }
 
@@ -145,6 +153,41 @@ fn table_value(ts: &[f64], y: &[f64], t: f64) -> f64 {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn value_and_derivatives_together_equal_them_apart() {
+        let refs = [
+            Reference::Harmonic {
+                amplitude: 0.7,
+                omega: 4.398,
+            },
+            Reference::Rectangular {
+                amplitude: 0.7,
+                omega: 4.398,
+            },
+            Reference::Table {
+                t: vec![0.0, 1.0, 1.0, 2.0],
+                y: vec![0.0, 0.5, -0.2, 0.3],
+            },
+        ];
+        for r in &refs {
+            for k in 0..3000 {
+                let t = k as f64 * 1e-3;
+                let dt = 1e-3;
+                let (v, d1, d2) = r.value_and_smooth_derivatives(t, dt);
+                // the central differences of smooth_value, each value evaluated apart
+                let yp = r.smooth_value(t + dt);
+                let y0 = r.smooth_value(t);
+                let ym = r.smooth_value(if t - dt < 0.0 { 0.0 } else { t - dt });
+                let e1 = (yp - ym) / (2.0 * dt);
+                let e2 = (yp - 2.0 * y0 + ym) / (dt * dt);
+                assert_eq!(v.to_bits(), r.value(t).to_bits(), "{} at {t}", r.name());
+                assert_eq!((d1.to_bits(), d2.to_bits()), (e1.to_bits(), e2.to_bits()));
+                let (s1, s2) = r.smooth_derivatives(t, dt);
+                assert_eq!((s1.to_bits(), s2.to_bits()), (e1.to_bits(), e2.to_bits()));
+            }
+        }
+    }
     use super::*;
 
     #[test]

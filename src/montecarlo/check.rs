@@ -138,7 +138,6 @@ pub fn run_part(
     let reference = e.reference(spec.reference)?;
     let batch = Batch::new(ctx, spec.plant, spec.controller, reference, spec.runs);
     let range = shard.range(spec.runs);
-    let bar = crate::cli::progress_bar(range.len() as u64, "runs", progress);
     let ck = &e.check;
     let empty = Pooled::new(limits)?;
     // the records go straight into their index slots (no per-thread vectors to merge, no
@@ -146,8 +145,10 @@ pub fn run_part(
     // accumulators taken from a stack and put back, and the merge is exact, so the result
     // does not depend on which thread pooled what
     let spare = std::sync::Mutex::new(Vec::<Pooled>::new());
-    // Theorem 2 needs nothing of the runs: on one machine it runs beside them, so that no
-    // core idles through its serial parts
+    // Theorem 2 needs nothing of the runs; it runs before them, on all the threads. (Beside
+    // them in a `rayon::join`, its thread steals a share of the runs while waiting inside its
+    // own parallel loops, so that its serial remainder ran after the runs with the other
+    // core idle: 10,000 FE runs took 60.8 s that way, 54.3 s this way.)
     let robust_task = || -> anyhow::Result<Option<crate::stability::RobustReport>> {
         if shard.count == 1 && ck.theorem2 {
             Ok(Some(theorem2(ctx, spec).context("Theorem 2")?))
@@ -156,7 +157,8 @@ pub fn run_part(
         }
     };
     let runs_task = || -> Vec<anyhow::Result<RunRecord>> {
-        range
+        let bar = crate::cli::progress_bar(range.len() as u64, "runs", progress);
+        let records = range
             .clone()
             .into_par_iter()
             .map(|i| -> anyhow::Result<RunRecord> {
@@ -177,11 +179,12 @@ pub fn run_part(
                 bar.inc(1);
                 Ok(o.record)
             })
-            .collect()
+            .collect();
+        bar.finish_and_clear();
+        records
     };
-    let (results, robust) = rayon::join(runs_task, robust_task);
-    let robust = robust?;
-    bar.finish_and_clear();
+    let robust = robust_task()?;
+    let results = runs_task();
     let records = results.into_iter().collect::<anyhow::Result<Vec<_>>>()?;
     let mut pooled = empty;
     let spare = spare

@@ -556,8 +556,7 @@ impl ZeroPhase {
         }
         let p = self.pad;
         let (left, right) = if n >= 4 * AR_ORDER {
-            let mut rev: Vec<f64> = x.to_vec();
-            rev.reverse();
+            let rev: Vec<f64> = x[..n.min(AR_FIT)].iter().rev().copied().collect();
             let mut left = ar_extend(&rev, p);
             left.reverse();
             (left, ar_extend(x, p))
@@ -602,6 +601,9 @@ impl ZeroPhase {
 /// Order of the autoregressive model that extends a segment at its edges.
 const AR_ORDER: usize = 16;
 
+/// Samples at each edge the autoregressive model is fitted to (2 s at 1 kHz).
+const AR_FIT: usize = 2048;
+
 /// Burg's AR coefficients `a[0] = 1, a[1..=order]` of `x` (zero mean assumed):
 /// `x[n] ~ -sum a[k] x[n - k]`. Burg's recursion keeps every reflection coefficient within
 /// [-1, 1], so the model is stable and its extrapolation cannot blow up.
@@ -610,12 +612,9 @@ fn burg(x: &[f64], order: usize) -> Vec<f64> {
     let mut f = x.to_vec();
     let mut b = x.to_vec();
     let mut a = vec![1.0];
+    let mut old = Vec::with_capacity(order + 1);
     for m in 0..order.min(n.saturating_sub(1)) {
-        let (mut num, mut den) = (0.0, 0.0);
-        for i in (m + 1)..n {
-            num += f[i] * b[i - 1];
-            den += f[i] * f[i] + b[i - 1] * b[i - 1];
-        }
+        let (num, den) = burg_sums(&f[m + 1..], &b[m..n - 1]);
         if den.is_nan() || den <= 0.0 {
             break;
         }
@@ -626,7 +625,8 @@ fn burg(x: &[f64], order: usize) -> Vec<f64> {
             b[i] = bi + k * fi;
         }
         a.push(0.0);
-        let old = a.clone();
+        old.clear();
+        old.extend_from_slice(&a);
         for j in 1..=m + 1 {
             a[j] = old[j] + k * old[m + 1 - j];
         }
@@ -634,8 +634,35 @@ fn burg(x: &[f64], order: usize) -> Vec<f64> {
     a
 }
 
+/// Burg's sums `(sum f[i] b[i], sum f[i]^2 + b[i]^2)` over two equal-length slices, in four
+/// interleaved partial sums: a single running sum is a chain of dependent additions (four
+/// cycles each), which made Burg's recursion the costliest part of the metrics.
+fn burg_sums(f: &[f64], b: &[f64]) -> (f64, f64) {
+    let (mut num, mut den) = ([0.0f64; 4], [0.0f64; 4]);
+    let (fc, bc) = (f.chunks_exact(4), b.chunks_exact(4));
+    let (f_rest, b_rest) = (fc.remainder(), bc.remainder());
+    for (fq, bq) in fc.zip(bc) {
+        for l in 0..4 {
+            num[l] += fq[l] * bq[l];
+            den[l] += fq[l] * fq[l] + bq[l] * bq[l];
+        }
+    }
+    let mut num = (num[0] + num[1]) + (num[2] + num[3]);
+    let mut den = (den[0] + den[1]) + (den[2] + den[3]);
+    for (fi, bi) in f_rest.iter().zip(b_rest) {
+        num += fi * bi;
+        den += fi * fi + bi * bi;
+    }
+    (num, den)
+}
+
 /// `len` samples continuing `x` past its end by its Burg AR model (around its mean).
+///
+/// The model is fitted to the last [`AR_FIT`] samples only: it continues the signal at the edge,
+/// which its recent past describes (a 16-pole model needs a few hundred samples), and Burg's
+/// recursion costs `AR_ORDER` passes over what it is given.
 fn ar_extend(x: &[f64], len: usize) -> Vec<f64> {
+    let x = &x[x.len().saturating_sub(AR_FIT)..];
     let mean = x.iter().sum::<f64>() / x.len() as f64;
     let z: Vec<f64> = x.iter().map(|v| v - mean).collect();
     let a = burg(&z, AR_ORDER);
@@ -667,6 +694,59 @@ mod tests {
     use std::f64::consts::PI;
 
     const DT: f64 = 1e-3;
+
+    #[test]
+    fn burg_sums_match_a_plain_sum() {
+        let mut r = rand_pcg::Pcg64Mcg::new(7);
+        use rand::Rng;
+        for n in [0usize, 1, 3, 4, 5, 7, 8, 13, 5000] {
+            let f: Vec<f64> = (0..n).map(|_| r.random::<f64>() - 0.5).collect();
+            let b: Vec<f64> = (0..n).map(|_| r.random::<f64>() - 0.5).collect();
+            let (num, den) = burg_sums(&f, &b);
+            let num0: f64 = f.iter().zip(&b).map(|(x, y)| x * y).sum();
+            let den0: f64 = f.iter().zip(&b).map(|(x, y)| x * x + y * y).sum();
+            assert!(
+                (num - num0).abs() <= 1e-12 * (1.0 + num0.abs()),
+                "{n}: {num} {num0}"
+            );
+            assert!(
+                (den - den0).abs() <= 1e-12 * (1.0 + den0.abs()),
+                "{n}: {den} {den0}"
+            );
+        }
+    }
+
+    #[test]
+    fn ar_extension_continues_the_recent_signal() {
+        // two sinusoids are an exact AR(4) process: the extension continues them; before the
+        // last AR_FIT samples the signal is noise, which a fit to the whole signal would see
+        let sines = |k: usize| {
+            let t = k as f64 * DT;
+            (2.0 * PI * 3.0 * t).sin() + 0.5 * (2.0 * PI * 17.0 * t + 1.0).sin()
+        };
+        let mut r = rand_pcg::Pcg64Mcg::new(11);
+        use rand::Rng;
+        let n = 3 * AR_FIT;
+        let x: Vec<f64> = (0..n)
+            .map(|k| {
+                if k < n - AR_FIT {
+                    r.random::<f64>() - 0.5
+                } else {
+                    sines(k)
+                }
+            })
+            .collect();
+        let ext = ar_extend(&x, 300);
+        // the noise is not seen at all
+        assert_eq!(ext, ar_extend(&x[n - AR_FIT..], 300));
+        // and the sines go on (Burg's order-16 fit of two lines is close, not exact: 3e-3)
+        let err = ext
+            .iter()
+            .enumerate()
+            .map(|(i, v)| (v - sines(n + i)).abs())
+            .fold(0.0, f64::max);
+        assert!(err < 1e-2, "{err}");
+    }
 
     fn trace_from(n: usize, f: impl Fn(f64, &mut Sample)) -> Trace {
         let samples = (0..n)

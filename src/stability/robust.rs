@@ -1127,7 +1127,8 @@ pub fn analyze(
 
 /// Theorem 2 of an experiment on the rigid design plant: the nominal run and one run per
 /// parameter draw are simulated here (in parallel, results in draw order), then [`analyze`].
-/// The plant's substeps are the experiment's.
+/// The plant's substeps are the experiment's for the rigid plant (`sim.rigid_substeps`, else
+/// `sim.substeps`), as in the Monte Carlo runs on the rigid plant.
 pub fn analyze_rigid(
     exp: &crate::config::Experiment,
     kind: crate::config::ReferenceKind,
@@ -1136,6 +1137,7 @@ pub fn analyze_rigid(
     opts: &RobustOptions,
 ) -> Result<RobustReport, RobustError> {
     let t_s = exp.sim.sample_period;
+    let substeps = exp.sim.rigid_substeps.unwrap_or(exp.sim.substeps);
     let reference = exp.reference(kind).map_err(|e| RobustError::Experiment {
         reason: e.to_string(),
     })?;
@@ -1151,7 +1153,7 @@ pub fn analyze_rigid(
         noise_seed: exp.seed,
     };
     let run = |p: &PhysicalParams| -> Trace {
-        let mut plant = RigidPlant::new(p.clone(), t_s, exp.sim.substeps);
+        let mut plant = RigidPlant::new(p.clone(), t_s, substeps);
         crate::plant::Plant::reset(&mut plant, &exp.sim.initial);
         let mut c = MmiController::new(exp.controller.mmi.clone(), &exp.plant, t_s);
         crate::sim::simulate(&mut plant, &mut c, &setup)
@@ -1161,7 +1163,7 @@ pub fn analyze_rigid(
         draws.par_iter().map(|p| (p.clone(), run(p))).collect();
     let opts = RobustOptions {
         level_b: LevelBOptions {
-            substeps: exp.sim.substeps,
+            substeps,
             ..opts.level_b
         },
         ..opts.clone()

@@ -63,6 +63,39 @@ pub struct FePlant {
     u_applied: f64,
     f_ext: f64,
     xdd: f64,
+    /// The widest vector instructions of this CPU, for the composed sample step.
+    simd: Simd,
+}
+
+/// Which compiled copy of the composed sample step runs: the same source compiled for wider
+/// vector registers. Every lane does the same IEEE operations in the same order (Rust never
+/// contracts `a * b + c` into a fused multiply-add), so the copies are bit-identical; only the
+/// number of lanes per instruction differs. Chosen once per plant by run-time detection.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Simd {
+    /// The baseline target (SSE2 on x86-64, or another architecture).
+    Base,
+    /// AVX2 (x86-64).
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+    /// AVX-512F (x86-64).
+    #[cfg(target_arch = "x86_64")]
+    Avx512,
+}
+
+impl Simd {
+    fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                return Simd::Avx512;
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return Simd::Avx2;
+            }
+        }
+        Simd::Base
+    }
 }
 
 impl FePlant {
@@ -246,6 +279,7 @@ impl FePlant {
             u_applied: 0.0,
             f_ext: 0.0,
             xdd: 0.0,
+            simd: Simd::detect(),
         };
         plant.reset(&InitialConditions::default());
         Ok(plant)
@@ -337,6 +371,39 @@ impl FePlant {
     /// One whole sample in composed form; `false` (state untouched) if the actuator force
     /// would cross its bound at a substep node, where the substep path must clamp it.
     fn advance_sample(&mut self, u: f64, f_ext: f64) -> bool {
+        match self.simd {
+            Simd::Base => self.advance_sample_impl(u, f_ext),
+            // SAFETY: the variant is only chosen when the CPU reports the feature.
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx2 => unsafe { self.advance_sample_avx2(u, f_ext) },
+            // SAFETY: as above.
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx512 => unsafe { self.advance_sample_avx512(u, f_ext) },
+        }
+    }
+
+    /// [`Self::advance_sample`] compiled for AVX2.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn advance_sample_avx2(&mut self, u: f64, f_ext: f64) -> bool {
+        self.advance_sample_impl(u, f_ext)
+    }
+
+    /// [`Self::advance_sample`] compiled for AVX-512F.
+    ///
+    /// # Safety
+    /// The CPU must support AVX-512F.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn advance_sample_avx512(&mut self, u: f64, f_ext: f64) -> bool {
+        self.advance_sample_impl(u, f_ext)
+    }
+
+    #[inline(always)]
+    fn advance_sample_impl(&mut self, u: f64, f_ext: f64) -> bool {
         let st = &self.sample;
         let (n, d, m) = (self.n, self.d, self.substeps);
         let (iv, i_f) = (n + 1, 2 * n + 2);
@@ -622,7 +689,7 @@ fn padded(k: usize) -> usize {
 
 /// `out = sum_j cols[:, j] x[j]` over columns of length `stride` (the first `out.len()` rows
 /// kept). Dispatches to a fixed-size accumulator for the padded small sizes.
-#[inline]
+#[inline(always)]
 fn gemv(cols: &[f64], stride: usize, x: &[f64], out: &mut [f64]) {
     match stride {
         8 => gemv_fixed::<8>(cols, x, out),
@@ -650,4 +717,70 @@ fn gemv_fixed<const P: usize>(cols: &[f64], x: &[f64], out: &mut [f64]) {
     }
     let n = out.len().min(P);
     out[..n].copy_from_slice(&acc[..n]);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The compiled copies this CPU can run besides the baseline.
+    fn wider() -> Vec<Simd> {
+        #[allow(unused_mut)]
+        let mut v = Vec::new();
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                v.push(Simd::Avx2);
+            }
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                v.push(Simd::Avx512);
+            }
+        }
+        v
+    }
+
+    #[test]
+    fn every_compiled_copy_of_the_sample_step_gives_the_same_bits() {
+        let exp = crate::config::Experiment::load(std::path::Path::new("experiments/paper.toml"))
+            .unwrap();
+        let mut fe = exp.fe.clone();
+        fe.modes = 5;
+        let plant = FePlant::new(exp.plant.clone(), &fe, exp.sim.sample_period, 10).unwrap();
+        let fmax = exp.plant.f_max;
+        for simd in wider() {
+            let (mut a, mut b) = (plant.clone(), plant.clone());
+            a.simd = Simd::Base;
+            b.simd = simd;
+            let mut composed = 0;
+            for k in 0..4000 {
+                // mostly inside the force bound (the composed step), the hard stop now and then
+                let u = 1.2 * fmax * (k as f64 * 0.004).sin() * (k as f64 * 0.0007).cos();
+                let f_ext = if k % 500 < 5 { 0.9 } else { 0.0 };
+                composed += usize::from(a.force_within_bound_for_test(u));
+                a.advance(u, f_ext);
+                b.advance(u, f_ext);
+                let bits = |p: &FePlant| p.s.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&a), bits(&b), "{simd:?} differs at sample {k}");
+                assert_eq!(a.outputs().xdd.to_bits(), b.outputs().xdd.to_bits());
+            }
+            assert!(
+                composed > 2000 && composed < 4000,
+                "{composed} composed samples"
+            );
+        }
+    }
+
+    impl FePlant {
+        /// Whether the composed step would take the coming sample with command `u`.
+        fn force_within_bound_for_test(&self, u: f64) -> bool {
+            let u = u.clamp(-self.p.u_max, self.p.u_max);
+            let i_f = 2 * self.n + 2;
+            let (f0, fd0) = (self.s[i_f], self.s[i_f + 1]);
+            !self
+                .sample
+                .force_rows
+                .iter()
+                .any(|r| (r[0] * f0 + r[1] * fd0 + r[2] * u).abs() > self.p.f_max)
+        }
+    }
 }
