@@ -321,6 +321,19 @@ pub fn progress_bar(len: u64, what: &str, show: bool) -> indicatif::ProgressBar 
     pb
 }
 
+/// A spinner with `what` on stderr for work of unknown length, under the same rules as
+/// [`progress_bar`] (hidden when `show` is false or stderr is not a terminal).
+pub fn progress_spinner(what: &str, show: bool) -> indicatif::ProgressBar {
+    use std::io::IsTerminal;
+    if !show || !std::io::stderr().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let pb = indicatif::ProgressBar::new_spinner();
+    pb.set_message(what.to_string());
+    pb.enable_steady_tick(std::time::Duration::from_millis(120));
+    pb
+}
+
 /// `mmi run`.
 #[derive(Debug, Args)]
 pub struct RunArgs {

@@ -183,7 +183,13 @@ pub fn run_part(
         bar.finish_and_clear();
         records
     };
-    let robust = robust_task()?;
+    let spinner = crate::cli::progress_spinner(
+        "Theorem 2 (robust bounds)",
+        progress && shard.count == 1 && ck.theorem2,
+    );
+    let robust = robust_task();
+    spinner.finish_and_clear();
+    let robust = robust?;
     let results = runs_task();
     let records = results.into_iter().collect::<anyhow::Result<Vec<_>>>()?;
     let mut pooled = empty;
