@@ -88,7 +88,7 @@ pub struct Part {
     pub pooled: Pooled,
     /// Wall time of the shard, s (not part of the identity of results).
     pub timing_s: f64,
-    /// Theorem 2, computed beside the runs when the part is the whole batch (it does not
+    /// Theorem 2, computed before the runs when the part is the whole batch (it does not
     /// depend on the runs; [`finalize`] computes it when absent). Not written to part files.
     #[serde(skip)]
     pub robust: Option<crate::stability::RobustReport>,
