@@ -402,20 +402,28 @@ impl FePlant {
         self.advance_sample_impl(u, f_ext)
     }
 
+    /// Whether the composed step takes the coming sample with the (saturated) command `u`:
+    /// the actuator force stays within its bound at every substep node.
     #[inline(always)]
-    fn advance_sample_impl(&mut self, u: f64, f_ext: f64) -> bool {
-        let st = &self.sample;
-        let (n, d, m) = (self.n, self.d, self.substeps);
-        let (iv, i_f) = (n + 1, 2 * n + 2);
+    fn force_within_bound(&self, u: f64) -> bool {
+        let i_f = 2 * self.n + 2;
         let (f0, fd0) = (self.s[i_f], self.s[i_f + 1]);
         let fmax = self.p.f_max;
-        if st
+        !self
+            .sample
             .force_rows
             .iter()
             .any(|r| (r[0] * f0 + r[1] * fd0 + r[2] * u).abs() > fmax)
-        {
+    }
+
+    #[inline(always)]
+    fn advance_sample_impl(&mut self, u: f64, f_ext: f64) -> bool {
+        if !self.force_within_bound(u) {
             return false;
         }
+        let st = &self.sample;
+        let (n, d, m) = (self.n, self.d, self.substeps);
+        let iv = n + 1;
         // inputs of the composed step: [s, u, f_ext] for the node rows, then the node forces
         let xin = &mut self.sample_in;
         xin[..d].copy_from_slice(&self.s);
@@ -756,7 +764,7 @@ mod tests {
                 // mostly inside the force bound (the composed step), the hard stop now and then
                 let u = 1.2 * fmax * (k as f64 * 0.004).sin() * (k as f64 * 0.0007).cos();
                 let f_ext = if k % 500 < 5 { 0.9 } else { 0.0 };
-                composed += usize::from(a.force_within_bound_for_test(u));
+                composed += usize::from(a.force_within_bound(u.clamp(-a.p.u_max, a.p.u_max)));
                 a.advance(u, f_ext);
                 b.advance(u, f_ext);
                 let bits = |p: &FePlant| p.s.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
@@ -767,20 +775,6 @@ mod tests {
                 composed > 2000 && composed < 4000,
                 "{composed} composed samples"
             );
-        }
-    }
-
-    impl FePlant {
-        /// Whether the composed step would take the coming sample with command `u`.
-        fn force_within_bound_for_test(&self, u: f64) -> bool {
-            let u = u.clamp(-self.p.u_max, self.p.u_max);
-            let i_f = 2 * self.n + 2;
-            let (f0, fd0) = (self.s[i_f], self.s[i_f + 1]);
-            !self
-                .sample
-                .force_rows
-                .iter()
-                .any(|r| (r[0] * f0 + r[1] * fd0 + r[2] * u).abs() > self.p.f_max)
         }
     }
 }
