@@ -61,15 +61,7 @@ fn controllers(c: &mut Criterion) {
                 ctl.reset();
             }
             let o = plant.outputs();
-            let m = Measurement {
-                t: k as f64 * exp.sim.sample_period,
-                x: o.x,
-                xd: o.xd,
-                w: o.tip_deflection(),
-                wd: o.tip_deflection_rate(),
-                f: o.f,
-                fd: o.fd,
-            };
+            let m = Measurement::exact(k as f64 * exp.sim.sample_period, &o);
             let t0 = timed.then(Instant::now);
             let u = ctl.step(k, &m, &r);
             let dt = t0.map_or(Duration::ZERO, |t0| t0.elapsed());

@@ -215,15 +215,7 @@ fn disturbance_estimate_converges_to_the_constant_force() {
     };
     for k in 0..500 {
         let o = plant.outputs();
-        let m = Measurement {
-            t: k as f64 * t,
-            x: o.x,
-            xd: o.xd,
-            w: o.y - o.x,
-            wd: o.yd - o.xd,
-            f: o.f,
-            fd: o.fd,
-        };
+        let m = Measurement::exact(k as f64 * t, &o);
         let u = mpc.step(k, &m, &r);
         plant.advance(u, 0.0);
     }

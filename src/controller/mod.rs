@@ -35,6 +35,21 @@ pub struct Measurement {
     pub fd: f64,
 }
 
+impl Measurement {
+    /// The plant's true signals at time `t`, without noise, quantization or the gauge estimate.
+    pub fn exact(t: f64, o: &crate::plant::PlantOutputs) -> Self {
+        Self {
+            t,
+            x: o.x,
+            xd: o.xd,
+            w: o.tip_deflection(),
+            wd: o.tip_deflection_rate(),
+            f: o.f,
+            fd: o.fd,
+        }
+    }
+}
+
 /// The controller's internal signals at the last sample: its references for each module and
 /// the sliding variables, recorded for the figures and the stability analysis.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]

@@ -32,6 +32,20 @@ impl PdController {
             sig: Signals::default(),
         }
     }
+
+    /// Sample period, s.
+    pub fn sample_period(&self) -> f64 {
+        self.t
+    }
+
+    /// The PD law toward the tip reference `(y, rate)`: the saturated command, with the
+    /// signals recorded (PD has no module references: the tip reference stands in for all).
+    pub fn track(&mut self, y: f64, rate: f64, m: &Measurement) -> f64 {
+        let u_raw = self.gains.kp * (y - m.x) + self.gains.kd * (rate - m.xd);
+        let u = u_raw.clamp(-self.u_max, self.u_max);
+        self.sig = Signals::baseline((y, rate), (y, rate), u, u_raw);
+        u
+    }
 }
 
 impl Controller for PdController {
@@ -48,11 +62,7 @@ impl Controller for PdController {
         let tk = k as f64 * self.t;
         let y_d = r.value(tk);
         let (rate, _) = r.smooth_derivatives(tk, self.t);
-        let u_raw = self.gains.kp * (y_d - m.x) + self.gains.kd * (rate - m.xd);
-        let u = u_raw.clamp(-self.u_max, self.u_max);
-        // PD has no module references: the tip reference stands in for all of them
-        self.sig = Signals::baseline((y_d, rate), (y_d, rate), u, u_raw);
-        u
+        self.track(y_d, rate, m)
     }
     fn signals(&self) -> Signals {
         self.sig

@@ -9,7 +9,7 @@
 //!
 //! The shaped reference is `r_s(t) = sum_i A_i y_d(t - t_i)`, evaluated at the exact delayed
 //! times (the reference is analytic); before `t = 0` the reference holds its `t = 0` value.
-use super::pd::PdParams;
+use super::pd::{PdController, PdParams};
 use super::{Controller, Measurement, Reference, Signals};
 use crate::plant::PhysicalParams;
 use serde::{Deserialize, Serialize};
@@ -77,10 +77,8 @@ pub fn impulses(kind: ShaperKind, omega: f64, zeta: f64) -> anyhow::Result<Vec<(
 pub struct ShapedPd {
     kind: ShaperKind,
     impulses: Vec<(f64, f64)>,
-    gains: PdParams,
-    u_max: f64,
-    t: f64,
-    sig: Signals,
+    /// The PD loop the shaped reference feeds.
+    pd: PdController,
 }
 
 impl ShapedPd {
@@ -100,10 +98,7 @@ impl ShapedPd {
         Ok(Self {
             kind,
             impulses: impulses(kind, omega, zeta)?,
-            gains: pd,
-            u_max: nominal.u_max,
-            t,
-            sig: Signals::default(),
+            pd: PdController::new(pd, nominal.u_max, t),
         })
     }
 
@@ -123,7 +118,7 @@ impl ShapedPd {
                 v += a * r.value(0.0);
             } else {
                 v += a * r.value(td);
-                rate += a * r.smooth_derivatives(td, self.t).0;
+                rate += a * r.smooth_derivatives(td, self.pd.sample_period()).0;
             }
         }
         (v, rate)
@@ -141,18 +136,15 @@ impl Controller for ShapedPd {
         Some(Box::new(self.clone()))
     }
     fn reset(&mut self) {
-        self.sig = Signals::default();
+        self.pd.reset();
     }
     fn step(&mut self, k: usize, m: &Measurement, r: &Reference) -> f64 {
-        let tk = k as f64 * self.t;
+        let tk = k as f64 * self.pd.sample_period();
         let (y_s, rate) = self.shaped(r, tk);
-        let u_raw = self.gains.kp * (y_s - m.x) + self.gains.kd * (rate - m.xd);
-        let u = u_raw.clamp(-self.u_max, self.u_max);
-        self.sig = Signals::baseline((y_s, rate), (y_s, rate), u, u_raw);
-        u
+        self.pd.track(y_s, rate, m)
     }
     fn signals(&self) -> Signals {
-        self.sig
+        self.pd.signals()
     }
 }
 

@@ -73,16 +73,7 @@ pub struct Snapshot {
 }
 
 fn measure(plant: &RigidPlant, t: f64) -> Measurement {
-    let o = plant.outputs();
-    Measurement {
-        t,
-        x: o.x,
-        xd: o.xd,
-        w: o.tip_deflection(),
-        wd: o.tip_deflection_rate(),
-        f: o.f,
-        fd: o.fd,
-    }
+    Measurement::exact(t, &plant.outputs())
 }
 
 /// Step k and k+1 from the given plant and controller with the plant state shifted by `ds`:
