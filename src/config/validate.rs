@@ -364,6 +364,9 @@ pub(super) fn validate(raw: RawExperiment, path: &Path) -> Result<Experiment, Co
         0.1,
         "must lie in [1e-10, 0.1]",
     )?;
+    if let Some(reason) = mpc.solver.unavailable_reason() {
+        return Err(c.fail("controller.mpc.solver", mpc.solver.as_str(), reason));
+    }
 
     c.non_negative("metrics.t_start", raw.metrics.t_start)?;
     if raw.metrics.t_start >= s.duration {

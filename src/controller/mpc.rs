@@ -1,5 +1,5 @@
 //! Linear MPC on the rigid model with the actuator states, command and force bounds as
-//! constraints, one QP per sample, warm-started (docs/mpc.md).
+//! constraints, one QP per sample (docs/mpc.md).
 //!
 //! - **Model**: the linear part of the rigid plant (P1), state `s = [x, x', y, y', F, F']`:
 //!   `m_b x'' = F - k1 x - c1 x' + k_e (y - x) + c_e (y' - x') + d`,
@@ -20,27 +20,70 @@
 //!   `q_terminal` at `j = N`) `+ r (u_j - u_ss_j)^2 + r_rate (u_j - u_{j-1})^2`, `u_0` the
 //!   command of the previous sample.
 //! - **Constraints**: `|u_j| <= u_max` and `|F_j| <= f_max` at every block end.
-//! - **Condensed** QP in the blocked inputs `U` (`N` variables, `2 N` constraints): the
-//!   Hessian and the constraint matrix are constant (set up once in [`MpcController::new`]);
-//!   each sample only updates the linear cost and the force bounds.
-//! - **Solver**: OSQP (the `osqp` crate, ADMM). Chosen over Clarabel (pure Rust, but an
-//!   interior-point method that restarts from scratch every sample) because the MPC runs
-//!   ~10,000 samples per simulation and thousands of simulations: OSQP factors the constant KKT
-//!   matrix once and warm-starts from the previous primal/dual solution, so a sample costs a few
-//!   ADMM iterations. Its build script needs `cmake` (the 0.6 line; 1.0 also downloads QDLDL at
-//!   build time, which fails offline).
+//! - **Condensed** QP in the blocked inputs `U` (`N` variables, `2 N` two-sided constraints):
+//!   the Hessian and the constraint matrix are constant (set up once in
+//!   [`MpcController::new`]); each sample only updates the linear cost and the force bounds.
+//! - **Solver** ([`QpSolver`], `[controller.mpc] solver`): Clarabel by default (the
+//!   `clarabel` crate, pure Rust, interior point; no warm start: each QP is solved from
+//!   Clarabel's own initial point, the KKT structure and its symbolic factorization kept from
+//!   sample to sample, only `q` and `b` updated). OSQP (the `osqp` crate, ADMM, warm-started
+//!   from the previous plan and duals) only with the cargo feature `osqp`, whose build script
+//!   needs `cmake` and a C compiler.
 //! - **Exact shortcut**: the unconstrained minimizer `U* = -P^-1 q` (precomputed `P^-1`) is
 //!   computed first; when it satisfies every constraint it *is* the QP's solution (convex QP),
-//!   and OSQP is not called. OSQP runs only while a bound is active (large jumps).
-//! - **Failures**: a QP that OSQP does not solve (infeasible, max iterations, non-finite data)
-//!   never panics: the previous plan shifted by the samples since it was made is applied, or,
-//!   past its end, the unconstrained first move clipped at `u_max`; [`MpcStats::qp_failures`]
-//!   counts them.
+//!   and the solver is not called. The solver runs only while a bound is active (large jumps).
+//! - **Failures**: a QP that the solver does not solve (infeasible, max iterations, numerical
+//!   error, non-finite data) never panics: the previous plan shifted by the samples since it
+//!   was made is applied, or, past its end, the unconstrained first move clipped at `u_max`;
+//!   [`MpcStats::qp_failures`] counts them.
 use super::{Controller, Measurement, Reference, Signals};
 use crate::plant::PhysicalParams;
 use anyhow::{bail, Context as _};
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
+
+/// The QP solver of the MPC (`[controller.mpc] solver`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum QpSolver {
+    /// Clarabel (pure Rust, interior point, no warm start): the default, always compiled in.
+    #[default]
+    Clarabel,
+    /// OSQP (the OSQP C library, ADMM, warm-started): compiled in only with the cargo feature
+    /// `osqp` (its build needs cmake); see [`QpSolver::available`].
+    Osqp,
+}
+
+impl QpSolver {
+    /// The name in the experiment file.
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            QpSolver::Clarabel => "clarabel",
+            QpSolver::Osqp => "osqp",
+        }
+    }
+
+    /// Whether this build has the solver (OSQP: the cargo feature `osqp`).
+    pub const fn available(self) -> bool {
+        match self {
+            QpSolver::Clarabel => true,
+            QpSolver::Osqp => cfg!(feature = "osqp"),
+        }
+    }
+
+    /// Why the solver cannot be used in this build (`None`: it can), for the configuration
+    /// error.
+    pub fn unavailable_reason(self) -> Option<&'static str> {
+        (!self.available()).then_some(
+            "this build has no OSQP: rebuild with `cargo build --release --features osqp` \
+             (its build needs cmake and a C compiler), or use solver = \"clarabel\"",
+        )
+    }
+
+    fn is_default(&self) -> bool {
+        *self == QpSolver::default()
+    }
+}
 
 /// MPC settings (`[controller.mpc]`).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -69,10 +112,15 @@ pub struct MpcParams {
     /// as the other controllers see them (a previewed jump makes the tip leave before it,
     /// which the jump metrics count as not settled / overshoot of the previous hold).
     pub preview_jumps: bool,
-    /// OSQP iteration limit per sample.
+    /// Iteration limit of the QP solver per sample.
     pub max_iter: u32,
-    /// OSQP absolute and relative tolerance.
+    /// Tolerance of the QP solver: OSQP's absolute and relative tolerances; Clarabel's
+    /// absolute and relative duality gap and feasibility tolerances.
     pub eps: f64,
+    /// The QP solver (default Clarabel; OSQP needs the cargo feature `osqp`). Left out of the
+    /// experiment's serialization (and so of its hash) when it is the default.
+    #[serde(skip_serializing_if = "QpSolver::is_default")]
+    pub solver: QpSolver,
 }
 
 impl Default for MpcParams {
@@ -90,6 +138,7 @@ impl Default for MpcParams {
             preview_jumps: false,
             max_iter: 400,
             eps: 1e-4,
+            solver: QpSolver::Clarabel,
         }
     }
 }
@@ -99,13 +148,13 @@ impl Default for MpcParams {
 pub struct MpcStats {
     /// Samples.
     pub steps: usize,
-    /// Samples whose unconstrained optimum was feasible (OSQP not called).
+    /// Samples whose unconstrained optimum was feasible (QP solver not called).
     pub unconstrained: usize,
-    /// Samples solved by OSQP.
+    /// Samples solved by the QP solver.
     pub qp_solves: usize,
     /// Samples whose QP was not solved (fallback applied).
     pub qp_failures: usize,
-    /// OSQP iterations, summed.
+    /// QP solver iterations, summed (interior-point or ADMM iterations).
     pub qp_iterations: u64,
     /// Largest `|F|` predicted at a block end by an applied plan, N.
     pub max_predicted_force: f64,
@@ -149,13 +198,11 @@ pub struct MpcController {
     fz: Vec<f64>,
     fu: Vec<f64>,
     // run state
-    solver: Option<osqp::Problem>,
+    solver: Option<Workspace>,
     prev_s: Option<[f64; 6]>,
     u_prev: f64,
     d_hat: f64,
     plan: Vec<f64>,
-    duals: Vec<f64>,
-    duals_valid: bool,
     plan_age: usize,
     have_plan: bool,
     cand: Vec<f64>,
@@ -172,9 +219,37 @@ pub struct MpcController {
     fpred: Vec<f64>,
 }
 
+/// The QP solver's workspace, built on the first constrained sample of a run.
+enum Workspace {
+    /// Clarabel, with `b = [u_max; u_max; hi_F; -lo_F]` rebuilt every sample.
+    Clarabel {
+        solver: Box<clarabel::solver::DefaultSolver<f64>>,
+        b: Vec<f64>,
+    },
+    /// OSQP, with the last duals for its warm start (`duals_valid`: they belong to the previous
+    /// sample's QP).
+    #[cfg(feature = "osqp")]
+    Osqp {
+        problem: Box<osqp::Problem>,
+        duals: Vec<f64>,
+        duals_valid: bool,
+    },
+}
+
+impl Workspace {
+    /// The next warm start has no duals (after a sample solved without the QP).
+    fn forget_duals(&mut self) {
+        match self {
+            Workspace::Clarabel { .. } => {}
+            #[cfg(feature = "osqp")]
+            Workspace::Osqp { duals_valid, .. } => *duals_valid = false,
+        }
+    }
+}
+
 impl Clone for MpcController {
-    /// Clones the design; the OSQP workspace is not cloneable and is re-created on the first
-    /// constrained sample of the clone.
+    /// Clones the design; the solver's workspace is not cloneable and is re-created on the
+    /// first constrained sample of the clone.
     fn clone(&self) -> Self {
         Self {
             p: self.p,
@@ -201,8 +276,6 @@ impl Clone for MpcController {
             u_prev: self.u_prev,
             d_hat: self.d_hat,
             plan: self.plan.clone(),
-            duals: self.duals.clone(),
-            duals_valid: false,
             plan_age: self.plan_age,
             have_plan: self.have_plan,
             cand: self.cand.clone(),
@@ -262,6 +335,12 @@ impl MpcController {
     pub fn new(p: &MpcParams, nominal: &PhysicalParams, t: f64) -> anyhow::Result<Self> {
         if p.horizon == 0 || p.step == 0 {
             bail!("controller.mpc: horizon and step must be >= 1");
+        }
+        if let Some(reason) = p.solver.unavailable_reason() {
+            bail!(
+                "controller.mpc.solver = \"{}\": {reason}",
+                p.solver.as_str()
+            );
         }
         if !(t.is_finite() && t > 0.0) {
             bail!("controller.mpc: the sample period must be > 0, got {t}");
@@ -357,8 +436,6 @@ impl MpcController {
             u_prev: 0.0,
             d_hat: 0.0,
             plan: vec![0.0; n],
-            duals: vec![0.0; 2 * n],
-            duals_valid: false,
             plan_age: 0,
             have_plan: false,
             cand: vec![0.0; n],
@@ -510,43 +587,114 @@ impl MpcController {
         u.iter().all(|v| v.abs() <= self.u_max) && self.fpred.iter().all(|f| f.abs() <= self.f_max)
     }
 
-    fn build_solver(&self) -> Result<osqp::Problem, osqp::SetupError> {
+    /// The workspace of the configured solver, set up on the scaled cost (`P cs`, unit mean
+    /// diagonal: the same minimizer, and OSQP's regularizations are absolute) and the constant
+    /// constraint matrix; `None` when the solver refuses the data (the sample then counts as a
+    /// failed QP) or is not compiled in.
+    fn build_solver(&self) -> Option<Workspace> {
         let n = self.n;
-        // the cost scaled to a unit mean diagonal (same minimizer, better conditioned ADMM and
-        // polish steps: OSQP's regularizations sigma and delta are absolute)
         let cs = self.cost_scale;
-        let pu = osqp::CscMatrix::from_column_iter_dense(n, n, self.p_mat.iter().map(|v| v * cs))
-            .into_upper_tri();
-        // A = [I; F_U] (F_U lower triangular: its zeros dropped)
-        let mut a = DMatrix::zeros(2 * n, n);
-        for i in 0..n {
-            a[(i, i)] = 1.0;
-            for j in 0..=i {
-                a[(n + i, j)] = self.fu[i * n + j];
+        match self.p.solver {
+            QpSolver::Clarabel => {
+                use clarabel::algebra::CscMatrix;
+                use clarabel::solver::{DefaultSettings, DefaultSolver, SupportedConeT};
+                // P: its upper triangle, column by column
+                let (mut colptr, mut rowval, mut nzval) = (vec![0], Vec::new(), Vec::new());
+                for j in 0..n {
+                    for i in 0..=j {
+                        rowval.push(i);
+                        nzval.push(self.p_mat[(i, j)] * cs);
+                    }
+                    colptr.push(rowval.len());
+                }
+                let pm = CscMatrix::new(n, n, colptr, rowval, nzval);
+                // A U <= b with A = [I; -I; F_U; -F_U] (F_U lower triangular: column j has
+                // rows i >= j), b = [hi_u; -lo_u; hi_F; -lo_F]
+                let (mut colptr, mut rowval, mut nzval) = (vec![0], Vec::new(), Vec::new());
+                for j in 0..n {
+                    rowval.extend([j, n + j]);
+                    nzval.extend([1.0, -1.0]);
+                    for (sign, first_row) in [(1.0, 2 * n), (-1.0, 3 * n)] {
+                        for i in j..n {
+                            let v = self.fu[i * n + j];
+                            if v != 0.0 {
+                                rowval.push(first_row + i);
+                                nzval.push(sign * v);
+                            }
+                        }
+                    }
+                    colptr.push(rowval.len());
+                }
+                let am = CscMatrix::new(4 * n, n, colptr, rowval, nzval);
+                let mut b = vec![self.u_max; 4 * n];
+                b[2 * n..].fill(self.f_max);
+                let settings = DefaultSettings {
+                    verbose: false,
+                    max_iter: self.p.max_iter,
+                    tol_gap_abs: self.p.eps,
+                    tol_gap_rel: self.p.eps,
+                    tol_feas: self.p.eps,
+                    // the data are updated every sample: the problem's structure must stay
+                    presolve_enable: false,
+                    input_sparse_dropzeros: false,
+                    ..DefaultSettings::default()
+                };
+                let cones = [SupportedConeT::NonnegativeConeT(4 * n)];
+                let solver = DefaultSolver::new(&pm, &vec![0.0; n], &am, &b, &cones, settings);
+                Some(Workspace::Clarabel {
+                    solver: Box::new(solver.ok()?),
+                    b,
+                })
             }
+            #[cfg(feature = "osqp")]
+            QpSolver::Osqp => {
+                let pu = osqp::CscMatrix::from_column_iter_dense(
+                    n,
+                    n,
+                    self.p_mat.iter().map(|v| v * cs),
+                )
+                .into_upper_tri();
+                // A = [I; F_U] (F_U lower triangular: its zeros dropped)
+                let mut a = DMatrix::zeros(2 * n, n);
+                for i in 0..n {
+                    a[(i, i)] = 1.0;
+                    for j in 0..=i {
+                        a[(n + i, j)] = self.fu[i * n + j];
+                    }
+                }
+                let settings = osqp::Settings::default()
+                    .verbose(false)
+                    .warm_start(true)
+                    .polish(true)
+                    .max_iter(self.p.max_iter)
+                    .eps_abs(self.p.eps)
+                    .eps_rel(self.p.eps);
+                let q = vec![0.0; n];
+                let mut lo = vec![-self.u_max; 2 * n];
+                let mut hi = vec![self.u_max; 2 * n];
+                for i in n..2 * n {
+                    lo[i] = -self.f_max;
+                    hi[i] = self.f_max;
+                }
+                let problem =
+                    osqp::Problem::new(pu, &q, sparse_of(&a), &lo, &hi, &settings).ok()?;
+                Some(Workspace::Osqp {
+                    problem: Box::new(problem),
+                    duals: vec![0.0; 2 * n],
+                    duals_valid: false,
+                })
+            }
+            #[cfg(not(feature = "osqp"))]
+            QpSolver::Osqp => None,
         }
-        let settings = osqp::Settings::default()
-            .verbose(false)
-            .warm_start(true)
-            .polish(true)
-            .max_iter(self.p.max_iter)
-            .eps_abs(self.p.eps)
-            .eps_rel(self.p.eps);
-        let q = vec![0.0; n];
-        let mut lo = vec![-self.u_max; 2 * n];
-        let mut hi = vec![self.u_max; 2 * n];
-        for i in n..2 * n {
-            lo[i] = -self.f_max;
-            hi[i] = self.f_max;
-        }
-        osqp::Problem::new(pu, &q, sparse_of(&a), &lo, &hi, &settings)
     }
 
     /// Plan for the augmented state `z = [s; d]` (`d` the disturbance force on the cart) at
     /// sample time `tk`, with `u_prev` the command of the previous sample: the unconstrained
-    /// optimum when it meets every bound (unless `force_qp`), else OSQP, warm-started from the
-    /// last plan and duals. The result is [`MpcController::candidate`]; returns `false` when the
-    /// QP was not solved (the candidate then holds the unconstrained optimum).
+    /// optimum when it meets every bound (unless `force_qp`), else the QP solver's (OSQP
+    /// warm-started from the last plan and duals). The result is
+    /// [`MpcController::candidate`]; returns `false` when the QP was not solved (the candidate
+    /// then holds the unconstrained optimum).
     pub fn solve(
         &mut self,
         z: &[f64; NZ],
@@ -569,7 +717,9 @@ impl MpcController {
         }
         if !force_qp && self.feasible(&u) {
             self.cand = u;
-            self.duals_valid = false;
+            if let Some(ws) = self.solver.as_mut() {
+                ws.forget_duals();
+            }
             self.stats.unconstrained += 1;
             return true;
         }
@@ -584,45 +734,94 @@ impl MpcController {
             self.hi[n + j] = self.f_max - free;
         }
         if self.solver.is_none() {
-            self.solver = self.build_solver().ok();
+            self.solver = self.build_solver();
         }
-        // warm start: the last plan (the unconstrained optimum, clipped, when there is none)
-        // and the last duals (zero after an unconstrained sample)
-        let start: Vec<f64> = if self.have_plan {
-            self.plan.clone()
-        } else {
-            u.iter().map(|v| v.clamp(-self.u_max, self.u_max)).collect()
-        };
-        if !self.duals_valid {
-            self.duals.fill(0.0);
-        }
-        let Some(solver) = self.solver.as_mut() else {
-            self.cand = u;
-            return false;
-        };
         for (qs, q) in self.q_scaled.iter_mut().zip(&self.q) {
             *qs = q * self.cost_scale;
         }
-        solver.update_lin_cost(&self.q_scaled);
-        solver.update_bounds(&self.lo, &self.hi);
-        solver.warm_start(&start, &self.duals);
-        let status = solver.solve();
-        self.stats.qp_iterations += u64::from(status.iter());
-        let solved = match &status {
-            osqp::Status::Solved(s) | osqp::Status::SolvedInaccurate(s)
-                if s.x().iter().all(|v| v.is_finite()) =>
-            {
-                // OSQP meets the bounds to its tolerance (eps_rel |u|): project the plan on
-                // the command box so that the bound holds exactly
-                for (ui, xi) in u.iter_mut().zip(s.x()) {
-                    *ui = xi.clamp(-self.u_max, self.u_max);
-                }
-                self.duals.copy_from_slice(s.y());
-                true
-            }
-            _ => false,
+        let Some(ws) = self.solver.as_mut() else {
+            self.cand = u;
+            return false;
         };
-        self.duals_valid = solved;
+        let u_max = self.u_max;
+        let (solved, iterations) = match ws {
+            Workspace::Clarabel { solver, b } => {
+                use clarabel::solver::{IPSolver as _, SolverStatus};
+                for j in 0..n {
+                    b[j] = self.hi[j];
+                    b[n + j] = -self.lo[j];
+                    b[2 * n + j] = self.hi[n + j];
+                    b[3 * n + j] = -self.lo[n + j];
+                }
+                let updated =
+                    solver.update_q(&self.q_scaled).is_ok() && solver.update_b(&*b).is_ok();
+                if updated {
+                    solver.solve();
+                }
+                let sol = &solver.solution;
+                let solved = updated
+                    && matches!(
+                        sol.status,
+                        SolverStatus::Solved | SolverStatus::AlmostSolved
+                    )
+                    && sol.x.iter().all(|v| v.is_finite());
+                if solved {
+                    // an interior point stays inside the bounds by about the tolerance
+                    // (0.007 N at 3000 N): a command bound whose slack is below its dual is
+                    // active (strict complementarity), its command set on the bound exactly
+                    // (as OSQP's polishing does; the saturation metrics count |u| >= u_max);
+                    // the rest projected on the command box
+                    for (j, (ui, xi)) in u.iter_mut().zip(&sol.x).enumerate() {
+                        *ui = if sol.s[j] < sol.z[j] {
+                            u_max
+                        } else if sol.s[n + j] < sol.z[n + j] {
+                            -u_max
+                        } else {
+                            xi.clamp(-u_max, u_max)
+                        };
+                    }
+                }
+                (solved, if updated { sol.iterations } else { 0 })
+            }
+            #[cfg(feature = "osqp")]
+            Workspace::Osqp {
+                problem,
+                duals,
+                duals_valid,
+            } => {
+                // warm start: the last plan (the unconstrained optimum, clipped, when there is
+                // none) and the last duals (zero after an unconstrained sample)
+                let start: Vec<f64> = if self.have_plan {
+                    self.plan.clone()
+                } else {
+                    u.iter().map(|v| v.clamp(-u_max, u_max)).collect()
+                };
+                if !*duals_valid {
+                    duals.fill(0.0);
+                }
+                problem.update_lin_cost(&self.q_scaled);
+                problem.update_bounds(&self.lo, &self.hi);
+                problem.warm_start(&start, duals);
+                let status = problem.solve();
+                let solved = match &status {
+                    osqp::Status::Solved(s) | osqp::Status::SolvedInaccurate(s)
+                        if s.x().iter().all(|v| v.is_finite()) =>
+                    {
+                        // OSQP meets the bounds to its tolerance (eps_rel |u|): project the
+                        // plan on the command box so that the bound holds exactly
+                        for (ui, xi) in u.iter_mut().zip(s.x()) {
+                            *ui = xi.clamp(-u_max, u_max);
+                        }
+                        duals.copy_from_slice(s.y());
+                        true
+                    }
+                    _ => false,
+                };
+                *duals_valid = solved;
+                (solved, status.iter())
+            }
+        };
+        self.stats.qp_iterations += u64::from(iterations);
         if solved {
             self.stats.qp_solves += 1;
             self.predict_force(z, &u);
@@ -676,8 +875,9 @@ impl Controller for MpcController {
         self.d_hat = 0.0;
         self.plan.fill(0.0);
         self.cand.fill(0.0);
-        self.duals.fill(0.0);
-        self.duals_valid = false;
+        if let Some(ws) = self.solver.as_mut() {
+            ws.forget_duals();
+        }
         self.plan_age = 0;
         self.have_plan = false;
         self.stats = MpcStats::default();
@@ -727,6 +927,7 @@ impl Controller for MpcController {
 }
 
 /// The dense matrix `a` as a CSC matrix without its zeros.
+#[cfg(feature = "osqp")]
 fn sparse_of(a: &DMatrix<f64>) -> osqp::CscMatrix<'static> {
     let (nrows, ncols) = a.shape();
     let mut indptr = Vec::with_capacity(ncols + 1);
