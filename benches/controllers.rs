@@ -3,10 +3,12 @@
 //! the rigid plant, warmed up over 500 samples; the timed part is the `step` call only (the
 //! plant advance between two steps is outside the timer). The loop restarts at the end of the
 //! 10 s run, so the rectangular case averages over its jumps (constrained QPs) and holds.
+//! Built with `--features osqp`, the MPC cases run a second time with OSQP as the QP solver
+//! (`step_mpc_osqp_*`), side by side with the default Clarabel ones in the same run.
 use criterion::{criterion_group, criterion_main, Criterion};
 use mmi_workbench::cli::{ControllerKind, PlantKind};
 use mmi_workbench::config::{Experiment, ReferenceKind};
-use mmi_workbench::controller::mpc::{MpcController, MpcParams};
+use mmi_workbench::controller::mpc::{MpcController, MpcParams, QpSolver};
 use mmi_workbench::controller::{Controller, Measurement, Reference};
 use mmi_workbench::sim::run::RunContext;
 use std::time::{Duration, Instant};
@@ -20,14 +22,14 @@ fn controllers(c: &mut Criterion) {
     let ctx = RunContext::new(&exp, false).expect("context");
     let n = exp.n_samples();
     // the aggressive case of tests/mpc.rs: a 3 m rectangle, weights that keep the bounds active
-    // on ~70 % of the samples (an OSQP solve almost every sample)
-    let aggressive = MpcParams {
+    // on ~70 % of the samples (a QP solve almost every sample)
+    let aggressive_p = MpcParams {
         q_tip: 1e8,
         q_tip_rate: 0.0,
         r_rate: 1e-6,
         ..exp.controller.mpc
     };
-    let aggressive = MpcController::new(&aggressive, &exp.plant, exp.sim.sample_period).unwrap();
+    let aggressive = MpcController::new(&aggressive_p, &exp.plant, exp.sim.sample_period).unwrap();
     let big = Reference::Rectangular {
         amplitude: 3.0,
         omega: exp.reference.omega,
@@ -48,8 +50,32 @@ fn controllers(c: &mut Criterion) {
     cases.push((
         "step_mpc_aggressive_3m_rectangle".to_string(),
         Box::new(aggressive),
-        big,
+        big.clone(),
     ));
+    if QpSolver::Osqp.available() {
+        let osqp = |p: &MpcParams| {
+            let p = MpcParams {
+                solver: QpSolver::Osqp,
+                ..*p
+            };
+            MpcController::new(&p, &exp.plant, exp.sim.sample_period).unwrap()
+        };
+        for (reference, rname) in [
+            (ReferenceKind::Harmonic, "harmonic"),
+            (ReferenceKind::Rectangular, "rectangular"),
+        ] {
+            cases.push((
+                format!("step_mpc_osqp_{rname}"),
+                Box::new(osqp(&exp.controller.mpc)),
+                exp.reference(reference).unwrap(),
+            ));
+        }
+        cases.push((
+            "step_mpc_osqp_aggressive_3m_rectangle".to_string(),
+            Box::new(osqp(&aggressive_p)),
+            big,
+        ));
+    }
     for (name, mut ctl, r) in cases {
         let mut plant = ctx.plant(PlantKind::Rigid, &exp.plant).unwrap();
         ctl.reset();

@@ -557,6 +557,55 @@ rule!(
     "controller.mpc.eps"
 );
 
+// OSQP is refused by name in a build without the cargo feature `osqp`
+#[cfg(not(feature = "osqp"))]
+rule!(
+    mpc_osqp_needs_the_feature,
+    "controller.mpc.solver",
+    "osqp",
+    "controller.mpc.solver"
+);
+
+#[test]
+fn mpc_solver_field() {
+    // "clarabel" is the default: written out, the same experiment (hash) as without the field
+    let mut v = paper_value();
+    v["controller"]["mpc"]
+        .as_table_mut()
+        .unwrap()
+        .remove("solver");
+    let without = load(&v).unwrap();
+    set(&mut v, "controller.mpc.solver", "clarabel".into());
+    assert_eq!(load(&v).unwrap().hash, without.hash);
+    // an unknown solver is refused
+    set(&mut v, "controller.mpc.solver", "gurobi".into());
+    let err = load(&v).unwrap_err().to_string();
+    assert!(err.contains("gurobi") || err.contains("solver"), "{err}");
+}
+
+#[cfg(not(feature = "osqp"))]
+#[test]
+fn mpc_osqp_without_the_feature_exits_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut v = paper_value();
+    set(&mut v, "controller.mpc.solver", "osqp".into());
+    let file = dir.path().join("osqp.toml");
+    std::fs::write(&file, toml::to_string(&v).unwrap()).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_mmi"))
+        .args(["simulate"])
+        .arg(&file)
+        .args(["--plant", "rigid", "--controller", "mpc", "--reference", "harmonic", "--out"])
+        .arg(dir.path().join("out"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("controller.mpc.solver") && stderr.contains("--features osqp"),
+        "{stderr}"
+    );
+}
+
 #[test]
 fn mpc_needs_an_input_weight() {
     // r = 0 already in paper.toml: r_rate = 0 leaves no input weight

@@ -1,10 +1,11 @@
 //! The MPC baseline (src/controller/mpc.rs): closed-loop tracking on the nominal rigid plant,
 //! the command and force bounds in an aggressive case, the condensed prediction against the
-//! rigid plant's own integrator, the QP against the unconstrained closed form, and the
+//! rigid plant's own integrator, the QP against the unconstrained closed form and, with bounds
+//! active, against its KKT conditions (and OSQP's solution with `--features osqp`), and the
 //! fallback of a failed QP.
 use mmi_workbench::cli::PlantKind;
 use mmi_workbench::config::{Experiment, ReferenceKind};
-use mmi_workbench::controller::mpc::{MpcController, MpcParams, MpcStats};
+use mmi_workbench::controller::mpc::{MpcController, MpcParams, MpcStats, QpSolver};
 use mmi_workbench::controller::{Controller, Measurement, Reference};
 use mmi_workbench::plant::rigid::RigidPlant;
 use mmi_workbench::plant::{InitialConditions, PhysicalParams, Plant};
@@ -83,7 +84,7 @@ fn tracks_the_rectangle_on_the_rigid_plant() {
     // project's 0.2 mm; the FE plant's is 0.015 mm, docs/mpc.md): bound it at 1 mm
     let resid = m.residual_vibration_m.unwrap();
     assert!(resid <= 1e-3, "residual vibration {resid} m");
-    // the jumps activate the bounds: OSQP ran, and never failed
+    // the jumps activate the bounds: the QP solver ran, and never failed
     assert!(st.qp_solves > 0, "{st:?}");
     assert_eq!(st.qp_failures, 0, "{st:?}");
     // offset-free: the end of every hold is on the reference despite D0 = 5 N and the
@@ -122,7 +123,7 @@ fn never_violates_its_bounds_in_an_aggressive_case() {
     for plant in [PlantKind::Rigid, PlantKind::Fe] {
         let (tr, m, st) = run_with(c, plant, mpc.clone(), r.clone());
         assert!(!tr.stop.diverged(), "{plant:?}");
-        // the bound is active: the command reaches u_max, OSQP ran
+        // the bound is active: the command reaches u_max, the QP solver ran
         assert!(m.peak_command_n.unwrap() >= 0.999 * u_max, "{plant:?}");
         assert!(st.qp_solves > 100, "{plant:?} {st:?}");
         // the FE plant's higher modes can put the force state where the bound cannot be met
@@ -135,7 +136,7 @@ fn never_violates_its_bounds_in_an_aggressive_case() {
             // the actual force never reaches the actuator's hard stop
             assert!(s.f.abs() <= f_max, "{plant:?}: F {} at {} s", s.f, s.t);
         }
-        // every applied plan predicted the force within f_max (OSQP tolerance)
+        // every applied plan predicted the force within f_max (the solver's tolerance)
         assert!(
             st.max_predicted_force <= f_max * (1.0 + 1e-3),
             "{plant:?}: predicted {}",
@@ -225,6 +226,20 @@ fn disturbance_estimate_converges_to_the_constant_force() {
 
 #[test]
 fn qp_solution_matches_the_unconstrained_closed_form() {
+    for solver in solvers() {
+        qp_matches_the_closed_form(solver);
+    }
+}
+
+/// The solvers of this build (OSQP with `--features osqp`).
+fn solvers() -> Vec<QpSolver> {
+    [QpSolver::Clarabel, QpSolver::Osqp]
+        .into_iter()
+        .filter(|s| s.available())
+        .collect()
+}
+
+fn qp_matches_the_closed_form(solver: QpSolver) {
     let c = ctx();
     let t = c.exp.sim.sample_period;
     let p = MpcParams {
@@ -232,8 +247,10 @@ fn qp_solution_matches_the_unconstrained_closed_form() {
         q_deflection: 1e5,
         eps: 1e-9,
         max_iter: 100_000,
+        solver,
         ..c.exp.controller.mpc
     };
+    let n = p.horizon;
     let mut mpc = MpcController::new(&p, &c.exp.plant, t).unwrap();
     mpc.reset();
     let r = Reference::Harmonic {
@@ -243,7 +260,7 @@ fn qp_solution_matches_the_unconstrained_closed_form() {
     let z = [0.001, 0.05, 0.0012, 0.04, 20.0, 500.0, 3.0];
     let (u_prev, k) = (25.0, 300);
     let tk = k as f64 * t;
-    assert!(mpc.solve(&z, u_prev, tk, &r, true), "OSQP solved");
+    assert!(mpc.solve(&z, u_prev, tk, &r, true), "the QP solver solved");
     let qp = mpc.candidate().to_vec();
     // nothing active at the solution
     assert!(qp.iter().all(|u| u.abs() < 0.5 * c.exp.plant.u_max));
@@ -252,11 +269,41 @@ fn qp_solution_matches_the_unconstrained_closed_form() {
         .iter()
         .all(|f| f.abs() < 0.5 * c.exp.plant.f_max));
 
-    // the closed form, built here from the cost's definition: outputs of the condensed
-    // prediction, weights, reference at the block ends
+    // the closed form, built here from the cost's definition
+    let (hm, g) = cost_from_definition(&mpc, &z, u_prev, tk, &r);
+    let closed = hm.lu().solve(&(-g)).unwrap();
+    let scale = closed.amax();
+    for j in 0..n {
+        assert!(
+            (qp[j] - closed[j]).abs() <= 1e-5 * scale,
+            "{solver:?} block {j}: QP {} closed form {}",
+            qp[j],
+            closed[j]
+        );
+    }
+    // and the shortcut (no QP when nothing is active) gives the same plan
+    assert!(mpc.solve(&z, u_prev, tk, &r, false));
+    for j in 0..n {
+        assert!((mpc.candidate()[j] - closed[j]).abs() <= 1e-8 * scale);
+    }
+}
+
+/// The QP's cost `U' H U / 2 + g' U` (up to a constant), built here from the cost's definition
+/// (outputs of the condensed prediction, weights, reference at the block ends), not from the
+/// controller's own matrices.
+fn cost_from_definition(
+    mpc: &MpcController,
+    z: &[f64; 7],
+    u_prev: f64,
+    tk: f64,
+    r: &Reference,
+) -> (DMatrix<f64>, DVector<f64>) {
+    let c = ctx();
+    let t = c.exp.sim.sample_period;
+    let p = *mpc.params();
     let n = p.horizon;
     let pr = mpc.prediction();
-    let zv = DVector::from_row_slice(&z);
+    let zv = DVector::from_row_slice(z);
     let mut rows_m = Vec::new(); // (weight, row of gamma combination, offset, target)
     let h = p.step as f64 * t;
     for j in 0..n {
@@ -293,20 +340,147 @@ fn qp_solution_matches_the_unconstrained_closed_form() {
             g[0] -= p.r_rate * u_prev;
         }
     }
-    let closed = hm.lu().solve(&(-g)).unwrap();
-    let scale = closed.amax();
+    (hm, g)
+}
+
+/// The aggressive case's QP at rest with a 3 m reference: the command bound is active on the
+/// first blocks and the force overshoot of the actuator meets the force bound.
+fn constrained_case(solver: QpSolver) -> (MpcController, [f64; 7], Reference) {
+    let c = ctx();
+    let p = MpcParams {
+        q_tip: 1e8,
+        q_tip_rate: 0.0,
+        r_rate: 1e-6,
+        eps: 1e-9,
+        max_iter: 10_000,
+        solver,
+        ..c.exp.controller.mpc
+    };
+    let mut mpc = MpcController::new(&p, &c.exp.plant, c.exp.sim.sample_period).unwrap();
+    mpc.reset();
+    let r = Reference::Rectangular {
+        amplitude: 3.0,
+        omega: c.exp.reference.omega,
+    };
+    (mpc, [0.0; 7], r)
+}
+
+/// The QP's constraints as rows `a' U <= b`, built from the condensed prediction (the force
+/// at block end `j` is row `7 j + 4` of `Z = Phi z + Gamma U`): `+-U_j <= u_max`,
+/// `+-F_j <= f_max`. The flag marks the force bounds.
+fn constraints_from_prediction(mpc: &MpcController, z: &[f64; 7]) -> Vec<(DVector<f64>, f64, bool)> {
+    let c = ctx();
+    let n = mpc.params().horizon;
+    let pr = mpc.prediction();
+    let zv = DVector::from_row_slice(z);
+    let mut rows = Vec::new();
     for j in 0..n {
-        assert!(
-            (qp[j] - closed[j]).abs() <= 1e-5 * scale,
-            "block {j}: QP {} closed form {}",
-            qp[j],
-            closed[j]
-        );
+        let mut e = DVector::zeros(n);
+        e[j] = 1.0;
+        rows.push((e.clone(), c.exp.plant.u_max, false));
+        rows.push((-e, c.exp.plant.u_max, false));
+        let fu = pr.gamma.row(7 * j + 4).transpose();
+        let free = (pr.phi.row(7 * j + 4) * &zv)[0];
+        rows.push((fu.clone(), c.exp.plant.f_max - free, true));
+        rows.push((-fu, c.exp.plant.f_max + free, true));
     }
-    // and the shortcut (no QP when nothing is active) gives the same plan
-    assert!(mpc.solve(&z, u_prev, tk, &r, false));
-    for j in 0..n {
-        assert!((mpc.candidate()[j] - closed[j]).abs() <= 1e-8 * scale);
+    rows
+}
+
+#[test]
+fn constrained_qp_solution_meets_the_kkt_conditions() {
+    for solver in solvers() {
+        let (mut mpc, z, r) = constrained_case(solver);
+        let (u_prev, tk) = (0.0, 0.0);
+        assert!(mpc.solve(&z, u_prev, tk, &r, false), "{solver:?} solved");
+        assert_eq!(mpc.stats().qp_solves, 1, "the unconstrained optimum is infeasible");
+        let u = DVector::from_row_slice(mpc.candidate());
+        let (hm, g) = cost_from_definition(&mpc, &z, u_prev, tk, &r);
+        let grad = &hm * &u + &g;
+        // primal feasibility, and the active set (slack below 1e-6 of the bound)
+        let mut active = Vec::new();
+        let (mut box_active, mut force_active) = (0, 0);
+        for (a, b, is_force) in constraints_from_prediction(&mpc, &z) {
+            let slack = b - a.dot(&u);
+            assert!(slack >= -1e-6 * b, "{solver:?}: violated by {}", -slack);
+            if slack <= 1e-6 * b {
+                active.push(a);
+                if is_force {
+                    force_active += 1;
+                } else {
+                    box_active += 1;
+                }
+            }
+        }
+        assert!(box_active > 0 && force_active > 0, "{box_active} {force_active}");
+        // stationarity: grad + sum_i lambda_i a_i = 0 with lambda >= 0 (the multipliers by
+        // least squares on the active rows), so U is the minimizer of the convex QP
+        let m = DMatrix::from_columns(&active);
+        let lambda = m
+            .clone()
+            .svd(true, true)
+            .solve(&(-&grad), 1e-14)
+            .unwrap();
+        let resid = (&grad + &m * &lambda).norm() / grad.norm();
+        assert!(resid <= 1e-6, "{solver:?}: stationarity residual {resid}");
+        let lmax = lambda.amax();
+        assert!(
+            lambda.iter().all(|l| *l >= -1e-6 * lmax),
+            "{solver:?}: a negative multiplier {lambda}"
+        );
+        // and the bounds cost something: the unconstrained minimizer is far from U
+        let free = hm.clone().lu().solve(&(-&g)).unwrap();
+        assert!((free - &u).amax() > 0.1 * c_u_max());
+    }
+}
+
+fn c_u_max() -> f64 {
+    ctx().exp.plant.u_max
+}
+
+/// With `--features osqp`: the two solvers give the same plan on the constrained QP, and the
+/// same nominal closed loop on the rectangle (whose QPs hold the first move at the bound).
+#[cfg(feature = "osqp")]
+#[test]
+fn clarabel_and_osqp_agree() {
+    let (mut a, z, r) = constrained_case(QpSolver::Clarabel);
+    let (mut b, _, _) = constrained_case(QpSolver::Osqp);
+    assert!(a.solve(&z, 0.0, 0.0, &r, false));
+    assert!(b.solve(&z, 0.0, 0.0, &r, false));
+    for (j, (x, y)) in a.candidate().iter().zip(b.candidate()).enumerate() {
+        assert!((x - y).abs() <= 1e-4 * c_u_max(), "block {j}: Clarabel {x} OSQP {y}");
+    }
+    let c = ctx();
+    let osqp = MpcController::new(
+        &MpcParams {
+            solver: QpSolver::Osqp,
+            ..c.exp.controller.mpc
+        },
+        &c.exp.plant,
+        c.exp.sim.sample_period,
+    )
+    .unwrap();
+    let rect = c.exp.reference(ReferenceKind::Rectangular).unwrap();
+    let (ta, _, sa) = run_with(c, PlantKind::Fe, c.baselines.mpc.clone(), rect.clone());
+    let (tb, _, sb) = run_with(c, PlantKind::Fe, osqp, rect);
+    assert!(sa.qp_solves > 0 && sa.qp_solves == sb.qp_solves, "{sa:?} {sb:?}");
+    for (x, y) in ta.samples.iter().zip(&tb.samples) {
+        assert!((x.u - y.u).abs() <= 1e-6 * c_u_max(), "u at {} s: {} {}", x.t, x.u, y.u);
+    }
+}
+
+#[test]
+fn osqp_is_refused_unless_compiled_in() {
+    let c = ctx();
+    let p = MpcParams {
+        solver: QpSolver::Osqp,
+        ..c.exp.controller.mpc
+    };
+    let made = MpcController::new(&p, &c.exp.plant, c.exp.sim.sample_period);
+    assert_eq!(made.is_ok(), cfg!(feature = "osqp"));
+    if let Err(e) = made {
+        let msg = e.to_string();
+        assert!(msg.contains("controller.mpc.solver") && msg.contains("--features osqp"), "{msg}");
     }
 }
 
@@ -339,7 +513,7 @@ fn an_infeasible_qp_falls_back_without_panic() {
 
 #[test]
 fn clones_run_identically() {
-    // the design is cloned for every run: the OSQP workspace is re-created, the runs agree
+    // the design is cloned for every run: the solver's workspace is re-created, the runs agree
     let c = ctx();
     let r = c.exp.reference(ReferenceKind::Rectangular).unwrap();
     let (a, _, sa) = run_with(c, PlantKind::Rigid, c.baselines.mpc.clone(), r.clone());
