@@ -594,7 +594,15 @@ fn mpc_osqp_without_the_feature_exits_2() {
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_mmi"))
         .args(["simulate"])
         .arg(&file)
-        .args(["--plant", "rigid", "--controller", "mpc", "--reference", "harmonic", "--out"])
+        .args([
+            "--plant",
+            "rigid",
+            "--controller",
+            "mpc",
+            "--reference",
+            "harmonic",
+            "--out",
+        ])
         .arg(dir.path().join("out"))
         .output()
         .unwrap();
