@@ -294,11 +294,13 @@ pub struct SlurmArgs {
 /// `mmi merge`.
 #[derive(Debug, Args)]
 pub struct MergeArgs {
-    /// The partial results (`part-i-of-n.json` of `mmi check` or `sweep-part-i-of-n.json` of
-    /// `mmi sweep`, one kind), every shard exactly once.
+    /// The partial results (`part-i-of-n.json` of `mmi check`, `sweep-part-i-of-n.json` of
+    /// `mmi sweep` or `compare-part-i-of-n.json` of `mmi compare`, one kind), every shard
+    /// exactly once: part files, or the folders the shards wrote them into (every part in it).
     #[arg(required = true)]
     pub parts: Vec<PathBuf>,
-    /// Output folder.
+    /// Output folder (replaced when it holds an earlier mmi output, refused when it holds
+    /// anything else).
     #[arg(long)]
     pub out: PathBuf,
     /// Skip the figures.

@@ -1,8 +1,11 @@
 //! Atomic output: every file the workbench writes goes to a temporary sibling first and is
-//! renamed into place, so an interrupted run never leaves a half-written file.
+//! renamed into place, so an interrupted run never leaves a half-written file. Output folders
+//! (`--out`) go through [`out`]: nothing the tool did not write is ever removed or overwritten.
 use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
+
+pub mod out;
 
 /// Write `bytes` to `path` atomically (temporary file in the same folder, then rename).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {

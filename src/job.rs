@@ -3,8 +3,9 @@
 //! check on both references, the comparison of controllers on both references (`[compare]`),
 //! the sweeps the file lists — written as `index.html` (a page that needs nothing but its own
 //! folder) and `summary.json` with every number on the page. Everything is written into a
-//! temporary sibling folder and renamed into place at the end: an interrupted run leaves the
-//! previous report intact.
+//! staging sibling folder and swapped into place at the end ([`crate::io::out::OutDir`]): an
+//! interrupted run leaves the previous report intact, and a folder holding anything mmi did not
+//! write is refused.
 use crate::cli::{ControllerKind, PlantKind, RunArgs};
 use crate::config::{Experiment, ReferenceKind};
 use crate::montecarlo::check::{finalize, run_part, table, write_runs_csv, CheckSpec, Shard};
@@ -13,7 +14,7 @@ use crate::report::html::{Page, Section};
 use crate::sim::run::RunContext;
 use anyhow::Context as _;
 use serde_json::json;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// `mmi run`.
 pub fn run_main_job(args: &RunArgs, quiet: bool) -> anyhow::Result<()> {
@@ -23,11 +24,9 @@ pub fn run_main_job(args: &RunArgs, quiet: bool) -> anyhow::Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| Path::new("reports").join(&exp.name));
-    let tmp = tmp_sibling(&out);
-    if tmp.exists() {
-        std::fs::remove_dir_all(&tmp).with_context(|| format!("removing {}", tmp.display()))?;
-    }
-    std::fs::create_dir_all(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+    // refused (exit 2) when `out` holds anything mmi did not write (crate::io::out)
+    let staged = crate::io::out::OutDir::prepare(&out, "run")?;
+    let tmp = staged.path().to_path_buf();
     let say = |s: &str| {
         if !quiet {
             eprintln!("{s}");
@@ -291,23 +290,8 @@ pub fn run_main_job(args: &RunArgs, quiet: bool) -> anyhow::Result<()> {
     crate::io::write_atomic_str(&tmp.join("experiment.toml"), &exp.echo_toml())?;
     crate::io::write_atomic_str(&tmp.join("index.html"), &page.render(total))?;
 
-    // swap the finished folder into place
-    let old = out.with_file_name(format!(
-        ".{}.old-{}",
-        out.file_name()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default(),
-        std::process::id()
-    ));
-    if out.exists() {
-        std::fs::rename(&out, &old)
-            .with_context(|| format!("moving the previous {}", out.display()))?;
-    }
-    std::fs::rename(&tmp, &out)
-        .with_context(|| format!("renaming {} to {}", tmp.display(), out.display()))?;
-    if old.exists() {
-        let _ = std::fs::remove_dir_all(&old);
-    }
+    // swap the finished folder into place (its marker lists every file)
+    let out = staged.finish()?;
     println!(
         "wrote {} in {:.1} s",
         out.join("index.html").display(),
@@ -380,14 +364,6 @@ fn run_sweeps(
         }));
     }
     Ok(serde_json::Value::Array(out))
-}
-
-fn tmp_sibling(out: &Path) -> PathBuf {
-    let name = out
-        .file_name()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "report".into());
-    out.with_file_name(format!(".{name}.partial"))
 }
 
 fn rel(base: &Path, p: &Path) -> String {

@@ -1,5 +1,7 @@
-//! The main job's page: rendered in a real browser (headless Chromium, installed by `.ci/run`),
-//! the screenshot is not blank, every image the page references exists and decodes; and an
+//! The main job's page: rendered in a real browser (headless Chromium found on the PATH as
+//! `chromium`, `chromium-browser` or `google-chrome`; installed by `.ci/run`, a failure there
+//! when missing, skipped with a message elsewhere), the browser exits 0 and its screenshot is a
+//! PNG 1400 px wide and not blank, every image the page references exists and decodes; and an
 //! interrupted `mmi run` leaves the previous report intact.
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -28,12 +30,35 @@ fn links(html: &str, attr: &str) -> Vec<String> {
         .collect()
 }
 
+/// The browser: the first of `chromium`, `chromium-browser`, `google-chrome` on the PATH.
 fn chromium() -> Option<PathBuf> {
-    ["/usr/bin/chromium", "/usr/bin/chromium-browser"]
+    use std::os::unix::fs::PermissionsExt;
+    let path = std::env::var_os("PATH")?;
+    ["chromium", "chromium-browser", "google-chrome"]
         .iter()
-        .map(PathBuf::from)
-        .find(|p| p.exists())
+        .flat_map(|name| std::env::split_paths(&path).map(move |d| d.join(name)))
+        .find(|p| {
+            std::fs::metadata(p).is_ok_and(|m| m.is_file() && m.permissions().mode() & 0o111 != 0)
+        })
 }
+
+/// On CI (`CI` set, as `.ci/run` is run with `CI=true`), where the browser is promised.
+fn on_ci() -> bool {
+    std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "false" && v != "0")
+}
+
+/// The width and height of a PNG file from its signature and IHDR chunk (`None`: not a PNG).
+fn png_size(bytes: &[u8]) -> Option<(u32, u32)> {
+    const SIG: [u8; 8] = [0x89, b'P', b'N', b'G', 0x0d, 0x0a, 0x1a, 0x0a];
+    if bytes.len() < 24 || bytes[..8] != SIG || &bytes[12..16] != b"IHDR" {
+        return None;
+    }
+    let be = |b: &[u8]| u32::from_be_bytes([b[0], b[1], b[2], b[3]]);
+    Some((be(&bytes[16..20]), be(&bytes[20..24])))
+}
+
+/// The screenshot's width: the browser window's.
+const SHOT_WIDTH: u32 = 1400;
 
 #[test]
 fn page_renders_in_a_browser_and_every_image_decodes() {
@@ -59,15 +84,21 @@ fn page_renders_in_a_browser_and_every_image_decodes() {
     }
 
     let Some(browser) = chromium() else {
-        // CI installs chromium (.ci/run); on a developer machine without it, say so and fail
-        // only where the browser is promised
-        assert!(std::env::var("CI").is_err(), "chromium missing on CI");
-        eprintln!("chromium not installed: browser rendering not checked");
+        // CI installs chromium (.ci/run): missing there is a failure; on a developer's
+        // machine without it, say so
+        assert!(
+            !on_ci(),
+            "chromium missing on CI (none of chromium, chromium-browser, google-chrome on PATH)"
+        );
+        eprintln!(
+            "SKIPPED: browser rendering not checked (no chromium, chromium-browser or \
+             google-chrome on PATH)"
+        );
         return;
     };
     let shot = t.path().join("shot.png");
     let profile = t.path().join("profile");
-    let st = Command::new(browser)
+    let st = Command::new(&browser)
         .args([
             "--headless",
             "--no-sandbox",
@@ -79,18 +110,35 @@ fn page_renders_in_a_browser_and_every_image_decodes() {
             "--disable-sync",
             "--disable-dev-shm-usage",
             "--hide-scrollbars",
-            "--window-size=1200,1600",
         ])
+        .arg(format!("--window-size={SHOT_WIDTH},1600"))
         .arg(format!("--user-data-dir={}", profile.display()))
         .arg(format!("--screenshot={}", shot.display()))
         .arg(format!("file://{}", out.join("index.html").display()))
         .output()
         .unwrap();
     assert!(
-        shot.exists(),
-        "no screenshot: {}",
+        st.status.success(),
+        "{} exited with {}: {}",
+        browser.display(),
+        st.status,
         String::from_utf8_lossy(&st.stderr)
     );
+    let bytes = std::fs::read(&shot).unwrap_or_else(|e| {
+        panic!(
+            "no screenshot {}: {e}; browser said: {}",
+            shot.display(),
+            String::from_utf8_lossy(&st.stderr)
+        )
+    });
+    let Some((w, h)) = png_size(&bytes) else {
+        panic!("{} is not a PNG ({} bytes)", shot.display(), bytes.len());
+    };
+    assert_eq!(
+        w, SHOT_WIDTH,
+        "screenshot {w}x{h}, not {SHOT_WIDTH} px wide"
+    );
+    assert!(h > 0);
     let img = image::open(&shot).unwrap().to_rgb8();
     let (mut dark, mut blue) = (0usize, 0usize);
     for p in img.pixels() {
@@ -124,7 +172,7 @@ fn an_interrupted_run_leaves_the_previous_report_intact() {
         .arg(&out)
         .spawn()
         .unwrap();
-    let partial = t.path().join(".report.partial");
+    let partial = t.path().join(".report.mmi-partial");
     let start = Instant::now();
     while !partial.join("nominal").exists() && start.elapsed() < Duration::from_secs(60) {
         std::thread::sleep(Duration::from_millis(5));

@@ -299,12 +299,12 @@ pub fn run_analyze(args: &AnalyzeArgs, quiet: bool) -> anyhow::Result<()> {
         "paper_criteria": results.iter().all(|m| m.criteria.pass),
         "modules": modules,
     });
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
-    crate::io::write_json(&args.out.join("analyze.json"), &json)?;
+    let staged = crate::io::out::OutDir::prepare(&args.out, "analyze")?;
+    crate::io::write_json(&staged.path().join("analyze.json"), &json)?;
+    let out = staged.finish()?;
     print!("{}", table_text(&results));
     if !quiet {
-        eprintln!("wrote {}", args.out.display());
+        eprintln!("wrote {}", out.display());
     }
     Ok(())
 }

@@ -4,8 +4,8 @@ use super::check::{
 };
 use crate::cli::{CheckArgs, ControllerKind, InputError, MergeArgs};
 use crate::config::Experiment;
+use crate::io::out::{OutDir, SharedDir};
 use crate::sim::run::RunContext;
-use anyhow::Context as _;
 use std::path::Path;
 
 /// `mmi check`.
@@ -24,6 +24,17 @@ pub fn run_check(args: &CheckArgs, quiet: bool) -> anyhow::Result<()> {
         Some(s) => Shard::parse(s).map_err(InputError)?,
         None => Shard::ALL,
     };
+    // --out checked before the runs (crate::io::out): a shard adds its part to a shared
+    // folder, a whole check replaces a folder of its own
+    let part_name = format!("part-{}-of-{}.json", shard.index, shard.count);
+    let (shared, staged) = if args.shard.is_some() {
+        (
+            Some(SharedDir::open(&args.out, "check", &[&part_name])?),
+            None,
+        )
+    } else {
+        (None, Some(OutDir::prepare(&args.out, "check")?))
+    };
     let ctx = RunContext::new(&exp, false)?;
     let spec = CheckSpec {
         plant: args.plant,
@@ -32,12 +43,8 @@ pub fn run_check(args: &CheckArgs, quiet: bool) -> anyhow::Result<()> {
         runs,
     };
     let part = run_part(&ctx, &spec, shard, !quiet)?;
-    if args.shard.is_some() {
-        let path = args
-            .out
-            .join(format!("part-{}-of-{}.json", shard.index, shard.count));
-        crate::io::write_json(&path, &part)
-            .with_context(|| format!("writing {}", path.display()))?;
+    if let Some(shared) = shared {
+        let path = shared.write_json(&part_name, &part)?;
         if !quiet {
             eprintln!(
                 "wrote {} ({} runs, {:.1} s)",
@@ -48,7 +55,8 @@ pub fn run_check(args: &CheckArgs, quiet: bool) -> anyhow::Result<()> {
         }
         return Ok(());
     }
-    write_outputs(&ctx, &[part], &args.out, args.no_figures, quiet)
+    let staged = staged.expect("prepared when not sharded");
+    write_outputs(&ctx, &[part], staged, args.no_figures, quiet)
 }
 
 /// The kinds of partial result `mmi merge` combines, told apart by the `format` field every
@@ -159,9 +167,64 @@ pub fn shard_order(parts: &[(String, Shard)]) -> Result<Vec<usize>, InputError> 
     Ok(seen.into_iter().map(|k| k.expect("checked")).collect())
 }
 
-/// `mmi merge`: read every part, tell its kind from its `format` tag, refuse a mix of kinds
-/// (naming a part of each), then hand the parts to the kind's merge.
+/// Is `name` the file name of a part (`part-i-of-n.json`, `sweep-part-i-of-n.json`,
+/// `compare-part-i-of-n.json`)?
+pub fn is_part_name(name: &str) -> bool {
+    let Some(rest) = name
+        .strip_prefix("part-")
+        .or_else(|| name.strip_prefix("sweep-part-"))
+        .or_else(|| name.strip_prefix("compare-part-"))
+    else {
+        return false;
+    };
+    let Some(rest) = rest.strip_suffix(".json") else {
+        return false;
+    };
+    let digits = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
+    rest.split_once("-of-")
+        .is_some_and(|(i, n)| digits(i) && digits(n))
+}
+
+/// The part files of `mmi merge`'s arguments: a file as given, a folder (what `--shard` runs
+/// wrote into) as the parts in it (by [`is_part_name`], sorted by name; anything else in the
+/// folder is ignored). A folder without parts is refused, naming it.
+pub fn expand_parts(args: &[std::path::PathBuf]) -> Result<Vec<std::path::PathBuf>, InputError> {
+    let mut out = Vec::new();
+    for p in args {
+        if !p.is_dir() {
+            out.push(p.clone());
+            continue;
+        }
+        let entries = std::fs::read_dir(p)
+            .map_err(|e| InputError(format!("{}: cannot read the folder: {e}", p.display())))?;
+        let mut found: Vec<std::path::PathBuf> = entries
+            .filter_map(|e| e.ok())
+            .filter(|e| e.file_type().is_ok_and(|t| t.is_file()))
+            .filter(|e| is_part_name(&e.file_name().to_string_lossy()))
+            .map(|e| e.path())
+            .collect();
+        if found.is_empty() {
+            return Err(InputError(format!(
+                "{}: a folder without parts (part-i-of-n.json, sweep-part-i-of-n.json or \
+                 compare-part-i-of-n.json, written by --shard i/n)",
+                p.display()
+            )));
+        }
+        found.sort();
+        out.extend(found);
+    }
+    Ok(out)
+}
+
+/// `mmi merge`: the parts (files, or the parts inside folders: [`expand_parts`]); read every
+/// part, tell its kind from its `format` tag, refuse a mix of kinds (naming a part of each),
+/// then hand the parts to the kind's merge.
 pub fn run_merge(args: &MergeArgs, quiet: bool) -> anyhow::Result<()> {
+    let args = &MergeArgs {
+        parts: expand_parts(&args.parts)?,
+        out: args.out.clone(),
+        no_figures: args.no_figures,
+    };
     let mut texts = Vec::new();
     let mut kinds = Vec::new();
     for p in &args.parts {
@@ -218,8 +281,9 @@ fn merge_check(args: &MergeArgs, texts: &[(String, String)], quiet: bool) -> any
         ))
         .into());
     }
+    let staged = OutDir::prepare(&args.out, "merge")?;
     let ctx = RunContext::new(&exp, false)?;
-    write_outputs(&ctx, &parts, &args.out, args.no_figures, quiet)
+    write_outputs(&ctx, &parts, staged, args.no_figures, quiet)
 }
 
 /// The experiment file a part came from: `experiment.toml` beside it, or
@@ -250,15 +314,17 @@ pub fn find_experiment(
     .into())
 }
 
+/// Write `check.json`, `runs.csv`, `timing.json` and the figures into `staged`, then swap it
+/// into place.
 fn write_outputs(
     ctx: &RunContext,
     parts: &[Part],
-    out: &Path,
+    staged: OutDir,
     no_figures: bool,
     quiet: bool,
 ) -> anyhow::Result<()> {
     let (result, records, crits) = finalize(ctx, parts)?;
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let out = staged.path();
     crate::io::write_json(&out.join("check.json"), &result)?;
     write_runs_csv(&out.join("runs.csv"), ctx, &records)?;
     let timing = serde_json::json!({
@@ -269,6 +335,7 @@ fn write_outputs(
     if !no_figures {
         crate::report::check_figures(out, &crits)?;
     }
+    let out = staged.finish()?;
     print!("{}", table(&result));
     if !quiet {
         eprintln!("wrote {}", out.display());

@@ -543,6 +543,18 @@ pub fn run_compare(args: &CompareArgs, quiet: bool) -> anyhow::Result<()> {
         Some(s) => Shard::parse(s).map_err(InputError)?,
         None => Shard::ALL,
     };
+    // --out checked before the runs (crate::io::out): a shard adds its part to a shared
+    // folder, a whole comparison replaces a folder of its own
+    let part_name = format!("compare-part-{}-of-{}.json", shard.index, shard.count);
+    let (shared, staged) = if args.shard.is_some() {
+        let d = crate::io::out::SharedDir::open(&args.out, "compare", &[&part_name])?;
+        (Some(d), None)
+    } else {
+        (
+            None,
+            Some(crate::io::out::OutDir::prepare(&args.out, "compare")?),
+        )
+    };
     let ctx = RunContext::new(&exp, false)?;
     let spec = CompareSpec {
         plant: args.plant,
@@ -551,27 +563,24 @@ pub fn run_compare(args: &CompareArgs, quiet: bool) -> anyhow::Result<()> {
         controllers,
     };
     let part = run_compare_part(&ctx, &spec, shard, !quiet)?;
-    if args.shard.is_some() {
-        let path = args.out.join(format!(
-            "compare-part-{}-of-{}.json",
-            shard.index, shard.count
-        ));
-        crate::io::write_json(&path, &part)
-            .with_context(|| format!("writing {}", path.display()))?;
+    if let Some(shared) = shared {
+        let path = shared.write_json(&part_name, &part)?;
         if !quiet {
             eprintln!("wrote {}", path.display());
         }
         return Ok(());
     }
+    let staged = staged.expect("prepared when not sharded");
     let (result, _) = write_outputs(
         &ctx,
         std::slice::from_ref(&part),
-        &args.out,
+        staged.path(),
         args.no_figures,
     )?;
+    let out = staged.finish()?;
     print!("{}", table(&result, &spec.controllers));
     if !quiet {
-        eprintln!("wrote {}", args.out.join("compare.json").display());
+        eprintln!("wrote {}", out.join("compare.json").display());
     }
     Ok(())
 }
@@ -592,11 +601,13 @@ pub fn merge(
     let exp_path =
         super::cmd::find_experiment(&args.parts[0], &parts[0].experiment, &parts[0].hash)?;
     let exp = crate::config::Experiment::load(&exp_path)?;
+    let staged = crate::io::out::OutDir::prepare(&args.out, "merge")?;
     let ctx = RunContext::new(&exp, false)?;
-    let (result, _) = write_outputs(&ctx, &parts, &args.out, args.no_figures)?;
+    let (result, _) = write_outputs(&ctx, &parts, staged.path(), args.no_figures)?;
+    let out = staged.finish()?;
     print!("{}", table(&result, &parts[0].spec.controllers));
     if !quiet {
-        eprintln!("wrote {}", args.out.join("compare.json").display());
+        eprintln!("wrote {}", out.join("compare.json").display());
     }
     Ok(())
 }

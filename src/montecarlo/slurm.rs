@@ -7,6 +7,7 @@
 //! the name of a shard's part file. The scripts around it are the same for every command.
 use crate::cli::{InputError, SlurmArgs, SlurmCommand, SweepArgs};
 use crate::config::{Experiment, ReferenceKind};
+use crate::io::out::SharedDir;
 use anyhow::Context as _;
 use std::path::{Path, PathBuf};
 
@@ -235,16 +236,20 @@ pub fn run_slurm(args: &SlurmArgs, quiet: bool) -> anyhow::Result<()> {
     let mmi = std::env::current_exe().context("locating the mmi binary")?;
     let out = abs(&args.out)?;
     let s = scripts(args, &exp, &mmi, &out)?;
-    std::fs::create_dir_all(out.join("parts"))?;
-    std::fs::create_dir_all(out.join("logs"))?;
+    // shared folders (crate::io::out): the shards add their parts to `parts/`, Slurm its logs
+    // to `logs/`, the merge job writes `result/`; nothing mmi did not write is overwritten
+    let scripts_names = ["array.sbatch", "merge.sbatch", "submit.sh"];
+    let root = SharedDir::open(&out, "slurm", &scripts_names)?;
+    let parts = SharedDir::open(&out.join("parts"), "slurm", &["experiment.toml"])?;
+    std::fs::create_dir_all(out.join("logs"))
+        .with_context(|| format!("creating {}", out.join("logs").display()))?;
     // the merge of check parts finds the experiment beside them and checks its hash
-    crate::io::write_atomic(
-        &out.join("parts").join("experiment.toml"),
-        &std::fs::read(&args.experiment)?,
-    )?;
-    crate::io::write_atomic_str(&out.join("array.sbatch"), &s.array)?;
-    crate::io::write_atomic_str(&out.join("merge.sbatch"), &s.merge)?;
-    crate::io::write_atomic_str(&out.join("submit.sh"), &s.submit)?;
+    let exp_bytes = std::fs::read(&args.experiment)
+        .map_err(|e| InputError(format!("{}: cannot read: {e}", args.experiment.display())))?;
+    parts.write("experiment.toml", &exp_bytes)?;
+    root.write_str("array.sbatch", &s.array)?;
+    root.write_str("merge.sbatch", &s.merge)?;
+    root.write_str("submit.sh", &s.submit)?;
     if args.submit {
         let have = std::process::Command::new("sh")
             .args(["-c", "command -v sbatch"])

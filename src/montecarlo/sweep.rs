@@ -535,6 +535,19 @@ pub fn run_sweep(args: &SweepArgs, quiet: bool) -> anyhow::Result<()> {
         Some(s) => Shard::parse(s).map_err(InputError)?,
         None => Shard::ALL,
     };
+    // --out checked before the points run (crate::io::out): a shard adds its part to a
+    // shared folder, a whole sweep replaces a folder of its own
+    let stem = format!("sweep-part-{}-of-{}", shard.index, shard.count);
+    let (csv_name, json_name) = (format!("{stem}.csv"), format!("{stem}.json"));
+    let (shared, staged) = if args.shard.is_some() {
+        let d = crate::io::out::SharedDir::open(&args.out, "sweep", &[&csv_name, &json_name])?;
+        (Some(d), None)
+    } else {
+        (
+            None,
+            Some(crate::io::out::OutDir::prepare(&args.out, "sweep")?),
+        )
+    };
     let range = shard.range(pts.len());
     let t0 = std::time::Instant::now();
     let bar = crate::cli::progress_bar(range.len() as u64, "points", !quiet);
@@ -564,23 +577,16 @@ pub fn run_sweep(args: &SweepArgs, quiet: bool) -> anyhow::Result<()> {
         theorem2: false,
         results: rows,
     };
-    let out = &args.out;
-    if args.shard.is_some() {
-        std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-        let stem = format!("sweep-part-{}-of-{}", shard.index, shard.count);
+    if let Some(shared) = shared {
         let csv = csv_text(&result.params, &result.results)?;
-        let csv_path = out.join(format!("{stem}.csv"));
-        crate::io::write_atomic_str(&csv_path, &csv)
-            .with_context(|| format!("writing {}", csv_path.display()))?;
+        shared.write_str(&csv_name, &csv)?;
         let part = SweepPart {
             format: PART_FORMAT.into(),
             runs: spec.runs,
             timing_s,
             sweep: result,
         };
-        let path = out.join(format!("{stem}.json"));
-        crate::io::write_json(&path, &part)
-            .with_context(|| format!("writing {}", path.display()))?;
+        let path = shared.write_json(&json_name, &part)?;
         print!("{}", table(&part.sweep.params, &part.sweep.results));
         if !quiet {
             eprintln!(
@@ -592,19 +598,21 @@ pub fn run_sweep(args: &SweepArgs, quiet: bool) -> anyhow::Result<()> {
         return Ok(());
     }
     let timing = [(shard, timing_s, result.results.len())];
-    write_outputs(&result, &timing, out, args.no_figures, quiet)
+    let staged = staged.expect("prepared when not sharded");
+    write_outputs(&result, &timing, staged, args.no_figures, quiet)
 }
 
 /// Write `sweep.csv`, `sweep.json`, `timing.json` (per shard: wall time and points; not part
-/// of the identity of results) and the figures; print the table.
+/// of the identity of results) and the figures into `staged`, swap it into place; print the
+/// table.
 pub fn write_outputs(
     result: &SweepResult,
     timing: &[(Shard, f64, usize)],
-    out: &std::path::Path,
+    staged: crate::io::out::OutDir,
     no_figures: bool,
     quiet: bool,
 ) -> anyhow::Result<()> {
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let out = staged.path();
     let csv = csv_text(&result.params, &result.results)?;
     let csv_path = out.join("sweep.csv");
     crate::io::write_atomic_str(&csv_path, &csv)
@@ -623,6 +631,7 @@ pub fn write_outputs(
             eprintln!("no figures: they are drawn for one or two parameters");
         }
     }
+    let out = staged.finish()?;
     print!("{}", table(&result.params, &result.results));
     if !quiet {
         eprintln!("wrote {}", out.display());
@@ -707,7 +716,8 @@ pub fn merge(
         results,
         ..p0.sweep.clone()
     };
-    write_outputs(&merged, &timing, out, no_figures, quiet)
+    let staged = crate::io::out::OutDir::prepare(out, "merge")?;
+    write_outputs(&merged, &timing, staged, no_figures, quiet)
 }
 
 fn short(h: &str) -> &str {

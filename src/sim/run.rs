@@ -214,12 +214,13 @@ impl RunContext {
 /// `mmi simulate`.
 pub fn run_simulate(args: &SimulateArgs, quiet: bool) -> anyhow::Result<()> {
     let exp = Experiment::load(&args.experiment)?;
-    let ctx = RunContext::new(&exp, args.plant == PlantKind::Fe)?;
     let reference = exp.reference(args.reference)?;
+    // refused (exit 2) when --out holds anything mmi did not write (crate::io::out)
+    let staged = crate::io::out::OutDir::prepare(&args.out, "simulate")?;
+    let ctx = RunContext::new(&exp, args.plant == PlantKind::Fe)?;
     let setup = ctx.setup(reference, Vec::new(), exp.seed);
     let (trace, m) = ctx.run(args.plant, args.controller, &exp.plant, &setup)?;
-    let out = &args.out;
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let out = staged.path();
     if args.no_figures {
         crate::report::timeseries::write_timeseries_csv(&out.join("timeseries.csv"), &trace)?;
     } else {
@@ -262,6 +263,7 @@ pub fn run_simulate(args: &SimulateArgs, quiet: bool) -> anyhow::Result<()> {
         }
     }
     crate::io::write_json(&out.join("metrics.json"), &json)?;
+    let out = staged.finish()?;
     if trace.stop.diverged() {
         eprintln!("warning: the run {}", trace.stop);
     }
