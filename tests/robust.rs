@@ -531,8 +531,9 @@ fn analyze_small() {
 }
 
 // Level B per run separates the chattering draws from the clean ones (SPEC section 4: 1.18-1.27
-// against 0.82-0.97): the prototype controller (experiments/prototype.toml) on eight +-10 % draws (examples/robust50.rs's
-// seed 7, of which the 1st, 2nd and 7th chatter), full 10 s runs.
+// against 0.82-0.97): the prototype controller (experiments/prototype.toml) on eight +-10 % draws
+// (drawn as tests/robust_paper.rs draws them: seed 7, of which the 1st, 2nd and 7th chatter),
+// full 10 s runs.
 #[test]
 fn level_b_per_run_separates_chattering_draws() {
     let exp = paper();

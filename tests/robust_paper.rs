@@ -1,5 +1,6 @@
-//! Theorem 2 on the prototype set (experiments/prototype.toml) (rigid plant, harmonic reference, 50 draws +-10 % on SPEC section
-//! 6's fourteen parameters, drawn as examples/robust50.rs draws them). Slow: run with
+//! Theorem 2 on paper.toml (experiments/paper.toml; `EXP=prototype` for
+//! experiments/prototype.toml) (rigid plant, harmonic reference, 50 draws +-10 % on SPEC
+//! section 6's fourteen parameters, seed 7). Slow: run with
 //! `cargo test --release --test robust_paper -- --ignored --nocapture`; prints the report
 //! (`REF=rect` for the rectangular reference, `MARGIN_B=1` for the level-B margins).
 use mmi_workbench::config::{Experiment, ReferenceKind};
@@ -30,14 +31,16 @@ const UNCERTAIN: [&str; 14] = [
     "act_omega",
 ];
 
+/// `experiments/$EXP.toml` (default `paper`).
+fn experiment() -> std::path::PathBuf {
+    let name = std::env::var("EXP").unwrap_or_else(|_| "paper".into());
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("experiments/{name}.toml"))
+}
+
 #[test]
 #[ignore = "slow: the full Theorem 2 analysis of paper.toml"]
 fn paper_theorem2() {
-    let exp = Experiment::load(Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/experiments/prototype.toml"
-    )))
-    .unwrap();
+    let exp = Experiment::load(&experiment()).unwrap();
     let n_draws: usize = std::env::var("DRAWS")
         .ok()
         .map_or(50, |v| v.parse().unwrap());
@@ -149,7 +152,11 @@ fn paper_theorem2() {
     if std::env::var("REF").is_err() {
         // harmonic only: on the rectangle a few draws chatter briefly after the first jump
         // (saturated < 1 % of the run) and are counted clean by the saturation threshold
-        assert!(chat.2 > 0 && clean.2 > 0 && chat.0 > 1.0 && clean.1 < 1.0);
+        // (paper.toml's rigid draws may all be clean; the prototype's are not)
+        assert!(clean.2 > 0 && clean.1 < 1.0);
+        if chat.2 > 0 {
+            assert!(chat.0 > 1.0);
+        }
     }
     // the level-B worst case of the box, simulated: does that plant chatter?
     let mut pw = exp.plant.clone();
@@ -189,11 +196,7 @@ fn paper_theorem2() {
 #[ignore = "slow: diagnostics"]
 fn paper_level_a_residuals() {
     use mmi_workbench::stability::level_a::{self, Design};
-    let exp = Experiment::load(Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/experiments/prototype.toml"
-    )))
-    .unwrap();
+    let exp = Experiment::load(&experiment()).unwrap();
     let t = exp.sim.sample_period;
     let su = SimSetup {
         sample_period: t,
