@@ -34,7 +34,8 @@
 //!   of `--shard i/n` runs, the scripts of `mmi slurm`. Any existing folder is accepted; each
 //!   file is written atomically, and an existing file only when the marker lists it (so a
 //!   shard re-run replaces its own part, never a user's file). The marker is updated under a
-//!   file lock, so shards writing into one folder at the same time all get listed. A shared
+//!   lock (the folder `.mmi-output.lock`, made with `mkdir`), so shards writing into one folder
+//!   at the same time all get listed. A shared
 //!   folder is never replaced by an [`OutDir`] (it holds inputs of a merge).
 //!
 //!   ```no_run
@@ -380,6 +381,48 @@ impl Drop for OutDir {
     }
 }
 
+/// An exclusive lock on a folder's marker: the folder `.mmi-output.lock`, made atomically
+/// (`mkdir`) and removed on drop. Shards writing into one folder at once take turns (a marker
+/// update takes milliseconds); a lock older than a minute was left by a killed command and is
+/// broken.
+struct MarkerLock(PathBuf);
+
+impl MarkerLock {
+    fn take(dir: &Path) -> anyhow::Result<Self> {
+        use std::time::{Duration, Instant};
+        let p = dir.join(format!("{MARKER}.lock"));
+        let t0 = Instant::now();
+        loop {
+            match fs::create_dir(&p) {
+                Ok(()) => return Ok(MarkerLock(p)),
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                    let stale = fs::metadata(&p)
+                        .and_then(|m| m.modified())
+                        .ok()
+                        .and_then(|m| m.elapsed().ok())
+                        .is_some_and(|age| age > Duration::from_secs(60));
+                    if stale {
+                        let _ = fs::remove_dir(&p);
+                    } else if t0.elapsed() > Duration::from_secs(120) {
+                        anyhow::bail!("{} held for over 2 minutes", p.display());
+                    } else {
+                        std::thread::sleep(Duration::from_millis(5));
+                    }
+                }
+                Err(e) => {
+                    return Err(anyhow::Error::new(e).context(format!("creating {}", p.display())))
+                }
+            }
+        }
+    }
+}
+
+impl Drop for MarkerLock {
+    fn drop(&mut self) {
+        let _ = fs::remove_dir(&self.0);
+    }
+}
+
 /// A folder files are added to (shard parts, `mmi slurm`'s scripts); see the module doc.
 #[derive(Debug)]
 pub struct SharedDir {
@@ -430,47 +473,38 @@ impl SharedDir {
         Ok(())
     }
 
-    /// Run `f` on the marker (created when missing) under an exclusive lock on the marker
-    /// file, and store what `f` leaves in it.
+    /// Run `f` on the marker (created when missing) under the folder's [`MarkerLock`], and
+    /// store what `f` leaves in it (atomically: a reader never sees half a marker).
     fn with_marker<T>(
         &self,
         f: impl FnOnce(&mut Marker) -> anyhow::Result<T>,
     ) -> anyhow::Result<T> {
-        use std::io::{Read, Seek, Write};
         let path = self.dir.join(MARKER);
-        let mut file = fs::OpenOptions::new()
-            .read(true)
-            .write(true)
-            .create(true)
-            .truncate(false)
-            .open(&path)
-            .with_context(|| format!("opening {}", path.display()))?;
-        file.lock()
-            .with_context(|| format!("locking {}", path.display()))?;
-        let mut text = String::new();
-        file.read_to_string(&mut text)
-            .with_context(|| format!("reading {}", path.display()))?;
-        let mut marker = if text.trim().is_empty() {
-            Marker::new(&self.command, true, Vec::new())
-        } else {
-            parse_marker(&text).ok_or_else(|| {
+        let _lock = MarkerLock::take(&self.dir)?;
+        let text = match fs::read_to_string(&path) {
+            Ok(t) => Some(t),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
+            Err(e) => {
+                return Err(anyhow::Error::new(e).context(format!("reading {}", path.display())))
+            }
+        };
+        let mut marker = match &text {
+            None => Marker::new(&self.command, true, Vec::new()),
+            Some(t) => parse_marker(t).ok_or_else(|| {
                 refuse(format!(
                     "{}: not an mmi marker (a {MARKER} file mmi did not write); move it away",
                     path.display()
                 ))
-            })?
+            })?,
         };
         let before = marker.clone();
         let out = f(&mut marker)?;
         marker.shared = true;
         marker.files.sort();
         marker.files.dedup();
-        if marker != before || text.trim().is_empty() {
-            let t = marker.to_text()?;
-            file.set_len(0)?;
-            file.rewind()?;
-            file.write_all(t.as_bytes())?;
-            file.sync_all()?;
+        if text.is_none() || marker != before {
+            crate::io::write_atomic_str(&path, &marker.to_text()?)
+                .with_context(|| format!("writing {}", path.display()))?;
         }
         Ok(out)
     }
@@ -585,6 +619,26 @@ mod tests {
         let e = OutDir::prepare(&out, "test").unwrap_err();
         assert!(is_input_error(&e), "{e}");
         assert_eq!(fs::read_to_string(staging.join("x")).unwrap(), "user");
+    }
+
+    #[test]
+    fn concurrent_writers_are_all_listed() {
+        let t = tempfile::tempdir().unwrap();
+        let dir = t.path().join("parts");
+        std::thread::scope(|sc| {
+            for i in 0..8 {
+                let dir = &dir;
+                sc.spawn(move || {
+                    let name = format!("part-{i}-of-8.json");
+                    let d = SharedDir::open(dir, "check", &[&name]).unwrap();
+                    d.write_str(&name, "{}").unwrap();
+                });
+            }
+        });
+        let m = read_marker(&dir).unwrap();
+        let want: Vec<String> = (0..8).map(|i| format!("part-{i}-of-8.json")).collect();
+        assert_eq!(m.files, want);
+        assert!(!dir.join(format!("{MARKER}.lock")).exists());
     }
 
     #[test]
