@@ -9,5 +9,6 @@ pub mod incremental;
 pub mod runner;
 pub mod sampling;
 pub mod slurm;
+pub mod sobol_indices;
 pub mod sweep;
 pub mod uncertainty;

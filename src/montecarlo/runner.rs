@@ -32,12 +32,17 @@ pub struct Draw {
 
 /// Draw run `i`.
 pub fn draw(exp: &Experiment, sampler: &Sampler, base: &Reference, i: usize) -> Draw {
-    let u = sampler.point(i);
+    draw_at(exp, &sampler.point(i), base, i)
+}
+
+/// Run `i` at the unit-cube point `u` (one coordinate per uncertainty item, mapped through
+/// each item's inverse CDF); its seed is run `i`'s.
+pub fn draw_at(exp: &Experiment, u: &[f64], base: &Reference, i: usize) -> Draw {
     let mut params = exp.plant.clone();
     let mut initial = exp.sim.initial;
     let mut reference = base.clone();
     let mut values = Vec::with_capacity(u.len());
-    for (item, &ui) in exp.uncertainty.items.iter().zip(&u) {
+    for (item, &ui) in exp.uncertainty.items.iter().zip(u) {
         let v = item.dist.at(ui, item.nominal);
         values.push(v);
         let (group, name) = item.name.split_once('.').unwrap_or(("", ""));
@@ -219,10 +224,17 @@ impl<'a> Batch<'a> {
 
     /// Simulate run `i` (plain and pulsed) and reduce it.
     pub fn run(&self, i: usize) -> anyhow::Result<RunOutput> {
+        let d = draw(&self.ctx.exp, &self.sampler, &self.reference, i);
+        self.run_draw(d, i)
+    }
+
+    /// Simulate a given draw (plain and pulsed) and reduce it; the pulse times are those of
+    /// run `pulses_of` (the record's index is the draw's).
+    pub fn run_draw(&self, d: Draw, pulses_of: usize) -> anyhow::Result<RunOutput> {
         let e = &self.ctx.exp;
-        let d = draw(e, &self.sampler, &self.reference, i);
+        let i = d.index;
         let ck = &e.check;
-        let mut rng = run_rng(e.seed, stream::PULSES, i as u64);
+        let mut rng = run_rng(e.seed, stream::PULSES, pulses_of as u64);
         let pulses = pulse_schedule(ck, e.sim.duration, &mut rng);
         let mut plain_setup = self.ctx.setup(d.reference.clone(), Vec::new(), d.seed);
         plain_setup.stations.clear();
