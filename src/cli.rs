@@ -106,13 +106,55 @@ pub enum Command {
     Compare(CompareArgs),
     /// Merge the partial results of `--shard` runs into exactly what one machine produces.
     Merge(MergeArgs),
-    /// Write a Slurm job array of a sharded `mmi check`, `mmi sweep` or `mmi compare` and its
+    /// Write a Slurm job array of a sharded `mmi check`, `mmi sweep`, `mmi compare` or
+    /// `mmi sensitivity` and its
     /// dependent merge job.
     Slurm(SlurmArgs),
     /// A Monte Carlo check batch at every point of a parameter grid or of Sobol points.
     Sweep(SweepArgs),
     /// The Theorem 1 criteria of a recorded time series (CSV).
     Analyze(AnalyzeArgs),
+    /// Global sensitivity: first-order and total Sobol indices of chosen outputs with respect
+    /// to every uncertain parameter (Saltelli design, bootstrap intervals):
+    /// `sensitivity.json`, `runs.csv`, `sensitivity.png/.svg`, `failures.png/.svg`.
+    Sensitivity(SensitivityArgs),
+}
+
+/// `mmi sensitivity`.
+#[derive(Debug, Args)]
+pub struct SensitivityArgs {
+    /// The experiment file (TOML).
+    pub experiment: PathBuf,
+    /// Base samples N, a power of two from 16 (N (d + 2) simulations for d parameters;
+    /// default `[sensitivity].samples`, else 64).
+    #[arg(long)]
+    pub samples: Option<usize>,
+    /// The plant: `rigid` or `fe` (default `[sensitivity].plant`, else `fe`).
+    #[arg(long, value_enum)]
+    pub plant: Option<PlantKind>,
+    /// The reference: `harmonic` or `rectangular` (default `[sensitivity].reference`, else
+    /// `harmonic`).
+    #[arg(long, value_enum)]
+    pub reference: Option<ReferenceKind>,
+    /// The outputs, comma separated: numeric `runs.csv` columns (default
+    /// `[sensitivity].outputs`, else tip_rms_error_m, residual_vibration_m,
+    /// saturated_fraction, peak_command_n).
+    #[arg(long, value_delimiter = ',')]
+    pub outputs: Vec<String>,
+    /// Seed of the Sobol scrambling and the bootstrap (default `[sensitivity].seed`, else the
+    /// experiment's seed).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Run only the simulations of shard `i/n` (numbered from 0) and write
+    /// `DIR/sensitivity-part-i-of-n.json` for `mmi merge`.
+    #[arg(long)]
+    pub shard: Option<String>,
+    /// Output folder.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Skip the figures.
+    #[arg(long)]
+    pub no_figures: bool,
 }
 
 /// `mmi sweep`.
@@ -242,6 +284,8 @@ pub enum SlurmCommand {
     Sweep,
     /// `mmi compare`.
     Compare,
+    /// `mmi sensitivity` (its simulations are sharded).
+    Sensitivity,
 }
 
 /// `mmi slurm`.
@@ -277,6 +321,15 @@ pub struct SlurmArgs {
     /// `--command compare`: the controllers, comma separated (default: all six).
     #[arg(long, value_enum, value_delimiter = ',')]
     pub controllers: Vec<ControllerKind>,
+    /// `--command sensitivity`: base samples N, as for `mmi sensitivity`.
+    #[arg(long)]
+    pub samples: Option<usize>,
+    /// `--command sensitivity`: the outputs, comma separated, as for `mmi sensitivity`.
+    #[arg(long, value_delimiter = ',')]
+    pub outputs: Vec<String>,
+    /// `--command sensitivity`: the seed, as for `mmi sensitivity`.
+    #[arg(long)]
+    pub seed: Option<u64>,
     /// The plant.
     #[arg(long, value_enum, default_value_t = PlantKind::Fe)]
     pub plant: PlantKind,
@@ -457,5 +510,6 @@ pub fn run(cli: &Cli) -> anyhow::Result<()> {
         Command::Slurm(a) => crate::montecarlo::slurm::run_slurm(a, cli.quiet),
         Command::Sweep(a) => crate::montecarlo::sweep::run_sweep(a, cli.quiet),
         Command::Analyze(a) => crate::montecarlo::analyze::run_analyze(a, cli.quiet),
+        Command::Sensitivity(a) => crate::montecarlo::sensitivity::run_sensitivity(a, cli.quiet),
     }
 }

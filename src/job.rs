@@ -270,6 +270,11 @@ pub fn run_main_job(args: &RunArgs, quiet: bool) -> anyhow::Result<()> {
     let sweeps = run_sweeps(&exp, &tmp, &mut page, quiet)?;
     timing.insert("sweeps".into(), t.elapsed().as_secs_f64().into());
 
+    // 6b. the global sensitivity of `[sensitivity]`
+    let t = std::time::Instant::now();
+    let sensitivity = run_sensitivity(&ctx, &tmp, &mut page, quiet)?;
+    timing.insert("sensitivity".into(), t.elapsed().as_secs_f64().into());
+
     // 7. summary, page, echo, and the atomic swap
     let total = t0.elapsed().as_secs_f64();
     timing.insert("total".into(), total.into());
@@ -285,6 +290,7 @@ pub fn run_main_job(args: &RunArgs, quiet: bool) -> anyhow::Result<()> {
         "check": check,
         "compare": compare,
         "sweeps": sweeps,
+        "sensitivity": sensitivity,
         "timing_s": timing,
     });
     crate::io::write_json(&tmp.join("summary.json"), &summary)?;
@@ -380,6 +386,50 @@ fn run_sweeps(
         }));
     }
     Ok(serde_json::Value::Array(out))
+}
+
+/// Step 6b: with a `[sensitivity]` section, the analysis of `mmi sensitivity` with the
+/// section's settings ([`crate::montecarlo::sensitivity`]) into `sensitivity/`: its JSON
+/// (without the per-simulation rows, report size), figures, a section of the page; returns the
+/// summary's `sensitivity` (null without the section).
+fn run_sensitivity(
+    ctx: &RunContext,
+    tmp: &Path,
+    page: &mut Page,
+    quiet: bool,
+) -> anyhow::Result<serde_json::Value> {
+    use crate::montecarlo::sensitivity as sa;
+    let exp = &ctx.exp;
+    if exp.sensitivity.is_none() {
+        return Ok(serde_json::Value::Null);
+    }
+    let spec = sa::resolve_spec(exp, None, None, None, &[], None)?;
+    if !quiet {
+        eprintln!(
+            "global sensitivity: {} base samples, {} plant ...",
+            spec.samples,
+            spec.plant.as_str()
+        );
+    }
+    let part = sa::run_part(ctx, &spec, Shard::ALL, !quiet)?;
+    let dir = tmp.join("sensitivity");
+    let w = sa::write_outputs(ctx, std::slice::from_ref(&part), &dir, false)?;
+    // the per-simulation rows stay out of the committed report (size); `mmi sensitivity`
+    // writes them
+    let _ = std::fs::remove_file(dir.join("runs.csv"));
+    for stem in &w.stems {
+        page.figure(
+            Section::Sensitivity,
+            &rel(tmp, &dir.join(format!("{stem}.png"))),
+            &rel(tmp, &dir.join(format!("{stem}.svg"))),
+            &format!("{stem}: global sensitivity"),
+        );
+    }
+    if !quiet {
+        eprint!("{}", sa::table(&w.result));
+    }
+    page.sensitivity(&w.result);
+    Ok(serde_json::to_value(&w.result)?)
 }
 
 fn tmp_sibling(out: &Path) -> PathBuf {

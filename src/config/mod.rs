@@ -411,6 +411,32 @@ pub struct RawExperiment {
     /// The sweeps `mmi run` runs (`[[sweep]]` tables; none by default).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub sweep: Vec<RawSweep>,
+    /// The global sensitivity `mmi run` includes, and the defaults of `mmi sensitivity`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensitivity: Option<SensitivityOptions>,
+}
+
+/// The `[sensitivity]` section: the defaults of `mmi sensitivity`, and (present at all) the
+/// global sensitivity analysis `mmi run` includes. Every field is optional.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensitivityOptions {
+    /// Base samples `N` (a power of two from 16; `N (d + 2)` simulations), default 64.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub samples: Option<usize>,
+    /// Plant: `"rigid"` or `"fe"` (default `"fe"`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plant: Option<crate::cli::PlantKind>,
+    /// Reference: `"harmonic"` or `"rectangular"` (default `"harmonic"`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reference: Option<ReferenceKind>,
+    /// The outputs: `runs.csv` column names (default
+    /// [`crate::montecarlo::sensitivity::default_outputs`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub outputs: Vec<String>,
+    /// Seed of the Sobol scrambling and the bootstrap (default: the experiment's seed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
 }
 
 /// One `[[sweep]]` table as written: a Monte Carlo check batch at every point of a parameter
@@ -495,6 +521,8 @@ pub struct Experiment {
     pub sweep_raw: Vec<RawSweep>,
     /// The validated sweeps, in file order.
     pub sweeps: Vec<SweepConfig>,
+    /// The `[sensitivity]` section, if any (validated).
+    pub sensitivity: Option<SensitivityOptions>,
 }
 
 /// Which built-in reference to run.
@@ -585,6 +613,7 @@ impl Experiment {
             check: self.check.clone(),
             compare: self.compare.clone(),
             sweep: self.sweep_raw.clone(),
+            sensitivity: self.sensitivity.clone(),
         }
     }
 }

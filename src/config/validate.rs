@@ -468,6 +468,12 @@ pub(super) fn validate(raw: RawExperiment, path: &Path) -> Result<Experiment, Co
         ));
     }
 
+    if let Some(sa) = &raw.sensitivity {
+        let names: Vec<String> = uncertainty.items.iter().map(|i| i.name.clone()).collect();
+        crate::montecarlo::sensitivity::validate_options(sa, &names)
+            .map_err(|(field, value, reason)| c.fail(&field, value, &reason))?;
+    }
+
     let hash = hash_raw(&raw);
     Ok(Experiment {
         path: path.to_path_buf(),
@@ -489,6 +495,7 @@ pub(super) fn validate(raw: RawExperiment, path: &Path) -> Result<Experiment, Co
         compare: raw.compare,
         sweep_raw: raw.sweep,
         sweeps,
+        sensitivity: raw.sensitivity,
     })
 }
 

@@ -62,11 +62,18 @@ pub enum PartKind {
     Sweep,
     /// `mmi compare --shard` (`compare-part-i-of-n.json`).
     Compare,
+    /// `mmi sensitivity --shard` (`sensitivity-part-i-of-n.json`).
+    Sensitivity,
 }
 
 impl PartKind {
     /// Every kind.
-    pub const ALL: [PartKind; 3] = [PartKind::Check, PartKind::Sweep, PartKind::Compare];
+    pub const ALL: [PartKind; 4] = [
+        PartKind::Check,
+        PartKind::Sweep,
+        PartKind::Compare,
+        PartKind::Sensitivity,
+    ];
 
     /// The `format` tag of this kind's parts.
     pub fn format(self) -> &'static str {
@@ -74,6 +81,7 @@ impl PartKind {
             PartKind::Check => super::check::PART_FORMAT,
             PartKind::Sweep => super::sweep::PART_FORMAT,
             PartKind::Compare => super::compare::COMPARE_PART_FORMAT,
+            PartKind::Sensitivity => super::sensitivity::PART_FORMAT,
         }
     }
 
@@ -83,6 +91,7 @@ impl PartKind {
             PartKind::Check => "mmi check",
             PartKind::Sweep => "mmi sweep",
             PartKind::Compare => "mmi compare",
+            PartKind::Sensitivity => "mmi sensitivity",
         }
     }
 
@@ -186,6 +195,7 @@ pub fn run_merge(args: &MergeArgs, quiet: bool) -> anyhow::Result<()> {
         PartKind::Check => merge_check(args, &texts, quiet),
         PartKind::Sweep => super::sweep::merge(&texts, &args.out, args.no_figures, quiet),
         PartKind::Compare => super::compare::merge(args, &texts, quiet),
+        PartKind::Sensitivity => super::sensitivity::merge(args, &texts, quiet),
     }
 }
 
@@ -268,6 +278,16 @@ fn write_outputs(
     crate::io::write_json(&out.join("timing.json"), &timing)?;
     if !no_figures {
         crate::report::check_figures(out, &crits)?;
+        // where the failing draws lie in the box (written only when some runs fail)
+        crate::report::sensitivity_figs::failures_figure(
+            out,
+            &ctx.exp,
+            &records,
+            &format!(
+                "{} plant, {} reference, {} runs",
+                result.plant, result.reference, result.runs
+            ),
+        )?;
     }
     print!("{}", table(&result));
     if !quiet {

@@ -8,6 +8,7 @@ pub mod compare;
 pub mod incremental;
 pub mod runner;
 pub mod sampling;
+pub mod sensitivity;
 pub mod slurm;
 pub mod sobol_indices;
 pub mod sweep;

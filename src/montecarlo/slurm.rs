@@ -1,4 +1,5 @@
-//! `mmi slurm`: a ready Slurm job array for a sharded `mmi check` or `mmi sweep` — one array
+//! `mmi slurm`: a ready Slurm job array for a sharded `mmi check`, `mmi sweep`, `mmi compare`
+//! or `mmi sensitivity` — one array
 //! task per shard, numbered from 0 like Slurm's array indices and with the shard count written
 //! out (so that re-submitting one index, `sbatch --array=K`, still means the same shard), and
 //! the merge as a job that depends on the whole array.
@@ -44,11 +45,64 @@ pub struct Task {
 
 /// The task of `--command`: one arm per command that shards.
 pub fn task(args: &SlurmArgs, exp: &Experiment) -> anyhow::Result<Task> {
+    if args.command != SlurmCommand::Sensitivity {
+        let own = [
+            (args.samples.is_some(), "--samples"),
+            (!args.outputs.is_empty(), "--outputs"),
+            (args.seed.is_some(), "--seed"),
+        ];
+        if let Some((_, flag)) = own.iter().find(|(given, _)| *given) {
+            return Err(InputError(format!("{flag} belongs to --command sensitivity")).into());
+        }
+    }
     match args.command {
         SlurmCommand::Check => check_task(args, exp),
         SlurmCommand::Sweep => sweep_task(args),
         SlurmCommand::Compare => compare_task(args, exp),
+        SlurmCommand::Sensitivity => sensitivity_task(args, exp),
     }
+}
+
+fn sensitivity_task(args: &SlurmArgs, exp: &Experiment) -> anyhow::Result<Task> {
+    let foreign = [
+        (!args.params.is_empty(), "--param"),
+        (args.sobol.is_some(), "--sobol"),
+        (!args.set.is_empty(), "--set"),
+        (!args.controllers.is_empty(), "--controllers"),
+        (args.runs.is_some(), "--runs"),
+    ];
+    if let Some((_, flag)) = foreign.iter().find(|(given, _)| *given) {
+        return Err(InputError(format!("{flag} does not belong to --command sensitivity")).into());
+    }
+    // everything is checked now, not in the array tasks
+    let spec = super::sensitivity::resolve_spec(
+        exp,
+        args.samples,
+        Some(args.plant),
+        Some(args.reference),
+        &args.outputs,
+        args.seed,
+    )?;
+    let sims = super::sensitivity::design(exp, &spec)?.simulations();
+    if args.shards > sims {
+        return Err(InputError(format!(
+            "--shards {}: more shards than the design's {sims} simulations",
+            args.shards
+        ))
+        .into());
+    }
+    Ok(Task {
+        command: "sensitivity",
+        args: vec![
+            quote(&abs(&args.experiment)?.display().to_string()),
+            format!("--samples {}", spec.samples),
+            format!("--plant {}", spec.plant.as_str()),
+            format!("--reference {}", reference_name(spec.reference)),
+            format!("--outputs {}", quote(&spec.outputs.join(","))),
+            format!("--seed {}", spec.seed),
+        ],
+        part_file: super::sensitivity::part_file,
+    })
 }
 
 fn check_task(args: &SlurmArgs, exp: &Experiment) -> anyhow::Result<Task> {

@@ -18,6 +18,8 @@ pub enum Section {
     Compare,
     /// Parameter sweeps.
     Sweep,
+    /// Global sensitivity (Sobol indices).
+    Sensitivity,
 }
 
 /// The page under construction.
@@ -288,6 +290,70 @@ impl Page {
         self.tables.push(t);
     }
 
+    /// The global sensitivity: a verdict line and a table naming, per output, the parameters
+    /// whose total Sobol index exceeds [`crate::montecarlo::sensitivity::INFLUENTIAL`].
+    pub fn sensitivity(&mut self, r: &crate::montecarlo::sensitivity::SensitivityResult) {
+        use crate::montecarlo::sensitivity::INFLUENTIAL;
+        let list = |o: &crate::montecarlo::sensitivity::OutputResult| {
+            if o.params_missing() {
+                return format!(
+                    "no indices ({})",
+                    esc(o.note.as_deref().unwrap_or("undefined"))
+                );
+            }
+            let v = o.influential(INFLUENTIAL);
+            if v.is_empty() {
+                format!("none above {INFLUENTIAL}")
+            } else {
+                v.iter()
+                    .map(|(n, s)| format!("{} ({s:.2})", esc(n)))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            }
+        };
+        let first = r
+            .output_order
+            .first()
+            .and_then(|n| r.outputs.get(n).map(|o| (n, o)));
+        self.verdicts.push(format!(
+            "<li><b>global sensitivity</b> ({} plant, {} reference, N = {}, {} simulations): {}.</li>",
+            esc(&r.plant),
+            esc(&r.reference),
+            r.samples,
+            r.simulations,
+            first.map_or("no output".to_string(), |(n, o)| format!(
+                "{} depends mostly on {}",
+                esc(n),
+                list(o)
+            ))
+        ));
+        let mut t = format!(
+            "<h2>Global sensitivity</h2><p>First-order (S1) and total (ST) Sobol indices of each output with respect to the {} uncertain parameters: Saltelli design on a scrambled Sobol sequence, N = {} base samples, {} simulations on the {} plant ({} reference; {} diverged, {} failing the decisive test or the ground truth), Saltelli (2010) and Jansen estimators, 95 % bootstrap intervals ({} resamples of the base rows). ST is the share of the output's variance a parameter is involved in, alone or with others; S1 its share alone. Files: <code>sensitivity/sensitivity.json</code>.</p><table><tr><th>output</th><th>variance</th><th>rows used / excluded</th><th>parameters with ST &gt; {INFLUENTIAL} (ST)</th></tr>",
+            r.params.len(),
+            r.samples,
+            r.simulations,
+            esc(&r.plant),
+            esc(&r.reference),
+            r.diverged,
+            r.failures,
+            crate::montecarlo::sobol_indices::BOOTSTRAP_RESAMPLES
+        );
+        for name in &r.output_order {
+            if let Some(o) = r.outputs.get(name) {
+                t += &format!(
+                    "<tr><td>{}</td><td>{:.3e}</td><td>{} / {}</td><td style=\"text-align:left\">{}</td></tr>",
+                    esc(name),
+                    o.variance,
+                    o.rows,
+                    o.excluded_rows,
+                    list(o)
+                );
+            }
+        }
+        t += "</table>";
+        self.tables.push(t);
+    }
+
     /// A figure (PNG shown, SVG linked), path relative to the page.
     pub fn figure(&mut self, section: Section, png: &str, svg: &str, caption: &str) {
         self.figures
@@ -316,6 +382,7 @@ impl Page {
             (Section::Check, "Figures: Monte Carlo check"),
             (Section::Compare, "Figures: controllers side by side"),
             (Section::Sweep, "Figures: parameter sweeps"),
+            (Section::Sensitivity, "Figures: global sensitivity"),
         ] {
             if !self.figures.iter().any(|f| f.0 == sec) {
                 continue;

@@ -13,6 +13,7 @@ pub mod html;
 pub mod pixel;
 pub mod plot;
 pub mod run;
+pub mod sensitivity_figs;
 pub mod stability_figs;
 pub mod sweep_figs;
 pub mod timeseries;
