@@ -353,3 +353,66 @@ pub fn failures_figure(
     );
     save_both(out, "failures", size, &fig).map(Some)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::report::plot::render_svg;
+
+    #[test]
+    fn failures_draw_one_panel_per_parameter_and_need_a_failure() {
+        let v: Vec<f64> = (0..50).map(|i| 1.0 + 0.004 * i as f64).collect();
+        let fig = Failures {
+            title: "t".into(),
+            params: vec![
+                ("plant.k1".into(), 1.1, v.clone()),
+                ("plant.k3".into(), 0.0, v),
+            ],
+            failing: (0..50).map(|i| i > 45).collect(),
+        };
+        let svg = render_svg(&fig, (900, 400)).unwrap();
+        assert!(svg.contains("plant.k1") && svg.contains("plant.k3"));
+        assert!(
+            svg.contains("failing 4"),
+            "four failing draws in the legend"
+        );
+        let none = Failures {
+            failing: vec![false; 50],
+            ..fig
+        };
+        assert!(matches!(
+            render_svg(&none, (900, 400)),
+            Err(ReportError::NoData { .. })
+        ));
+    }
+
+    #[test]
+    fn index_bars_name_every_parameter() {
+        let p = |s: f64| ParamIndices {
+            S1: Some(s),
+            S1_ci: Some([s - 0.1, s + 0.1]),
+            ST: Some(s + 0.05),
+            ST_ci: Some([s, s + 0.1]),
+        };
+        let fig = SensitivityBars {
+            title: "t".into(),
+            panels: vec![IndexPanel {
+                output: "tip_rms_error_m".into(),
+                rows: vec![
+                    ("plant.tip_mass".into(), p(0.6)),
+                    ("plant.k1".into(), p(0.0)),
+                ],
+                note: None,
+            }],
+        };
+        let svg = render_svg(&fig, fig.size()).unwrap();
+        for s in [
+            "tip_rms_error_m",
+            "plant.tip_mass",
+            "plant.k1",
+            "ST (total)",
+        ] {
+            assert!(svg.contains(s), "{s}");
+        }
+    }
+}
