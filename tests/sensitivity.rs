@@ -267,3 +267,40 @@ fn slurm_shards_the_simulations() {
         "--samples belongs to --command sensitivity",
     );
 }
+
+#[test]
+fn mmi_run_includes_a_sensitivity_section() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string("tests/data/small.toml").unwrap();
+    let exp = dir.path().join("small.toml");
+    std::fs::write(
+        &exp,
+        format!("{text}\n[sensitivity]\nsamples = 16\nplant = \"rigid\"\noutputs = [\"tip_rms_error_m\", \"theorem1\"]\n"),
+    )
+    .unwrap();
+    let out = dir.path().join("report");
+    ok(&mmi(&["--quiet", "run", s(&exp), "--out", s(&out)], "2"));
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    let sa = &summary["sensitivity"];
+    assert_eq!(sa["samples"], 16);
+    assert_eq!(sa["plant"], "rigid");
+    assert!(sa["outputs"]["tip_rms_error_m"]["indices"]["plant.tip_mass"]["ST"].is_number());
+    assert!(summary["timing_s"]["sensitivity"].is_number());
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert!(html.contains("<h2>Global sensitivity</h2>"), "no section");
+    assert!(html.contains("sensitivity/sensitivity.png"), "no figure");
+    assert!(out.join("sensitivity/sensitivity.svg").exists());
+    // the parameters above ST = 0.1 of the tip error are named on the page
+    let named: Vec<String> = sa["outputs"]["tip_rms_error_m"]["indices"]
+        .as_object()
+        .unwrap()
+        .iter()
+        .filter(|(_, v)| v["ST"].as_f64().is_some_and(|x| x > 0.1))
+        .map(|(k, _)| k.clone())
+        .collect();
+    assert!(!named.is_empty());
+    for n in named {
+        assert!(html.contains(&n), "{n} not on the page");
+    }
+}
