@@ -42,7 +42,7 @@ const BOOTSTRAP_STREAM: u64 = 5;
 
 /// Check a number of base samples: a power of two in `[16, 65536]`.
 pub fn check_samples(n: usize) -> Result<(), String> {
-    if n < MIN_SAMPLES || n > MAX_SAMPLES || !n.is_power_of_two() {
+    if !(MIN_SAMPLES..=MAX_SAMPLES).contains(&n) || !n.is_power_of_two() {
         return Err(format!(
             "{n} base samples: must be a power of two from {MIN_SAMPLES} to {MAX_SAMPLES} (the Sobol sequence is balanced at powers of two)"
         ));
@@ -169,6 +169,9 @@ fn point_estimates<'a>(
     ))
 }
 
+/// The `(S1, ST)` per parameter of one bootstrap resample.
+type Resample = (Vec<f64>, Vec<f64>);
+
 /// Percentile `p` of sorted values (linear interpolation between order statistics).
 fn percentile(sorted: &[f64], p: f64) -> f64 {
     let h = p * (sorted.len() - 1) as f64;
@@ -217,7 +220,7 @@ pub fn estimate(y: &[f64], design: &Design, seed: u64) -> Estimate {
     };
     let m = rows.len();
     // resample r: base rows drawn with replacement from the seed (seed, r)
-    let boot: Vec<Option<(Vec<f64>, Vec<f64>)>> = (0..BOOTSTRAP_RESAMPLES)
+    let boot: Vec<Option<Resample>> = (0..BOOTSTRAP_RESAMPLES)
         .into_par_iter()
         .map(|r| {
             let mut rng = run_rng(seed, BOOTSTRAP_STREAM, r as u64);
@@ -225,7 +228,7 @@ pub fn estimate(y: &[f64], design: &Design, seed: u64) -> Estimate {
             point_estimates(pick.iter().map(|&j| rows[j]), d).map(|(a, b, _, _)| (a, b))
         })
         .collect();
-    let interval = |get: &dyn Fn(&(Vec<f64>, Vec<f64>)) -> f64| -> Option<[f64; 2]> {
+    let interval = |get: &dyn Fn(&Resample) -> f64| -> Option<[f64; 2]> {
         let mut v: Vec<f64> = boot.iter().flatten().map(get).collect();
         if v.is_empty() {
             return None;
@@ -318,9 +321,8 @@ mod tests {
             &design,
             1,
         );
-        for i in 0..4 {
-            let want = var[i] / total;
-            let p = e.params[i];
+        for (i, (v, p)) in var.iter().zip(&e.params).enumerate() {
+            let want = v / total;
             assert!((p.S1.unwrap() - want).abs() < 0.02, "S1[{i}] {:?}", p.S1);
             assert!((p.ST.unwrap() - want).abs() < 0.02, "ST[{i}] {:?}", p.ST);
         }

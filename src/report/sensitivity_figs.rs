@@ -80,6 +80,9 @@ impl SensitivityBars {
     }
 }
 
+/// An index and its interval, of a parameter's indices.
+type IndexOf = fn(&ParamIndices) -> (Option<f64>, Option<[f64; 2]>);
+
 fn panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     p: &IndexPanel,
@@ -122,12 +125,7 @@ fn panel<DB: DrawingBackend>(
     )))
     .map_err(de)?;
     let y_of = |i: usize| (d - 1 - i) as f64;
-    let bars: [(
-        &str,
-        RGBColor,
-        f64,
-        fn(&ParamIndices) -> (Option<f64>, Option<[f64; 2]>),
-    ); 2] = [
+    let bars: [(&str, RGBColor, f64, IndexOf); 2] = [
         ("S1 (first order)", RESPONSE[0], 0.19, |x| (x.S1, x.S1_ci)),
         ("ST (total)", RESPONSE[1], -0.19, |x| (x.ST, x.ST_ci)),
     ];
