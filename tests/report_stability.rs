@@ -7,7 +7,7 @@ use mmi_workbench::report::plot::{render_svg, save_both, Figure, STABLE, UNSTABL
 use mmi_workbench::report::stability_figs::{
     contour, polygon_area, BarGroup, BarValue, CompareBars, Fig3All, Fig3Module, Fig9All,
     Fig9Module, NamedSeries, Responses, SweepHeatmap, SweepLines, SweepPassFail, TimeSeries, Units,
-    MISSING,
+    MISSING, UNDECIDED,
 };
 use mmi_workbench::report::ReportError;
 use mmi_workbench::stability::theorem1::{Fig3Data, Fig9Data};
@@ -510,6 +510,7 @@ fn sweep_passfail_is_blue_and_red() {
         y_name: "box (%)",
         y: &y,
         pass: &pass,
+        undecided: &[],
         values: Some(&share),
         title: String::new(),
     };
@@ -533,6 +534,29 @@ fn sweep_passfail_is_blue_and_red() {
     assert_eq!(filled_rects(&svg, MISSING), 2);
     let bad = SweepPassFail {
         values: Some(&share[..3]),
+        ..fig.clone()
+    };
+    assert!(render_svg(&bad, (900, 650)).is_err());
+    // undecided cells get their own colour and key entry, whatever their pass flag says
+    let undecided: Vec<bool> = (0..20).map(|k| k == 1 || k == 2 || k == 3).collect();
+    let with = SweepPassFail {
+        undecided: &undecided,
+        ..fig.clone()
+    };
+    let svg = render_svg(&with, (900, 650)).unwrap();
+    // cells 1 and 2 were passes; cell 3 is not evaluated and stays grey
+    assert_labels(
+        &svg,
+        &[
+            &format!("pass ({})", n_pass - 2),
+            "undecided (2)",
+            "not evaluated (1)",
+        ],
+    );
+    assert_eq!(filled_rects(&svg, UNDECIDED), 2 + 1);
+    assert_eq!(filled_rects(&svg, STABLE), n_pass - 2 + 1);
+    let bad = SweepPassFail {
+        undecided: &undecided[..4],
         ..fig
     };
     assert!(render_svg(&bad, (900, 650)).is_err());
@@ -803,6 +827,7 @@ fn every_figure_writes_png_and_svg() {
         y_name: "uncertainty (%)",
         y: &y,
         pass: &pass,
+        undecided: &[],
         values: Some(&z),
         title: String::new(),
     };

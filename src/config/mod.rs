@@ -297,6 +297,10 @@ pub struct CheckOptions {
     /// The parameter set passes when this share of runs passes.
     #[serde(default = "ck_pass")]
     pub pass_level: f64,
+    /// Confidence of every interval and of the three-way verdicts (Clopper-Pearson on the
+    /// pass fractions, order statistics on the medians and 95th percentiles), in (0, 1).
+    #[serde(default = "ck_confidence")]
+    pub confidence: f64,
     /// Sustained saturation: saturated fraction of samples after the start-up above this.
     #[serde(default = "ck_sat")]
     pub saturation_max: f64,
@@ -345,6 +349,9 @@ fn ck_decay() -> f64 {
 fn ck_pass() -> f64 {
     0.95
 }
+fn ck_confidence() -> f64 {
+    0.95
+}
 fn ck_sat() -> f64 {
     0.01
 }
@@ -362,6 +369,7 @@ impl Default for CheckOptions {
             pulse_start: ck_pulse_start(),
             decay_threshold: ck_decay(),
             pass_level: ck_pass(),
+            confidence: ck_confidence(),
             saturation_max: ck_sat(),
             startup: ck_startup(),
             window: Window::default(),

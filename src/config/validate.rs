@@ -426,6 +426,14 @@ pub(super) fn validate(raw: RawExperiment, path: &Path) -> Result<Experiment, Co
         1.0,
         "must lie in [0, 1]",
     )?;
+    c.finite("check.confidence", ck.confidence)?;
+    if !(ck.confidence > 0.0 && ck.confidence < 1.0) {
+        return Err(c.fail(
+            "check.confidence",
+            ck.confidence,
+            "must lie strictly between 0 and 1 (e.g. 0.95)",
+        ));
+    }
     c.range(
         "check.saturation_max",
         ck.saturation_max,

@@ -8,6 +8,7 @@ use crate::cli::{ControllerKind, PlantKind};
 use crate::config::ReferenceKind;
 use crate::sim::run::RunContext;
 use crate::stability::theorem1::{self, ModuleCriteria, Pooled};
+use crate::stats::binomial::{self, Decision};
 use anyhow::Context as _;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -256,37 +257,142 @@ pub fn validate_parts(parts: Vec<(String, Part)>) -> anyhow::Result<Vec<Part>> {
     Ok(order.into_iter().filter_map(|i| parts[i].take()).collect())
 }
 
-/// Counts of a criterion's verdicts against the ground truth.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+/// Counts of a criterion's verdicts against a truth (the ground truth, or the tracking-only
+/// truth), with the terms the two share.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Confusion {
-    /// Criterion passes, ground truth passes.
+    /// Criterion passes, truth passes.
     pub pass_pass: usize,
-    /// Criterion passes, ground truth fails.
+    /// Criterion passes, truth fails.
     pub pass_fail: usize,
-    /// Criterion fails, ground truth passes.
+    /// Criterion fails, truth passes.
     pub fail_pass: usize,
-    /// Criterion fails, ground truth fails.
+    /// Criterion fails, truth fails.
     pub fail_fail: usize,
-    /// Share of runs where the criterion agrees with the ground truth.
+    /// Share of runs where the criterion agrees with the truth.
     pub agreement: f64,
+    /// Clopper-Pearson interval of `agreement` at the check's confidence.
+    pub agreement_ci: [f64; 2],
+    /// The criterion judged (a key of [`CRITERION_TERMS`]).
+    pub criterion: String,
+    /// The truth it is judged against (`ground_truth` or `tracking_truth`).
+    pub truth: String,
+    /// The terms the criterion and the truth share (agreement on a shared term is partly true
+    /// by construction); empty for an independent pair.
+    pub shared_terms: Vec<String>,
 }
 
-fn confusion(records: &[RunRecord], f: impl Fn(&RunRecord) -> bool) -> Confusion {
+/// The terms of each per-run criterion. A diverged run fails every criterion and both truths:
+/// divergence is an outcome each of them observes, not a term of a definition.
+pub const CRITERION_TERMS: [(&str, &[&str]); 4] = [
+    ("paper_criteria", &["pooled_kde"]),
+    ("decay", &["pulse_decay"]),
+    ("saturation", &["saturation"]),
+    ("theorem1", &["pulse_decay", "saturation"]),
+];
+
+/// The terms of each truth: `tracking` is the tracking bounds (tip RMS error, or settling and
+/// overshoot with jumps, and the residual vibration).
+pub const TRUTH_TERMS: [(&str, &[&str]); 2] = [
+    ("ground_truth", &["tracking", "saturation"]),
+    ("tracking_truth", &["tracking"]),
+];
+
+fn terms<'a>(table: &[(&str, &'a [&'a str])], key: &str) -> &'a [&'a str] {
+    table
+        .iter()
+        .find(|(k, _)| *k == key)
+        .map_or(&[], |(_, t)| *t)
+}
+
+/// The terms `criterion` and `truth` share (names of [`CRITERION_TERMS`], [`TRUTH_TERMS`]).
+pub fn shared_terms(criterion: &str, truth: &str) -> Vec<String> {
+    let t = terms(&TRUTH_TERMS, truth);
+    terms(&CRITERION_TERMS, criterion)
+        .iter()
+        .filter(|c| t.contains(c))
+        .map(|c| c.to_string())
+        .collect()
+}
+
+fn confusion(
+    records: &[RunRecord],
+    criterion: &str,
+    truth: &str,
+    confidence: f64,
+    f: impl Fn(&RunRecord) -> bool,
+) -> Confusion {
     let mut c = Confusion::default();
+    let is_true = |r: &RunRecord| {
+        if truth == "tracking_truth" {
+            r.tracking_truth
+        } else {
+            r.ground_truth
+        }
+    };
     for r in records {
-        match (f(r), r.ground_truth) {
+        match (f(r), is_true(r)) {
             (true, true) => c.pass_pass += 1,
             (true, false) => c.pass_fail += 1,
             (false, true) => c.fail_pass += 1,
             (false, false) => c.fail_fail += 1,
         }
     }
-    let n = records.len().max(1) as f64;
-    c.agreement = (c.pass_pass + c.fail_fail) as f64 / n;
+    let agree = (c.pass_pass + c.fail_fail) as u64;
+    let n = records.len() as u64;
+    c.agreement = agree as f64 / n.max(1) as f64;
+    let (lo, hi) = binomial::clopper_pearson(agree, n, confidence);
+    c.agreement_ci = [lo, hi];
+    c.criterion = criterion.into();
+    c.truth = truth.into();
+    c.shared_terms = shared_terms(criterion, truth);
     c
 }
 
-/// Distribution summary of a per-run quantity.
+/// A pass fraction with its Clopper-Pearson bounds and three-way decision.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Proportion {
+    /// Passing runs.
+    pub k: u64,
+    /// Runs.
+    pub n: u64,
+    /// `k / n` (0 when `n = 0`).
+    pub fraction: f64,
+    /// Two-sided interval.
+    pub ci: [f64; 2],
+    /// One-sided lower bound.
+    pub lower: f64,
+    /// One-sided upper bound.
+    pub upper: f64,
+    /// Pass when `lower >= level`, fail when `upper < level`.
+    pub decision: Decision,
+    /// When undecided: the runs at which the observed fraction, if it held, would decide.
+    pub runs_needed: Option<u64>,
+}
+
+/// The [`Proportion`] of `k` of `n` against `level` at `confidence`.
+pub fn proportion(k: u64, n: u64, level: f64, confidence: f64) -> Proportion {
+    let (lo, hi) = binomial::clopper_pearson(k, n, confidence);
+    let decision = binomial::decide(k, n, level, confidence);
+    Proportion {
+        k,
+        n,
+        fraction: k as f64 / n.max(1) as f64,
+        ci: [lo, hi],
+        lower: binomial::clopper_pearson_lower(k, n, confidence),
+        upper: binomial::clopper_pearson_upper(k, n, confidence),
+        decision,
+        runs_needed: if decision == Decision::Undecided {
+            binomial::runs_needed(k, n, level, confidence)
+        } else {
+            None
+        },
+    }
+}
+
+/// Distribution summary of a per-run quantity: quantiles by [`crate::stats::quantile`]'s
+/// one definition (linear interpolation, numpy's default), with distribution-free
+/// order-statistic intervals of the median and the 95th percentile.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Spread {
     /// Minimum.
@@ -299,10 +405,22 @@ pub struct Spread {
     pub max: f64,
     /// Values counted (finite).
     pub n: usize,
+    /// Interval of the median (order statistics; an end `null` when too few values).
+    #[serde(default)]
+    pub median_ci: [Option<f64>; 2],
+    /// Interval of the 95th percentile.
+    #[serde(default)]
+    pub p95_ci: [Option<f64>; 2],
 }
 
-/// Summary of finite values (nearest-rank percentiles).
+/// Summary of finite values, intervals at 95 % confidence.
 pub fn spread(values: impl IntoIterator<Item = f64>) -> Spread {
+    spread_at(values, 0.95)
+}
+
+/// Summary of finite values, intervals at `confidence`.
+pub fn spread_at(values: impl IntoIterator<Item = f64>, confidence: f64) -> Spread {
+    use crate::stats::quantile::{quantile_ci_sorted, quantile_sorted};
     let mut v: Vec<f64> = values.into_iter().filter(|x| x.is_finite()).collect();
     if v.is_empty() {
         return Spread {
@@ -311,16 +429,19 @@ pub fn spread(values: impl IntoIterator<Item = f64>) -> Spread {
             p95: f64::NAN,
             max: f64::NAN,
             n: 0,
+            median_ci: [None, None],
+            p95_ci: [None, None],
         };
     }
     v.sort_by(f64::total_cmp);
-    let at = |p: f64| v[((p * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1];
     Spread {
         min: v[0],
-        median: at(0.5),
-        p95: at(0.95),
+        median: quantile_sorted(&v, 0.5),
+        p95: quantile_sorted(&v, 0.95),
         max: v[v.len() - 1],
         n: v.len(),
+        median_ci: quantile_ci_sorted(&v, 0.5, confidence),
+        p95_ci: quantile_ci_sorted(&v, 0.95, confidence),
     }
 }
 
@@ -336,6 +457,12 @@ pub struct ModuleReport {
     pub decay_pass_fraction: f64,
     /// `decay_pass_fraction` reaches the pass level.
     pub decay_pass: bool,
+    /// Clopper-Pearson interval of `decay_pass_fraction`.
+    pub decay_pass_ci: [f64; 2],
+    /// The three-way decision of the module's pulse test against the pass level.
+    pub decay_decision: Decision,
+    /// Runs whose pulse test of this module is undecided (a pulse without response).
+    pub decay_undecided_runs: usize,
 }
 
 /// The whole check result (`check.json`).
@@ -359,12 +486,35 @@ pub struct CheckResult {
     pub diverged: usize,
     /// The diverged runs: index and seed.
     pub diverged_runs: Vec<(usize, u64)>,
-    /// The decisive Theorem 1 verdict: the share of passing runs reaches `pass_level`.
+    /// The decisive Theorem 1 verdict: true exactly when `theorem1_decision` is `"pass"`.
     pub theorem1: bool,
     /// Share of runs passing the decisive test (3b with 3c).
     pub theorem1_pass_fraction: f64,
     /// The level.
     pub pass_level: f64,
+    /// Confidence of every interval and decision (`[check] confidence`; with `--runs auto`
+    /// the Theorem 1 bounds are taken at the per-look confidence of `sequential`).
+    pub confidence: f64,
+    /// Runs passing the decisive test (a diverged run and an undecided test do not pass).
+    pub theorem1_passing: usize,
+    /// Two-sided Clopper-Pearson interval of the pass fraction.
+    pub theorem1_pass_ci: [f64; 2],
+    /// One-sided lower Clopper-Pearson bound of the pass fraction.
+    pub theorem1_pass_bound: f64,
+    /// One-sided upper Clopper-Pearson bound of the pass fraction.
+    pub theorem1_pass_upper_bound: f64,
+    /// `"pass"` when `theorem1_pass_bound >= pass_level`, `"fail"` when
+    /// `theorem1_pass_upper_bound < pass_level`, `"undecided"` otherwise.
+    pub theorem1_decision: Decision,
+    /// When undecided: the smallest run count at which the observed fraction, if it held,
+    /// would decide (null when decided or when the fraction equals the level).
+    pub runs_needed: Option<u64>,
+    /// Share of runs failing the decisive test.
+    pub failure_probability: f64,
+    /// Its Clopper-Pearson interval.
+    pub failure_probability_ci: [f64; 2],
+    /// The sequential rule of `--runs auto` (null for a fixed run count).
+    pub sequential: Option<Sequential>,
     /// The paper's criteria on pooled samples, every module.
     pub paper_criteria: bool,
     /// A plain sentence on whether the paper's criteria were decisive here.
@@ -373,8 +523,22 @@ pub struct CheckResult {
     pub theorem2: Option<bool>,
     /// Share of runs meeting the ground truth.
     pub ground_truth_fraction: f64,
-    /// Confusion tables per criterion against the ground truth.
+    /// Its Clopper-Pearson interval.
+    pub ground_truth_ci: [f64; 2],
+    /// Share of runs meeting the tracking-only truth (no saturation term).
+    pub tracking_truth_fraction: f64,
+    /// Its Clopper-Pearson interval.
+    pub tracking_truth_ci: [f64; 2],
+    /// Runs whose pulse test was undecided in a judged module (a pulse without response).
+    pub undecided_runs: usize,
+    /// The first of them (up to 20): run index and reason.
+    pub undecided_examples: Vec<(usize, String)>,
+    /// Confusion tables per criterion against the ground truth (keys as before) and against
+    /// the tracking-only truth (`<criterion>_vs_tracking`), each naming its truth and the
+    /// terms the pair shares.
     pub confusion: std::collections::BTreeMap<String, Confusion>,
+    /// The headline agreement sentence: only pairs that share no term.
+    pub agreement_note: String,
     /// Per module.
     pub modules: std::collections::BTreeMap<String, ModuleReport>,
     /// Saturation and chatter over runs (SPEC 3c).
@@ -385,6 +549,39 @@ pub struct CheckResult {
     pub robust: Option<serde_json::Value>,
     /// The settings used (echo).
     pub settings: serde_json::Value,
+}
+
+/// The sequential rule of `mmi check --runs auto`: index-ordered batches, a look after each,
+/// Bonferroni over the planned looks (each look's decision at `1 - alpha / looks_planned`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Sequential {
+    /// `"bonferroni"`.
+    pub rule: String,
+    /// Runs per batch.
+    pub batch: usize,
+    /// The most runs (`--max-runs`).
+    pub max_runs: usize,
+    /// Looks planned: `ceil(max_runs / batch)`.
+    pub looks_planned: usize,
+    /// The confidence of each look: `1 - (1 - confidence) / looks_planned`.
+    pub look_confidence: f64,
+    /// The looks taken: runs so far, passing so far, decision at that look.
+    pub looks: Vec<(usize, usize, Decision)>,
+}
+
+/// Set the Theorem 1 bounds and decision of `r` at the sequential rule's per-look confidence
+/// (the decision of the last look) and record the rule.
+pub fn apply_sequential(r: &mut CheckResult, seq: Sequential) {
+    let n = r.runs as u64;
+    let k = r.theorem1_passing as u64;
+    let p = proportion(k, n, r.pass_level, seq.look_confidence);
+    r.theorem1_pass_ci = p.ci;
+    r.theorem1_pass_bound = p.lower;
+    r.theorem1_pass_upper_bound = p.upper;
+    r.theorem1_decision = p.decision;
+    r.theorem1 = p.decision == Decision::Pass;
+    r.runs_needed = p.runs_needed;
+    r.sequential = Some(seq);
 }
 
 /// Merge parts and judge. The records come back in index order: borrowed from a single part
@@ -422,6 +619,9 @@ pub fn finalize<'a>(
     let frac = |f: &dyn Fn(&RunRecord) -> bool| {
         records.iter().filter(|r| f(r)).count() as f64 / n.max(1) as f64
     };
+    let conf = ck.confidence;
+    let count = |f: &dyn Fn(&RunRecord) -> bool| records.iter().filter(|r| f(r)).count() as u64;
+    let t1 = proportion(count(&|r| r.theorem1), n as u64, ck.pass_level, conf);
     let theorem1_pass_fraction = frac(&|r| r.theorem1);
     let mut modules = std::collections::BTreeMap::new();
     let mut crits = Vec::new();
@@ -429,6 +629,7 @@ pub fn finalize<'a>(
         let c = theorem1::criteria(&pooled.modules[m], 0.95)
             .with_context(|| format!("the paper's criteria for the {name} module"))?;
         let decay_pass_fraction = frac(&|r| r.decay_pass[m]);
+        let dp = proportion(count(&|r| r.decay_pass[m]), n as u64, ck.pass_level, conf);
         modules.insert(
             name.to_string(),
             ModuleReport {
@@ -439,16 +640,64 @@ pub fn finalize<'a>(
                     .fold(0.0, f64::max),
                 decay_pass_fraction,
                 decay_pass: decay_pass_fraction >= ck.pass_level,
+                decay_pass_ci: dp.ci,
+                decay_decision: dp.decision,
+                decay_undecided_runs: records.iter().filter(|r| r.decay_undecided[m]).count(),
             },
         );
         crits.push(c);
     }
     let paper_criteria = crits.iter().all(|c| c.pass);
-    let theorem1 = theorem1_pass_fraction >= ck.pass_level;
-    let conf_paper = confusion(&records, |r| r.paper_pass);
-    let conf_t1 = confusion(&records, |r| r.theorem1);
+    let theorem1 = t1.decision == Decision::Pass;
+    let mut confusion_map = std::collections::BTreeMap::new();
+    type Crit = fn(&RunRecord) -> bool;
+    let criteria: [(&str, Crit); 4] = [
+        ("paper_criteria", |r| r.paper_pass),
+        ("decay", |r| r.decay_pass.iter().all(|&p| p)),
+        ("saturation", |r| r.saturation_pass),
+        ("theorem1", |r| r.theorem1),
+    ];
+    for (name, f) in criteria {
+        confusion_map.insert(
+            name.to_string(),
+            confusion(&records, name, "ground_truth", conf, f),
+        );
+        confusion_map.insert(
+            format!("{name}_vs_tracking"),
+            confusion(&records, name, "tracking_truth", conf, f),
+        );
+    }
+    let conf_paper = confusion_map["paper_criteria"].clone();
+    let conf_t1_track = confusion_map["theorem1_vs_tracking"].clone();
+    let pct_ci = |c: &Confusion| {
+        format!(
+            "{:.1} % ({:.0} % CI {:.1}-{:.1} %)",
+            100.0 * c.agreement,
+            100.0 * conf,
+            100.0 * c.agreement_ci[0],
+            100.0 * c.agreement_ci[1]
+        )
+    };
+    // the headline uses only pairs that share no term
+    let independent: Vec<String> = confusion_map
+        .values()
+        .filter(|c| c.shared_terms.is_empty() && c.criterion != "saturation")
+        .map(|c| {
+            format!(
+                "{} against the {} {}",
+                c.criterion,
+                c.truth.replace('_', " "),
+                pct_ci(c)
+            )
+        })
+        .collect();
+    let agreement_note = format!(
+        "Agreement per run, only pairs that share no term: {}. (The decisive verdict against the ground truth, {}, shares the saturation term and is partly true by construction.)",
+        independent.join("; "),
+        pct_ci(&confusion_map["theorem1"])
+    );
     let paper_criteria_note = format!(
-        "The paper's criteria on pooled samples {} (every module: {}); per run they agree with the ground truth in {:.0} % of runs, the decisive incremental test with the saturation check in {:.0} %. {}",
+        "The paper's criteria on pooled samples {} (every module: {}); per run they agree with the ground truth in {:.0} % of runs, the decisive incremental test with the saturation check agrees with the tracking-only truth (no shared term) in {:.0} %. {}",
         if paper_criteria { "pass" } else { "fail" },
         crits
             .iter()
@@ -457,49 +706,36 @@ pub fn finalize<'a>(
             .collect::<Vec<_>>()
             .join("; "),
         100.0 * conf_paper.agreement,
-        100.0 * conf_t1.agreement,
+        100.0 * conf_t1_track.agreement,
         if paper_criteria == theorem1 {
             "Here the paper's verdict and the decisive verdict coincide, but over a periodic steady state the time average of e e' is zero, so the pooled statistics carry no sign by themselves (SPEC 3a): the decisive verdict is the incremental test."
         } else {
             "Here the paper's criteria disagree with the decisive verdict: they were not decisive."
         }
     );
-    let mut confusion_map = std::collections::BTreeMap::new();
-    confusion_map.insert("paper_criteria".into(), conf_paper);
-    confusion_map.insert(
-        "decay".into(),
-        confusion(&records, |r| r.decay_pass.iter().all(|&p| p)),
-    );
-    confusion_map.insert(
-        "saturation".into(),
-        confusion(&records, |r| r.saturation_pass),
-    );
-    confusion_map.insert("theorem1".into(), conf_t1);
     let diverged_runs: Vec<(usize, u64)> = records
         .iter()
         .filter(|r| r.stop != "horizon")
         .map(|r| (r.index, r.seed))
         .collect();
+    let spread = |v: &mut dyn Iterator<Item = f64>| spread_at(v, conf);
     let saturation = serde_json::json!({
-        "saturated_fraction": spread(records.iter().map(|r| r.saturated_fraction)),
-        "chatter_hz": spread(records.iter().filter_map(|r| r.chatter_hz)),
-        "chatter_amplitude_n": spread(records.iter().filter_map(|r| r.chatter_amplitude_n)),
+        "saturated_fraction": spread(&mut records.iter().map(|r| r.saturated_fraction)),
+        "chatter_hz": spread(&mut records.iter().filter_map(|r| r.chatter_hz)),
+        "chatter_amplitude_n": spread(&mut records.iter().filter_map(|r| r.chatter_amplitude_n)),
         "sustained_runs": records.iter().filter(|r| !r.saturation_pass).count(),
         "threshold": ck.saturation_max,
     });
     let tracking = serde_json::json!({
-        "tip_rms_error_m": spread(records.iter().filter_map(|r| r.tip_rms_error_m)),
-        "residual_vibration_m": spread(records.iter().filter_map(|r| r.residual_vibration_m)),
-        "settling_time_s": spread(records.iter().filter_map(|r| r.settling_time_s)),
-        "overshoot_fraction": spread(records.iter().filter_map(|r| r.overshoot_fraction)),
-        "peak_command_n": spread(records.iter().filter_map(|r| r.peak_command_n)),
+        "tip_rms_error_m": spread(&mut records.iter().filter_map(|r| r.tip_rms_error_m)),
+        "residual_vibration_m": spread(&mut records.iter().filter_map(|r| r.residual_vibration_m)),
+        "settling_time_s": spread(&mut records.iter().filter_map(|r| r.settling_time_s)),
+        "overshoot_fraction": spread(&mut records.iter().filter_map(|r| r.overshoot_fraction)),
+        "peak_command_n": spread(&mut records.iter().filter_map(|r| r.peak_command_n)),
     });
     let robust = if !ck.theorem2 {
         None
-    } else if let [Part {
-        robust: Some(r), ..
-    }] = parts
-    {
+    } else if let Some(r) = parts.iter().find_map(|p| p.robust.as_ref()) {
         Some(r.clone())
     } else {
         Some(theorem2(ctx, &spec).context("Theorem 2")?)
@@ -517,11 +753,38 @@ pub fn finalize<'a>(
         theorem1,
         theorem1_pass_fraction,
         pass_level: ck.pass_level,
+        confidence: conf,
+        theorem1_passing: t1.k as usize,
+        theorem1_pass_ci: t1.ci,
+        theorem1_pass_bound: t1.lower,
+        theorem1_pass_upper_bound: t1.upper,
+        theorem1_decision: t1.decision,
+        runs_needed: t1.runs_needed,
+        failure_probability: (n as u64 - t1.k) as f64 / n.max(1) as f64,
+        failure_probability_ci: {
+            let (lo, hi) = binomial::clopper_pearson(n as u64 - t1.k, n as u64, conf);
+            [lo, hi]
+        },
+        sequential: None,
         paper_criteria,
         paper_criteria_note,
         theorem2: robust.as_ref().map(|r| r.pass),
         ground_truth_fraction: frac(&|r| r.ground_truth),
+        ground_truth_ci: proportion(count(&|r| r.ground_truth), n as u64, ck.pass_level, conf).ci,
+        tracking_truth_fraction: frac(&|r| r.tracking_truth),
+        tracking_truth_ci: proportion(count(&|r| r.tracking_truth), n as u64, ck.pass_level, conf)
+            .ci,
+        undecided_runs: records
+            .iter()
+            .filter(|r| r.undecided_reason.is_some())
+            .count(),
+        undecided_examples: records
+            .iter()
+            .filter_map(|r| r.undecided_reason.clone().map(|s| (r.index, s)))
+            .take(20)
+            .collect(),
         confusion: confusion_map,
+        agreement_note,
         modules,
         saturation,
         tracking,
@@ -668,10 +931,8 @@ pub fn table(r: &CheckResult) -> String {
     );
     let _ = writeln!(
         s,
-        "Theorem 1 (decisive: incremental test + no sustained saturation): {} ({:.1} % of runs pass, level {:.0} %)",
-        if r.theorem1 { "PASS" } else { "FAIL" },
-        100.0 * r.theorem1_pass_fraction,
-        100.0 * r.pass_level
+        "Theorem 1 (decisive: incremental test + no sustained saturation): {}",
+        theorem1_sentence(r)
     );
     let _ = writeln!(
         s,
@@ -687,9 +948,20 @@ pub fn table(r: &CheckResult) -> String {
     }
     let _ = writeln!(
         s,
-        "ground truth met by {:.1} % of runs",
-        100.0 * r.ground_truth_fraction
+        "ground truth met by {:.1} % of runs ({:.0} % CI {:.1}-{:.1} %); tracking-only truth by {:.1} %",
+        100.0 * r.ground_truth_fraction,
+        100.0 * r.confidence,
+        100.0 * r.ground_truth_ci[0],
+        100.0 * r.ground_truth_ci[1],
+        100.0 * r.tracking_truth_fraction
     );
+    if r.undecided_runs > 0 {
+        let _ = writeln!(
+            s,
+            "{} run(s) with an undecided pulse test (a pulse without response), counted as not passing",
+            r.undecided_runs
+        );
+    }
     let _ = writeln!(
         s,
         "{:<9} {:>9} {:>8} {:>8} {:>9} {:>9} {:>5} {:>10} {:>7}",
@@ -713,19 +985,78 @@ pub fn table(r: &CheckResult) -> String {
     }
     let _ = writeln!(
         s,
-        "confusion vs ground truth (pass/pass, pass/fail, fail/pass, fail/fail):"
+        "confusion vs truth (pass/pass, pass/fail, fail/pass, fail/fail):"
     );
     for (k, c) in &r.confusion {
         let _ = writeln!(
             s,
-            "  {:<15} {:>5} {:>5} {:>5} {:>5}  agreement {:.1} %",
+            "  {:<28} {:>5} {:>5} {:>5} {:>5}  agreement {:.1} % [{:.1}, {:.1}]  shared: {}",
             k,
             c.pass_pass,
             c.pass_fail,
             c.fail_pass,
             c.fail_fail,
-            100.0 * c.agreement
+            100.0 * c.agreement,
+            100.0 * c.agreement_ci[0],
+            100.0 * c.agreement_ci[1],
+            if c.shared_terms.is_empty() {
+                "none".to_string()
+            } else {
+                c.shared_terms.join(", ")
+            }
         );
     }
+    let _ = writeln!(s, "{}", r.agreement_note);
     s
+}
+
+/// The Theorem 1 verdict with its interval, e.g. `PASS (199 of 200 runs pass, 99.5 %, 95 %
+/// CI 97.2-100.0 %; one-sided lower bound 97.7 % >= level 95 %)`; used by the text table and
+/// the report page.
+pub fn theorem1_sentence(r: &CheckResult) -> String {
+    // with --runs auto the Theorem 1 bounds are at the per-look confidence
+    let c = 100.0
+        * r.sequential
+            .as_ref()
+            .map_or(r.confidence, |q| q.look_confidence);
+    let why = match r.theorem1_decision {
+        Decision::Pass => format!(
+            "one-sided lower bound {:.1} % >= level {:.0} %",
+            100.0 * r.theorem1_pass_bound,
+            100.0 * r.pass_level
+        ),
+        Decision::Fail => format!(
+            "one-sided upper bound {:.1} % < level {:.0} %",
+            100.0 * r.theorem1_pass_upper_bound,
+            100.0 * r.pass_level
+        ),
+        Decision::Undecided => format!(
+            "the level {:.0} % lies between the one-sided bounds {:.1} % and {:.1} %; {}",
+            100.0 * r.pass_level,
+            100.0 * r.theorem1_pass_bound,
+            100.0 * r.theorem1_pass_upper_bound,
+            match r.runs_needed {
+                Some(m) => format!("about {m} runs would decide if the fraction held"),
+                None => "the fraction equals the level: more runs alone will not decide".into(),
+            }
+        ),
+    };
+    let seq = r.sequential.as_ref().map_or(String::new(), |q| {
+        format!(
+            "; --runs auto: {} look(s) of {} planned, each at {:.4} confidence (Bonferroni)",
+            q.looks.len(),
+            q.looks_planned,
+            q.look_confidence
+        )
+    });
+    let c = crate::stats::binomial::percent(c);
+    format!(
+        "{} ({} of {} runs pass, {:.1} %, {c} % CI {:.1}-{:.1} %; {why}{seq})",
+        r.theorem1_decision.upper(),
+        r.theorem1_passing,
+        r.runs,
+        100.0 * r.theorem1_pass_fraction,
+        100.0 * r.theorem1_pass_ci[0],
+        100.0 * r.theorem1_pass_ci[1],
+    )
 }

@@ -12,13 +12,14 @@
 //! byte for byte. The compute time of each controller (`timing.json`) is measured apart, by
 //! replaying the measurements of a nominal closed loop through a fresh controller, and kept
 //! out of `compare.json`.
-use super::check::Shard;
+use super::check::{proportion, Shard};
 use super::runner::{judged_modules, Batch, RunRecord};
 use crate::cli::{CompareArgs, ControllerKind, InputError, PlantKind};
 use crate::config::ReferenceKind;
 use crate::controller::{Controller, Measurement, Reference, Signals};
 use crate::sim::run::RunContext;
 use crate::sim::{simulate, Trace};
+use crate::stats::binomial::Decision;
 use anyhow::Context as _;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -105,10 +106,30 @@ pub struct ControllerSummary {
     /// Share of the draws meeting the ground truth (tracks within the bounds, no sustained
     /// saturation, no divergence).
     pub stable_fraction: f64,
-    /// The decisive Theorem 1 verdict: the share of passing draws reaches `pass_level`.
+    /// Clopper-Pearson interval of `stable_fraction` (the ground-truth fraction).
+    pub ground_truth_ci: [f64; 2],
+    /// The ground truth's three-way decision against `pass_level`.
+    pub ground_truth_decision: Decision,
+    /// The decisive Theorem 1 verdict: true exactly when `theorem1_decision` is `"pass"`.
     pub theorem1: bool,
     /// The share of draws passing the decisive test.
     pub theorem1_pass_fraction: f64,
+    /// Draws passing the decisive test.
+    pub theorem1_passing: usize,
+    /// Two-sided Clopper-Pearson interval of the pass fraction.
+    pub theorem1_pass_ci: [f64; 2],
+    /// One-sided lower bound of the pass fraction.
+    pub theorem1_pass_bound: f64,
+    /// One-sided upper bound of the pass fraction.
+    pub theorem1_pass_upper_bound: f64,
+    /// `"pass"`, `"fail"` or `"undecided"` (the rule of `mmi check`).
+    pub theorem1_decision: Decision,
+    /// When undecided: the draws at which the observed fraction, if it held, would decide.
+    pub runs_needed: Option<u64>,
+    /// Distribution-free intervals (order statistics) of each metric's median and 95th
+    /// percentile: `{metric: {median_ci: [lo, hi], p95_ci: [lo, hi]}}`, an end null when too
+    /// few draws have the metric.
+    pub quantile_ci: BTreeMap<String, QuantileCi>,
     /// The modules the decisive test judges (`output` = tip error, `base` = cart error,
     /// `actuator`).
     pub judged_modules: Vec<String>,
@@ -116,6 +137,15 @@ pub struct ControllerSummary {
     pub diverged: usize,
     /// Draws a metric was missing from (settling never reached, say), per metric.
     pub missing: BTreeMap<String, usize>,
+}
+
+/// The intervals of one metric's median and 95th percentile.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct QuantileCi {
+    /// Interval of the median.
+    pub median_ci: [Option<f64>; 2],
+    /// Interval of the 95th percentile.
+    pub p95_ci: [Option<f64>; 2],
 }
 
 /// `compare.json`.
@@ -135,23 +165,17 @@ pub struct CompareResult {
     pub runs: usize,
     /// The level the decisive verdict's pass share must reach.
     pub pass_level: f64,
+    /// Confidence of the intervals and decisions (`[check] confidence`).
+    pub confidence: f64,
     /// The summaries by controller name.
     pub controllers: BTreeMap<String, ControllerSummary>,
 }
 
-/// The `q`-quantile (0..=1) of `v` by linear interpolation between order statistics (numpy's
-/// default, R type 7), so the numbers can be checked with `numpy.quantile`. Written here
-/// because statrs' `OrderStatistics` uses a different (type 8) definition. `None` if empty.
+/// The `q`-quantile (0..=1) of `v`: the project's one definition,
+/// [`crate::stats::quantile::quantile`] (linear interpolation, numpy's default). `None` if
+/// empty.
 pub fn quantile(v: &[f64], q: f64) -> Option<f64> {
-    let mut s: Vec<f64> = v.iter().copied().filter(|x| !x.is_nan()).collect();
-    if s.is_empty() {
-        return None;
-    }
-    s.sort_by(f64::total_cmp);
-    let h = (s.len() - 1) as f64 * q.clamp(0.0, 1.0);
-    let lo = h.floor() as usize;
-    let hi = h.ceil() as usize;
-    Some(s[lo] + (h - lo as f64) * (s[hi] - s[lo]))
+    crate::stats::quantile::quantile(v, q)
 }
 
 /// Summarize one controller's records.
@@ -161,12 +185,22 @@ pub fn summarize_controller(
     controller: ControllerKind,
     records: &[RunRecord],
     pass_level: f64,
+    confidence: f64,
     has_jumps: bool,
 ) -> ControllerSummary {
+    use crate::stats::quantile::quantile_ci;
     let mut missing = BTreeMap::new();
+    let mut cis = BTreeMap::new();
     let mut stat = |name: &str, get: &dyn Fn(&RunRecord) -> Option<f64>| {
         let v: Vec<f64> = records.iter().filter_map(get).collect();
         missing.insert(name.to_string(), records.len() - v.len());
+        cis.insert(
+            name.to_string(),
+            QuantileCi {
+                median_ci: quantile_ci(&v, 0.5, confidence),
+                p95_ci: quantile_ci(&v, 0.95, confidence),
+            },
+        );
         (quantile(&v, 0.5), quantile(&v, 0.95))
     };
     let tip = stat("tip_rms_error_m", &|r| {
@@ -177,7 +211,11 @@ pub fn summarize_controller(
     let ovs = stat("overshoot_fraction", &|r| r.overshoot_fraction);
     let sat = stat("saturated_fraction", &|r| Some(r.saturated_fraction));
     let n = records.len().max(1) as f64;
-    let pass = records.iter().filter(|r| r.theorem1).count() as f64 / n;
+    let passing = records.iter().filter(|r| r.theorem1).count();
+    let pass = passing as f64 / n;
+    let t1 = proportion(passing as u64, records.len() as u64, pass_level, confidence);
+    let truth = records.iter().filter(|r| r.ground_truth).count();
+    let gt = proportion(truth as u64, records.len() as u64, pass_level, confidence);
     let names = ["output", "base", "actuator"];
     ControllerSummary {
         tip_rms_error_m: tip.0,
@@ -190,9 +228,18 @@ pub fn summarize_controller(
         overshoot_fraction_p95: ovs.1,
         saturated_fraction: sat.0,
         saturated_fraction_p95: sat.1,
-        stable_fraction: records.iter().filter(|r| r.ground_truth).count() as f64 / n,
-        theorem1: !records.is_empty() && pass >= pass_level,
+        stable_fraction: truth as f64 / n,
+        ground_truth_ci: gt.ci,
+        ground_truth_decision: gt.decision,
+        theorem1: t1.decision == Decision::Pass,
         theorem1_pass_fraction: pass,
+        theorem1_passing: passing,
+        theorem1_pass_ci: t1.ci,
+        theorem1_pass_bound: t1.lower,
+        theorem1_pass_upper_bound: t1.upper,
+        theorem1_decision: t1.decision,
+        runs_needed: t1.runs_needed,
+        quantile_ci: cis,
         judged_modules: judged_modules(controller)
             .iter()
             .zip(names)
@@ -395,7 +442,13 @@ pub fn summarize(ctx: &RunContext, parts: &[ComparePart]) -> anyhow::Result<Comp
         .map(|(kind, recs)| {
             (
                 kind.as_str().to_string(),
-                summarize_controller(kind, &recs, e.check.pass_level, has_jumps),
+                summarize_controller(
+                    kind,
+                    &recs,
+                    e.check.pass_level,
+                    e.check.confidence,
+                    has_jumps,
+                ),
             )
         })
         .collect();
@@ -407,6 +460,7 @@ pub fn summarize(ctx: &RunContext, parts: &[ComparePart]) -> anyhow::Result<Comp
         reference: reference.name().to_string(),
         runs: p0.spec.runs,
         pass_level: e.check.pass_level,
+        confidence: e.check.confidence,
         controllers,
     })
 }
@@ -446,7 +500,7 @@ pub fn table(r: &CompareResult, order: &[ControllerKind]) -> String {
     );
     let _ = writeln!(
         s,
-        "{:<5} {:>17} {:>17} {:>15} {:>15} {:>15} {:>8} {:>12}",
+        "{:<5} {:>17} {:>17} {:>15} {:>15} {:>15} {:>8} {:>16}",
         "",
         "tip RMS mm",
         "residual mm",
@@ -466,7 +520,7 @@ pub fn table(r: &CompareResult, order: &[ControllerKind]) -> String {
         };
         let _ = writeln!(
             s,
-            "{:<5} {:>17} {:>17} {:>15} {:>15} {:>15} {:>7.1}% {:>5} {:>5.1}%",
+            "{:<5} {:>17} {:>17} {:>15} {:>15} {:>15} {:>7.1}% {:>9} {:>5.1}%",
             kind.as_str(),
             f(c.tip_rms_error_m, c.tip_rms_error_m_p95, 1e3, 3),
             f(c.residual_vibration_m, c.residual_vibration_m_p95, 1e3, 3),
@@ -474,7 +528,7 @@ pub fn table(r: &CompareResult, order: &[ControllerKind]) -> String {
             f(c.overshoot_fraction, c.overshoot_fraction_p95, 100.0, 2),
             f(c.saturated_fraction, c.saturated_fraction_p95, 100.0, 2),
             100.0 * c.stable_fraction,
-            if c.theorem1 { "PASS" } else { "FAIL" },
+            c.theorem1_decision.upper(),
             100.0 * c.theorem1_pass_fraction,
         );
     }
@@ -603,19 +657,11 @@ pub fn merge(
 
 #[cfg(test)]
 mod tests {
-    use super::quantile;
+    use super::*;
 
     #[test]
-    fn quantile_is_numpys_linear_rule() {
-        // numpy.quantile([1, 2, 3, 4], [0.5, 0.95, 0, 1]) = 2.5, 3.85, 1, 4
-        let v = [4.0, 1.0, 3.0, 2.0];
-        assert_eq!(quantile(&v, 0.5), Some(2.5));
-        assert!((quantile(&v, 0.95).unwrap() - 3.85).abs() < 1e-12);
-        assert_eq!(quantile(&v, 0.0), Some(1.0));
-        assert_eq!(quantile(&v, 1.0), Some(4.0));
-        let w: Vec<f64> = (0..=100).map(f64::from).collect();
-        assert_eq!(quantile(&w, 0.95), Some(95.0));
-        assert_eq!(quantile(&[], 0.5), None);
-        assert_eq!(quantile(&[f64::NAN, 7.0], 0.5), Some(7.0));
+    fn quantile_is_the_projects_linear_rule() {
+        // numpy.quantile([1, 2, 3, 4], 0.95) = 3.85
+        assert!((quantile(&[4.0, 1.0, 3.0, 2.0], 0.95).unwrap() - 3.85).abs() < 1e-12);
     }
 }

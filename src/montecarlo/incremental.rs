@@ -2,7 +2,9 @@
 //! small force pulses on the cart; per module, the difference `delta_e = e_pulsed - e_plain` is
 //! the free response of the loop linearized along its own trajectory. A transient decays when
 //! `max |delta_e|` over the last quarter of its window, divided by its peak, is below the
-//! threshold.
+//! threshold. A transient with no response at all (peak 0: the pulse moved nothing the module
+//! sees) has no ratio: it is not evidence of decay, and the module's test is undecided
+//! ([`ModuleDecay::no_response`]), which counts as not passing.
 use crate::config::CheckOptions;
 use crate::sim::{Pulse, Trace};
 use rand::Rng;
@@ -28,12 +30,35 @@ pub fn pulse_schedule(ck: &CheckOptions, duration: f64, rng: &mut impl Rng) -> V
 /// Decay ratios of one module's transients.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ModuleDecay {
-    /// Tail/peak ratio of each transient (NaN when a run ended inside the window).
+    /// Tail/peak ratio of each transient (NaN when a run ended inside the window or when the
+    /// pulse produced no response).
     pub ratios: Vec<f64>,
-    /// The largest ratio.
+    /// The largest ratio (infinite when a window was cut by divergence; transients without
+    /// a response are left out).
     pub max_ratio: f64,
-    /// Every transient decayed below the threshold.
+    /// Transients whose pulse produced no response (peak `|delta e|` exactly 0).
+    pub no_response: usize,
+    /// Every transient decayed below the threshold (false when one had no response: the
+    /// test is then undecided, see [`ModuleDecay::undecided`]).
     pub pass: bool,
+}
+
+impl ModuleDecay {
+    /// The test could not judge every transient: a pulse produced no response.
+    pub fn undecided(&self) -> bool {
+        self.no_response > 0
+    }
+
+    /// Why the test is undecided, if it is.
+    pub fn reason(&self) -> Option<String> {
+        self.undecided().then(|| {
+            format!(
+                "{} of {} pulses produced no response (peak |delta e| = 0): no evidence of decay",
+                self.no_response,
+                self.ratios.len()
+            )
+        })
+    }
 }
 
 /// The decay ratio of every transient, per module (order of [`MODULES`]).
@@ -44,9 +69,12 @@ pub fn decay(plain: &Trace, pulsed: &Trace, pulses: &[Pulse], threshold: f64) ->
     let horizon = plain.samples.len() as f64 * t_s;
     // every module's ratios in one pass over each window (the tail is inside the window)
     let mut ratios: [Vec<f64>; 3] = std::array::from_fn(|_| Vec::with_capacity(pulses.len()));
+    let mut cut = vec![false; pulses.len()];
+    let mut silent = [0usize; 3];
     for (j, p) in pulses.iter().enumerate() {
         let t1 = pulses.get(j + 1).map_or(horizon, |q| q.t);
         if t1 > end_t + 1e-9 {
+            cut[j] = true;
             for r in &mut ratios {
                 r.push(f64::NAN);
             }
@@ -67,22 +95,98 @@ pub fn decay(plain: &Trace, pulsed: &Trace, pulses: &[Pulse], threshold: f64) ->
                 }
             }
         }
-        for ((r, pk), tl) in ratios.iter_mut().zip(peak).zip(tail) {
-            r.push(if pk > 0.0 { tl / pk } else { 0.0 });
+        for (((r, pk), tl), s) in ratios.iter_mut().zip(peak).zip(tail).zip(&mut silent) {
+            if pk > 0.0 {
+                r.push(tl / pk);
+            } else {
+                // no response: no ratio, and no evidence of decay
+                *s += 1;
+                r.push(f64::NAN);
+            }
         }
     }
     let mut ratios = ratios.into_iter();
+    let mut silent = silent.into_iter();
     std::array::from_fn(|_| {
         let ratios = ratios.next().unwrap_or_default();
-        // a window cut by divergence counts as not decayed
+        let no_response = silent.next().unwrap_or_default();
+        // a window cut by divergence counts as not decayed; one without a response is left
+        // out of the largest ratio (it has none) and makes the test undecided
         let max_ratio = ratios
             .iter()
-            .map(|r| if r.is_nan() { f64::INFINITY } else { *r })
+            .zip(&cut)
+            .filter_map(|(r, &c)| {
+                if c {
+                    Some(f64::INFINITY)
+                } else if r.is_nan() {
+                    None
+                } else {
+                    Some(*r)
+                }
+            })
             .fold(0.0, f64::max);
         ModuleDecay {
-            pass: max_ratio < threshold,
+            pass: max_ratio < threshold && no_response == 0,
             max_ratio,
+            no_response,
             ratios,
         }
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::{Sample, StopReason};
+
+    fn trace(errs: &[f64]) -> Trace {
+        Trace {
+            sample_period: 0.001,
+            samples: errs
+                .iter()
+                .enumerate()
+                .map(|(k, &e)| Sample {
+                    t: k as f64 * 0.001,
+                    y: e,
+                    ..Sample::default()
+                })
+                .collect(),
+            stations: Vec::new(),
+            stations_w: Vec::new(),
+            stop: StopReason::Horizon,
+        }
+    }
+
+    #[test]
+    fn a_pulse_without_response_is_undecided_not_decayed() {
+        let n = 400;
+        let plain = trace(&vec![0.0; n]);
+        // the output error responds to the pulse at 0.1 s and decays; nothing else moves
+        let pulsed = trace(
+            &(0..n)
+                .map(|k| {
+                    if k >= 100 {
+                        (-((k - 100) as f64) / 10.0).exp()
+                    } else {
+                        0.0
+                    }
+                })
+                .collect::<Vec<_>>(),
+        );
+        let pulses = [Pulse {
+            t: 0.1,
+            duration: 0.005,
+            force: 1.0,
+        }];
+        let d = decay(&plain, &pulsed, &pulses, 0.1);
+        assert!(d[0].pass && !d[0].undecided(), "{:?}", d[0]);
+        assert!(d[0].max_ratio < 1e-6);
+        // the other modules saw no response: undecided, not passing, with a reason
+        for m in &d[1..] {
+            assert!(!m.pass && m.undecided(), "{m:?}");
+            assert_eq!(m.no_response, 1);
+            assert!(m.ratios[0].is_nan());
+            assert!(m.reason().unwrap().contains("no response"));
+        }
+    }
 }

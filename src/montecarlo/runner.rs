@@ -123,6 +123,18 @@ pub struct RunRecord {
     /// The ground truth: tracks within the closed-loop bounds, no sustained saturation, no
     /// divergence.
     pub ground_truth: bool,
+    /// The tracking-only truth: tracks within the closed-loop bounds (tip RMS error or
+    /// settling and overshoot, residual vibration) and no divergence; no saturation term, so
+    /// it shares no term with the pulse test or the saturation check.
+    #[serde(default)]
+    pub tracking_truth: bool,
+    /// Per module (output, base, actuator): the pulse test is undecided because a pulse
+    /// produced no response (counted as not passing).
+    #[serde(default)]
+    pub decay_undecided: [bool; 3],
+    /// Why a judged module's pulse test is undecided (`None` when every judged one decided).
+    #[serde(default)]
+    pub undecided_reason: Option<String>,
 }
 
 /// Which modules (output, base, actuator) the decisive verdict judges for a controller: all
@@ -145,7 +157,8 @@ pub fn saturated_fraction(trace: &Trace, u_max: f64, startup: f64) -> f64 {
     v.iter().filter(|s| s.u_raw.abs() >= u_max).count() as f64 / v.len() as f64
 }
 
-/// Does a run meet the ground truth?
+/// Does a run meet the ground truth (the tracking bounds of [`meets_tracking`] and no
+/// sustained saturation)?
 pub fn meets_ground_truth(
     m: &Metrics,
     sat: f64,
@@ -153,7 +166,13 @@ pub fn meets_ground_truth(
     sat_max: f64,
     has_jumps: bool,
 ) -> bool {
-    if m.stop != "horizon" || sat > sat_max {
+    sat <= sat_max && meets_tracking(m, gt, has_jumps)
+}
+
+/// Does a run meet the tracking-only truth: reaches the horizon and tracks within the
+/// bounds (residual vibration; with jumps settling and overshoot, else the tip RMS error)?
+pub fn meets_tracking(m: &Metrics, gt: &GroundTruth, has_jumps: bool) -> bool {
+    if m.stop != "horizon" {
         return false;
     }
     let le = |v: Option<f64>, b: f64| v.is_some_and(|x| x <= b);
@@ -250,6 +269,16 @@ impl<'a> Batch<'a> {
         let has_jumps = !d.reference.jumps(e.sim.duration).is_empty();
         let ground_truth = !diverged
             && meets_ground_truth(&m, sat, &ck.ground_truth, ck.saturation_max, has_jumps);
+        let tracking_truth = !diverged && meets_tracking(&m, &ck.ground_truth, has_jumps);
+        let judged = judged_modules(self.controller);
+        let decay_undecided = [dec[0].undecided(), dec[1].undecided(), dec[2].undecided()];
+        let undecided_reason = crate::sim::MODULES
+            .iter()
+            .zip(&dec)
+            .zip(judged)
+            .filter(|(_, j)| *j)
+            .filter_map(|((name, d), _)| d.reason().map(|r| format!("{name}: {r}")))
+            .reduce(|a, b| format!("{a}; {b}"));
         let decay_pass = [dec[0].pass, dec[1].pass, dec[2].pass];
         let paper_module_pass = crate::stability::theorem1::run_criteria(
             &plain,
@@ -283,9 +312,12 @@ impl<'a> Batch<'a> {
                 && saturation_pass
                 && decay_pass
                     .iter()
-                    .zip(judged_modules(self.controller))
+                    .zip(judged)
                     .all(|(&p, judged)| p || !judged),
             ground_truth,
+            tracking_truth,
+            decay_undecided,
+            undecided_reason,
         };
         Ok(RunOutput {
             record,

@@ -10,6 +10,7 @@ use super::check::{finalize, run_part, spread, CheckSpec, Shard};
 use crate::cli::{ControllerKind, InputError, SweepArgs};
 use crate::config::{Experiment, ReferenceKind};
 use crate::sim::run::RunContext;
+use crate::stats::binomial::Decision;
 use anyhow::Context as _;
 use serde::{Deserialize, Deserializer, Serialize};
 
@@ -257,10 +258,21 @@ pub struct PointResult {
     /// Median saturated fraction of the command.
     #[serde(deserialize_with = "num_or_null")]
     pub saturated_fraction_median: f64,
+    /// The point's three-way Theorem 1 decision (the rule of `mmi check`); `theorem1` is true
+    /// exactly when it is `"pass"`.
+    pub theorem1_decision: Decision,
+    /// Two-sided Clopper-Pearson interval of the pass fraction.
+    pub theorem1_pass_ci: [f64; 2],
+    /// One-sided lower bound of the pass fraction.
+    pub theorem1_pass_bound: f64,
+    /// When undecided: the runs at which the observed fraction, if it held, would decide.
+    pub runs_needed: Option<u64>,
+    /// Clopper-Pearson interval of the ground-truth fraction.
+    pub ground_truth_ci: [f64; 2],
 }
 
 /// Column names of `sweep.csv` after the parameter columns.
-pub const METRIC_COLUMNS: [&str; 13] = [
+pub const METRIC_COLUMNS: [&str; 20] = [
     "point",
     "runs",
     "diverged",
@@ -274,6 +286,13 @@ pub const METRIC_COLUMNS: [&str; 13] = [
     "settling_median_s",
     "overshoot_median",
     "saturated_fraction_median",
+    "theorem1_decision",
+    "theorem1_pass_ci_lo",
+    "theorem1_pass_ci_hi",
+    "theorem1_pass_bound",
+    "runs_needed",
+    "ground_truth_ci_lo",
+    "ground_truth_ci_hi",
 ];
 
 /// What a sweep runs at every point.
@@ -341,6 +360,11 @@ pub fn run_point(
         settling_median_s: spread(records.iter().filter_map(|r| r.settling_time_s)).median,
         overshoot_median: spread(records.iter().filter_map(|r| r.overshoot_fraction)).median,
         saturated_fraction_median: spread(records.iter().map(|r| r.saturated_fraction)).median,
+        theorem1_decision: r.theorem1_decision,
+        theorem1_pass_ci: r.theorem1_pass_ci,
+        theorem1_pass_bound: r.theorem1_pass_bound,
+        runs_needed: r.runs_needed,
+        ground_truth_ci: r.ground_truth_ci,
     })
 }
 
@@ -375,6 +399,13 @@ pub fn csv_text(params: &[ParamSpec], rows: &[PointResult]) -> anyhow::Result<St
             cell(r.settling_median_s),
             cell(r.overshoot_median),
             cell(r.saturated_fraction_median),
+            r.theorem1_decision.as_str().to_string(),
+            cell(r.theorem1_pass_ci[0]),
+            cell(r.theorem1_pass_ci[1]),
+            cell(r.theorem1_pass_bound),
+            r.runs_needed.map_or(String::new(), |m| m.to_string()),
+            cell(r.ground_truth_ci[0]),
+            cell(r.ground_truth_ci[1]),
         ]);
         w.write_record(&row)?;
     }
@@ -422,7 +453,7 @@ pub fn spec_from_args(
 }
 
 /// Format tag of a sweep's partial result (`sweep-part-i-of-n.json`).
-pub const PART_FORMAT: &str = "mmi-sweep-part/1";
+pub const PART_FORMAT: &str = "mmi-sweep-part/2";
 
 /// `sweep.json`: what the sweep ran and its results. A one-machine sweep and the merge of its
 /// shards write it through the same [`write_outputs`], so the two are byte-identical.
@@ -722,15 +753,17 @@ pub fn table(params: &[ParamSpec], rows: &[PointResult]) -> String {
     for (p, w) in params.iter().zip(&widths) {
         s.push_str(&format!("{:>w$} ", p.path, w = *w));
     }
-    s.push_str("   T1  pass%  paper  truth%  tip_rms_med  sat_med  div\n");
+    s.push_str("        T1  pass%  [interval]    paper  truth%  tip_rms_med  sat_med  div\n");
     for r in rows {
         for (x, w) in r.values.iter().zip(&widths) {
             s.push_str(&format!("{x:>w$.6} ", w = *w));
         }
         s.push_str(&format!(
-            " {:>4} {:>6.1} {:>6} {:>7.1} {:>12.4e} {:>8.4} {:>4}\n",
-            if r.theorem1 { "pass" } else { "FAIL" },
+            " {:>9} {:>6.1} [{:>5.1},{:>5.1}] {:>6} {:>7.1} {:>12.4e} {:>8.4} {:>4}\n",
+            r.theorem1_decision.as_str(),
             100.0 * r.theorem1_pass_fraction,
+            100.0 * r.theorem1_pass_ci[0],
+            100.0 * r.theorem1_pass_ci[1],
             if r.paper_criteria { "pass" } else { "fail" },
             100.0 * r.ground_truth_fraction,
             r.tip_rms_median_m,

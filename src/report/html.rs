@@ -102,17 +102,20 @@ impl Page {
     /// A check result (one reference).
     pub fn check(&mut self, reference: &str, r: &CheckResult) {
         self.verdicts.push(format!(
-            "<li><b>{reference} reference, {} FE runs:</b> Theorem 1 (decisive) <b class=\"{}\">{}</b> ({:.1} % of runs pass, level {:.0} %); Theorem 2 <b class=\"{}\">{}</b>; the paper's pooled criteria {}; ground truth met by {:.1} % of runs; {} diverged.</li>",
+            "<li><b>{reference} reference, {} FE runs:</b> Theorem 1 (decisive) <b class=\"{}\">{}</b> {}; Theorem 2 <b class=\"{}\">{}</b>; the paper's pooled criteria {}; ground truth met by {:.1} % of runs ({} % CI {:.1}-{:.1} %); {} diverged. {}</li>",
             r.runs,
-            if r.theorem1 { "pass" } else { "fail" },
-            if r.theorem1 { "PASS" } else { "FAIL" },
-            100.0 * r.theorem1_pass_fraction,
-            100.0 * r.pass_level,
+            r.theorem1_decision.as_str(),
+            r.theorem1_decision.upper(),
+            esc(crate::montecarlo::check::theorem1_sentence(r).split_once(' ').map_or("", |(_, rest)| rest)),
             if r.theorem2 == Some(true) { "pass" } else { "fail" },
             match r.theorem2 { Some(true) => "PASS", Some(false) => "FAIL", None => "not computed" },
             if r.paper_criteria { "pass" } else { "fail" },
             100.0 * r.ground_truth_fraction,
-            r.diverged
+            crate::stats::binomial::percent(100.0 * r.confidence),
+            100.0 * r.ground_truth_ci[0],
+            100.0 * r.ground_truth_ci[1],
+            r.diverged,
+            esc(&r.agreement_note)
         ));
         let mut t = format!("<h2>Theorem 1, {reference} reference</h2><p>{}</p><table><tr><th>module</th><th>r_cross</th><th>S_e</th><th>S_de</th><th>area II+IV</th><th>area I+III</th><th>mass I, II, III, IV</th><th>paper</th><th>max decay ratio</th><th>decay pass (%)</th></tr>", esc(&r.paper_criteria_note));
         for (name, m) in &r.modules {
@@ -124,15 +127,20 @@ impl Page {
                 if c.pass { "pass" } else { "fail" }, m.decay_ratio_max, 100.0 * m.decay_pass_fraction
             );
         }
-        t += "</table><h3>Confusion against the ground truth</h3><table><tr><th>criterion</th><th>pass / truth pass</th><th>pass / truth fail</th><th>fail / truth pass</th><th>fail / truth fail</th><th>agreement</th></tr>";
-        for (k, c) in &r.confusion {
+        t += "</table><h3>Confusion against the truths</h3><table><tr><th>criterion</th><th>truth</th><th>shared terms</th><th>pass / truth pass</th><th>pass / truth fail</th><th>fail / truth pass</th><th>fail / truth fail</th><th>agreement</th><th>interval</th></tr>";
+        for c in r.confusion.values() {
             t += &format!(
-                "<tr><td>{k}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{:.1} %</td></tr>",
+                "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{:.1} %</td><td>{:.1}-{:.1} %</td></tr>",
+                esc(&c.criterion),
+                esc(&c.truth),
+                if c.shared_terms.is_empty() { "none".to_string() } else { esc(&c.shared_terms.join(", ")) },
                 c.pass_pass,
                 c.pass_fail,
                 c.fail_pass,
                 c.fail_fail,
-                100.0 * c.agreement
+                100.0 * c.agreement,
+                100.0 * c.agreement_ci[0],
+                100.0 * c.agreement_ci[1]
             );
         }
         t += "</table>";
@@ -179,20 +187,36 @@ impl Page {
             .filter(|(_, c)| c.theorem1)
             .map(|(n, _)| *n)
             .collect();
+        let undecided: Vec<&str> = rows
+            .iter()
+            .filter(|(_, c)| c.theorem1_decision == crate::stats::binomial::Decision::Undecided)
+            .map(|(n, _)| *n)
+            .collect();
         let tracking: Vec<String> = rows
             .iter()
-            .map(|(n, c)| format!("{n} {:.0} %", 100.0 * c.stable_fraction))
+            .map(|(n, c)| {
+                format!(
+                    "{n} {:.0} % [{:.0}-{:.0} %]",
+                    100.0 * c.stable_fraction,
+                    100.0 * c.ground_truth_ci[0],
+                    100.0 * c.ground_truth_ci[1]
+                )
+            })
             .collect();
         self.verdicts.push(format!(
-            "<li><b>controllers side by side, {} reference, {} {} runs each:</b> the decisive Theorem 1 test passes for {}; draws meeting the ground truth: {}.</li>",
+            "<li><b>controllers side by side, {} reference, {} {} runs each:</b> the decisive Theorem 1 test passes for {} (one-sided {} % lower bound at least {:.0} %){}; draws meeting the ground truth ({} % intervals): {}.</li>",
             esc(&r.reference),
             r.runs,
             esc(&r.plant),
             if passing.is_empty() { "none".to_string() } else { passing.join(", ") },
+            crate::stats::binomial::percent(100.0 * r.confidence),
+            100.0 * r.pass_level,
+            if undecided.is_empty() { String::new() } else { format!(", is undecided for {}", undecided.join(", ")) },
+            crate::stats::binomial::percent(100.0 * r.confidence),
             tracking.join(", ")
         ));
         let mut t = format!(
-            "<h2>Controllers side by side, {} reference</h2><p>{} Monte Carlo draws per controller on the {} plant, the same draws for each; medians with the 95th percentile in brackets. Files: <code>compare-{}/compare.json</code>, <code>timing.json</code>, <code>runs-NAME.csv</code>.</p><table><tr><th>controller</th><th>tip RMS (mm)</th><th>residual (mm)</th><th>settling (s)</th><th>overshoot (%)</th><th>saturated (%)</th><th>ground truth (%)</th><th>Theorem 1</th><th>pass (%)</th><th>diverged</th><th>step time (ns)</th></tr>",
+            "<h2>Controllers side by side, {} reference</h2><p>{} Monte Carlo draws per controller on the {} plant, the same draws for each; medians with the 95th percentile in brackets. Files: <code>compare-{}/compare.json</code>, <code>timing.json</code>, <code>runs-NAME.csv</code>.</p><table><tr><th>controller</th><th>tip RMS (mm)</th><th>residual (mm)</th><th>settling (s)</th><th>overshoot (%)</th><th>saturated (%)</th><th>ground truth (%)</th><th>Theorem 1</th><th>pass (%) [interval]</th><th>diverged</th><th>step time (ns)</th></tr>",
             esc(&r.reference),
             r.runs,
             esc(&r.plant),
@@ -205,16 +229,16 @@ impl Page {
         for (n, c) in rows {
             let step = timing["controllers"][n]["step_time_ns"].as_f64();
             t += &format!(
-                "<tr><td>{n}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{:.1}</td><td class=\"{}\">{}</td><td>{:.1}</td><td>{}</td><td>{}</td></tr>",
+                "<tr><td>{n}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{:.1}</td><td class=\"{}\">{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
                 pair(c.tip_rms_error_m, c.tip_rms_error_m_p95, 1e3, 3),
                 pair(c.residual_vibration_m, c.residual_vibration_m_p95, 1e3, 4),
                 pair(c.settling_time_s, c.settling_time_s_p95, 1.0, 3),
                 pair(c.overshoot_fraction, c.overshoot_fraction_p95, 100.0, 2),
                 pair(c.saturated_fraction, c.saturated_fraction_p95, 100.0, 2),
                 100.0 * c.stable_fraction,
-                if c.theorem1 { "pass" } else { "fail" },
-                if c.theorem1 { "pass" } else { "fail" },
-                100.0 * c.theorem1_pass_fraction,
+                c.theorem1_decision.as_str(),
+                c.theorem1_decision.as_str(),
+                format!("{:.1} [{:.1}, {:.1}]", 100.0 * c.theorem1_pass_fraction, 100.0 * c.theorem1_pass_ci[0], 100.0 * c.theorem1_pass_ci[1]),
                 c.diverged,
                 num(step, 1.0, 0)
             );
@@ -227,6 +251,10 @@ impl Page {
     pub fn sweep(&mut self, sw: &SweepConfig, runs: usize, rows: &[PointResult]) {
         let spec = &sw.spec;
         let passing = rows.iter().filter(|r| r.theorem1).count();
+        let undecided = rows
+            .iter()
+            .filter(|r| r.theorem1_decision == crate::stats::binomial::Decision::Undecided)
+            .count();
         let ranges = spec
             .params
             .iter()
@@ -248,7 +276,7 @@ impl Page {
         };
         let reference = format!("{:?}", spec.reference).to_lowercase();
         self.verdicts.push(format!(
-            "<li><b>sweep {}</b> ({}, {} plant, {reference} reference, {runs} runs per point): Theorem 1 passes at <b>{passing} of {}</b> points.</li>",
+            "<li><b>sweep {}</b> ({}, {} plant, {reference} reference, {runs} runs per point): Theorem 1 passes at <b>{passing} of {}</b> points, is undecided at {undecided} (the interval straddles the level).</li>",
             esc(&sw.name),
             ranges,
             spec.plant.as_str(),
@@ -264,7 +292,7 @@ impl Page {
         for p in &spec.params {
             t += &format!("<th>{}</th>", esc(&p.path));
         }
-        t += "<th>Theorem 1</th><th>pass (%)</th><th>paper</th><th>ground truth (%)</th><th>tip RMS median (mm)</th><th>tip RMS p95 (mm)</th><th>saturated median (%)</th><th>diverged</th></tr>";
+        t += "<th>Theorem 1</th><th>pass (%) [interval]</th><th>paper</th><th>ground truth (%)</th><th>tip RMS median (mm)</th><th>tip RMS p95 (mm)</th><th>saturated median (%)</th><th>diverged</th></tr>";
         for r in rows {
             t += "<tr>";
             for v in &r.values {
@@ -272,10 +300,12 @@ impl Page {
             }
             let fin = |x: f64, scale: f64, d: usize| num(x.is_finite().then_some(x), scale, d);
             t += &format!(
-                "<td class=\"{}\">{}</td><td>{:.1}</td><td>{}</td><td>{:.1}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
-                if r.theorem1 { "pass" } else { "fail" },
-                if r.theorem1 { "pass" } else { "fail" },
+                "<td class=\"{}\">{}</td><td>{:.1} [{:.1}, {:.1}]</td><td>{}</td><td>{:.1}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+                r.theorem1_decision.as_str(),
+                r.theorem1_decision.as_str(),
                 100.0 * r.theorem1_pass_fraction,
+                100.0 * r.theorem1_pass_ci[0],
+                100.0 * r.theorem1_pass_ci[1],
                 if r.paper_criteria { "pass" } else { "fail" },
                 100.0 * r.ground_truth_fraction,
                 fin(r.tip_rms_median_m, 1e3, 3),
@@ -297,7 +327,7 @@ impl Page {
     /// The page.
     pub fn render(&self, seconds: f64) -> String {
         let mut h = format!(
-            "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{}</title><style>body{{font-family:sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;color:#222}}table{{border-collapse:collapse;margin:1em 0}}td,th{{border:1px solid #bbb;padding:3px 8px;text-align:right}}th{{background:#eee}}.pass{{color:#0a5ac8}}.fail{{color:#d21e1e}}img{{max-width:100%;border:1px solid #ddd}}figure{{margin:1.5em 0}}pre{{background:#f6f6f6;padding:1em;overflow:auto;font-size:12px}}</style></head><body>\n<h1>{}</h1>\n",
+            "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{}</title><style>body{{font-family:sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;color:#222}}table{{border-collapse:collapse;margin:1em 0}}td,th{{border:1px solid #bbb;padding:3px 8px;text-align:right}}th{{background:#eee}}.pass{{color:#0a5ac8}}.fail{{color:#d21e1e}}.undecided{{color:#b06f00}}img{{max-width:100%;border:1px solid #ddd}}figure{{margin:1.5em 0}}pre{{background:#f6f6f6;padding:1em;overflow:auto;font-size:12px}}</style></head><body>\n<h1>{}</h1>\n",
             esc(&self.title), esc(&self.title)
         );
         h += &format!("<p>mmi-workbench {} &middot; seed {} &middot; experiment hash <code>{}</code> &middot; {:.1} s</p>\n", env!("CARGO_PKG_VERSION"), self.seed, &self.hash[..16.min(self.hash.len())], seconds);

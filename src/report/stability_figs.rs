@@ -27,6 +27,8 @@ use std::collections::HashMap;
 
 /// Cells drawn grey: not a number, or not evaluated.
 pub const MISSING: RGBColor = RGBColor(190, 190, 190);
+/// Colour of an undecided verdict (the interval straddles the level): amber.
+pub const UNDECIDED: RGBColor = RGBColor(235, 160, 0);
 /// The crossover radius `+-r_cross` (dotted, so it reads as neither a bound nor a reference).
 const CROSS: RGBColor = RGBColor(60, 60, 60);
 const CROSS_DASH: (u32, u32) = (3, 3);
@@ -1300,6 +1302,9 @@ pub struct SweepPassFail<'a> {
     pub y: &'a [f64],
     /// The verdict, row-major `[ix][iy]`; `None` for a point not evaluated (grey).
     pub pass: &'a [Option<bool>],
+    /// Cells whose verdict is undecided (the confidence interval straddles the level), same
+    /// layout, drawn amber whatever `pass` says; empty: none is.
+    pub undecided: &'a [bool],
     /// Numbers printed in the cells (e.g. the share of passing runs), same layout; none if
     /// `None`.
     pub values: Option<&'a [f64]>,
@@ -1307,7 +1312,8 @@ pub struct SweepPassFail<'a> {
     pub title: String,
 }
 
-/// A pass/fail map of a 2-parameter sweep: pass blue, fail red, not evaluated grey, with a key.
+/// A pass/fail map of a 2-parameter sweep: pass blue, fail red, undecided amber, not
+/// evaluated grey, with a key.
 pub fn sweep_passfail<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     fig: &SweepPassFail<'_>,
@@ -1323,10 +1329,20 @@ pub fn sweep_passfail<DB: DrawingBackend>(
             ));
         }
     }
+    if !fig.undecided.is_empty() && fig.undecided.len() != fig.pass.len() {
+        return Err(invalid(
+            "sweep undecided length",
+            format!("{} for {} cells", fig.undecided.len(), fig.pass.len()),
+            "must match the verdicts (or be empty)",
+        ));
+    }
+    let undecided = |k: usize| fig.undecided.get(k).copied().unwrap_or(false);
     let colours: Vec<RGBColor> = fig
         .pass
         .iter()
-        .map(|p| match p {
+        .enumerate()
+        .map(|(k, p)| match p {
+            Some(_) if undecided(k) => UNDECIDED,
             Some(true) => STABLE,
             Some(false) => UNSTABLE,
             None => MISSING,
@@ -1342,12 +1358,24 @@ pub fn sweep_passfail<DB: DrawingBackend>(
     let key_w = 150.min(w / 3);
     let (main, key) = root.split_horizontally(w - key_w);
     cell_map(&main, fig.x_name, fig.x, fig.y_name, fig.y, &colours, texts)?;
-    let counts = |want: Option<bool>| fig.pass.iter().filter(|p| **p == want).count();
-    let entries = [
+    let counts = |want: Option<bool>| {
+        fig.pass
+            .iter()
+            .enumerate()
+            .filter(|(k, p)| **p == want && (want.is_none() || !undecided(*k)))
+            .count()
+    };
+    let n_undecided = (0..fig.pass.len())
+        .filter(|&k| undecided(k) && fig.pass[k].is_some())
+        .count();
+    let mut entries = vec![
         (STABLE, format!("pass ({})", counts(Some(true)))),
         (UNSTABLE, format!("fail ({})", counts(Some(false)))),
-        (MISSING, format!("not evaluated ({})", counts(None))),
     ];
+    if !fig.undecided.is_empty() {
+        entries.push((UNDECIDED, format!("undecided ({n_undecided})")));
+    }
+    entries.push((MISSING, format!("not evaluated ({})", counts(None))));
     colour_key(&key, &entries)?;
     Ok(())
 }

@@ -1,16 +1,17 @@
 //! The figures of `mmi sweep` and of the sweeps of `mmi run`: [`sweep_figures`] puts a sweep's
 //! results onto the sweep figures of [`super::stability_figs`] — on a grid the heat maps
-//! ([`SweepHeatmap`]) and the Theorem 1 verdict map (stable blue, unstable red,
+//! ([`SweepHeatmap`]) and the Theorem 1 verdict map (pass blue, fail red, undecided amber,
 //! [`SweepPassFail`]); over one parameter the line plots ([`SweepLines`]). Sobol points over two
 //! parameters are not a grid: they get a dot map ([`SobolMap`]) in the same colours.
 use super::figures::{chart, mesh, titled};
 use super::plot::{de, ensure_font, padded_range, save_both, Figure};
 use super::plot::{STABLE, UNSTABLE};
 use super::stability_figs::{
-    density_ramp, num, NamedSeries, SweepHeatmap, SweepLines, SweepPassFail, MISSING,
+    density_ramp, num, NamedSeries, SweepHeatmap, SweepLines, SweepPassFail, MISSING, UNDECIDED,
 };
 use super::ReportError;
 use crate::montecarlo::sweep::PointResult;
+use crate::stats::binomial::Decision;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
@@ -166,9 +167,11 @@ pub fn sweep_figures(
                 stems.push(stem.to_string());
             }
             let mut pass = vec![None; n];
+            let mut undecided = vec![false; n];
             for (r, k) in rows.iter().zip(&at) {
                 if let Some(k) = k {
                     pass[*k] = Some(r.theorem1);
+                    undecided[*k] = r.theorem1_decision == Decision::Undecided;
                 }
             }
             let share = layout(&|r| r.theorem1_pass_fraction);
@@ -178,6 +181,7 @@ pub fn sweep_figures(
                 y_name: &names[1],
                 y: &y,
                 pass: &pass,
+                undecided: &undecided,
                 values: Some(&share),
                 title: "Theorem 1 verdict (decisive), share of passing runs in the cells".into(),
             };
@@ -215,7 +219,7 @@ pub fn sweep_figures(
                 save_both(out, stem, SIZE, &fig)?;
                 stems.push(stem.to_string());
             }
-            let count = |p: bool| rows.iter().filter(|r| r.theorem1 == p).count();
+            let count = |d: Decision| rows.iter().filter(|r| r.theorem1_decision == d).count();
             let fig = SobolMap {
                 title: "Theorem 1 verdict (decisive)".into(),
                 x_name: names[0].clone(),
@@ -223,11 +227,19 @@ pub fn sweep_figures(
                 points,
                 colours: rows
                     .iter()
-                    .map(|r| if r.theorem1 { STABLE } else { UNSTABLE })
+                    .map(|r| match r.theorem1_decision {
+                        Decision::Pass => STABLE,
+                        Decision::Fail => UNSTABLE,
+                        Decision::Undecided => UNDECIDED,
+                    })
                     .collect(),
                 key: vec![
-                    (STABLE, format!("pass ({})", count(true))),
-                    (UNSTABLE, format!("fail ({})", count(false))),
+                    (STABLE, format!("pass ({})", count(Decision::Pass))),
+                    (UNSTABLE, format!("fail ({})", count(Decision::Fail))),
+                    (
+                        UNDECIDED,
+                        format!("undecided ({})", count(Decision::Undecided)),
+                    ),
                 ],
             };
             save_both(out, "sweep_theorem1_verdict", SIZE, &fig)?;
@@ -320,6 +332,11 @@ mod tests {
             settling_median_s: f64::NAN,
             overshoot_median: f64::NAN,
             saturated_fraction_median: 0.0,
+            theorem1_decision: if pass { Decision::Pass } else { Decision::Fail },
+            theorem1_pass_ci: [0.0, 1.0],
+            theorem1_pass_bound: 0.0,
+            runs_needed: None,
+            ground_truth_ci: [0.0, 1.0],
         }
     }
 

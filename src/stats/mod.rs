@@ -16,6 +16,7 @@
 //! For one sample held in memory, [`kde1()`] and [`kde2()`] choose the grid from the data.
 pub mod accum;
 pub mod bandwidth;
+pub mod binomial;
 pub mod cmd;
 pub mod exact;
 mod fft;
@@ -25,6 +26,7 @@ pub mod hist;
 pub mod kde1;
 pub mod kde2;
 pub mod npy;
+pub mod quantile;
 
 pub use accum::{Accumulator1, Accumulator2};
 pub use bandwidth::{Bandwidth1, Bandwidth2, BandwidthRule};
