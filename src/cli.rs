@@ -184,9 +184,14 @@ pub struct AnalyzeArgs {
 pub struct CheckArgs {
     /// The experiment file (TOML).
     pub experiment: PathBuf,
-    /// Monte Carlo runs (default: `check.runs` of the experiment).
+    /// Monte Carlo runs (default: `check.runs` of the experiment), or `auto`: index-ordered
+    /// batches of 64 until the Theorem 1 verdict is decided or `--max-runs` is reached
+    /// (a sequential rule, Bonferroni over the planned looks; not with `--shard`).
     #[arg(long)]
-    pub runs: Option<usize>,
+    pub runs: Option<RunsArg>,
+    /// With `--runs auto`: the most runs (default 2000).
+    #[arg(long)]
+    pub max_runs: Option<usize>,
     /// The plant: `rigid` or `fe`.
     #[arg(long, value_enum, default_value_t = PlantKind::Fe)]
     pub plant: PlantKind,
@@ -202,6 +207,28 @@ pub struct CheckArgs {
     /// Skip the figures.
     #[arg(long)]
     pub no_figures: bool,
+}
+
+/// `--runs` of `mmi check` and `mmi slurm`: a run count or `auto`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RunsArg {
+    /// A fixed count.
+    Count(usize),
+    /// Batches until decided (`mmi check` only).
+    Auto,
+}
+
+impl std::str::FromStr for RunsArg {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let t = s.trim();
+        if t.eq_ignore_ascii_case("auto") {
+            return Ok(RunsArg::Auto);
+        }
+        t.parse::<usize>()
+            .map(RunsArg::Count)
+            .map_err(|_| format!("{s:?} is neither a run count nor `auto`"))
+    }
 }
 
 /// `mmi compare`.
@@ -261,9 +288,10 @@ pub struct SlurmArgs {
     /// Slurm time limit per task (e.g. 00:30:00).
     #[arg(long)]
     pub time: Option<String>,
-    /// Monte Carlo runs (default: `check.runs`; for a sweep, per point).
+    /// Monte Carlo runs (default: `check.runs`; for a sweep, per point). `auto` is refused:
+    /// its batches depend on the results so far and cannot be split into array tasks.
     #[arg(long)]
-    pub runs: Option<usize>,
+    pub runs: Option<RunsArg>,
     /// `--command sweep`: a swept field `NAME=START:STOP:N` (or `NAME=START:STOP` with
     /// `--sobol`), as for `mmi sweep`; repeat for more parameters.
     #[arg(long = "param")]

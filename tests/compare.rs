@@ -178,6 +178,34 @@ fn mmi_rows_equal_those_of_mmi_check() {
         r["controllers"]["mmi"]["theorem1_pass_fraction"],
         k["theorem1_pass_fraction"]
     );
+    // the same intervals and decision as check's, for every controller
+    for key in [
+        "theorem1_pass_ci",
+        "theorem1_pass_bound",
+        "theorem1_decision",
+        "runs_needed",
+        "ground_truth_ci",
+    ] {
+        assert_eq!(r["controllers"]["mmi"][key], k[key], "{key}");
+    }
+    assert_eq!(r["confidence"], k["confidence"]);
+    for name in ["mmi", "pd"] {
+        let c = &r["controllers"][name];
+        let n = r["runs"].as_u64().unwrap();
+        let frac = c["theorem1_pass_fraction"].as_f64().unwrap();
+        let ci = c["theorem1_pass_ci"].as_array().unwrap();
+        let (lo, hi) = (ci[0].as_f64().unwrap(), ci[1].as_f64().unwrap());
+        assert!(lo <= frac && frac <= hi && hi - lo > 0.0, "{name}: {ci:?}");
+        // a handful of draws cannot decide a 95 % pass
+        assert!(n < 59);
+        assert_ne!(c["theorem1_decision"], "pass", "{name}");
+        assert_eq!(c["theorem1"], false, "{name}");
+        let gt = c["ground_truth_ci"].as_array().unwrap();
+        assert_eq!(gt.len(), 2);
+        // order-statistic intervals of the medians: 6 draws are too few for a 95 % one
+        let q = &c["quantile_ci"]["residual_vibration_m"];
+        assert!(q["median_ci"].is_array() && q["p95_ci"].is_array(), "{q}");
+    }
 }
 
 #[test]

@@ -787,3 +787,22 @@ fn compare_section_defaults_to_every_controller() {
     assert_eq!(names, ["mmi", "pd", "zv", "zvd", "lqr", "mpc"]);
     assert_eq!(e.compare.runs, None);
 }
+
+rule!(
+    confidence_below_one,
+    "check.confidence",
+    1.0,
+    "check.confidence"
+);
+rule!(
+    confidence_above_zero,
+    "check.confidence",
+    0.0,
+    "check.confidence"
+);
+
+#[test]
+fn confidence_defaults_to_95_percent() {
+    let e = Experiment::load(Path::new("experiments/paper.toml")).unwrap();
+    assert_eq!(e.check.confidence, 0.95);
+}

@@ -51,6 +51,68 @@ fn thread_count_does_not_change_results() {
 }
 
 #[test]
+fn runs_auto_is_identical_at_1_and_2_threads_and_stops_when_decided() {
+    let t = tempfile::tempdir().unwrap();
+    let (a, b) = (t.path().join("one"), t.path().join("two"));
+    let auto = ["--runs", "auto", "--max-runs", "150"];
+    check(&a, "1", &auto);
+    check(&b, "2", &auto);
+    for f in ["check.json", "runs.csv"] {
+        assert_eq!(
+            read(a.join(f)),
+            read(b.join(f)),
+            "{f} differs between 1 and 2 threads with --runs auto"
+        );
+    }
+    let j: serde_json::Value = serde_json::from_slice(&read(a.join("check.json"))).unwrap();
+    let seq = &j["sequential"];
+    assert_eq!(seq["rule"], "bonferroni");
+    assert_eq!(seq["looks_planned"], 3);
+    let looks = seq["looks"].as_array().unwrap();
+    let runs = j["runs"].as_u64().unwrap() as usize;
+    // index-ordered batches of 64, the last look is the result
+    assert_eq!(looks.last().unwrap()[0].as_u64().unwrap() as usize, runs);
+    for (i, l) in looks.iter().enumerate() {
+        assert_eq!(l[0].as_u64().unwrap() as usize, (64 * (i + 1)).min(150));
+    }
+    assert_eq!(looks.last().unwrap()[2], j["theorem1_decision"]);
+    // it stopped at the first decided look, or at the most runs
+    for l in &looks[..looks.len() - 1] {
+        assert_eq!(l[2], "undecided");
+    }
+    assert!(runs == 150 || j["theorem1_decision"] != "undecided");
+    assert_eq!(j["theorem1"], j["theorem1_decision"] == "pass");
+}
+
+#[test]
+fn runs_auto_with_shard_is_refused() {
+    let t = tempfile::tempdir().unwrap();
+    let o = mmi()
+        .args([
+            "--quiet",
+            "check",
+            "tests/data/small.toml",
+            "--plant",
+            "rigid",
+            "--runs",
+            "auto",
+            "--shard",
+            "0/2",
+            "--out",
+        ])
+        .arg(t.path())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("--runs auto cannot be combined with --shard"),
+        "{err}"
+    );
+    assert!(!t.path().join("part-0-of-2.json").exists());
+}
+
+#[test]
 fn two_shards_merged_equal_one_machine() {
     let t = tempfile::tempdir().unwrap();
     let whole = t.path().join("whole");

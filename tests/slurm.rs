@@ -313,7 +313,12 @@ fn unsupported_commands_are_input_errors() {
         err.contains("--controllers belongs to --command compare"),
         "{err}"
     );
-    let bad: [(&[&str], &str); 4] = [
+    let bad: [(&[&str], &str); 5] = [
+        // the sequential --runs auto cannot be split into array tasks
+        (
+            &["--command", "check", "--shards", "2", "--runs", "auto"],
+            "--runs auto is a sequential rule",
+        ),
         // a sweep flag with check
         (
             &[

@@ -133,12 +133,81 @@ pub fn run_part(
     shard: Shard,
     progress: bool,
 ) -> anyhow::Result<Part> {
+    let limits = pilot(ctx, spec)?;
+    run_indices(
+        ctx,
+        spec,
+        shard,
+        limits,
+        shard.range(spec.runs),
+        shard.count == 1,
+        progress,
+    )
+}
+
+/// Runs per batch of `mmi check --runs auto`.
+pub const AUTO_BATCH: usize = 64;
+
+/// `mmi check --runs auto`: runs `0..spec.runs` (the most, `--max-runs`) in index-ordered
+/// batches of [`AUTO_BATCH`], each batch in parallel inside, and looks after each batch. The
+/// rule is Bonferroni over the planned looks `L = ceil(max / batch)`: each look decides (the
+/// rule of [`binomial::decide`]) at confidence `1 - alpha / L`, so the chance that any look
+/// decides wrongly is at most `alpha`. Stops at the first decided look or at the most runs.
+/// The draws are those of a batch of `spec.runs` (so a prefix of the same design whatever
+/// the stopping point); the result does not depend on the thread count.
+pub fn run_auto(
+    ctx: &RunContext,
+    spec: &CheckSpec,
+    progress: bool,
+) -> anyhow::Result<(Vec<Part>, Sequential)> {
+    let ck = &ctx.exp.check;
+    let max = spec.runs;
+    let looks_planned = max.div_ceil(AUTO_BATCH).max(1);
+    let look_confidence = 1.0 - (1.0 - ck.confidence) / looks_planned as f64;
+    let limits = pilot(ctx, spec)?;
+    let mut parts = Vec::new();
+    let mut looks = Vec::new();
+    let (mut n, mut k) = (0usize, 0usize);
+    for b in 0..looks_planned {
+        let range = (b * AUTO_BATCH)..((b + 1) * AUTO_BATCH).min(max);
+        let part = run_indices(ctx, spec, Shard::ALL, limits, range, b == 0, progress)?;
+        n += part.records.len();
+        k += part.records.iter().filter(|r| r.theorem1).count();
+        parts.push(part);
+        let d = binomial::decide(k as u64, n as u64, ck.pass_level, look_confidence);
+        looks.push((n, k, d));
+        if d != Decision::Undecided {
+            break;
+        }
+    }
+    Ok((
+        parts,
+        Sequential {
+            rule: "bonferroni".into(),
+            batch: AUTO_BATCH,
+            max_runs: max,
+            looks_planned,
+            look_confidence,
+            looks,
+        },
+    ))
+}
+
+/// Run the indices `range` of a check batch (pooled on the pilot's `limits`), with Theorem 2
+/// first when `with_theorem2` (and the experiment asks for it).
+fn run_indices(
+    ctx: &RunContext,
+    spec: &CheckSpec,
+    shard: Shard,
+    limits: [theorem1::ModuleLimits; 3],
+    range: std::ops::Range<usize>,
+    with_theorem2: bool,
+    progress: bool,
+) -> anyhow::Result<Part> {
     let t0 = std::time::Instant::now();
     let e = &ctx.exp;
-    let limits = pilot(ctx, spec)?;
     let reference = e.reference(spec.reference)?;
     let batch = Batch::new(ctx, spec.plant, spec.controller, reference, spec.runs);
-    let range = shard.range(spec.runs);
     let ck = &e.check;
     let empty = Pooled::new(limits)?;
     // the records go straight into their index slots (no per-thread vectors to merge, no
@@ -151,7 +220,7 @@ pub fn run_part(
     // own parallel loops, so that its serial remainder ran after the runs with the other
     // core idle: 10,000 FE runs took 60.8 s that way, 54.3 s this way.)
     let robust_task = || -> anyhow::Result<Option<crate::stability::RobustReport>> {
-        if shard.count == 1 && ck.theorem2 {
+        if with_theorem2 && ck.theorem2 {
             Ok(Some(theorem2(ctx, spec).context("Theorem 2")?))
         } else {
             Ok(None)
@@ -186,7 +255,7 @@ pub fn run_part(
     };
     let spinner = crate::cli::progress_spinner(
         "Theorem 2 (robust bounds)",
-        progress && shard.count == 1 && ck.theorem2,
+        progress && with_theorem2 && ck.theorem2,
     );
     let robust = robust_task();
     spinner.finish_and_clear();

@@ -2,7 +2,7 @@
 use super::check::{
     finalize, run_part, table, validate_parts, write_runs_csv, CheckSpec, Part, Shard,
 };
-use crate::cli::{CheckArgs, ControllerKind, InputError, MergeArgs};
+use crate::cli::{CheckArgs, ControllerKind, InputError, MergeArgs, RunsArg};
 use crate::config::Experiment;
 use crate::sim::run::RunContext;
 use anyhow::Context as _;
@@ -11,9 +11,31 @@ use std::path::Path;
 /// `mmi check`.
 pub fn run_check(args: &CheckArgs, quiet: bool) -> anyhow::Result<()> {
     let exp = Experiment::load(&args.experiment)?;
-    let runs = args.runs.unwrap_or(exp.check.runs);
+    let auto = args.runs == Some(RunsArg::Auto);
+    if auto && args.shard.is_some() {
+        return Err(InputError(
+            "--runs auto cannot be combined with --shard: its batches run until the verdict is decided, which depends on every earlier run; give a run count (--runs N) to shard".into(),
+        )
+        .into());
+    }
+    if !auto && args.max_runs.is_some() {
+        return Err(InputError("--max-runs goes with --runs auto".into()).into());
+    }
+    let runs = match args.runs {
+        Some(RunsArg::Count(n)) => n,
+        Some(RunsArg::Auto) => args.max_runs.unwrap_or(2000),
+        None => exp.check.runs,
+    };
     if runs == 0 {
-        return Err(InputError("--runs must be at least 1".into()).into());
+        return Err(InputError(
+            if auto {
+                "--max-runs must be at least 1"
+            } else {
+                "--runs must be at least 1"
+            }
+            .into(),
+        )
+        .into());
     }
     if args.reference == crate::config::ReferenceKind::File {
         return Err(
@@ -31,6 +53,10 @@ pub fn run_check(args: &CheckArgs, quiet: bool) -> anyhow::Result<()> {
         controller: ControllerKind::Mmi,
         runs,
     };
+    if auto {
+        let (parts, seq) = super::check::run_auto(&ctx, &spec, !quiet)?;
+        return write_outputs(&ctx, &parts, Some(seq), &args.out, args.no_figures, quiet);
+    }
     let part = run_part(&ctx, &spec, shard, !quiet)?;
     if args.shard.is_some() {
         let path = args
@@ -48,7 +74,7 @@ pub fn run_check(args: &CheckArgs, quiet: bool) -> anyhow::Result<()> {
         }
         return Ok(());
     }
-    write_outputs(&ctx, &[part], &args.out, args.no_figures, quiet)
+    write_outputs(&ctx, &[part], None, &args.out, args.no_figures, quiet)
 }
 
 /// The kinds of partial result `mmi merge` combines, told apart by the `format` field every
@@ -219,7 +245,7 @@ fn merge_check(args: &MergeArgs, texts: &[(String, String)], quiet: bool) -> any
         .into());
     }
     let ctx = RunContext::new(&exp, false)?;
-    write_outputs(&ctx, &parts, &args.out, args.no_figures, quiet)
+    write_outputs(&ctx, &parts, None, &args.out, args.no_figures, quiet)
 }
 
 /// The experiment file a part came from: `experiment.toml` beside it, or
@@ -253,11 +279,15 @@ pub fn find_experiment(
 fn write_outputs(
     ctx: &RunContext,
     parts: &[Part],
+    sequential: Option<super::check::Sequential>,
     out: &Path,
     no_figures: bool,
     quiet: bool,
 ) -> anyhow::Result<()> {
-    let (result, records, crits) = finalize(ctx, parts)?;
+    let (mut result, records, crits) = finalize(ctx, parts)?;
+    if let Some(seq) = sequential {
+        super::check::apply_sequential(&mut result, seq);
+    }
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     crate::io::write_json(&out.join("check.json"), &result)?;
     write_runs_csv(&out.join("runs.csv"), ctx, &records)?;

@@ -51,6 +51,18 @@ pub fn task(args: &SlurmArgs, exp: &Experiment) -> anyhow::Result<Task> {
     }
 }
 
+/// `--runs` as a fixed count: `auto` is refused (its batches depend on the results so far, so
+/// it cannot be split into array tasks).
+pub fn fixed_runs(runs: Option<crate::cli::RunsArg>) -> Result<Option<usize>, InputError> {
+    match runs {
+        None => Ok(None),
+        Some(crate::cli::RunsArg::Count(n)) => Ok(Some(n)),
+        Some(crate::cli::RunsArg::Auto) => Err(InputError(
+            "mmi slurm: --runs auto is a sequential rule (batches of 64 until the verdict is decided) and cannot be split into array tasks; give a run count, e.g. --runs 2000, or run `mmi check --runs auto` on one machine".into(),
+        )),
+    }
+}
+
 fn check_task(args: &SlurmArgs, exp: &Experiment) -> anyhow::Result<Task> {
     let sweep_only = [
         (!args.params.is_empty(), "--param"),
@@ -76,7 +88,7 @@ fn check_task(args: &SlurmArgs, exp: &Experiment) -> anyhow::Result<Task> {
             InputError("mmi check runs the harmonic or the rectangular reference".into()).into(),
         );
     }
-    let runs = args.runs.unwrap_or(exp.check.runs);
+    let runs = fixed_runs(args.runs)?.unwrap_or(exp.check.runs);
     if runs == 0 {
         return Err(InputError("--runs must be at least 1".into()).into());
     }
@@ -113,7 +125,7 @@ fn sweep_task(args: &SlurmArgs) -> anyhow::Result<Task> {
         experiment: exp_path.clone(),
         params: args.params.clone(),
         sobol: args.sobol,
-        runs: args.runs,
+        runs: fixed_runs(args.runs)?,
         set: args.set.clone(),
         plant: args.plant,
         reference: args.reference,
@@ -138,7 +150,7 @@ fn sweep_task(args: &SlurmArgs) -> anyhow::Result<Task> {
     if let Some(m) = args.sobol {
         a.push(format!("--sobol {m}"));
     }
-    if let Some(r) = args.runs {
+    if let Some(r) = fixed_runs(args.runs)? {
         a.push(format!("--runs {r}"));
     }
     for s in &args.set {
