@@ -100,6 +100,14 @@ fn a_two_by_two_sweep_is_the_same_on_one_and_two_threads() {
         assert_eq!(col(&h, r, "runs"), "3");
         let f: f64 = col(&h, r, "theorem1_pass_fraction").parse().unwrap();
         assert!((0.0..=1.0).contains(&f));
+        // 3 runs a point can never pass at 95 % confidence: fail or undecided, with its interval
+        let d = col(&h, r, "theorem1_decision");
+        assert!(d == "fail" || d == "undecided", "{d}");
+        assert_eq!(col(&h, r, "theorem1"), "false");
+        let lo: f64 = col(&h, r, "theorem1_pass_ci_lo").parse().unwrap();
+        let hi: f64 = col(&h, r, "theorem1_pass_ci_hi").parse().unwrap();
+        assert!(lo <= f && f <= hi && hi - lo > 0.3, "{lo} {f} {hi}");
+        assert_eq!(col(&h, r, "runs_needed").is_empty(), d == "fail");
     }
     // the JSON holds the same points, and the two-parameter figures are there
     let j: serde_json::Value =

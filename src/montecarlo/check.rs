@@ -15,7 +15,9 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// Format tag of partial results.
-pub const PART_FORMAT: &str = "mmi-check-part/1";
+/// Version 2 (issue 12): the records carry the tracking-only truth and the undecided pulse
+/// test, the results the intervals and decisions; parts of version 1 are refused by name.
+pub const PART_FORMAT: &str = "mmi-check-part/2";
 
 /// A shard `i` of `n` (numbered from 0, like Slurm's array indices).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]

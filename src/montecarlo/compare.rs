@@ -27,7 +27,9 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 /// The `format` of a compare part.
-pub const COMPARE_PART_FORMAT: &str = "mmi-compare-part-1";
+/// Version 2 (issue 12): the records carry the tracking-only truth and the undecided pulse
+/// test, the results the intervals and decisions; parts of version 1 are refused by name.
+pub const COMPARE_PART_FORMAT: &str = "mmi-compare-part-2";
 
 /// What a comparison runs.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]

@@ -453,6 +453,8 @@ pub fn spec_from_args(
 }
 
 /// Format tag of a sweep's partial result (`sweep-part-i-of-n.json`).
+/// Version 2 (issue 12): the records carry the tracking-only truth and the undecided pulse
+/// test, the results the intervals and decisions; parts of version 1 are refused by name.
 pub const PART_FORMAT: &str = "mmi-sweep-part/2";
 
 /// `sweep.json`: what the sweep ran and its results. A one-machine sweep and the merge of its

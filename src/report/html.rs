@@ -229,7 +229,7 @@ impl Page {
         for (n, c) in rows {
             let step = timing["controllers"][n]["step_time_ns"].as_f64();
             t += &format!(
-                "<tr><td>{n}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{:.1}</td><td class=\"{}\">{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+                "<tr><td>{n}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{:.1}</td><td class=\"{}\">{}</td><td>{:.1} [{:.1}, {:.1}]</td><td>{}</td><td>{}</td></tr>",
                 pair(c.tip_rms_error_m, c.tip_rms_error_m_p95, 1e3, 3),
                 pair(c.residual_vibration_m, c.residual_vibration_m_p95, 1e3, 4),
                 pair(c.settling_time_s, c.settling_time_s_p95, 1.0, 3),
@@ -238,7 +238,9 @@ impl Page {
                 100.0 * c.stable_fraction,
                 c.theorem1_decision.as_str(),
                 c.theorem1_decision.as_str(),
-                format!("{:.1} [{:.1}, {:.1}]", 100.0 * c.theorem1_pass_fraction, 100.0 * c.theorem1_pass_ci[0], 100.0 * c.theorem1_pass_ci[1]),
+                100.0 * c.theorem1_pass_fraction,
+                100.0 * c.theorem1_pass_ci[0],
+                100.0 * c.theorem1_pass_ci[1],
                 c.diverged,
                 num(step, 1.0, 0)
             );
