@@ -265,7 +265,8 @@ impl Figure for Failures {
             }
             let share = |h: [f64; FAILURE_BINS], n: f64| h.map(|c| 100.0 * c / f64::max(n, 1.0));
             let (all, bad) = (share(all, n_all), share(bad, n_bad));
-            let top = all.iter().chain(&bad).fold(0.0f64, |a, &b| a.max(b)) * 1.1;
+            // head room for the key above the tallest bar
+            let top = all.iter().chain(&bad).fold(0.0f64, |a, &b| a.max(b)) * 1.45;
             let desc = if *nominal != 0.0 {
                 "% from nominal"
             } else {
