@@ -86,3 +86,154 @@ pub fn decay(plain: &Trace, pulsed: &Trace, pulses: &[Pulse], threshold: f64) ->
         }
     })
 }
+
+#[cfg(test)]
+mod tests {
+    //! The 3b test on constructed transients whose tail/peak ratio is known exactly.
+    use super::*;
+    use crate::sim::{Sample, StopReason};
+
+    const T_S: f64 = 0.01;
+    const N: usize = 400;
+
+    fn trace(n: usize, f: impl Fn(usize) -> [f64; 3]) -> Trace {
+        Trace {
+            sample_period: T_S,
+            samples: (0..n)
+                .map(|k| {
+                    let [y, x, force] = f(k);
+                    Sample {
+                        t: k as f64 * T_S,
+                        y,
+                        x,
+                        f: force,
+                        ..Sample::default()
+                    }
+                })
+                .collect(),
+            stations: Vec::new(),
+            stations_w: Vec::new(),
+            stop: StopReason::Horizon,
+        }
+    }
+
+    fn pulses() -> Vec<Pulse> {
+        [1.0, 2.0, 3.0]
+            .iter()
+            .map(|&t| Pulse {
+                t,
+                duration: 0.005,
+                force: 1.0,
+            })
+            .collect()
+    }
+
+    /// A pulsed run whose difference from the plain one is, in each pulse window of module
+    /// `m`, a peak `peak` at the pulse and `tail[j]` over the window's last quarter.
+    fn pulsed(m: usize, peak: f64, tail: [f64; 3]) -> Trace {
+        let p = pulses();
+        trace(N, |k| {
+            let mut v = [0.0; 3];
+            for (j, q) in p.iter().enumerate() {
+                let k0 = (q.t / T_S).round() as usize;
+                let k1 = p.get(j + 1).map_or(N, |r| (r.t / T_S).round() as usize);
+                let kq = k0 + 3 * (k1 - k0) / 4;
+                if k == k0 {
+                    v[m] = peak;
+                } else if (kq..k1).contains(&k) {
+                    v[m] = tail[j];
+                }
+            }
+            v
+        })
+    }
+
+    #[test]
+    fn ratio_just_below_the_threshold_passes_at_it_fails() {
+        let plain = trace(N, |_| [0.0; 3]);
+        for m in 0..3 {
+            for sign in [1.0, -1.0] {
+                let ok = decay(
+                    &plain,
+                    &pulsed(m, sign, [0.01, 0.0999, 0.02]),
+                    &pulses(),
+                    0.1,
+                );
+                assert!(ok[m].pass, "module {m}");
+                assert!(
+                    (ok[m].max_ratio - 0.0999).abs() < 1e-12,
+                    "{}",
+                    ok[m].max_ratio
+                );
+                assert_eq!(ok[m].ratios.len(), 3);
+                let bad = decay(
+                    &plain,
+                    &pulsed(m, sign, [0.01, 0.1001, 0.02]),
+                    &pulses(),
+                    0.1,
+                );
+                assert!(!bad[m].pass, "module {m}: ratio 0.1001 passes");
+                let at = decay(&plain, &pulsed(m, sign, [0.01, 0.02, 0.1]), &pulses(), 0.1);
+                assert!(!at[m].pass, "module {m}: ratio at the threshold passes");
+                // the other modules saw nothing
+                for o in (0..3).filter(|&o| o != m) {
+                    assert!(bad[o].pass && bad[o].max_ratio == 0.0);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_threshold_given_is_used() {
+        let plain = trace(N, |_| [0.0; 3]);
+        let d = decay(&plain, &pulsed(1, 1.0, [0.3, 0.3, 0.3]), &pulses(), 0.5);
+        assert!(d[1].pass);
+        let d = decay(&plain, &pulsed(1, 1.0, [0.3, 0.3, 0.3]), &pulses(), 0.25);
+        assert!(!d[1].pass);
+    }
+
+    #[test]
+    fn a_growing_transient_fails() {
+        let plain = trace(N, |_| [0.0; 3]);
+        let d = decay(&plain, &pulsed(0, 0.1, [0.0, 0.5, 0.0]), &pulses(), 0.1);
+        assert!(!d[0].pass);
+        assert!((d[0].max_ratio - 1.0).abs() < 1e-12, "tail is the peak");
+    }
+
+    #[test]
+    fn a_window_cut_by_divergence_fails() {
+        // the pulsed run ended in the second window: that window and the third are not judged
+        let plain = trace(N, |_| [0.0; 3]);
+        let mut cut = pulsed(2, 1.0, [0.0; 3]);
+        cut.samples.truncate(250);
+        let d = decay(&plain, &cut, &pulses(), 0.1);
+        for m in d.iter() {
+            assert!(!m.pass);
+            assert!(m.ratios[0].is_finite() && m.ratios[1].is_nan() && m.ratios[2].is_nan());
+            assert_eq!(m.max_ratio, f64::INFINITY);
+        }
+    }
+
+    #[test]
+    fn no_transient_passes() {
+        let plain = trace(N, |k| [k as f64, 1.0, -2.0]);
+        let d = decay(&plain, &plain.clone(), &pulses(), 0.1);
+        assert!(d.iter().all(|m| m.pass && m.max_ratio == 0.0));
+    }
+
+    #[test]
+    fn pulse_schedule_one_pulse_early_in_each_slot() {
+        use rand::SeedableRng;
+        let ck = CheckOptions::default();
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(7);
+        let p = pulse_schedule(&ck, 10.0, &mut rng);
+        assert_eq!(p.len(), ck.pulse_count);
+        let slot = (10.0 - ck.pulse_start) / ck.pulse_count as f64;
+        for (j, q) in p.iter().enumerate() {
+            let t0 = ck.pulse_start + j as f64 * slot;
+            assert!(q.t >= t0 && q.t <= t0 + 0.2 * slot, "{j}: {}", q.t);
+            assert_eq!(q.duration, ck.pulse_duration);
+            assert!((q.force.abs() - ck.pulse_impulse / ck.pulse_duration).abs() < 1e-9);
+        }
+    }
+}

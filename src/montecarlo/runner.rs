@@ -145,7 +145,32 @@ pub fn saturated_fraction(trace: &Trace, u_max: f64, startup: f64) -> f64 {
     v.iter().filter(|s| s.u_raw.abs() >= u_max).count() as f64 / v.len() as f64
 }
 
-/// Does a run meet the ground truth?
+/// No sustained saturation (SPEC 3c): the saturated fraction after the start-up is at most
+/// `saturation_max`.
+pub fn saturation_ok(saturated_fraction: f64, saturation_max: f64) -> bool {
+    saturated_fraction <= saturation_max
+}
+
+/// The decisive Theorem 1 verdict of one run: no divergence (of the plain or the pulsed run),
+/// no sustained saturation (3c), and every judged module's transients decayed (3b).
+pub fn theorem1_verdict(
+    diverged: bool,
+    saturation_pass: bool,
+    decay_pass: [bool; 3],
+    judged: [bool; 3],
+) -> bool {
+    !diverged
+        && saturation_pass
+        && decay_pass
+            .iter()
+            .zip(judged)
+            .all(|(&p, judged)| p || !judged)
+}
+
+/// Does a run meet the ground truth (SPEC 3d)? It ran to the horizon, its saturated fraction
+/// `sat` is at most `sat_max`, its residual vibration is within `gt.residual_max_m`, and then
+/// with jumps (`has_jumps`) its settling and overshoot are within theirs, else its tip RMS
+/// error is within `gt.harmonic_rms_max_m`. A missing metric fails its bound.
 pub fn meets_ground_truth(
     m: &Metrics,
     sat: f64,
@@ -245,7 +270,7 @@ impl<'a> Batch<'a> {
         );
         let dec = decay(&plain, &pulsed, &pulses, ck.decay_threshold);
         let sat = saturated_fraction(&plain, e.plant.u_max, ck.startup);
-        let saturation_pass = sat <= ck.saturation_max;
+        let saturation_pass = saturation_ok(sat, ck.saturation_max);
         let diverged = plain.stop.diverged() || pulsed.stop.diverged();
         let has_jumps = !d.reference.jumps(e.sim.duration).is_empty();
         let ground_truth = !diverged
@@ -279,12 +304,12 @@ impl<'a> Batch<'a> {
             paper_module_pass,
             paper_pass: paper_module_pass.iter().all(|&p| p),
             // controllers without MMI's modules are judged on the tip and cart errors only
-            theorem1: !diverged
-                && saturation_pass
-                && decay_pass
-                    .iter()
-                    .zip(judged_modules(self.controller))
-                    .all(|(&p, judged)| p || !judged),
+            theorem1: theorem1_verdict(
+                diverged,
+                saturation_pass,
+                decay_pass,
+                judged_modules(self.controller),
+            ),
             ground_truth,
         };
         Ok(RunOutput {
@@ -293,5 +318,270 @@ impl<'a> Batch<'a> {
             decay: dec,
             reference: d.reference,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! Each component of the decisive verdict and of the ground truth, just on either side of
+    //! its bound: removing or loosening any one of them fails a test here.
+    use super::*;
+    use crate::sim::{Sample, StopReason};
+
+    /// Metrics that meet every default bound with a margin (harmonic and rectangle alike).
+    fn good() -> Metrics {
+        Metrics {
+            reference: "harmonic".into(),
+            t_start_s: 2.0,
+            tip_rms_error_m: Some(0.5e-3),
+            tip_max_error_m: Some(1e-3),
+            tip_rms_error_settled_m: None,
+            residual_vibration_m: Some(1e-4),
+            residual_band_hz: [7.0, 45.0],
+            settling_time_s: Some(0.3),
+            overshoot_fraction: Some(0.01),
+            jumps_evaluated: 0,
+            jumps_unsettled: 0,
+            jumps: Vec::new(),
+            peak_command_n: Some(100.0),
+            saturated_fraction: Some(0.0),
+            saturated_fraction_after_start: Some(0.0),
+            chatter_hz: None,
+            chatter_amplitude_n: None,
+            chatter_rms_n: None,
+            stop: "horizon".into(),
+            diverged_at_s: None,
+        }
+    }
+
+    const SAT_MAX: f64 = 0.01;
+    /// Just beyond a bound (relative).
+    const OUT: f64 = 1.0 + 1e-9;
+    /// Just inside.
+    const IN: f64 = 1.0 - 1e-9;
+
+    fn gt(m: &Metrics, sat: f64, jumps: bool) -> bool {
+        meets_ground_truth(m, sat, &GroundTruth::default(), SAT_MAX, jumps)
+    }
+
+    #[test]
+    fn ground_truth_holds_with_margin_on_both_references() {
+        assert!(gt(&good(), 0.0, false));
+        assert!(gt(&good(), 0.0, true));
+    }
+
+    #[test]
+    fn ground_truth_harmonic_tip_rms_bound() {
+        let b = GroundTruth::default().harmonic_rms_max_m;
+        let mut m = good();
+        m.tip_rms_error_m = Some(b * IN);
+        assert!(gt(&m, 0.0, false));
+        m.tip_rms_error_m = Some(b);
+        assert!(gt(&m, 0.0, false), "the bound itself is met");
+        m.tip_rms_error_m = Some(b * OUT);
+        assert!(!gt(&m, 0.0, false), "tip RMS just above its bound");
+        m.tip_rms_error_m = Some(10.0 * b);
+        assert!(!gt(&m, 0.0, false));
+        m.tip_rms_error_m = None;
+        assert!(!gt(&m, 0.0, false), "a missing tip RMS fails");
+        // the rectangle is not judged on the tip RMS (it includes every jump)
+        m.tip_rms_error_m = Some(10.0 * b);
+        assert!(gt(&m, 0.0, true));
+    }
+
+    #[test]
+    fn ground_truth_residual_bound_on_both_references() {
+        let b = GroundTruth::default().residual_max_m;
+        for jumps in [false, true] {
+            let mut m = good();
+            m.residual_vibration_m = Some(b * IN);
+            assert!(gt(&m, 0.0, jumps));
+            m.residual_vibration_m = Some(b * OUT);
+            assert!(!gt(&m, 0.0, jumps), "residual just above, jumps {jumps}");
+            m.residual_vibration_m = None;
+            assert!(!gt(&m, 0.0, jumps), "missing residual, jumps {jumps}");
+        }
+    }
+
+    #[test]
+    fn ground_truth_settling_bound_with_jumps() {
+        let b = GroundTruth::default().settle_max_s;
+        let mut m = good();
+        m.settling_time_s = Some(b * IN);
+        assert!(gt(&m, 0.0, true));
+        m.settling_time_s = Some(b * OUT);
+        assert!(!gt(&m, 0.0, true), "settling just above its bound");
+        m.settling_time_s = None;
+        assert!(!gt(&m, 0.0, true), "a jump that never settled fails");
+        // the harmonic has no settling
+        assert!(gt(&m, 0.0, false));
+    }
+
+    #[test]
+    fn ground_truth_overshoot_bound_with_jumps() {
+        let b = GroundTruth::default().overshoot_max;
+        let mut m = good();
+        m.overshoot_fraction = Some(b * IN);
+        assert!(gt(&m, 0.0, true));
+        m.overshoot_fraction = Some(b * OUT);
+        assert!(!gt(&m, 0.0, true), "overshoot just above its bound");
+        m.overshoot_fraction = None;
+        assert!(!gt(&m, 0.0, true));
+        assert!(gt(&m, 0.0, false));
+    }
+
+    #[test]
+    fn ground_truth_saturated_fraction_bound() {
+        for jumps in [false, true] {
+            assert!(gt(&good(), SAT_MAX, jumps), "at the bound");
+            assert!(gt(&good(), SAT_MAX * IN, jumps));
+            assert!(
+                !gt(&good(), SAT_MAX * OUT, jumps),
+                "just above, jumps {jumps}"
+            );
+            assert!(!gt(&good(), 0.5, jumps));
+        }
+        // the bound given is the one used (not a constant)
+        let m = good();
+        assert!(meets_ground_truth(
+            &m,
+            0.05,
+            &GroundTruth::default(),
+            0.1,
+            false
+        ));
+        assert!(!meets_ground_truth(
+            &m,
+            0.05,
+            &GroundTruth::default(),
+            0.01,
+            false
+        ));
+    }
+
+    #[test]
+    fn ground_truth_fails_a_diverged_run() {
+        for jumps in [false, true] {
+            let mut m = good();
+            m.stop = "diverged".into();
+            assert!(!gt(&m, 0.0, jumps));
+        }
+    }
+
+    #[test]
+    fn ground_truth_uses_the_bounds_given() {
+        let tight = GroundTruth {
+            harmonic_rms_max_m: 0.4e-3,
+            settle_max_s: 0.2,
+            overshoot_max: 0.005,
+            residual_max_m: 0.5e-4,
+        };
+        let m = good();
+        assert!(!meets_ground_truth(&m, 0.0, &tight, SAT_MAX, false));
+        assert!(!meets_ground_truth(&m, 0.0, &tight, SAT_MAX, true));
+        for (k, loose) in [
+            GroundTruth {
+                harmonic_rms_max_m: 1.0,
+                ..tight.clone()
+            },
+            GroundTruth {
+                residual_max_m: 1.0,
+                ..tight.clone()
+            },
+        ]
+        .iter()
+        .enumerate()
+        {
+            // loosening one bound alone is not enough
+            assert!(!meets_ground_truth(&m, 0.0, loose, SAT_MAX, false), "{k}");
+        }
+        let harm = GroundTruth {
+            harmonic_rms_max_m: 1.0,
+            residual_max_m: 1.0,
+            ..tight.clone()
+        };
+        assert!(meets_ground_truth(&m, 0.0, &harm, SAT_MAX, false));
+        assert!(!meets_ground_truth(&m, 0.0, &harm, SAT_MAX, true));
+        let rect = GroundTruth {
+            settle_max_s: 1.0,
+            overshoot_max: 1.0,
+            residual_max_m: 1.0,
+            ..tight
+        };
+        assert!(meets_ground_truth(&m, 0.0, &rect, SAT_MAX, true));
+    }
+
+    #[test]
+    fn saturation_check_3c_at_its_threshold() {
+        assert!(saturation_ok(0.0, SAT_MAX));
+        assert!(saturation_ok(SAT_MAX, SAT_MAX), "at the threshold passes");
+        assert!(saturation_ok(SAT_MAX * IN, SAT_MAX));
+        assert!(!saturation_ok(SAT_MAX * OUT, SAT_MAX), "just above fails");
+        // 10x the threshold would pass these
+        assert!(!saturation_ok(2.0 * SAT_MAX, SAT_MAX));
+        assert!(!saturation_ok(1.0, SAT_MAX));
+        assert!(!saturation_ok(f64::NAN, SAT_MAX), "NaN is not a pass");
+    }
+
+    #[test]
+    fn decisive_verdict_components() {
+        let all = [true; 3];
+        assert!(theorem1_verdict(false, true, all, all));
+        assert!(!theorem1_verdict(true, true, all, all), "divergence fails");
+        assert!(!theorem1_verdict(false, false, all, all), "3c fails");
+        for m in 0..3 {
+            let mut d = all;
+            d[m] = false;
+            assert!(
+                !theorem1_verdict(false, true, d, all),
+                "module {m} not decayed"
+            );
+            // a module not judged does not count
+            let mut j = all;
+            j[m] = false;
+            assert!(theorem1_verdict(false, true, d, j), "module {m} unjudged");
+        }
+        let base = judged_modules(ControllerKind::Pd);
+        assert!(theorem1_verdict(false, true, [true, true, false], base));
+        assert!(!theorem1_verdict(false, true, [true, false, true], base));
+        assert!(!theorem1_verdict(false, true, [false, true, true], base));
+        assert_eq!(judged_modules(ControllerKind::Mmi), all);
+    }
+
+    fn trace(u_raw: &[f64], t_s: f64) -> Trace {
+        Trace {
+            sample_period: t_s,
+            samples: u_raw
+                .iter()
+                .enumerate()
+                .map(|(k, &u)| Sample {
+                    t: k as f64 * t_s,
+                    u_raw: u,
+                    ..Sample::default()
+                })
+                .collect(),
+            stations: Vec::new(),
+            stations_w: Vec::new(),
+            stop: StopReason::Horizon,
+        }
+    }
+
+    #[test]
+    fn saturated_fraction_counts_after_startup_at_or_beyond_the_bound() {
+        // 10 samples at 0.1 s; start-up 0.25 s leaves samples 3..10 (7 of them)
+        let u = [5.0, 5.0, 5.0, 1.0, -2.0, 2.0, 2.5, 0.0, -3.0, 1.9];
+        let tr = trace(&u, 0.1);
+        let f = saturated_fraction(&tr, 2.0, 0.25);
+        // at or beyond 2: -2, 2, 2.5, -3 = 4 of 7
+        assert!((f - 4.0 / 7.0).abs() < 1e-12, "{f}");
+        // the start-up samples saturate but are not counted
+        assert_eq!(
+            saturated_fraction(&trace(&[9.0, 9.0, 0.0, 0.0], 0.1), 1.0, 0.15),
+            0.0
+        );
+        assert_eq!(saturated_fraction(&trace(&[0.0; 4], 0.1), 1.0, 0.0), 0.0);
+        assert_eq!(saturated_fraction(&trace(&[1.0; 4], 0.1), 1.0, 0.0), 1.0);
+        // nothing after the start-up
+        assert_eq!(saturated_fraction(&trace(&[9.0; 4], 0.1), 1.0, 5.0), 0.0);
     }
 }
