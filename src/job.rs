@@ -189,8 +189,14 @@ pub fn run_main_job(args: &RunArgs, quiet: bool) -> anyhow::Result<()> {
         crate::io::write_json(&dir.join("check.json"), &result)?;
         write_runs_csv(&dir.join("runs.csv"), &ctx, &records)?;
         crate::report::check_figures(&dir, &crits)?;
-        for entry in std::fs::read_dir(&dir)?.flatten() {
-            let p = entry.path();
+        // the section first: its figures go beside its verdict
+        page.check(&name, &result);
+        let mut pngs: Vec<PathBuf> = std::fs::read_dir(&dir)?
+            .flatten()
+            .map(|e| e.path())
+            .collect();
+        pngs.sort();
+        for p in pngs {
             if p.extension().is_some_and(|e| e == "png") {
                 let svg = p.with_extension("svg");
                 let stem = p
@@ -208,7 +214,6 @@ pub fn run_main_job(args: &RunArgs, quiet: bool) -> anyhow::Result<()> {
         if !quiet {
             eprint!("{}", table(&result));
         }
-        page.check(&name, &result);
         check.insert(name, serde_json::to_value(&result)?);
     }
     timing.insert("check".into(), t.elapsed().as_secs_f64().into());
@@ -238,6 +243,9 @@ pub fn run_main_job(args: &RunArgs, quiet: bool) -> anyhow::Result<()> {
             &dir,
             false,
         )?;
+        let timing_json = crate::montecarlo::compare::merged_timing(std::slice::from_ref(&part));
+        // the section first: its figures go beside its verdict
+        page.compare(&result, &controllers, &timing_json);
         for stem in stems {
             page.figure(
                 Section::Compare,
@@ -251,14 +259,12 @@ pub fn run_main_job(args: &RunArgs, quiet: bool) -> anyhow::Result<()> {
         for k in &controllers {
             let _ = std::fs::remove_file(dir.join(format!("runs-{}.csv", k.as_str())));
         }
-        let timing_json = crate::montecarlo::compare::merged_timing(std::slice::from_ref(&part));
         if !quiet {
             eprint!(
                 "{}",
                 crate::montecarlo::compare::table(&result, &controllers)
             );
         }
-        page.compare(&result, &controllers, &timing_json);
         step_times.insert(name.clone(), timing_json["controllers"].clone());
         compare.insert(name, serde_json::to_value(&result)?);
     }

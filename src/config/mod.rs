@@ -315,6 +315,14 @@ pub struct CheckOptions {
     /// Draws (the first by index) whose own states level B and the empirical residual use.
     #[serde(default = "ck_robust_draws")]
     pub robust_draws: usize,
+    /// Also bisect Theorem 2's level-B robustness margins (each bisection step is a full
+    /// level-B search over the box; docs/theorem2.md gives the cost).
+    #[serde(default = "ck_level_b_margin")]
+    pub level_b_margin: bool,
+}
+
+fn ck_level_b_margin() -> bool {
+    true
 }
 
 fn ck_theorem2() -> bool {
@@ -368,6 +376,7 @@ impl Default for CheckOptions {
             ground_truth: GroundTruth::default(),
             theorem2: ck_theorem2(),
             robust_draws: ck_robust_draws(),
+            level_b_margin: ck_level_b_margin(),
         }
     }
 }

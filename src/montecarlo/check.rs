@@ -330,12 +330,51 @@ pub struct ModuleReport {
     /// The paper's criteria on pooled samples.
     #[serde(flatten)]
     pub criteria: ModuleCriteria,
-    /// Largest decay ratio over runs.
+    /// Largest finite decay ratio over runs (0 without any).
     pub decay_ratio_max: f64,
+    /// Runs whose transient window of this module was cut by a divergence (their ratio is
+    /// infinite: not decayed).
+    pub decay_cut_runs: usize,
     /// Share of runs whose transients of this module all decayed.
     pub decay_pass_fraction: f64,
     /// `decay_pass_fraction` reaches the pass level.
     pub decay_pass: bool,
+}
+
+/// Theorem 2's level B on the own states of one draw that fails the decisive verdict.
+#[derive(Clone, Debug, Serialize)]
+pub struct FailingDrawB {
+    /// Run index.
+    pub index: usize,
+    /// Run seed.
+    pub seed: u64,
+    /// Why the decisive verdict fails: `diverged`, `decay <module>`, `saturation`.
+    pub reasons: Vec<String>,
+    /// The run met the ground truth all the same.
+    pub ground_truth: bool,
+    /// Level B on the draw's own states (the rigid design plant with the draw's parameters,
+    /// initial conditions and reference; `None`: the replay ended before any instant).
+    pub level_b: Option<crate::stability::level_b::RunB>,
+    /// Level B's verdict on those states: `-1 < alpha_B < 1` at every instant, both modules
+    /// (`None` with no instant).
+    pub level_b_pass: Option<bool>,
+}
+
+/// Level B on every draw that fails the decisive verdict: does Theorem 2 see the failures the
+/// Monte Carlo runs see?
+#[derive(Clone, Debug, Serialize)]
+pub struct LevelBFailing {
+    /// Draws failing the decisive verdict.
+    pub failing: usize,
+    /// Of them, those level B fails (some `alpha_B` outside `(-1, 1)`).
+    pub level_b_fails: usize,
+    /// Of them, those level B passes.
+    pub level_b_passes: usize,
+    /// Seconds spent (not written: `check.json` does not depend on the machine).
+    #[serde(skip)]
+    pub seconds: f64,
+    /// Each failing draw, by index.
+    pub draws: Vec<FailingDrawB>,
 }
 
 /// The whole check result (`check.json`).
@@ -383,6 +422,8 @@ pub struct CheckResult {
     pub tracking: serde_json::Value,
     /// Theorem 2 report.
     pub robust: Option<serde_json::Value>,
+    /// Theorem 2's level B on every draw failing the decisive verdict (with Theorem 2 only).
+    pub level_b_failing_draws: Option<LevelBFailing>,
     /// The settings used (echo).
     pub settings: serde_json::Value,
 }
@@ -436,7 +477,12 @@ pub fn finalize<'a>(
                 decay_ratio_max: records
                     .iter()
                     .map(|r| r.decay_ratio_max[m])
+                    .filter(|v| v.is_finite())
                     .fold(0.0, f64::max),
+                decay_cut_runs: records
+                    .iter()
+                    .filter(|r| !r.decay_ratio_max[m].is_finite())
+                    .count(),
                 decay_pass_fraction,
                 decay_pass: decay_pass_fraction >= ck.pass_level,
             },
@@ -504,6 +550,14 @@ pub fn finalize<'a>(
     } else {
         Some(theorem2(ctx, &spec).context("Theorem 2")?)
     };
+    let level_b_failing_draws = if ck.theorem2 {
+        Some(
+            level_b_failing(ctx, &spec, &records)
+                .context("Theorem 2, level B on the failing draws")?,
+        )
+    } else {
+        None
+    };
     let result = CheckResult {
         experiment: e.name.clone(),
         hash: e.hash.clone(),
@@ -526,6 +580,7 @@ pub fn finalize<'a>(
         saturation,
         tracking,
         robust: robust.as_ref().map(serde_json::to_value).transpose()?,
+        level_b_failing_draws,
         settings: serde_json::json!({
             "check": ck,
             "uncertainty": e.uncertainty,
@@ -565,7 +620,10 @@ pub fn theorem2(
     let draws: Vec<_> = (0..spec.runs.min(e.check.robust_draws))
         .map(|i| super::runner::draw(e, &batch.sampler, &batch.reference, i).params)
         .collect();
-    let opts = crate::stability::robust::RobustOptions::default();
+    let opts = crate::stability::robust::RobustOptions {
+        level_b_margin: e.check.level_b_margin,
+        ..Default::default()
+    };
     Ok(crate::stability::robust::analyze_rigid(
         e,
         spec.reference,
@@ -573,6 +631,71 @@ pub fn theorem2(
         &draws,
         &opts,
     )?)
+}
+
+/// Level B on the own states of every run of `records` that fails the decisive verdict.
+pub fn level_b_failing(
+    ctx: &RunContext,
+    spec: &CheckSpec,
+    records: &[RunRecord],
+) -> anyhow::Result<LevelBFailing> {
+    let t0 = std::time::Instant::now();
+    let e = &ctx.exp;
+    let reference = e.reference(spec.reference)?;
+    let batch = Batch::new(ctx, spec.plant, spec.controller, reference, spec.runs);
+    let failing: Vec<&RunRecord> = records.iter().filter(|r| !r.theorem1).collect();
+    let draws: Vec<crate::stability::robust::DrawB> = failing
+        .iter()
+        .map(|r| {
+            let d = super::runner::draw(e, &batch.sampler, &batch.reference, r.index);
+            crate::stability::robust::DrawB {
+                params: d.params,
+                initial: d.initial,
+                reference: d.reference,
+            }
+        })
+        .collect();
+    let opts = crate::stability::robust::RobustOptions::default();
+    let runs = crate::stability::robust::level_b_on_draws(e, &draws, &opts)?;
+    let judged = super::runner::judged_modules(spec.controller);
+    let mut out = Vec::with_capacity(failing.len());
+    for (r, b) in failing.iter().zip(runs) {
+        let mut reasons = Vec::new();
+        if r.stop != "horizon" {
+            reasons.push("diverged".to_string());
+        }
+        for (m, name) in theorem1::names().iter().enumerate() {
+            if judged[m] && !r.decay_pass[m] {
+                reasons.push(format!("decay {name}"));
+            }
+        }
+        if !r.saturation_pass {
+            reasons.push("saturation".to_string());
+        }
+        if reasons.is_empty() {
+            // the plain run reached the horizon but the pulsed one diverged
+            reasons.push("diverged (pulsed run)".to_string());
+        }
+        let level_b_pass = b.map(|b| {
+            crate::stability::robust::verdict(b.alpha_x.0, b.alpha_x.1)
+                && crate::stability::robust::verdict(b.alpha_f.0, b.alpha_f.1)
+        });
+        out.push(FailingDrawB {
+            index: r.index,
+            seed: r.seed,
+            reasons,
+            ground_truth: r.ground_truth,
+            level_b: b,
+            level_b_pass,
+        });
+    }
+    Ok(LevelBFailing {
+        failing: out.len(),
+        level_b_fails: out.iter().filter(|d| d.level_b_pass == Some(false)).count(),
+        level_b_passes: out.iter().filter(|d| d.level_b_pass == Some(true)).count(),
+        seconds: t0.elapsed().as_secs_f64(),
+        draws: out,
+    })
 }
 
 /// Write `runs.csv`, row by row through a buffered file beside it, renamed into place at the

@@ -275,3 +275,51 @@ fn write_outputs(
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    //! The merge's shard bookkeeping: complete, duplicated, missing and foreign shards.
+    use super::*;
+
+    fn parts(s: &[(usize, usize)]) -> Vec<(String, Shard)> {
+        s.iter()
+            .map(|&(index, count)| (format!("part-{index}-of-{count}"), Shard { index, count }))
+            .collect()
+    }
+
+    #[test]
+    fn a_complete_split_in_any_order() {
+        assert_eq!(
+            shard_order(&parts(&[(2, 3), (0, 3), (1, 3)])).unwrap(),
+            vec![1, 2, 0]
+        );
+        assert_eq!(shard_order(&parts(&[(0, 1)])).unwrap(), vec![0]);
+    }
+
+    #[test]
+    fn a_duplicated_shard_is_refused_by_name() {
+        let e = shard_order(&parts(&[(0, 2), (1, 2), (1, 2)])).unwrap_err();
+        assert!(
+            e.0.contains("given twice") && e.0.contains("part-1-of-2"),
+            "{}",
+            e.0
+        );
+    }
+
+    #[test]
+    fn a_missing_shard_is_named() {
+        let e = shard_order(&parts(&[(0, 3), (2, 3)])).unwrap_err();
+        assert!(e.0.contains("missing shard(s) 1/3"), "{}", e.0);
+    }
+
+    #[test]
+    fn a_foreign_split_is_refused() {
+        let e = shard_order(&parts(&[(0, 2), (1, 3)])).unwrap_err();
+        assert!(e.0.contains("part-1-of-3"), "{}", e.0);
+        assert!(
+            shard_order(&parts(&[(0, 2), (2, 2)])).is_err(),
+            "index beyond the count"
+        );
+        assert!(shard_order(&[]).is_err());
+    }
+}

@@ -106,7 +106,9 @@ pub struct RunRecord {
     pub chatter_hz: Option<f64>,
     /// Its amplitude, N.
     pub chatter_amplitude_n: Option<f64>,
-    /// Largest decay ratio per module (output, base, actuator).
+    /// Largest decay ratio per module (output, base, actuator); infinite when a window was
+    /// cut by divergence (written as `"inf"` in part files: JSON has no infinity).
+    #[serde(with = "non_finite")]
     pub decay_ratio_max: [f64; 3],
     /// Decay test per module.
     pub decay_pass: [bool; 3],
@@ -123,6 +125,59 @@ pub struct RunRecord {
     /// The ground truth: tracks within the closed-loop bounds, no sustained saturation, no
     /// divergence.
     pub ground_truth: bool,
+}
+
+/// Serde for `[f64; 3]` that keeps non-finite values: finite ones as numbers, the others as
+/// the strings `"inf"`, `"-inf"`, `"nan"` (JSON has no infinity; serde_json would write
+/// `null` and refuse to read it back).
+mod non_finite {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    #[derive(Serialize, Deserialize)]
+    #[serde(untagged)]
+    enum Num {
+        F(f64),
+        S(String),
+    }
+
+    pub fn serialize<S: Serializer>(v: &[f64; 3], s: S) -> Result<S::Ok, S::Error> {
+        let n: Vec<Num> = v
+            .iter()
+            .map(|&x| {
+                if x.is_finite() {
+                    Num::F(x)
+                } else if x.is_nan() {
+                    Num::S("nan".into())
+                } else if x > 0.0 {
+                    Num::S("inf".into())
+                } else {
+                    Num::S("-inf".into())
+                }
+            })
+            .collect();
+        n.serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 3], D::Error> {
+        let v: [Num; 3] = Deserialize::deserialize(d)?;
+        let mut out = [0.0; 3];
+        for (o, n) in out.iter_mut().zip(v) {
+            *o = match n {
+                Num::F(x) => x,
+                Num::S(s) => match s.as_str() {
+                    "inf" => f64::INFINITY,
+                    "-inf" => f64::NEG_INFINITY,
+                    "nan" => f64::NAN,
+                    _ => {
+                        return Err(serde::de::Error::custom(format!(
+                            "expected a number, \"inf\", \"-inf\" or \"nan\", got {s:?}"
+                        )))
+                    }
+                },
+            };
+        }
+        Ok(out)
+    }
 }
 
 /// Which modules (output, base, actuator) the decisive verdict judges for a controller: all
@@ -564,6 +619,25 @@ mod tests {
             stations_w: Vec::new(),
             stop: StopReason::Horizon,
         }
+    }
+
+    #[test]
+    fn decay_ratios_survive_json_with_infinity() {
+        #[derive(Serialize, Deserialize, PartialEq, Debug)]
+        struct R {
+            #[serde(with = "non_finite")]
+            v: [f64; 3],
+        }
+        let r = R {
+            v: [0.05, f64::INFINITY, f64::NEG_INFINITY],
+        };
+        let s = serde_json::to_string(&r).unwrap();
+        assert_eq!(s, r#"{"v":[0.05,"inf","-inf"]}"#);
+        assert_eq!(serde_json::from_str::<R>(&s).unwrap(), r);
+        let n: R = serde_json::from_str(r#"{"v":[1,"nan",2]}"#).unwrap();
+        assert!(n.v[1].is_nan() && n.v[2] == 2.0);
+        assert!(serde_json::from_str::<R>(r#"{"v":[1,"big",2]}"#).is_err());
+        assert!(serde_json::from_str::<R>(r#"{"v":[1,null,2]}"#).is_err());
     }
 
     #[test]

@@ -1,13 +1,20 @@
 //! The report page: plain HTML with the figures beside it by relative path, no network and no
-//! JavaScript. The verdicts come first, then the tables, the figures, and the experiment echo.
+//! JavaScript. A contents list comes first, then the verdicts (each linking its section), then
+//! one section per part of the job: each section opens with its verdict, the figures that
+//! support it beside it, then its tables; the experiment echo closes the page. Nothing is shown
+//! as raw JSON: margins and worst cases are tables with units and parameter names.
 use crate::config::Experiment;
 use crate::config::SweepConfig;
 use crate::montecarlo::check::CheckResult;
 use crate::montecarlo::sweep::PointResult;
 use crate::plant::fe::GaugeCalibration;
+use crate::plant::PhysicalParams;
 use crate::sim::metrics::Metrics;
+use crate::stability::robust::{ModuleBound, ModuleMargins, RobustReport};
+use crate::stability::search::Margin;
 
-/// Where a figure goes on the page.
+/// Where a figure goes on the page: into the section of that kind added last (figures added
+/// before any section of their kind wait for the first one).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Section {
     /// Nominal runs.
@@ -20,6 +27,31 @@ pub enum Section {
     Sweep,
 }
 
+/// A figure: PNG shown, SVG linked, caption.
+#[derive(Clone, Debug)]
+struct Figure {
+    png: String,
+    svg: String,
+    caption: String,
+}
+
+/// One section of the page.
+#[derive(Clone, Debug)]
+struct Block {
+    /// The kind of figures it takes (`None`: none).
+    section: Option<Section>,
+    /// Its `id`, for the contents list.
+    anchor: String,
+    /// Its heading.
+    title: String,
+    /// The verdict it opens with (HTML), if any.
+    verdict: Option<String>,
+    /// Tables and text (HTML).
+    body: String,
+    /// Its figures.
+    figures: Vec<Figure>,
+}
+
 /// The page under construction.
 #[derive(Clone, Debug)]
 pub struct Page {
@@ -27,9 +59,107 @@ pub struct Page {
     echo: String,
     seed: u64,
     hash: String,
+    nominal_params: PhysicalParams,
     verdicts: Vec<String>,
-    tables: Vec<String>,
-    figures: Vec<(Section, String, String, String)>,
+    blocks: Vec<Block>,
+    /// Figures waiting for the first section of their kind.
+    pending: Vec<(Section, Figure)>,
+}
+
+/// A parameter's unit (as in `PhysicalParams`), `"-"` for ratios.
+pub fn param_unit(name: &str) -> &'static str {
+    match name {
+        "cart_mass" | "beam_mass" | "tip_mass" => "kg",
+        "length" | "diameter" | "x_v" => "m",
+        "youngs_modulus" => "Pa",
+        "k1" => "N/m",
+        "k3" | "k_e3" => "N/m³",
+        "c1" => "N s/m",
+        "c2" => "N s²/m²",
+        "c3" => "N s/m³",
+        "d0" | "u_max" | "f_max" => "N",
+        "d3" => "N s³/m³",
+        "act_omega" => "rad/s",
+        _ => "-",
+    }
+}
+
+/// An `id` made of lowercase letters, digits and dashes.
+fn anchor(s: &str) -> String {
+    let mut a = String::new();
+    for c in s.chars() {
+        if c.is_ascii_alphanumeric() {
+            a.push(c.to_ascii_lowercase());
+        } else if !a.ends_with('-') {
+            a.push('-');
+        }
+    }
+    a.trim_matches('-').to_string()
+}
+
+/// `x` with about four significant digits (exponent for very large or small values).
+fn sig(x: f64) -> String {
+    crate::report::stability_figs::num(x)
+}
+
+/// The table of Theorem 2's level B on the draws failing the decisive verdict (empty without
+/// Theorem 2).
+fn failing_draws_table(r: &CheckResult) -> String {
+    let Some(f) = &r.level_b_failing_draws else {
+        return String::new();
+    };
+    let mut t = format!(
+        "<h4 id=\"level-b-failing-{}\">Level B on the draws that fail the decisive verdict</h4>",
+        anchor(&r.reference)
+    );
+    if f.failing == 0 {
+        t += "<p>No draw fails the decisive verdict.</p>";
+        return t;
+    }
+    t += &format!(
+        "<p>{} draw(s) fail the decisive verdict; level B, on each draw's own states (the rigid design plant replayed with the draw's parameters, initial conditions and reference: level B needs to set the plant state, which the FE beam's modal state does not allow), fails {} of them and passes {}{}. A pass here means Theorem 2 does not see that failure.</p><table><tr><th>run</th><th>seed</th><th>fails by</th><th>ground truth</th><th>instants</th><th>base &alpha;_B [min, max]</th><th>actuator &alpha;_B [min, max]</th><th>t of base max (s)</th><th>level B</th></tr>",
+        f.failing,
+        f.level_b_fails,
+        f.level_b_passes,
+        if f.failing > f.level_b_fails + f.level_b_passes {
+            format!(
+                " ({} not evaluated: the replay ended before the first instant)",
+                f.failing - f.level_b_fails - f.level_b_passes
+            )
+        } else {
+            String::new()
+        }
+    );
+    for d in &f.draws {
+        let (inst, ax, af, tx) = match &d.level_b {
+            Some(b) => (
+                b.instants.to_string(),
+                format!("[{:.4}, {:.4}]", b.alpha_x.0, b.alpha_x.1),
+                format!("[{:.4}, {:.4}]", b.alpha_f.0, b.alpha_f.1),
+                format!("{:.3}", b.t_alpha_x_max),
+            ),
+            None => (
+                "0".into(),
+                "&ndash;".into(),
+                "&ndash;".into(),
+                "&ndash;".into(),
+            ),
+        };
+        let (cls, v) = match d.level_b_pass {
+            Some(true) => ("pass", "pass (misses it)"),
+            Some(false) => ("fail", "fail (sees it)"),
+            None => ("", "not evaluated"),
+        };
+        t += &format!(
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{inst}</td><td>{ax}</td><td>{af}</td><td>{tx}</td><td class=\"{cls}\">{v}</td></tr>",
+            d.index,
+            d.seed,
+            esc(&d.reasons.join(", ")),
+            if d.ground_truth { "met" } else { "not met" }
+        );
+    }
+    t += "</table>";
+    t
 }
 
 /// Escape text for HTML.
@@ -52,15 +182,60 @@ impl Page {
             echo: exp.echo_toml(),
             seed: exp.seed,
             hash: exp.hash.clone(),
+            nominal_params: exp.plant.clone(),
             verdicts: Vec::new(),
-            tables: Vec::new(),
-            figures: Vec::new(),
+            blocks: Vec::new(),
+            pending: Vec::new(),
         }
+    }
+
+    /// Open a section (its pending figures move into it).
+    fn block(&mut self, section: Option<Section>, id: &str, title: &str, body: String) {
+        let mut a = anchor(id);
+        let base = a.clone();
+        let mut k = 2;
+        while a.is_empty() || self.blocks.iter().any(|b| b.anchor == a) {
+            a = format!("{base}-{k}");
+            k += 1;
+        }
+        let mut figures = Vec::new();
+        if let Some(sec) = section {
+            let (mine, rest) = std::mem::take(&mut self.pending)
+                .into_iter()
+                .partition(|(s, _)| *s == sec);
+            self.pending = rest;
+            figures = mine.into_iter().map(|(_, f)| f).collect();
+        }
+        self.blocks.push(Block {
+            section,
+            anchor: a,
+            title: title.to_string(),
+            verdict: None,
+            body,
+            figures,
+        });
+    }
+
+    /// The last verdict line added becomes the verdict of the last section opened, and links
+    /// to it from the list of verdicts.
+    fn verdict_to_last_block(&mut self) {
+        let (Some(v), Some(b)) = (self.verdicts.last_mut(), self.blocks.last_mut()) else {
+            return;
+        };
+        let inner = v
+            .trim()
+            .trim_start_matches("<li>")
+            .trim_end_matches("</li>")
+            .to_string();
+        b.verdict = Some(inner.clone());
+        *v = format!("<li>{inner} <a href=\"#{}\">details</a></li>", b.anchor);
     }
 
     /// The modes table.
     pub fn modes(&mut self, fe: &[f64], exact: &[f64], rigid: f64, kept: usize) {
-        let mut t = String::from("<h2>Natural frequencies</h2><table><tr><th>mode</th><th>FE (Hz)</th><th>exact (Hz)</th><th>difference</th></tr>");
+        let mut t = String::from(
+            "<table><tr><th>mode</th><th>FE (Hz)</th><th>exact (Hz)</th><th>difference</th></tr>",
+        );
         for (i, (a, b)) in fe.iter().zip(exact).enumerate() {
             t += &format!(
                 "<tr><td>{}</td><td>{a:.4}</td><td>{b:.4}</td><td>{:+.2e}</td></tr>",
@@ -68,13 +243,16 @@ impl Page {
                 (a - b) / b
             );
         }
-        t += &format!("</table><p>Rigid equivalent sqrt(k_e/m_e)/2&pi; = {rigid:.4} Hz ({:+.2} % of FE mode 1). Modes kept in the modal model: {kept} (by convergence).</p>", 100.0 * (rigid / fe[0] - 1.0));
-        self.tables.push(t);
+        let rel = fe.first().map_or("&ndash;".to_string(), |f1| {
+            format!("{:+.2}", 100.0 * (rigid / f1 - 1.0))
+        });
+        t += &format!("</table><p>Rigid equivalent sqrt(k_e/m_e)/2&pi; = {rigid:.4} Hz ({rel} % of FE mode 1). Modes kept in the modal model: {kept} (by convergence).</p>");
+        self.block(None, "modes", "Natural frequencies", t);
     }
 
     /// The nominal runs' table.
     pub fn nominal(&mut self, rows: &[(&str, &str, &str, Metrics)]) {
-        let mut t = String::from("<h2>Nominal runs</h2><table><tr><th>plant</th><th>controller</th><th>reference</th><th>tip RMS error (mm)</th><th>residual vibration (mm)</th><th>settling (s)</th><th>overshoot (%)</th><th>peak |u| (N)</th><th>saturated (%)</th><th>stop</th></tr>");
+        let mut t = String::from("<table><tr><th>plant</th><th>controller</th><th>reference</th><th>tip RMS error (mm)</th><th>residual vibration (mm)</th><th>settling (s)</th><th>overshoot (%)</th><th>peak |u| (N)</th><th>saturated (%)</th><th>stop</th></tr>");
         for (p, c, r, m) in rows {
             t += &format!(
                 "<tr><td>{p}</td><td>{c}</td><td>{r}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
@@ -87,16 +265,17 @@ impl Page {
                 esc(&m.stop)
             );
         }
-        t += "</table><p>Tip RMS error over t &ge; 2 s against the prescribed reference (for the rectangle it includes every jump, so it is large by construction; settling and overshoot are the rectangle's measures).</p>";
-        self.tables.push(t);
+        t += "</table><p>Tip RMS error over the metric window against the prescribed reference (for the rectangle it includes every jump, so it is large by construction; settling and overshoot are the rectangle's measures).</p>";
+        self.block(Some(Section::Nominal), "nominal", "Nominal runs", t);
     }
 
     /// The gauge calibration.
     pub fn gauges(&mut self, g: &GaugeCalibration) {
-        self.tables.push(format!(
-            "<h2>Strain-gauge tip estimate (P21)</h2><p>w_tip &asymp; {:.3e} + {:.4} &epsilon;<sub>1</sub> + {:.4} &epsilon;<sub>2</sub> (least squares, {} modes). Validation run: R<sup>2</sup> = {:.7}, bias {:.2e} m, RMS error {:.2e} m (RMS tip deflection {:.2e} m).</p>",
+        let t = format!(
+            "<p>w_tip &asymp; {:.3e} + {:.4} &epsilon;<sub>1</sub> + {:.4} &epsilon;<sub>2</sub> (least squares, {} modes). Validation run: R<sup>2</sup> = {:.7}, bias {:.2e} m, RMS error {:.2e} m (RMS tip deflection {:.2e} m).</p>",
             g.coeffs[0], g.coeffs[1], g.coeffs[2], g.modes, g.validation.r2, g.validation.bias, g.validation.rms_error, g.validation.rms_tip
-        ));
+        );
+        self.block(None, "gauges", "Strain-gauge tip estimate (P21)", t);
     }
 
     /// A check result (one reference).
@@ -114,7 +293,18 @@ impl Page {
             100.0 * r.ground_truth_fraction,
             r.diverged
         ));
-        let mut t = format!("<h2>Theorem 1, {reference} reference</h2><p>{}</p><table><tr><th>module</th><th>r_cross</th><th>S_e</th><th>S_de</th><th>area II+IV</th><th>area I+III</th><th>mass I, II, III, IV</th><th>paper</th><th>max decay ratio</th><th>decay pass (%)</th></tr>", esc(&r.paper_criteria_note));
+        if let (Some(f), Some(v)) = (&r.level_b_failing_draws, self.verdicts.last_mut()) {
+            if let Some(cut) = v.rfind("</li>") {
+                v.insert_str(
+                    cut,
+                    &format!(
+                        " Theorem 2's level B on the own states of the {} draw(s) failing the decisive verdict: fails {}, passes {}.",
+                        f.failing, f.level_b_fails, f.level_b_passes
+                    ),
+                );
+            }
+        }
+        let mut t = format!("<h3>Theorem 1, {reference} reference</h3><p>{}</p><table><tr><th>module</th><th>r_cross</th><th>S_e</th><th>S_de</th><th>area II+IV</th><th>area I+III</th><th>mass I, II, III, IV</th><th>paper</th><th>max decay ratio</th><th>decay pass (%)</th></tr>", esc(&r.paper_criteria_note));
         for (name, m) in &r.modules {
             let c = &m.criteria;
             t += &format!(
@@ -137,28 +327,141 @@ impl Page {
         }
         t += "</table>";
         if let Some(rb) = &r.robust {
-            t += &format!("<h3>Theorem 2, {reference} reference</h3><table><tr><th>level</th><th>module</th><th>inf &alpha;</th><th>sup &alpha;</th><th>sup |&beta;|</th><th>bound r_ult</th><th>empirical max</th><th>verdict</th></tr>");
-            for level in ["level_a", "level_b"] {
-                for module in ["base", "actuator"] {
-                    let m = &rb[level][module];
-                    let f = |k: &str| {
-                        m[k].as_f64()
-                            .map_or("&ndash;".to_string(), |v| format!("{v:.4}"))
-                    };
+            t += &format!("<h3>Theorem 2, {reference} reference</h3>");
+            match serde_json::from_value::<RobustReport>(rb.clone()) {
+                Ok(rb) => t += &self.robust_tables(&rb),
+                Err(e) => {
                     t += &format!(
-                        "<tr><td>{level}</td><td>{module}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
-                        f("alpha_inf"), f("alpha_sup"), f("beta_sup"), f("bound"), f("empirical_max"),
-                        if m["pass"].as_bool() == Some(true) { "pass" } else { "fail" }
-                    );
+                        "<p>The Theorem 2 report could not be read ({}); see <code>check.json</code>.</p>",
+                        esc(&e.to_string())
+                    )
                 }
             }
+        }
+        t += &failing_draws_table(r);
+        self.block(
+            Some(Section::Check),
+            &format!("check-{reference}"),
+            &format!("Monte Carlo check, {reference} reference"),
+            t,
+        );
+        self.verdict_to_last_block();
+    }
+
+    /// Theorem 2's tables: the bounds per level and module, the robustness margins, the worst
+    /// cases with the parameters' names, units and nominal values.
+    fn robust_tables(&self, rb: &RobustReport) -> String {
+        let f = |v: f64| {
+            if v.is_finite() {
+                format!("{v:.4}")
+            } else {
+                "&ndash;".to_string()
+            }
+        };
+        let o = |v: Option<f64>| v.map_or("&ndash;".to_string(), f);
+        let mut t = String::from("<table><tr><th>level</th><th>module</th><th>inf &alpha;</th><th>sup &alpha;</th><th>sup |&beta;|</th><th>bound r_ult</th><th>empirical max</th><th>verdict</th></tr>");
+        let rows: [(&str, &str, &ModuleBound); 4] = [
+            ("A (each module alone)", "base", &rb.level_a.base),
+            ("A (each module alone)", "actuator", &rb.level_a.actuator),
+            ("B (closed loop)", "base", &rb.level_b.base),
+            ("B (closed loop)", "actuator", &rb.level_b.actuator),
+        ];
+        for (level, module, m) in rows {
             t += &format!(
-                "</table><p>Robustness margin: <code>{}</code>. Worst case: <code>{}</code>.</p>",
-                esc(&rb["margin"].to_string()),
-                esc(&rb["worst_case"].to_string())
+                "<tr><td>{level}</td><td>{module}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td class=\"{}\">{}</td></tr>",
+                f(m.alpha_inf), f(m.alpha_sup), f(m.beta_sup), o(m.bound), o(m.empirical_max),
+                if m.pass { "pass" } else { "fail" }, if m.pass { "pass" } else { "fail" }
             );
         }
-        self.tables.push(t);
+        t += "</table><p>The verdict of each row is &minus;1 &lt; inf &alpha; &le; sup &alpha; &lt; 1 over the uncertainty box; r_ult = sup |&beta;| / (1 &minus; sup |&alpha;|) in the units of the module's sliding variable (base: m/s, actuator: N/s).</p>";
+        // margins
+        t += "<h4>Robustness margin</h4><p>The largest scaling of the uncertainty box (1 = the box of the experiment, 2 = twice its half-widths about the nominal values) for which the module's verdict still holds.</p><table><tr><th>level</th><th>module</th><th>box scaling</th><th>verdict evaluations</th></tr>";
+        let margin = |m: &Margin| {
+            if m.capped {
+                format!("&ge; {:.3} (held at the largest scaling tried)", m.factor)
+            } else {
+                format!("{:.3}", m.factor)
+            }
+        };
+        let mrows = |t: &mut String, level: &str, mm: &ModuleMargins| {
+            for (module, m) in [("base", &mm.base), ("actuator", &mm.actuator)] {
+                *t += &format!(
+                    "<tr><td>{level}</td><td>{module}</td><td>{}</td><td>{}</td></tr>",
+                    margin(m),
+                    m.evaluations
+                );
+            }
+        };
+        mrows(&mut t, "A", &rb.margin.level_a);
+        match &rb.margin.level_b {
+            Some(mb) => mrows(&mut t, "B", mb),
+            None => {
+                t += "<tr><td>B</td><td>base, actuator</td><td colspan=\"2\">not computed (each step of the bisection is a full level-B search over the box; set <code>level_b_margin = true</code> in the experiment's <code>[check]</code> section to compute it)</td></tr>";
+            }
+        }
+        t += "</table>";
+        // worst cases
+        let cases: [(&str, &ModuleBound); 4] = [
+            ("A base", &rb.level_a.base),
+            ("A actuator", &rb.level_a.actuator),
+            ("B base", &rb.level_b.base),
+            ("B actuator", &rb.level_b.actuator),
+        ];
+        let overall = format!(
+            "{} {}",
+            if rb.worst_case.level == "level_b" {
+                "B"
+            } else {
+                "A"
+            },
+            match rb.worst_case.module {
+                crate::stability::robust::Module::Base => "base",
+                crate::stability::robust::Module::Actuator => "actuator",
+            }
+        );
+        t += &format!(
+            "<h4>Worst cases</h4><p>Where |&alpha;| comes closest to 1 in the box, per level and module; overall: level {} with &alpha; = {:.4} (marked). Values with their change from nominal.</p><table><tr><th>parameter</th><th>unit</th><th>nominal</th>",
+            esc(&overall),
+            rb.worst_case.alpha
+        );
+        for (name, _) in &cases {
+            let mark = if *name == overall { " (overall)" } else { "" };
+            t += &format!("<th>level {name}{mark}</th>");
+        }
+        t += "</tr><tr><td>&alpha; there</td><td>-</td><td>&ndash;</td>";
+        for (_, m) in &cases {
+            t += &format!("<td>{}</td>", f(m.worst_alpha));
+        }
+        t += "</tr>";
+        let mut names: Vec<&String> = Vec::new();
+        for (_, m) in &cases {
+            for k in m.worst_case.keys() {
+                if !names.contains(&k) {
+                    names.push(k);
+                }
+            }
+        }
+        for name in names {
+            let nominal = self.nominal_params.get(name);
+            t += &format!(
+                "<tr><td>{}</td><td>{}</td><td>{}</td>",
+                esc(name),
+                param_unit(name),
+                nominal.map_or("&ndash;".to_string(), sig)
+            );
+            for (_, m) in &cases {
+                t += &match (m.worst_case.get(name), nominal) {
+                    (Some(&v), Some(n)) if n != 0.0 => {
+                        format!("<td>{} ({:+.1} %)</td>", sig(v), 100.0 * (v / n - 1.0))
+                    }
+                    (Some(&v), _) => format!("<td>{}</td>", sig(v)),
+                    (None, _) => "<td>&ndash;</td>".to_string(),
+                };
+            }
+            t += "</tr>";
+        }
+        t += "</table>";
+        t
     }
 
     /// The comparison of controllers on one reference: its verdict line and table (medians
@@ -192,8 +495,7 @@ impl Page {
             tracking.join(", ")
         ));
         let mut t = format!(
-            "<h2>Controllers side by side, {} reference</h2><p>{} Monte Carlo draws per controller on the {} plant, the same draws for each; medians with the 95th percentile in brackets. Files: <code>compare-{}/compare.json</code>, <code>timing.json</code>, <code>runs-NAME.csv</code>.</p><table><tr><th>controller</th><th>tip RMS (mm)</th><th>residual (mm)</th><th>settling (s)</th><th>overshoot (%)</th><th>saturated (%)</th><th>ground truth (%)</th><th>Theorem 1</th><th>pass (%)</th><th>diverged</th><th>step time (ns)</th></tr>",
-            esc(&r.reference),
+            "<p>{} Monte Carlo draws per controller on the {} plant, the same draws for each; medians with the 95th percentile in brackets. Files: <code>compare-{}/compare.json</code>, <code>timing.json</code>, <code>runs-NAME.csv</code>.</p><table><tr><th>controller</th><th>tip RMS (mm)</th><th>residual (mm)</th><th>settling (s)</th><th>overshoot (%)</th><th>saturated (%)</th><th>ground truth (%)</th><th>Theorem 1</th><th>pass (%)</th><th>diverged</th><th>step time (ns)</th></tr>",
             r.runs,
             esc(&r.plant),
             esc(&r.reference)
@@ -220,7 +522,13 @@ impl Page {
             );
         }
         t += "</table><p>Baselines have no module references of their own: their decisive test judges the tip and cart errors. Step times are each controller's own compute per sample, measured on this machine (they vary between runs).</p>";
-        self.tables.push(t);
+        self.block(
+            Some(Section::Compare),
+            &format!("compare-{}", r.reference),
+            &format!("Controllers side by side, {} reference", r.reference),
+            t,
+        );
+        self.verdict_to_last_block();
     }
 
     /// A sweep's table (one row per point) and its verdict line.
@@ -255,8 +563,7 @@ impl Page {
             rows.len()
         ));
         let mut t = format!(
-            "<h2>Sweep {}</h2><p>{}: {how}, {runs} Monte Carlo runs each ({} plant, {reference} reference, MMI, Theorem 2 off). Files: <code>sweep-{}/sweep.csv</code>.</p><table><tr>",
-            esc(&sw.name),
+            "<p>{}: {how}, {runs} Monte Carlo runs each ({} plant, {reference} reference, MMI, Theorem 2 off). Files: <code>sweep-{}/sweep.csv</code>.</p><table><tr>",
             ranges,
             spec.plant.as_str(),
             esc(&sw.name)
@@ -285,50 +592,94 @@ impl Page {
             );
         }
         t += "</table>";
-        self.tables.push(t);
+        self.block(
+            Some(Section::Sweep),
+            &format!("sweep-{}", sw.name),
+            &format!("Sweep {}", sw.name),
+            t,
+        );
+        self.verdict_to_last_block();
     }
 
-    /// A figure (PNG shown, SVG linked), path relative to the page.
+    /// A figure (PNG shown, SVG linked), path relative to the page: into the section of
+    /// kind `section` opened last, or, before any, into the first one opened later.
     pub fn figure(&mut self, section: Section, png: &str, svg: &str, caption: &str) {
-        self.figures
-            .push((section, png.into(), svg.into(), caption.into()));
+        let f = Figure {
+            png: png.into(),
+            svg: svg.into(),
+            caption: caption.into(),
+        };
+        match self
+            .blocks
+            .iter_mut()
+            .rev()
+            .find(|b| b.section == Some(section))
+        {
+            Some(b) => b.figures.push(f),
+            None => self.pending.push((section, f)),
+        }
     }
 
     /// The page.
     pub fn render(&self, seconds: f64) -> String {
         let mut h = format!(
-            "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{}</title><style>body{{font-family:sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;color:#222}}table{{border-collapse:collapse;margin:1em 0}}td,th{{border:1px solid #bbb;padding:3px 8px;text-align:right}}th{{background:#eee}}.pass{{color:#0a5ac8}}.fail{{color:#d21e1e}}img{{max-width:100%;border:1px solid #ddd}}figure{{margin:1.5em 0}}pre{{background:#f6f6f6;padding:1em;overflow:auto;font-size:12px}}</style></head><body>\n<h1>{}</h1>\n",
+            "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{}</title><style>body{{font-family:sans-serif;max-width:1320px;margin:2em auto;padding:0 1em;color:#222}}table{{border-collapse:collapse;margin:1em 0}}td,th{{border:1px solid #bbb;padding:3px 8px;text-align:right}}td:first-child,th:first-child{{text-align:left}}th{{background:#eee}}.pass{{color:#0a5ac8}}.fail{{color:#d21e1e}}img{{width:100%;height:auto;border:1px solid #ddd}}figure{{margin:0}}figcaption{{font-size:13px;color:#444}}.figs{{display:grid;grid-template-columns:repeat(auto-fill,minmax(600px,1fr));gap:1em;margin:1em 0}}.verdict{{background:#f3f6fb;border-left:4px solid #0a5ac8;padding:.6em 1em;margin:1em 0}}section{{border-top:1px solid #ccc;margin-top:2em}}nav ol{{columns:2}}pre{{background:#f6f6f6;padding:1em;overflow:auto;font-size:12px}}</style></head><body>\n<h1>{}</h1>\n",
             esc(&self.title), esc(&self.title)
         );
         h += &format!("<p>mmi-workbench {} &middot; seed {} &middot; experiment hash <code>{}</code> &middot; {:.1} s</p>\n", env!("CARGO_PKG_VERSION"), self.seed, &self.hash[..16.min(self.hash.len())], seconds);
-        h += "<h2>Verdicts</h2><ul>\n";
-        for v in &self.verdicts {
-            h += v;
-            h += "\n";
-        }
-        h += "</ul>\n";
-        for t in &self.tables {
-            h += t;
-            h += "\n";
-        }
+        // leftover figures (no section of their kind was opened) get a section of their own
+        let mut blocks = self.blocks.clone();
         for (sec, title) in [
             (Section::Nominal, "Figures: nominal runs"),
             (Section::Check, "Figures: Monte Carlo check"),
             (Section::Compare, "Figures: controllers side by side"),
             (Section::Sweep, "Figures: parameter sweeps"),
         ] {
-            if !self.figures.iter().any(|f| f.0 == sec) {
-                continue;
-            }
-            h += &format!("<h2>{title}</h2>\n");
-            for (s, png, svg, cap) in &self.figures {
-                if *s == sec {
-                    h += &format!("<figure><img src=\"{}\" alt=\"{}\"><figcaption>{} (<a href=\"{}\">SVG</a>)</figcaption></figure>\n", esc(png), esc(cap), esc(cap), esc(svg));
-                }
+            let figures: Vec<Figure> = self
+                .pending
+                .iter()
+                .filter(|(s, _)| *s == sec)
+                .map(|(_, f)| f.clone())
+                .collect();
+            if !figures.is_empty() {
+                blocks.push(Block {
+                    section: Some(sec),
+                    anchor: anchor(title),
+                    title: title.to_string(),
+                    verdict: None,
+                    body: String::new(),
+                    figures,
+                });
             }
         }
+        h += "<nav><h2>Contents</h2><ol>\n<li><a href=\"#verdicts\">Verdicts</a></li>\n";
+        for b in &blocks {
+            h += &format!("<li><a href=\"#{}\">{}</a></li>\n", b.anchor, esc(&b.title));
+        }
+        h += "<li><a href=\"#experiment\">Experiment</a></li>\n</ol></nav>\n";
+        h += "<section id=\"verdicts\"><h2>Verdicts</h2><ul>\n";
+        for v in &self.verdicts {
+            h += v;
+            h += "\n";
+        }
+        h += "</ul></section>\n";
+        for b in &blocks {
+            h += &format!("<section id=\"{}\"><h2>{}</h2>\n", b.anchor, esc(&b.title));
+            if let Some(v) = &b.verdict {
+                h += &format!("<div class=\"verdict\">{v}</div>\n");
+            }
+            if !b.figures.is_empty() {
+                h += "<div class=\"figs\">\n";
+                for f in &b.figures {
+                    h += &format!("<figure><img src=\"{}\" alt=\"{}\"><figcaption>{} (<a href=\"{}\">SVG</a>)</figcaption></figure>\n", esc(&f.png), esc(&f.caption), esc(&f.caption), esc(&f.svg));
+                }
+                h += "</div>\n";
+            }
+            h += &b.body;
+            h += "\n</section>\n";
+        }
         h += &format!(
-            "<h2>Experiment</h2><pre>{}</pre>\n</body></html>\n",
+            "<section id=\"experiment\"><h2>Experiment</h2><pre>{}</pre></section>\n</body></html>\n",
             esc(&self.echo)
         );
         h

@@ -1125,6 +1125,72 @@ pub fn analyze(
     })
 }
 
+/// One draw for [`level_b_on_draws`]: its parameters, initial conditions and reference.
+#[derive(Clone, Debug)]
+pub struct DrawB {
+    /// The plant's actual parameters.
+    pub params: PhysicalParams,
+    /// Initial conditions.
+    pub initial: crate::plant::InitialConditions,
+    /// Its reference.
+    pub reference: crate::controller::Reference,
+}
+
+/// Level B on each draw's own states: the closed loop of the experiment replayed on the rigid
+/// design plant with the draw's parameters, initial conditions and reference (noise-free, as
+/// the rest of Theorem 2), `alpha_B` at every `opts.stride_run_b`-th sample from `opts.t_from`
+/// on ([`level_b::run_alpha_b`]). In draw order; `None` for a draw whose replay ended before
+/// any instant could be evaluated. The draws run in parallel.
+pub fn level_b_on_draws(
+    exp: &crate::config::Experiment,
+    draws: &[DrawB],
+    opts: &RobustOptions,
+) -> Result<Vec<Option<RunB>>, RobustError> {
+    opts.validate()?;
+    let t_s = exp.sim.sample_period;
+    let substeps = exp.sim.rigid_substeps.unwrap_or(exp.sim.substeps);
+    let lb = LevelBOptions {
+        substeps,
+        ..opts.level_b
+    };
+    let ctrl = MmiController::new(exp.controller.mmi.clone(), &exp.plant, t_s);
+    let results: Vec<Result<RunB, RobustError>> = draws
+        .par_iter()
+        .map(|d| {
+            let setup = SimSetup {
+                sample_period: t_s,
+                n_samples: exp.n_samples(),
+                reference: d.reference.clone(),
+                sensors: exp.sensors,
+                gauge_coeffs: None,
+                stations: vec![],
+                pulses: vec![],
+                divergence_bound: exp.sim.divergence_bound_m,
+                noise_seed: exp.seed,
+            };
+            let mut pl = RigidPlant::new(d.params.clone(), t_s, substeps);
+            crate::plant::Plant::reset(&mut pl, &d.initial);
+            level_b::run_alpha_b(
+                &pl,
+                &ctrl,
+                &setup,
+                None,
+                opts.t_from,
+                opts.stride_run_b,
+                &lb,
+            )
+        })
+        .collect();
+    results
+        .into_iter()
+        .map(|r| match r {
+            Ok(v) => Ok(Some(v)),
+            Err(RobustError::EmptyEnvelope { .. }) => Ok(None),
+            Err(e) => Err(e),
+        })
+        .collect()
+}
+
 /// Theorem 2 of an experiment on the rigid design plant: the nominal run and one run per
 /// parameter draw are simulated here (in parallel, results in draw order), then [`analyze`].
 /// The plant's substeps are the experiment's for the rigid plant (`sim.rigid_substeps`, else
@@ -1178,4 +1244,53 @@ pub fn analyze_rigid(
         rigid_traces: true,
     };
     analyze(pbox, &runs, &opts)
+}
+
+#[cfg(test)]
+mod tests {
+    //! Theorem 2's verdict and ultimate bound just on either side of their limits.
+    use super::*;
+
+    #[test]
+    fn verdict_is_the_open_unit_interval() {
+        assert!(verdict(-0.5, 0.5));
+        assert!(verdict(0.2, 0.2));
+        assert!(verdict(-1.0 + 1e-12, 1.0 - 1e-12));
+        assert!(!verdict(0.0, 1.0), "sup alpha = 1 fails");
+        assert!(!verdict(0.0, 1.0 + 1e-12));
+        assert!(!verdict(0.0, 1.5), "sup alpha 1.5 fails");
+        assert!(!verdict(-1.0, 0.0), "inf alpha = -1 fails");
+        assert!(!verdict(-1.0 - 1e-12, 0.0));
+        assert!(!verdict(0.5, 0.4), "inf above sup is not a range");
+        assert!(!verdict(f64::NAN, 0.5) && !verdict(0.0, f64::NAN));
+    }
+
+    #[test]
+    fn ultimate_bound_only_under_contraction() {
+        assert_eq!(ultimate_bound(0.0, 0.5, 2.0), Some(4.0));
+        assert_eq!(ultimate_bound(-0.75, 0.5, 1.0), Some(4.0), "|inf| binds");
+        assert!((ultimate_bound(0.1, 0.9, 1.0).unwrap() - 10.0).abs() < 1e-9);
+        assert_eq!(ultimate_bound(0.0, 1.0, 1.0), None);
+        assert_eq!(ultimate_bound(-1.0, 0.0, 1.0), None);
+        assert_eq!(ultimate_bound(0.0, 1.2, 1.0), None);
+    }
+
+    #[test]
+    fn box_scaling_about_nominal() {
+        let b = ParamBox::new(
+            vec!["cart_mass".into(), "k1".into()],
+            vec![1.0, 3.0],
+            vec![0.9, 2.0],
+            vec![1.2, 3.5],
+        )
+        .unwrap();
+        let s = b.scaled(2.0).unwrap();
+        assert!((s.lo[0] - 0.8).abs() < 1e-12 && (s.hi[0] - 1.4).abs() < 1e-12);
+        assert!((s.lo[1] - 1.0).abs() < 1e-12 && (s.hi[1] - 4.0).abs() < 1e-12);
+        let z = b.scaled(0.0).unwrap();
+        assert_eq!(z.lo, b.nominal);
+        assert!(b.scaled(-1.0).is_err() && b.scaled(f64::NAN).is_err());
+        // k1 reaches zero at scaling 3 (3 - 3 * 1), cart_mass at 10
+        assert!((b.sign_preserving_limit() - 3.0).abs() < 1e-12);
+    }
 }
