@@ -35,6 +35,67 @@ fn chromium() -> Option<PathBuf> {
         .find(|p| p.exists())
 }
 
+/// Nothing raw, a contents list linking every section, every figure inside a section beside
+/// a verdict (the nominal runs aside: they have no verdict), Theorem 2's margin and worst case
+/// as tables.
+fn page_structure(html: &str) {
+    for raw in ["{\"", "\":{", "\":[", "null"] {
+        assert!(!html.contains(raw), "raw JSON on the page: {raw}");
+    }
+    let nav = html
+        .split("<nav>")
+        .nth(1)
+        .and_then(|s| s.split("</nav>").next())
+        .expect("no contents list");
+    let targets = links(nav, "href");
+    assert!(targets.len() >= 6, "{targets:?}");
+    for t in &targets {
+        let id = t.strip_prefix('#').expect("contents links are in-page");
+        assert!(
+            html.contains(&format!("<section id=\"{id}\">")),
+            "contents link {t} has no section"
+        );
+    }
+    let sections: Vec<&str> = html.split("<section id=").skip(1).collect();
+    for id in [
+        "verdicts",
+        "nominal",
+        "check-harmonic",
+        "check-rectangular",
+        "experiment",
+    ] {
+        assert!(
+            targets.contains(&format!("#{id}")),
+            "contents lacks {id}: {targets:?}"
+        );
+    }
+    let mut with_figures = 0;
+    for sec in &sections {
+        let id = sec.split('"').nth(1).unwrap_or_default();
+        if sec.contains("<img") {
+            with_figures += 1;
+            if id != "nominal" {
+                let verdict = sec.find("class=\"verdict\"").expect(id);
+                let first_img = sec.find("<img").unwrap();
+                assert!(verdict < first_img, "{id}: figures before the verdict");
+            }
+        }
+    }
+    assert!(with_figures >= 3, "figures in {with_figures} sections");
+    // every verdict line links its section
+    let verdicts = sections
+        .iter()
+        .find(|s| s.starts_with("\"verdicts\""))
+        .unwrap();
+    let lines = verdicts.matches("<li>").count();
+    assert!(lines >= 2);
+    assert_eq!(
+        links(verdicts, "href").len(),
+        lines,
+        "a verdict without its link"
+    );
+}
+
 #[test]
 fn page_renders_in_a_browser_and_every_image_decodes() {
     let t = tempfile::tempdir().unwrap();
@@ -47,6 +108,7 @@ fn page_renders_in_a_browser_and_every_image_decodes() {
     for k in ["modes", "nominal", "check", "compare", "sweeps", "timing_s"] {
         assert!(summary.get(k).is_some(), "summary.json lacks {k}");
     }
+    page_structure(&html);
     let imgs = links(&html, "src");
     assert!(imgs.len() >= 4, "only {} images", imgs.len());
     for src in &imgs {
@@ -55,7 +117,10 @@ fn page_renders_in_a_browser_and_every_image_decodes() {
         assert!(img.width() > 100 && img.height() > 100, "{src}");
     }
     for href in links(&html, "href") {
-        assert!(out.join(&href).exists(), "{href} missing");
+        // in-page links are checked by page_structure
+        if !href.starts_with('#') {
+            assert!(out.join(&href).exists(), "{href} missing");
+        }
     }
 
     let Some(browser) = chromium() else {
@@ -79,7 +144,7 @@ fn page_renders_in_a_browser_and_every_image_decodes() {
             "--disable-sync",
             "--disable-dev-shm-usage",
             "--hide-scrollbars",
-            "--window-size=1200,1600",
+            "--window-size=1400,1600",
         ])
         .arg(format!("--user-data-dir={}", profile.display()))
         .arg(format!("--screenshot={}", shot.display()))
@@ -220,5 +285,68 @@ plant = "rigid"
     for src in &maps {
         let img = image::open(out.join(src)).unwrap_or_else(|e| panic!("{src}: {e}"));
         assert!(img.width() > 100, "{src}");
+    }
+}
+
+/// Theorem 2 on the page: bounds, margins (level B computed by default, else "not computed"
+/// with the setting that enables it) and worst cases as tables with parameter names and units,
+/// level B on the failing draws; nothing raw.
+#[test]
+fn theorem2_tables_on_the_page() {
+    use mmi_workbench::cli::{ControllerKind, PlantKind};
+    use mmi_workbench::config::{Experiment, ReferenceKind};
+    use mmi_workbench::montecarlo::check::{finalize, run_part, CheckSpec, Shard};
+    use mmi_workbench::report::html::Page;
+    use mmi_workbench::sim::run::RunContext;
+    let text = std::fs::read_to_string("tests/data/small.toml")
+        .unwrap()
+        .replace("theorem2 = false", "theorem2 = true");
+    for margin_b in [true, false] {
+        let t = text.replace(
+            "robust_draws = 20",
+            &format!("robust_draws = 20\nlevel_b_margin = {margin_b}"),
+        );
+        let exp = Experiment::from_str(&t, Path::new("small-t2.toml")).unwrap();
+        assert_eq!(exp.check.level_b_margin, margin_b);
+        let ctx = RunContext::new(&exp, false).unwrap();
+        let spec = CheckSpec {
+            plant: PlantKind::Rigid,
+            reference: ReferenceKind::Harmonic,
+            controller: ControllerKind::Mmi,
+            runs: 2,
+        };
+        let part = run_part(&ctx, &spec, Shard::ALL, false).unwrap();
+        let (r, _, _) = finalize(&ctx, std::slice::from_ref(&part)).unwrap();
+        assert_eq!(
+            r.robust.as_ref().unwrap()["margin"]["level_b"].is_null(),
+            !margin_b
+        );
+        assert!(r.level_b_failing_draws.is_some());
+        let mut page = Page::new(&exp);
+        page.check("harmonic", &r);
+        let html = page.render(1.0);
+        page_structure_raw(&html);
+        for s in [
+            "Robustness margin",
+            "Worst cases",
+            "<td>cart_mass</td><td>kg</td>",
+            "<td>act_omega</td><td>rad/s</td>",
+            "<td>youngs_modulus</td><td>Pa</td>",
+            "(overall)",
+            "Level B on the draws that fail the decisive verdict",
+            "href=\"#check-harmonic\"",
+        ] {
+            assert!(html.contains(s), "{s} missing (level-B margin {margin_b})");
+        }
+        let not_computed = html.contains("not computed") && html.contains("level_b_margin = true");
+        assert_eq!(not_computed, !margin_b, "level-B margin {margin_b}");
+        let b_rows = html.matches("<tr><td>B</td>").count();
+        assert_eq!(b_rows, if margin_b { 2 } else { 1 });
+    }
+}
+
+fn page_structure_raw(html: &str) {
+    for raw in ["{\"", "\":{", "\":[", "null", "level_a\"", "NaN"] {
+        assert!(!html.contains(raw), "raw JSON on the page: {raw}");
     }
 }
