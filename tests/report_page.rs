@@ -79,7 +79,9 @@ fn page_renders_in_a_browser_and_every_image_decodes() {
             "--disable-sync",
             "--disable-dev-shm-usage",
             "--hide-scrollbars",
-            "--window-size=1200,1600",
+            // tall enough to reach the first figures below the verdicts, which carry their
+            // intervals and the agreement sentence (with few runs they read UNDECIDED, amber)
+            "--window-size=1200,4000",
         ])
         .arg(format!("--user-data-dir={}", profile.display()))
         .arg(format!("--screenshot={}", shot.display()))
