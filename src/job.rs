@@ -190,7 +190,7 @@ pub fn run_main_job(args: &RunArgs, quiet: bool) -> anyhow::Result<()> {
         crate::report::check_figures(&dir, &crits)?;
         // the section first: its figures go beside its verdict
         page.check(&name, &result);
-        let mut pngs: Vec<PathBuf> = std::fs::read_dir(&dir)?
+        let mut pngs: Vec<std::path::PathBuf> = std::fs::read_dir(&dir)?
             .flatten()
             .map(|e| e.path())
             .collect();

@@ -175,8 +175,10 @@ fn page_renders_in_a_browser_and_every_image_decodes() {
             "--disable-sync",
             "--disable-dev-shm-usage",
             "--hide-scrollbars",
+            // tall enough to reach the first figures below the verdicts, which carry their
+            // intervals and the agreement sentence (with few runs they read UNDECIDED, amber)
         ])
-        .arg(format!("--window-size={SHOT_WIDTH},1600"))
+        .arg(format!("--window-size={SHOT_WIDTH},4000"))
         .arg(format!("--user-data-dir={}", profile.display()))
         .arg(format!("--screenshot={}", shot.display()))
         .arg(format!("file://{}", out.join("index.html").display()))
