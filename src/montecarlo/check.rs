@@ -612,6 +612,7 @@ pub fn write_runs_csv(path: &Path, ctx: &RunContext, records: &[RunRecord]) -> a
         "paper_pass",
         "theorem1",
         "ground_truth",
+        "robustness",
     ] {
         head.push(h.into());
     }
@@ -642,6 +643,7 @@ pub fn write_runs_csv(path: &Path, ctx: &RunContext, records: &[RunRecord]) -> a
             r.paper_pass.to_string(),
             r.theorem1.to_string(),
             r.ground_truth.to_string(),
+            r.robustness.to_string(),
         ]);
         w.write_record(&row)?;
     }

@@ -6,6 +6,7 @@ pub mod check;
 pub mod cmd;
 pub mod compare;
 pub mod incremental;
+pub mod robustness;
 pub mod runner;
 pub mod sampling;
 pub mod slurm;

@@ -32,12 +32,16 @@ pub struct Draw {
 
 /// Draw run `i`.
 pub fn draw(exp: &Experiment, sampler: &Sampler, base: &Reference, i: usize) -> Draw {
-    let u = sampler.point(i);
+    draw_at(exp, &sampler.point(i), base, i)
+}
+
+/// The draw at unit-cube point `u` (experiment uncertainty order), with the seeds of run `i`.
+pub fn draw_at(exp: &Experiment, u: &[f64], base: &Reference, i: usize) -> Draw {
     let mut params = exp.plant.clone();
     let mut initial = exp.sim.initial;
     let mut reference = base.clone();
     let mut values = Vec::with_capacity(u.len());
-    for (item, &ui) in exp.uncertainty.items.iter().zip(&u) {
+    for (item, &ui) in exp.uncertainty.items.iter().zip(u) {
         let v = item.dist.at(ui, item.nominal);
         values.push(v);
         let (group, name) = item.name.split_once('.').unwrap_or(("", ""));
@@ -123,6 +127,10 @@ pub struct RunRecord {
     /// The ground truth: tracks within the closed-loop bounds, no sustained saturation, no
     /// divergence.
     pub ground_truth: bool,
+    /// The robustness score rho (see [`super::robustness`]): > 0 exactly when the run passes
+    /// both `theorem1` and `ground_truth`.
+    #[serde(default)]
+    pub robustness: f64,
 }
 
 /// Which modules (output, base, actuator) the decisive verdict judges for a controller: all
@@ -219,8 +227,14 @@ impl<'a> Batch<'a> {
 
     /// Simulate run `i` (plain and pulsed) and reduce it.
     pub fn run(&self, i: usize) -> anyhow::Result<RunOutput> {
+        self.run_at(&self.sampler.point(i), i)
+    }
+
+    /// Simulate the plant at unit-cube point `u` with the sensor noise and pulse times of run
+    /// `i` (plain and pulsed) and reduce it: [`Batch::run`] at the sampler's point of run `i`.
+    pub fn run_at(&self, u: &[f64], i: usize) -> anyhow::Result<RunOutput> {
         let e = &self.ctx.exp;
-        let d = draw(e, &self.sampler, &self.reference, i);
+        let d = draw_at(e, u, &self.reference, i);
         let ck = &e.check;
         let mut rng = run_rng(e.seed, stream::PULSES, i as u64);
         let pulses = pulse_schedule(ck, e.sim.duration, &mut rng);
@@ -258,7 +272,7 @@ impl<'a> Batch<'a> {
             ck.ground_truth.settle_max_s,
             e.metrics.t_start,
         );
-        let record = RunRecord {
+        let mut record = RunRecord {
             index: i,
             seed: d.seed,
             values: d.values,
@@ -286,7 +300,16 @@ impl<'a> Batch<'a> {
                     .zip(judged_modules(self.controller))
                     .all(|(&p, judged)| p || !judged),
             ground_truth,
+            robustness: 0.0,
         };
+        record.robustness = super::robustness::robustness(
+            &record,
+            diverged,
+            ck,
+            e.sim.duration,
+            has_jumps,
+            judged_modules(self.controller),
+        );
         Ok(RunOutput {
             record,
             plain,

@@ -360,6 +360,54 @@ impl Uncertainty {
     pub fn dim(&self) -> usize {
         self.items.len()
     }
+
+    /// The uncertainty at `level` (issue 15): every spread scaled by the factor about its
+    /// nominal value, 1 the configured spread. A uniform's half-widths (each side separately),
+    /// a normal's standard deviation, a truncated normal's sd and bounds, a log-normal's sigma.
+    /// Refused (`Err` with the reason) when the level is not finite and positive, or when it
+    /// would give a physical parameter or a reference quantity with a positive nominal a
+    /// non-positive value inside the box of [`Dist::bounds`] (mean +/- 3 sd for a normal).
+    pub fn at_level(&self, level: f64) -> Result<Self, String> {
+        if !(level.is_finite() && level > 0.0) {
+            return Err(format!("level {level}: must be finite and > 0"));
+        }
+        let mut out = self.clone();
+        for it in &mut out.items {
+            let n = it.nominal;
+            let s = |x: f64| n + level * (x - n);
+            it.dist = match it.dist {
+                Dist::Fixed => Dist::Fixed,
+                Dist::Uniform { lo, hi } => Dist::Uniform {
+                    lo: s(lo),
+                    hi: s(hi),
+                },
+                Dist::Normal { mean, sd } => Dist::Normal {
+                    mean,
+                    sd: sd * level,
+                },
+                Dist::TruncatedNormal { mean, sd, lo, hi } => Dist::TruncatedNormal {
+                    mean,
+                    sd: sd * level,
+                    lo: s(lo),
+                    hi: s(hi),
+                },
+                Dist::LogNormal { median, sigma } => Dist::LogNormal {
+                    median,
+                    sigma: sigma * level,
+                },
+            };
+            let positive = it.name.starts_with("plant.") || it.name.starts_with("reference.");
+            let (lo, _) = it.dist.bounds(n);
+            if positive && n > 0.0 && lo <= 0.0 {
+                return Err(format!(
+                    "level {level} gives {} a non-positive value ({lo} at the low end of its \
+                     range; nominal {n})",
+                    it.name
+                ));
+            }
+        }
+        Ok(out)
+    }
 }
 
 fn push(items: &mut Vec<Uncertain>, name: String, nominal: f64, dist: Dist) {
@@ -396,6 +444,58 @@ mod tests {
         };
         assert!((l.at(0.5, 2.0) - 2.0).abs() < 1e-12);
         assert!((l.at(0.841344746, 2.0) - 2.0 * 0.1f64.exp()).abs() < 1e-6);
+    }
+
+    fn one(dist: Dist, nominal: f64) -> Uncertainty {
+        Uncertainty {
+            sampler: SamplerKind::Random,
+            items: vec![Uncertain {
+                name: "plant.k1".into(),
+                nominal,
+                dist,
+            }],
+        }
+    }
+
+    #[test]
+    fn levels_scale_the_spread_about_the_nominal() {
+        let u = one(Dist::Uniform { lo: 0.9, hi: 1.1 }, 1.0);
+        let d = u.at_level(2.0).unwrap().items[0].dist;
+        match d {
+            Dist::Uniform { lo, hi } => {
+                assert!((lo - 0.8).abs() < 1e-12 && (hi - 1.2).abs() < 1e-12)
+            }
+            other => panic!("{other:?}"),
+        }
+        let u = one(Dist::Normal { mean: 1.0, sd: 0.1 }, 1.0);
+        assert_eq!(
+            u.at_level(2.0).unwrap().items[0].dist,
+            Dist::Normal { mean: 1.0, sd: 0.2 }
+        );
+        assert_eq!(u.at_level(1.0).unwrap(), u);
+    }
+
+    #[test]
+    fn levels_that_make_a_parameter_non_positive_are_refused() {
+        let u = one(Dist::Uniform { lo: 0.9, hi: 1.1 }, 1.0);
+        assert!(u.at_level(9.9).is_ok());
+        assert!(u.at_level(10.5).is_err());
+        assert!(u.at_level(0.0).is_err());
+        assert!(u.at_level(-1.0).is_err());
+        assert!(u.at_level(f64::NAN).is_err());
+        // a normal: its box is mean +/- 3 sd
+        let u = one(Dist::Normal { mean: 1.0, sd: 0.1 }, 1.0);
+        assert!(u.at_level(3.0).is_ok());
+        assert!(u.at_level(3.4).is_err());
+        // a log-normal never reaches 0
+        let u = one(
+            Dist::LogNormal {
+                median: 1.0,
+                sigma: 0.5,
+            },
+            1.0,
+        );
+        assert!(u.at_level(50.0).is_ok());
     }
 
     #[test]

@@ -16,6 +16,7 @@
 //! For one sample held in memory, [`kde1()`] and [`kde2()`] choose the grid from the data.
 pub mod accum;
 pub mod bandwidth;
+pub mod binomial;
 pub mod cmd;
 pub mod exact;
 mod fft;
