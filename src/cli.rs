@@ -113,6 +113,79 @@ pub enum Command {
     Sweep(SweepArgs),
     /// The Theorem 1 criteria of a recorded time series (CSV).
     Analyze(AnalyzeArgs),
+    /// The plant of the uncertainty box with the lowest robustness score (falsification), plain
+    /// Monte Carlo of the same budget as the yardstick: `worst.json`, Figure 8 of it.
+    Worst(WorstArgs),
+    /// P(fail) against the uncertainty level (plain Monte Carlo or subset simulation) and the
+    /// Theorem 1 margin: `fragility.json`, `fragility.png/.svg`.
+    Fragility(FragilityArgs),
+}
+
+/// `mmi worst`.
+#[derive(Debug, Args)]
+pub struct WorstArgs {
+    /// The experiment file (TOML).
+    pub experiment: PathBuf,
+    /// Simulations of the search (and of the Monte Carlo yardstick).
+    #[arg(long, default_value_t = 200)]
+    pub budget: usize,
+    /// The plant: `rigid` or `fe`.
+    #[arg(long, value_enum, default_value_t = PlantKind::Fe)]
+    pub plant: PlantKind,
+    /// The reference: `harmonic` or `rectangular`.
+    #[arg(long, value_enum, default_value_t = ReferenceKind::Harmonic)]
+    pub reference: ReferenceKind,
+    /// Uncertainty level: a scale factor on the experiment's uncertainty (1: as configured).
+    #[arg(long, default_value_t = 1.0)]
+    pub level: f64,
+    /// Master seed (default: the experiment's).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Output folder.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Skip the figure.
+    #[arg(long)]
+    pub no_figures: bool,
+}
+
+/// `mmi fragility`.
+#[derive(Debug, Args)]
+pub struct FragilityArgs {
+    /// The experiment file (TOML).
+    pub experiment: PathBuf,
+    /// Uncertainty levels, increasing and positive, comma separated (e.g. `0.5,1,2`).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        required = true,
+        allow_negative_numbers = true
+    )]
+    pub levels: Vec<f64>,
+    /// Simulations per level (plain Monte Carlo) or per subset level (default: `check.runs`).
+    #[arg(long)]
+    pub runs: Option<usize>,
+    /// `mc`, `subset` or `auto` (plain Monte Carlo, subset simulation below 10 failures).
+    #[arg(long, default_value = "auto")]
+    pub method: String,
+    /// Budget of each search of the margin's bisection (0: no margin).
+    #[arg(long, default_value_t = 50)]
+    pub margin_budget: usize,
+    /// The plant: `rigid` or `fe`.
+    #[arg(long, value_enum, default_value_t = PlantKind::Fe)]
+    pub plant: PlantKind,
+    /// The reference: `harmonic` or `rectangular`.
+    #[arg(long, value_enum, default_value_t = ReferenceKind::Harmonic)]
+    pub reference: ReferenceKind,
+    /// Master seed (default: the experiment's).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Output folder.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Skip the figure.
+    #[arg(long)]
+    pub no_figures: bool,
 }
 
 /// `mmi sweep`.
@@ -457,5 +530,7 @@ pub fn run(cli: &Cli) -> anyhow::Result<()> {
         Command::Slurm(a) => crate::montecarlo::slurm::run_slurm(a, cli.quiet),
         Command::Sweep(a) => crate::montecarlo::sweep::run_sweep(a, cli.quiet),
         Command::Analyze(a) => crate::montecarlo::analyze::run_analyze(a, cli.quiet),
+        Command::Worst(a) => crate::montecarlo::worst::run_worst(a, cli.quiet),
+        Command::Fragility(a) => crate::montecarlo::worst::run_fragility(a, cli.quiet),
     }
 }

@@ -270,7 +270,12 @@ pub fn run_main_job(args: &RunArgs, quiet: bool) -> anyhow::Result<()> {
     let sweeps = run_sweeps(&exp, &tmp, &mut page, quiet)?;
     timing.insert("sweeps".into(), t.elapsed().as_secs_f64().into());
 
-    // 7. summary, page, echo, and the atomic swap
+    // 7. the worst plant and the fragility curve, when the experiment asks for them
+    let t = std::time::Instant::now();
+    let (worst, fragility) = run_worst_fragility(&exp, &ctx, &tmp, &mut page, quiet)?;
+    timing.insert("worst".into(), t.elapsed().as_secs_f64().into());
+
+    // 8. summary, page, echo, and the atomic swap
     let total = t0.elapsed().as_secs_f64();
     timing.insert("total".into(), total.into());
 
@@ -285,6 +290,8 @@ pub fn run_main_job(args: &RunArgs, quiet: bool) -> anyhow::Result<()> {
         "check": check,
         "compare": compare,
         "sweeps": sweeps,
+        "worst": worst,
+        "fragility": fragility,
         "timing_s": timing,
     });
     crate::io::write_json(&tmp.join("summary.json"), &summary)?;
@@ -380,6 +387,87 @@ fn run_sweeps(
         }));
     }
     Ok(serde_json::Value::Array(out))
+}
+
+/// Step 7: `[worst]` and `[fragility]` through the code of `mmi worst` and `mmi fragility`
+/// ([`crate::montecarlo::worst`]): `worst/` and `fragility/` in the report, the summary's
+/// `worst` and `fragility` (null when the section is absent).
+fn run_worst_fragility(
+    exp: &Experiment,
+    ctx: &RunContext,
+    tmp: &Path,
+    page: &mut Page,
+    quiet: bool,
+) -> anyhow::Result<(serde_json::Value, serde_json::Value)> {
+    use crate::montecarlo::worst as w;
+    let mut worst = serde_json::Value::Null;
+    let mut fragility = serde_json::Value::Null;
+    if let Some(o) = &exp.worst {
+        if !quiet {
+            eprintln!(
+                "worst plant, {} plant, level {}, budget {} ...",
+                o.plant.as_str(),
+                o.level,
+                o.budget
+            );
+        }
+        let spec = w::WorstSpec {
+            budget: o.budget,
+            plant: o.plant,
+            reference: o.reference,
+            level: o.level,
+            stop_at_failure: false,
+        };
+        let (r, trace) = w::worst(ctx, &spec, true)?;
+        let dir = tmp.join("worst");
+        for stem in w::write_worst(&dir, &r, trace.as_ref(), exp.plant.u_max, true)? {
+            page.figure(
+                Section::Worst,
+                &rel(tmp, &dir.join(format!("{stem}.png"))),
+                &rel(tmp, &dir.join(format!("{stem}.svg"))),
+                &format!("{stem}: the worst plant found, {} reference", r.reference),
+            );
+        }
+        if !quiet {
+            eprint!("{}", w::worst_table(&r));
+        }
+        page.worst(&r);
+        worst = serde_json::to_value(&r)?;
+    }
+    if let Some(o) = &exp.fragility {
+        if !quiet {
+            eprintln!(
+                "fragility, {} plant, levels {:?}, {} runs ...",
+                o.plant.as_str(),
+                o.levels,
+                o.runs
+            );
+        }
+        let spec = w::FragilitySpec {
+            levels: o.levels.clone(),
+            runs: o.runs,
+            method: w::Method::parse(&o.method)?,
+            plant: o.plant,
+            reference: o.reference,
+            margin_budget: o.margin_budget,
+        };
+        let r = w::fragility(ctx, &spec, true)?;
+        let dir = tmp.join("fragility");
+        for stem in w::write_fragility(&dir, &r, true)? {
+            page.figure(
+                Section::Worst,
+                &rel(tmp, &dir.join(format!("{stem}.png"))),
+                &rel(tmp, &dir.join(format!("{stem}.svg"))),
+                &format!("{stem}: P(fail) against the uncertainty level"),
+            );
+        }
+        if !quiet {
+            eprint!("{}", w::fragility_table(&r));
+        }
+        page.fragility(&r);
+        fragility = serde_json::to_value(&r)?;
+    }
+    Ok((worst, fragility))
 }
 
 fn tmp_sibling(out: &Path) -> PathBuf {

@@ -272,6 +272,58 @@ impl CompareOptions {
     }
 }
 
+/// The worst-plant search that `mmi run` includes (`[worst]`, issue 15; `mmi worst`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WorstOptions {
+    /// Simulations of the search (and of its Monte Carlo yardstick).
+    pub budget: usize,
+    /// The plant.
+    #[serde(default = "default_plant")]
+    pub plant: crate::cli::PlantKind,
+    /// The reference (`harmonic` or `rectangular`).
+    #[serde(default = "default_reference")]
+    pub reference: ReferenceKind,
+    /// The uncertainty level searched (1: the configured spread).
+    #[serde(default = "one")]
+    pub level: f64,
+}
+
+/// The fragility curve that `mmi run` includes (`[fragility]`, issue 15; `mmi fragility`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FragilityOptions {
+    /// Uncertainty levels, increasing and positive.
+    pub levels: Vec<f64>,
+    /// Simulations per level (plain Monte Carlo) or per subset level.
+    pub runs: usize,
+    /// `mc`, `subset` or `auto`.
+    #[serde(default = "default_method")]
+    pub method: String,
+    /// The plant.
+    #[serde(default = "default_plant")]
+    pub plant: crate::cli::PlantKind,
+    /// The reference (`harmonic` or `rectangular`).
+    #[serde(default = "default_reference")]
+    pub reference: ReferenceKind,
+    /// Budget of each `mmi worst` run of the margin's bisection (0: no margin).
+    #[serde(default)]
+    pub margin_budget: usize,
+}
+
+fn default_plant() -> crate::cli::PlantKind {
+    crate::cli::PlantKind::Fe
+}
+fn default_reference() -> ReferenceKind {
+    ReferenceKind::Harmonic
+}
+fn one() -> f64 {
+    1.0
+}
+fn default_method() -> String {
+    "auto".into()
+}
+
 /// Settings of the Theorem 1 / Theorem 2 check (`mmi check`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -408,6 +460,12 @@ pub struct RawExperiment {
     /// The comparison of controllers in `mmi run`.
     #[serde(default, skip_serializing_if = "CompareOptions::is_default")]
     pub compare: CompareOptions,
+    /// The worst-plant search in `mmi run` (`[worst]`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub worst: Option<WorstOptions>,
+    /// The fragility curve in `mmi run` (`[fragility]`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fragility: Option<FragilityOptions>,
     /// The sweeps `mmi run` runs (`[[sweep]]` tables; none by default).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub sweep: Vec<RawSweep>,
@@ -491,6 +549,10 @@ pub struct Experiment {
     pub check: CheckOptions,
     /// The comparison of controllers in `mmi run`.
     pub compare: CompareOptions,
+    /// The worst-plant search in `mmi run`, when configured.
+    pub worst: Option<WorstOptions>,
+    /// The fragility curve in `mmi run`, when configured.
+    pub fragility: Option<FragilityOptions>,
     /// The `[[sweep]]` tables as written (echoed).
     pub sweep_raw: Vec<RawSweep>,
     /// The validated sweeps, in file order.
@@ -584,6 +646,8 @@ impl Experiment {
             uncertainty: self.uncertainty_raw.clone(),
             check: self.check.clone(),
             compare: self.compare.clone(),
+            worst: self.worst.clone(),
+            fragility: self.fragility.clone(),
             sweep: self.sweep_raw.clone(),
         }
     }

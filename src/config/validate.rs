@@ -1,5 +1,5 @@
 //! One rule per field: the validation that turns a [`RawExperiment`] into an [`Experiment`].
-use super::{hash_raw, ConfigError, Experiment, RawExperiment, SweepConfig};
+use super::{hash_raw, ConfigError, Experiment, RawExperiment, ReferenceKind, SweepConfig};
 use crate::controller::{GParams, Reference};
 use std::path::Path;
 
@@ -468,6 +468,32 @@ pub(super) fn validate(raw: RawExperiment, path: &Path) -> Result<Experiment, Co
         ));
     }
 
+    if let Some(w) = &raw.worst {
+        if w.budget == 0 {
+            return Err(c.fail("worst.budget", 0, "must be at least 1"));
+        }
+        if w.reference == ReferenceKind::File {
+            return Err(c.fail("worst.reference", "file", "harmonic or rectangular"));
+        }
+        if let Err(why) = uncertainty.at_level(w.level) {
+            return Err(c.fail("worst.level", w.level, &why));
+        }
+    }
+    if let Some(f) = &raw.fragility {
+        if f.runs == 0 {
+            return Err(c.fail("fragility.runs", 0, "must be at least 1"));
+        }
+        if f.reference == ReferenceKind::File {
+            return Err(c.fail("fragility.reference", "file", "harmonic or rectangular"));
+        }
+        if !matches!(f.method.as_str(), "mc" | "subset" | "auto") {
+            return Err(c.fail("fragility.method", &f.method, "one of mc, subset, auto"));
+        }
+        if let Err(why) = crate::montecarlo::worst::check_levels(&f.levels, &uncertainty) {
+            return Err(c.fail("fragility.levels", format!("{:?}", f.levels), &why));
+        }
+    }
+
     let hash = hash_raw(&raw);
     Ok(Experiment {
         path: path.to_path_buf(),
@@ -487,6 +513,8 @@ pub(super) fn validate(raw: RawExperiment, path: &Path) -> Result<Experiment, Co
         uncertainty,
         check: raw.check,
         compare: raw.compare,
+        worst: raw.worst,
+        fragility: raw.fragility,
         sweep_raw: raw.sweep,
         sweeps,
     })

@@ -12,3 +12,4 @@ pub mod sampling;
 pub mod slurm;
 pub mod sweep;
 pub mod uncertainty;
+pub mod worst;

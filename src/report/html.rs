@@ -18,6 +18,8 @@ pub enum Section {
     Compare,
     /// Parameter sweeps.
     Sweep,
+    /// The worst plant and the fragility curve (issue 15).
+    Worst,
 }
 
 /// The page under construction.
@@ -288,6 +290,49 @@ impl Page {
         self.tables.push(t);
     }
 
+    /// The worst plant: a verdict line and the table of its parameters, those on a face of
+    /// the box marked.
+    pub fn worst(&mut self, r: &crate::montecarlo::worst::WorstReport) {
+        let first = |v: Option<usize>| v.map_or("none".to_string(), |i| i.to_string());
+        self.verdicts.push(format!(
+            "<li>Worst plant (level {}, {} plant, {} reference): rho = {:.4}, <span class=\"{}\">{}</span>; {} of {} simulations, first failure at {}; plain Monte Carlo of {} draws: rho = {:.4}, first failure at {}</li>",
+            r.level, r.plant.as_str(), esc(&r.reference), r.score,
+            if r.fails { "fail" } else { "pass" }, if r.fails { "a failing plant" } else { "no failing plant found" },
+            r.simulations, r.budget, first(r.first_failure_at), r.budget, r.monte_carlo.score,
+            first(r.monte_carlo.first_failure_at)
+        ));
+        let mut t = format!("<h2>Worst plant (rho = {:.4})</h2><table><tr><th>parameter</th><th>value</th><th>nominal</th><th>range</th><th>on a face</th></tr>", r.score);
+        for p in &r.table {
+            t += &format!(
+                "<tr><td>{}</td><td>{:.6e}</td><td>{:.6e}</td><td>{:.6e} .. {:.6e}</td><td>{}</td></tr>",
+                esc(&p.name), p.value, p.nominal, p.range.0, p.range.1, p.face.unwrap_or("")
+            );
+        }
+        t += "</table>";
+        self.tables.push(t);
+    }
+
+    /// The fragility curve's table and the margin.
+    pub fn fragility(&mut self, r: &crate::montecarlo::worst::FragilityReport) {
+        if let Some(m) = &r.margin {
+            self.verdicts.push(format!(
+                "<li>Theorem 1 margin ({} plant, {} reference): {}</li>",
+                r.plant.as_str(),
+                esc(&r.reference),
+                esc(&m.text)
+            ));
+        }
+        let mut t = String::from("<h2>Fragility: P(fail) against the uncertainty level</h2><table><tr><th>level</th><th>method</th><th>simulations</th><th>failures</th><th>P(fail)</th><th>95 % interval</th></tr>");
+        for l in &r.levels {
+            t += &format!(
+                "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}{:.3e}</td><td>{:.3e} .. {:.3e}</td></tr>",
+                l.level, l.method, l.runs, l.failures, if l.upper_bound { "&lt; " } else { "" }, l.p_fail, l.p_fail_ci.0, l.p_fail_ci.1
+            );
+        }
+        t += "</table>";
+        self.tables.push(t);
+    }
+
     /// A figure (PNG shown, SVG linked), path relative to the page.
     pub fn figure(&mut self, section: Section, png: &str, svg: &str, caption: &str) {
         self.figures
@@ -316,6 +361,7 @@ impl Page {
             (Section::Check, "Figures: Monte Carlo check"),
             (Section::Compare, "Figures: controllers side by side"),
             (Section::Sweep, "Figures: parameter sweeps"),
+            (Section::Worst, "Figures: worst plant and fragility curve"),
         ] {
             if !self.figures.iter().any(|f| f.0 == sec) {
                 continue;

@@ -9,6 +9,7 @@
 //! - [`run`]: everything `mmi simulate` writes for one run, in one call.
 pub mod compare_figs;
 pub mod figures;
+pub mod fragility_figs;
 pub mod html;
 pub mod pixel;
 pub mod plot;

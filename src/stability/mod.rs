@@ -3,6 +3,7 @@
 //! one-step maps at level A (each module alone, closed forms) and level B (the whole closed
 //! loop, finite differences), the ultimate bound, the robustness margin and the worst case.
 //! `docs/theorem2.md` derives every closed form used here.
+pub mod falsify;
 pub mod level_a;
 pub mod level_b;
 pub mod robust;

@@ -26,6 +26,7 @@ pub mod hist;
 pub mod kde1;
 pub mod kde2;
 pub mod npy;
+pub mod subset;
 
 pub use accum::{Accumulator1, Accumulator2};
 pub use bandwidth::{Bandwidth1, Bandwidth2, BandwidthRule};
