@@ -532,9 +532,12 @@ fn mc_level(c: &RunContext, spec: &FragilitySpec) -> anyhow::Result<usize> {
     Ok(fails.iter().filter(|&&f| f).count())
 }
 
-/// Subset simulation at a level: the plant at `u = Phi(z)`, its nuisance (sensor noise, pulse
-/// times) from a hash of `z`, so that the limit state is a deterministic function whose failure
-/// set has the probability plain Monte Carlo estimates.
+/// Subset simulation at a level: the plant at `u = Phi(z)`, simulated with the nuisance
+/// (sensor noise, pulse times) of run [`SEARCH_NUISANCE`] like the search's plants, so that the
+/// limit state is a deterministic function of the plant that the Markov chains can follow. (A
+/// nuisance drawn per sample, from a hash of `z`, estimates the same probability as plain Monte
+/// Carlo in principle, but the chains then stall: each move redraws the pulse times, which move
+/// rho as much as the plant does; measured in docs/worst.md.)
 fn subset_level(
     c: &RunContext,
     spec: &FragilitySpec,
@@ -546,10 +549,7 @@ fn subset_level(
     let g = |z: &[f64]| -> f64 {
         use statrs::distribution::ContinuousCDF;
         let u: Vec<f64> = z.iter().map(|&zi| phi.cdf(zi)).collect();
-        let h = z.iter().fold(0x5eed_u64, |a, zi| mix64(a ^ zi.to_bits()));
-        // nuisance indices far above any Monte Carlo run's
-        let i = (h >> 2) as usize | (1usize << 40);
-        let v = rho_of(batch.run_at(&u, i));
+        let v = rho_of(batch.run_at(&u, SEARCH_NUISANCE));
         if v.is_nan() {
             DIVERGED
         } else {

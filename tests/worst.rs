@@ -1,0 +1,216 @@
+//! Issue 15: subset simulation against an analytic answer, the budgeted search on test functions
+//! with a known minimum (vertex, face, inside), `mmi worst` / `mmi fragility` byte-identical at
+//! 1 and 2 threads, and their bad input refused with exit 2.
+use mmi_workbench::stability::falsify::{falsify, FalsifyOptions};
+use mmi_workbench::stats::subset::{subset_simulation, SubsetOptions};
+use statrs::distribution::{ContinuousCDF, Normal};
+use std::path::Path;
+use std::process::Command;
+
+#[test]
+fn subset_simulation_covers_a_linear_limit_state() {
+    // g(z) = beta - a.z / |a| in 10 dimensions: P = Phi(-beta), beta = 3.5 (2.33e-4)
+    let beta = 3.5;
+    let d = 10;
+    let a: Vec<f64> = (0..d).map(|i| 1.0 + i as f64 * 0.3).collect();
+    let norm = a.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let g = |z: &[f64]| beta - z.iter().zip(&a).map(|(x, y)| x * y).sum::<f64>() / norm;
+    let truth = Normal::new(0.0, 1.0).unwrap().cdf(-beta);
+    let mut inside = 0;
+    let mut log_err = Vec::new();
+    for seed in 0..20u64 {
+        let r = subset_simulation(
+            &g,
+            d,
+            &SubsetOptions {
+                n: 1000,
+                seed,
+                ..Default::default()
+            },
+        );
+        assert!(!r.upper_bound);
+        assert!(r.ci.0 <= r.p && r.p <= r.ci.1);
+        if r.ci.0 <= truth && truth <= r.ci.1 {
+            inside += 1;
+        }
+        log_err.push((r.p / truth).ln());
+        // 4 levels of 1000 samples (1e-1, 1e-2, 1e-3, then the failures)
+        assert!(r.evaluations <= 5000, "{}", r.evaluations);
+    }
+    let mean = log_err.iter().sum::<f64>() / 20.0;
+    eprintln!("{inside} of 20 intervals hold the truth {truth:.3e}; mean log error {mean:.3}");
+    assert!(inside >= 17, "{inside} of 20");
+    assert!(mean.abs() < 0.3, "biased: mean log(p / truth) = {mean}");
+}
+
+fn min_of(f: &(dyn Fn(&[f64]) -> f64 + Sync), dim: usize, budget: usize) -> (f64, Vec<f64>) {
+    let r = falsify(
+        &|x: &[f64]| f(x),
+        dim,
+        &FalsifyOptions {
+            budget,
+            ..Default::default()
+        },
+    );
+    assert!(r.evaluations <= budget);
+    (r.best, r.argmin)
+}
+
+#[test]
+fn search_finds_known_minima() {
+    // on a vertex
+    let (v, x) = min_of(&|x: &[f64]| -x[0] + x[1] - x[2] + x[3] - x[4], 5, 200);
+    assert!((v + 3.0).abs() < 1e-12, "{v}");
+    assert_eq!(x, vec![1.0, 0.0, 1.0, 0.0, 1.0]);
+    // on a face (x1 = 1), inside it
+    let (v, x) = min_of(
+        &|x: &[f64]| (x[0] - 0.4).powi(2) - x[1] + (x[2] - 0.65).powi(2),
+        3,
+        300,
+    );
+    assert!((v + 1.0).abs() < 1e-4, "{v} at {x:?}");
+    assert_eq!(x[1], 1.0);
+    assert!(
+        (x[0] - 0.4).abs() < 0.01 && (x[2] - 0.65).abs() < 0.01,
+        "{x:?}"
+    );
+    // inside the box
+    let c = [0.37, 0.61, 0.18, 0.83];
+    let (v, x) = min_of(
+        &|x: &[f64]| x.iter().zip(&c).map(|(a, b)| (a - b).powi(2)).sum::<f64>(),
+        4,
+        400,
+    );
+    assert!(v < 1e-5, "{v}");
+    for (a, b) in x.iter().zip(&c) {
+        assert!((a - b).abs() < 0.005, "{x:?}");
+    }
+}
+
+fn mmi() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_mmi"))
+}
+
+fn run(threads: &str, args: &[&str], out: &Path) {
+    let st = mmi()
+        .env("RAYON_NUM_THREADS", threads)
+        .arg("--quiet")
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+}
+
+#[test]
+fn worst_and_fragility_do_not_depend_on_the_thread_count() {
+    let t = tempfile::tempdir().unwrap();
+    let w = [
+        "worst",
+        "tests/data/small.toml",
+        "--plant",
+        "rigid",
+        "--budget",
+        "12",
+        "--level",
+        "3",
+        "--no-figures",
+    ];
+    let f = [
+        "fragility",
+        "tests/data/small.toml",
+        "--plant",
+        "rigid",
+        "--levels",
+        "1,4",
+        "--runs",
+        "20",
+        "--method",
+        "auto",
+        "--margin-budget",
+        "6",
+        "--no-figures",
+    ];
+    for (args, file) in [(&w[..], "worst.json"), (&f[..], "fragility.json")] {
+        let (a, b) = (t.path().join("a"), t.path().join("b"));
+        run("1", args, &a);
+        run("2", args, &b);
+        let (x, y) = (
+            std::fs::read(a.join(file)).unwrap(),
+            std::fs::read(b.join(file)).unwrap(),
+        );
+        assert_eq!(x, y, "{file} differs between 1 and 2 threads");
+    }
+    let j: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(t.path().join("a/worst.json")).unwrap()).unwrap();
+    for k in [
+        "budget",
+        "simulations",
+        "score",
+        "fails",
+        "params",
+        "first_failure_at",
+    ] {
+        assert!(j.get(k).is_some(), "worst.json lacks {k}");
+    }
+    assert!(j["simulations"].as_u64().unwrap() <= 12);
+    // never higher than the yardstick
+    assert!(j["score"].as_f64().unwrap() <= j["monte_carlo"]["score"].as_f64().unwrap());
+    let j: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(t.path().join("b/fragility.json")).unwrap()).unwrap();
+    let levels = j["levels"].as_array().unwrap();
+    assert_eq!(levels.len(), 2);
+    for l in levels {
+        for k in ["level", "method", "runs", "failures", "p_fail", "p_fail_ci"] {
+            assert!(l.get(k).is_some(), "fragility level lacks {k}");
+        }
+    }
+    assert!(j["margin"]["budget"].as_u64() == Some(6));
+}
+
+fn exit_code(args: &[&str]) -> (Option<i32>, String) {
+    let t = tempfile::tempdir().unwrap();
+    let o = mmi()
+        .arg("--quiet")
+        .args(args)
+        .arg("--out")
+        .arg(t.path().join("o"))
+        .output()
+        .unwrap();
+    (
+        o.status.code(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn bad_input_exits_2() {
+    let e = "tests/data/small.toml";
+    for (args, needle) in [
+        (vec!["fragility", e, "--levels", "0,1"], "> 0"),
+        (vec!["fragility", e, "--levels=-1,1"], "> 0"),
+        (vec!["fragility", e, "--levels", "1,0.5"], "increasing"),
+        (vec!["fragility", e, "--levels", "1,1"], "increasing"),
+        (vec!["fragility", e, "--levels", "1,20"], "non-positive"),
+        (
+            vec!["fragility", e, "--levels", "1", "--runs", "0"],
+            "--runs",
+        ),
+        (
+            vec!["fragility", e, "--levels", "1", "--method", "mcmc"],
+            "--method",
+        ),
+        (vec!["worst", e, "--budget", "0"], "--budget"),
+        (vec!["worst", e, "--level", "0"], "level"),
+        (vec!["worst", e, "--level", "20"], "non-positive"),
+    ] {
+        let (code, err) = exit_code(&args);
+        assert_eq!(code, Some(2), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+    }
+}
