@@ -214,3 +214,31 @@ fn bad_input_exits_2() {
         assert!(err.contains(needle), "{args:?}: {err}");
     }
 }
+
+#[test]
+fn bad_worst_and_fragility_sections_exit_2_naming_the_field() {
+    let base = std::fs::read_to_string("tests/data/small.toml").unwrap();
+    let t = tempfile::tempdir().unwrap();
+    for (section, field) in [
+        ("[worst]\nbudget = 0\n", "worst.budget"),
+        ("[worst]\nbudget = 5\nlevel = 0.0\n", "worst.level"),
+        ("[worst]\nbudget = 5\nlevel = 20.0\n", "worst.level"),
+        ("[fragility]\nlevels = [1.0, 0.5]\nruns = 5\n", "fragility.levels"),
+        ("[fragility]\nlevels = []\nruns = 5\n", "fragility.levels"),
+        ("[fragility]\nlevels = [1.0]\nruns = 0\n", "fragility.runs"),
+        ("[fragility]\nlevels = [1.0]\nruns = 5\nmethod = \"x\"\n", "fragility.method"),
+    ] {
+        let p = t.path().join("e.toml");
+        std::fs::write(&p, format!("{base}\n{section}")).unwrap();
+        let o = mmi()
+            .args(["--quiet", "worst"])
+            .arg(&p)
+            .arg("--out")
+            .arg(t.path().join("o"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{section}: {err}");
+        assert!(err.contains(field), "{section}: {err}");
+    }
+}
