@@ -223,10 +223,16 @@ fn bad_worst_and_fragility_sections_exit_2_naming_the_field() {
         ("[worst]\nbudget = 0\n", "worst.budget"),
         ("[worst]\nbudget = 5\nlevel = 0.0\n", "worst.level"),
         ("[worst]\nbudget = 5\nlevel = 20.0\n", "worst.level"),
-        ("[fragility]\nlevels = [1.0, 0.5]\nruns = 5\n", "fragility.levels"),
+        (
+            "[fragility]\nlevels = [1.0, 0.5]\nruns = 5\n",
+            "fragility.levels",
+        ),
         ("[fragility]\nlevels = []\nruns = 5\n", "fragility.levels"),
         ("[fragility]\nlevels = [1.0]\nruns = 0\n", "fragility.runs"),
-        ("[fragility]\nlevels = [1.0]\nruns = 5\nmethod = \"x\"\n", "fragility.method"),
+        (
+            "[fragility]\nlevels = [1.0]\nruns = 5\nmethod = \"x\"\n",
+            "fragility.method",
+        ),
     ] {
         let p = t.path().join("e.toml");
         std::fs::write(&p, format!("{base}\n{section}")).unwrap();

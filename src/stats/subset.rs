@@ -47,7 +47,7 @@ impl Default for SubsetOptions {
             n: 1000,
             p0: 0.1,
             max_levels: 8,
-            seed: 0x5ab5_e7,
+            seed: 0x005a_b5e7,
             confidence: 0.95,
         }
     }
