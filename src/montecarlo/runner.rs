@@ -142,6 +142,10 @@ pub struct RunRecord {
     /// Why a judged module's pulse test is undecided (`None` when every judged one decided).
     #[serde(default)]
     pub undecided_reason: Option<String>,
+    /// The robustness score rho (see [`super::robustness`]): > 0 exactly when the run passes
+    /// both `theorem1` and `ground_truth`.
+    #[serde(default)]
+    pub robustness: f64,
 }
 
 /// Serde for `[f64; 3]` that keeps non-finite values: finite ones as numbers, the others as
@@ -324,6 +328,13 @@ impl<'a> Batch<'a> {
         self.run_draw(d, i)
     }
 
+    /// Simulate the plant at unit-cube point `u` with the sensor noise and pulse times of run
+    /// `i` (plain and pulsed) and reduce it: [`Batch::run`] at the sampler's point of run `i`.
+    pub fn run_at(&self, u: &[f64], i: usize) -> anyhow::Result<RunOutput> {
+        let d = draw_at(&self.ctx.exp, u, &self.reference, i);
+        self.run_draw(d, i)
+    }
+
     /// Simulate a given draw (plain and pulsed) and reduce it; the pulse times are those of
     /// run `pulses_of` (the record's index is the draw's).
     pub fn run_draw(&self, d: Draw, pulses_of: usize) -> anyhow::Result<RunOutput> {
@@ -376,7 +387,7 @@ impl<'a> Batch<'a> {
             ck.ground_truth.settle_max_s,
             e.metrics.t_start,
         );
-        let record = RunRecord {
+        let mut record = RunRecord {
             index: i,
             seed: d.seed,
             values: d.values,
@@ -402,7 +413,16 @@ impl<'a> Batch<'a> {
             tracking_truth,
             decay_undecided,
             undecided_reason,
+            robustness: 0.0,
         };
+        record.robustness = super::robustness::robustness(
+            &record,
+            diverged,
+            ck,
+            e.sim.duration,
+            has_jumps,
+            judged_modules(self.controller),
+        );
         Ok(RunOutput {
             record,
             plain,

@@ -27,6 +27,7 @@ pub mod kde1;
 pub mod kde2;
 pub mod npy;
 pub mod quantile;
+pub mod subset;
 
 pub use accum::{Accumulator1, Accumulator2};
 pub use bandwidth::{Bandwidth1, Bandwidth2, BandwidthRule};
