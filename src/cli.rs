@@ -167,8 +167,9 @@ pub struct AnalyzeArgs {
     /// Time constant of the low-pass derivative, s (default: one sample period).
     #[arg(long)]
     pub tau: Option<f64>,
-    /// Grid limits: the largest |e| and |e'| of the data times this margin.
-    #[arg(long, default_value_t = 1.5)]
+    /// Grid limits: the bulk's 0.1 % and 99.9 % quantiles of e and e' widened by 5 robust
+    /// bandwidths (the box the region is judged on; binning 5 more), times this margin.
+    #[arg(long, default_value_t = 1.0)]
     pub margin: f64,
     /// Pool only the samples at `t >= T_START` (a steady window; rates are still filtered from
     /// the first sample on).
@@ -392,10 +393,17 @@ pub struct KdeArgs {
     /// Grid points (1-D) or points per axis (2-D, N x N).
     #[arg(long, default_value_t = 512)]
     pub grid: usize,
-    /// Bandwidth: `scott`, `silverman`, `isj` (1-D only) or a number (scipy's scalar
-    /// `bw_method`: kernel covariance = factor^2 x data covariance).
-    #[arg(long, default_value = "scott")]
+    /// Bandwidth: `auto` (ISJ in 1-D, falling back to `robust-silverman` when ISJ finds no
+    /// root; the robust kernel covariance in 2-D), `isj` (1-D only), `robust-silverman`
+    /// (`0.9 min(sigma, IQR/1.349) n^(-1/5)` in 1-D, a robust covariance in 2-D), `scott`,
+    /// `silverman` (scipy's `gaussian_kde`: moments over every sample) or a number (scipy's
+    /// scalar `bw_method`: kernel covariance = factor^2 x data covariance).
+    #[arg(long, default_value = "auto")]
     pub bandwidth: String,
+    /// Output range `LO:HI` (1-D) or `LO:HI,LO:HI` (2-D, x then y); negative values as
+    /// `--range=-3:3`. Default: the bulk's 0.1 % and 99.9 % quantiles widened by 5 bandwidths.
+    #[arg(long)]
+    pub range: Option<String>,
     /// Multiplier applied to the bandwidth the rule gives.
     #[arg(long, default_value_t = 1.0)]
     pub adjust: f64,
@@ -405,7 +413,8 @@ pub struct KdeArgs {
     /// Output CSV: `x,density` (1-D) or `x,y,density` (2-D).
     #[arg(long)]
     pub out: PathBuf,
-    /// Print `{"n": .., "factor": .., "h": ..}` (`"H": [[..], [..]]` in 2-D) on stdout.
+    /// Print `{"n": .., "factor": .., "h": .., "rule": .., "rule_used": .., "outside": ..,
+    /// "outside_fraction": .., "range": ..}` (`"H": [[..], [..]]` in 2-D) on stdout.
     #[arg(long)]
     pub json: bool,
 }

@@ -56,6 +56,8 @@ fn csv_1d() {
         "e",
         "--grid",
         "200",
+        "--bandwidth",
+        "scott",
         "--out",
         out.to_str().unwrap(),
         "--json",
@@ -63,6 +65,8 @@ fn csv_1d() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(j["n"], 2000);
+    assert_eq!(j["rule"], "scott");
+    assert_eq!(j["rule_used"], "scott");
     let n = 2000f64;
     let mean = xs.iter().sum::<f64>() / n;
     let sd = (xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();

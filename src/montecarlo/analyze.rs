@@ -2,7 +2,7 @@
 //! real rig or another simulator. Each `--module NAME=ERRCOL[,RATECOL]` names an error column
 //! and optionally its rate; without a rate column the rate is the controller's low-pass
 //! derivative ([`LowPassDerivative`], time constant `--tau`, default one sample period) of the
-//! error. The grid limits come from the data (the largest `|e|` and `|e'|` times `--margin`),
+//! error. The grid limits come from the bulk of the data (robust quantiles and bandwidths, times `--margin`),
 //! the samples are pooled into a [`ModuleAccum`] and judged by [`theorem1::criteria`].
 use crate::cli::{AnalyzeArgs, InputError};
 use crate::controller::generalized::LowPassDerivative;
@@ -122,23 +122,26 @@ pub fn lowpass_rate(e: &[f64], tau: f64, dt: f64) -> Vec<f64> {
     e.iter().map(|&z| d.update(z)).collect()
 }
 
-/// The criteria of one module from its error and rate samples: limits = largest finite `|e|`,
-/// `|e'|` times `margin`, all finite pairs pooled.
+/// The criteria of one module from its error and rate samples: limits from the bulk
+/// ([`ModuleLimits::robust`], the 0.1 % and 99.9 % quantiles widened by 5 robust bandwidths for
+/// the output box, another 5 for the binning grid) times `margin`, all finite pairs pooled.
 pub fn analyze_pairs(
     e: &[f64],
     r: &[f64],
     margin: f64,
 ) -> Result<(ModuleLimits, usize, ModuleCriteria), crate::stats::StatsError> {
-    let (mut e_max, mut r_max) = (0.0f64, 0.0f64);
-    for (&a, &b) in e.iter().zip(r) {
-        if a.is_finite() && b.is_finite() {
-            e_max = e_max.max(a.abs());
-            r_max = r_max.max(b.abs());
-        }
-    }
+    let (es, rs): (Vec<f64>, Vec<f64>) = e
+        .iter()
+        .zip(r)
+        .filter(|(a, b)| a.is_finite() && b.is_finite())
+        .map(|(&a, &b)| (a, b))
+        .unzip();
+    let l = ModuleLimits::robust(&es, &rs, theorem1::CUT);
     let limits = ModuleLimits {
-        e_max: (e_max * margin).max(1e-12),
-        r_max: (r_max * margin).max(1e-12),
+        e_max: l.e_max * margin,
+        r_max: l.r_max * margin,
+        e_out: l.e_out * margin,
+        r_out: l.r_out * margin,
     };
     let mut acc = ModuleAccum::new(limits)?;
     let mut n = 0;

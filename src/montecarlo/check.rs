@@ -94,8 +94,13 @@ pub struct Part {
     pub robust: Option<crate::stability::RobustReport>,
 }
 
+/// Draws of the pilot (the first by index): enough that the bulk's quantiles cover the spread
+/// between draws, not only within one.
+pub const PILOT_DRAWS: usize = 16;
+
 /// The grid of the pooled statistics, from a deterministic pilot every shard computes alike:
-/// the plain runs of the nominal plant and of the first draws by index.
+/// the plain runs of the nominal plant and of the first draws by index, their bulk's robust
+/// quantiles and bandwidths ([`theorem1::ModuleLimits::robust`]).
 pub fn pilot(ctx: &RunContext, spec: &CheckSpec) -> anyhow::Result<[theorem1::ModuleLimits; 3]> {
     let e = &ctx.exp;
     let reference = e.reference(spec.reference)?;
@@ -108,7 +113,7 @@ pub fn pilot(ctx: &RunContext, spec: &CheckSpec) -> anyhow::Result<[theorem1::Mo
         reference.clone(),
         spec.runs,
     );
-    let extra: Vec<_> = (0..spec.runs.min(4))
+    let extra: Vec<_> = (0..spec.runs.min(PILOT_DRAWS))
         .into_par_iter()
         .map(|i| batch.run(i).map(|o| o.plain))
         .collect::<anyhow::Result<_>>()?;
@@ -121,7 +126,7 @@ pub fn pilot(ctx: &RunContext, spec: &CheckSpec) -> anyhow::Result<[theorem1::Mo
         &reference,
         ck.ground_truth.settle_max_s,
         e.metrics.t_start,
-        1.5,
+        theorem1::CUT,
     ))
 }
 

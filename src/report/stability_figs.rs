@@ -793,7 +793,7 @@ impl<'a> Fig9Module<'a> {
             .fig9
             .as_ref()
             .ok_or_else(|| no_data("figure 9", format!("{name}: no 2-D KDE")))?;
-        Ok(Self::new(name, data, Some(c.area_quadrants)))
+        Ok(Self::new(name, data, c.area_quadrants))
     }
 }
 

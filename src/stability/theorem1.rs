@@ -2,12 +2,19 @@
 //! per module, the `(e, e')` pairs split into stable (attraction, `e e' < 0`, quadrants II and
 //! IV) and unstable (repulsion, `e e' > 0`), class-conditional KDEs, the crossover radius, the
 //! spread ratios, the 95 % highest-density region's area per quadrant and the sample masses.
-//! The samples stream into mergeable accumulators on grids fixed before any data arrives.
+//! The samples stream into mergeable accumulators on grids fixed before any data arrives:
+//! from the bulk of a deterministic pilot (its 0.1 % and 99.9 % quantiles widened by 5 robust
+//! bandwidths, the output box the figures draw and the region is judged on; the binning grid
+//! another 5 bandwidths wider). Every KDE uses the robust `auto` rule, and the 95 % region is
+//! reported only when the grid resolves it ([`crate::stats::kde2::HdrRegion`]).
 use crate::config::Window;
 use crate::controller::Reference;
 use crate::sim::{Trace, MODULES};
+use crate::stats::bandwidth::robust_scale;
+use crate::stats::robust::{quantiles, Q_HI, Q_LO};
 use crate::stats::{
-    Accumulator1, Accumulator2, Grid1, Grid2, Kde1, Kde1Options, Kde2, Kde2Options, StatsError,
+    Accumulator1, Accumulator2, Bandwidth1, Bandwidth2, Grid1, Grid2, Kde1, Kde1Options, Kde2,
+    Kde2Options, StatsError,
 };
 use serde::{Deserialize, Serialize};
 
@@ -16,44 +23,116 @@ pub const NODES_1D: usize = 2049;
 /// Nodes per axis of the 2-D grids.
 pub const NODES_2D: usize = 257;
 
-/// The grid limits of one module: `|e| <= e_max`, `|e'| <= r_max`.
+/// The cut of the pooled grids: output box = bulk quantiles widened by `CUT` bandwidths,
+/// binning grid another `CUT` bandwidths wider.
+pub const CUT: f64 = 5.0;
+
+/// The grid limits of one module: binning grid `|e| <= e_max`, `|e'| <= r_max`; output box
+/// (what the figures draw, where the 95 % region is judged) `|e| <= e_out`, `|e'| <= r_out`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ModuleLimits {
-    /// Error half-range.
+    /// Error half-range of the binning grid.
     pub e_max: f64,
-    /// Rate half-range.
+    /// Rate half-range of the binning grid.
     pub r_max: f64,
+    /// Error half-range of the output box (a node of both grids; 0 read as `e_max`).
+    #[serde(default)]
+    pub e_out: f64,
+    /// Rate half-range of the output box (0 read as `r_max`).
+    #[serde(default)]
+    pub r_out: f64,
 }
 
-/// The limits of every module, from a deterministic pilot (the largest values seen, times a
-/// margin, so that every shard computes the same grid).
+/// Half the nodes of a 2-D axis: the output box is aligned to them.
+const HALF_2D: usize = (NODES_2D - 1) / 2;
+
+/// The half-ranges `(out, binning)` of one axis from samples: the output half-range holds
+/// `[q_lo - c h, q_hi + c h]` (0.1 % and 99.9 % quantiles, `h = s n^(-1/6)` with `s` the robust
+/// scale `min(sigma, IQR / 1.349)`: the widest kernel the 1-D and 2-D robust rules give for
+/// `n` samples), the binning half-range is `c h` more, and the output is a node of the 2-D
+/// grid. Degenerate samples (none, or no spread) fall back to 1.5 times the largest `|x|`.
+pub fn robust_half_range(xs: &[f64], cut: f64) -> (f64, f64) {
+    let fallback = || {
+        let m = xs.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+        let b = (1.5 * m).max(1e-12);
+        (b, b)
+    };
+    let Ok(q) = quantiles(xs, None, &[Q_LO, 0.25, 0.75, Q_HI]) else {
+        return fallback();
+    };
+    let n = xs.len() as f64;
+    let mean = xs.iter().sum::<f64>() / n;
+    let var = xs.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (n - 1.0).max(1.0);
+    let s = robust_scale(var.sqrt(), q[2] - q[1]);
+    let h = s * n.powf(-1.0 / 6.0);
+    if !(h.is_finite() && h > 0.0) {
+        return fallback();
+    }
+    let a = (q[0] - cut * h).abs().max((q[3] + cut * h).abs());
+    let b = a + cut * h;
+    let j = ((HALF_2D as f64 * a / b).ceil() as usize).clamp(1, HALF_2D);
+    (b * j as f64 / HALF_2D as f64, b)
+}
+
+impl ModuleLimits {
+    /// The limits from a module's error and rate samples ([`robust_half_range`] per axis).
+    pub fn robust(es: &[f64], rs: &[f64], cut: f64) -> Self {
+        let (e_out, e_max) = robust_half_range(es, cut);
+        let (r_out, r_max) = robust_half_range(rs, cut);
+        ModuleLimits {
+            e_max,
+            r_max,
+            e_out,
+            r_out,
+        }
+    }
+
+    /// A symmetric grid with the output box equal to the binning grid.
+    pub fn symmetric(e_max: f64, r_max: f64) -> Self {
+        ModuleLimits {
+            e_max,
+            r_max,
+            e_out: e_max,
+            r_out: r_max,
+        }
+    }
+
+    /// The output half-ranges `(e, rate)`, at most the binning ones.
+    pub fn output(&self) -> (f64, f64) {
+        let pick = |o: f64, m: f64| if o > 0.0 && o <= m { o } else { m };
+        (pick(self.e_out, self.e_max), pick(self.r_out, self.r_max))
+    }
+}
+
+/// The limits of every module, from a deterministic pilot (every shard computes the same
+/// grid): [`ModuleLimits::robust`] of the pilot's windowed samples with cut `cut`.
 pub fn pilot_limits(
     traces: &[&Trace],
     window: Window,
     reference: &Reference,
     settle: f64,
     t_start: f64,
-    margin: f64,
+    cut: f64,
 ) -> [ModuleLimits; 3] {
+    let masks: Vec<Vec<bool>> = traces
+        .iter()
+        .map(|tr| window_mask(tr, window, reference, settle, t_start))
+        .collect();
     std::array::from_fn(|m| {
-        let (mut e_max, mut r_max) = (0.0f64, 0.0f64);
-        for tr in traces {
-            let mask = window_mask(tr, window, reference, settle, t_start);
+        let (mut es, mut rs) = (Vec::new(), Vec::new());
+        for (tr, mask) in traces.iter().zip(&masks) {
             for (k, s) in tr.samples.iter().enumerate() {
                 if !mask[k] {
                     continue;
                 }
                 let (e, r) = s.module_errors()[m];
                 if e.is_finite() && r.is_finite() {
-                    e_max = e_max.max(e.abs());
-                    r_max = r_max.max(r.abs());
+                    es.push(e);
+                    rs.push(r);
                 }
             }
         }
-        ModuleLimits {
-            e_max: (e_max * margin).max(1e-12),
-            r_max: (r_max * margin).max(1e-12),
-        }
+        ModuleLimits::robust(&es, &rs, cut)
     })
 }
 
@@ -123,6 +202,13 @@ pub struct ModuleAccum {
     pub r_unstable: Accumulator1,
     /// All `(e, e')` pairs.
     pub joint: Accumulator2,
+    /// The limits the grids were made from (the output box inside them).
+    #[serde(default = "unset_limits")]
+    pub limits: ModuleLimits,
+}
+
+fn unset_limits() -> ModuleLimits {
+    ModuleLimits::symmetric(0.0, 0.0)
 }
 
 impl ModuleAccum {
@@ -140,6 +226,7 @@ impl ModuleAccum {
             r_stable: Accumulator1::new(gr),
             r_unstable: Accumulator1::new(gr),
             joint: Accumulator2::new(g2),
+            limits: l,
         })
     }
 
@@ -275,6 +362,72 @@ impl Pooled {
     }
 }
 
+/// A 1-D bandwidth as reported in check.json.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Kde1Entry {
+    /// The rule asked for (`auto`).
+    pub rule: String,
+    /// The rule that chose the bandwidth (`isj`, or `robust-silverman` on a fallback).
+    pub rule_used: String,
+    /// Kernel standard deviation.
+    pub h: f64,
+}
+
+impl From<&Bandwidth1> for Kde1Entry {
+    fn from(b: &Bandwidth1) -> Self {
+        Kde1Entry {
+            rule: b.rule.to_string(),
+            rule_used: b.rule_used.to_string(),
+            h: b.h,
+        }
+    }
+}
+
+/// A 2-D bandwidth as reported in check.json.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Kde2Entry {
+    /// The rule asked for (`auto`).
+    pub rule: String,
+    /// The rule that chose the bandwidth matrix (`robust-silverman`).
+    pub rule_used: String,
+    /// Kernel covariance matrix.
+    #[serde(rename = "H")]
+    pub h: [[f64; 2]; 2],
+}
+
+impl From<&Bandwidth2> for Kde2Entry {
+    fn from(b: &Bandwidth2) -> Self {
+        Kde2Entry {
+            rule: b.rule.to_string(),
+            rule_used: b.rule_used.to_string(),
+            h: b.cov,
+        }
+    }
+}
+
+/// The KDEs of one module as check.json reports them: bandwidths and rules, the output box,
+/// and what lies outside it.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct KdeReport {
+    /// e of stable samples (`null` when too few).
+    pub e_stable: Option<Kde1Entry>,
+    /// e of unstable samples.
+    pub e_unstable: Option<Kde1Entry>,
+    /// e' of stable samples.
+    pub rate_stable: Option<Kde1Entry>,
+    /// e' of unstable samples.
+    pub rate_unstable: Option<Kde1Entry>,
+    /// The joint `(e, e')` KDE of Figure 9.
+    pub joint: Option<Kde2Entry>,
+    /// Output range of e (Figures 3 and 9 draw it; the region is judged on it).
+    pub range_e: [f64; 2],
+    /// Output range of e'.
+    pub range_rate: [f64; 2],
+    /// Joint samples outside the drawn box (beyond the binning grid, or between it and the
+    /// box; the latter from the binned weights, rounded).
+    pub outside_drawn: u64,
+}
+
 /// The paper's criteria for one module.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ModuleCriteria {
@@ -289,24 +442,39 @@ pub struct ModuleCriteria {
     pub spread_ratio_rate: f64,
     /// The same ratio far (`|e| >= r_cross`) over near (`|e| < r_cross`), from the joint grid.
     pub spread_ratio_rate_far_near: f64,
-    /// Area of the 95 % highest-density region in quadrants II + IV.
+    /// Area of the 95 % highest-density region in quadrants II + IV (NaN, `null` in JSON,
+    /// when the region is not resolved).
     pub area_stable: f64,
-    /// Its area in quadrants I + III.
+    /// Its area in quadrants I + III (NaN when not resolved).
     pub area_unstable: f64,
-    /// Area per quadrant, order I, II, III, IV.
-    pub area_quadrants: [f64; 4],
+    /// Area per quadrant, order I, II, III, IV; `None` (`null`) when the region is not
+    /// resolved.
+    pub area_quadrants: Option<[f64; 4]>,
     /// Sample mass per quadrant, order I, II, III, IV.
     pub quadrant_mass: [f64; 4],
+    /// The 95 % region is resolved by the grid (boundary inside the box, 64 nodes to 90 % of
+    /// the box).
+    pub hdr_resolved: bool,
+    /// Why not, when not resolved.
+    pub hdr_reason: Option<String>,
+    /// Grid nodes in the region (inside the output box).
+    pub hdr_cells: usize,
+    /// The region's share of the output box.
+    pub hdr_box_fraction: f64,
     /// Property 1: `spread_ratio_e > 1`.
     pub property1: bool,
     /// Property 2: `spread_ratio_rate > 1`.
     pub property2: bool,
-    /// `area_stable > area_unstable`.
+    /// `area_stable > area_unstable` (false when the region is not resolved).
     pub area_test: bool,
     /// All three.
     pub pass: bool,
     /// Samples outside the grids (clipped from the statistics).
     pub outside: u64,
+    /// Their share of the module's samples.
+    pub outside_fraction: f64,
+    /// The KDEs' bandwidths, rules and ranges.
+    pub kde: KdeReport,
     /// The 1-D KDEs for Figure 3: grid and densities of `e` (stable, unstable) and `e'`.
     #[serde(skip)]
     pub fig3: Option<Fig3Data>,
@@ -316,7 +484,7 @@ pub struct ModuleCriteria {
 }
 
 /// Figure 3 data of one module.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Fig3Data {
     /// Error grid.
     pub e: Vec<f64>,
@@ -334,10 +502,12 @@ pub struct Fig3Data {
     pub h_r: [Vec<f64>; 2],
     /// Histogram bin centres for the rate.
     pub r_bins: Vec<f64>,
+    /// Samples of e and of e' (both classes) outside the drawn ranges.
+    pub outside: [u64; 2],
 }
 
 /// Figure 9 data of one module.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Fig9Data {
     /// x grid (e).
     pub x: Vec<f64>,
@@ -347,6 +517,10 @@ pub struct Fig9Data {
     pub z: Vec<f64>,
     /// The 95 % HDR level.
     pub level: f64,
+    /// Why the region is not resolved (`None` when it is).
+    pub unresolved: Option<String>,
+    /// Samples outside the drawn box.
+    pub outside: u64,
 }
 
 fn ratio(a: f64, b: f64) -> f64 {
@@ -359,22 +533,35 @@ fn ratio(a: f64, b: f64) -> f64 {
     }
 }
 
-fn hist_from(acc: &Accumulator1, bins: usize) -> (Vec<f64>, Vec<f64>) {
-    // re-bin the accumulator's cells into coarser bins (stride) for the histogram bars
+/// Histogram bars of the accumulator's cells inside `[-half, half]` (coarser bins, a stride
+/// of cells).
+fn hist_from(acc: &Accumulator1, bins: usize, half: f64) -> (Vec<f64>, Vec<f64>) {
     let g = acc.grid();
     let masses = acc.masses();
-    let stride = (g.nodes() / bins).max(1);
+    let d = g.step();
+    let i0 = ((-half - g.lo()) / d).round().max(0.0) as usize;
+    let i1 = (((half - g.lo()) / d).round() as usize).min(masses.len() - 1);
+    let span = i1.saturating_sub(i0) + 1;
+    let stride = (span / bins).max(1);
     let total: f64 = masses.iter().sum();
-    let width = g.step() * stride as f64;
+    let width = d * stride as f64;
     let mut centres = Vec::new();
     let mut dens = Vec::new();
-    for chunk_start in (0..masses.len()).step_by(stride) {
-        let end = (chunk_start + stride).min(masses.len());
-        let m: f64 = masses[chunk_start..end].iter().sum();
-        centres.push(g.x(chunk_start) + 0.5 * width);
+    for start in (i0..=i1).step_by(stride) {
+        let end = (start + stride).min(i1 + 1);
+        let m: f64 = masses[start..end].iter().sum();
+        centres.push(g.x(start) + 0.5 * width);
         dens.push(if total > 0.0 { m / total / width } else { 0.0 });
     }
     (centres, dens)
+}
+
+/// Samples of `acc` outside `[-half, half]`: those beyond the grid, plus the binned weight
+/// between the grid's edge and the range (rounded to a count).
+fn outside_range(acc: &Accumulator1, half: f64) -> u64 {
+    let inside = acc.mass_between(-half, half);
+    let binned = acc.masses().iter().sum::<f64>();
+    acc.outside_n() + ((binned - inside).max(0.0) * acc.n() as f64).round() as u64
 }
 
 /// Evaluate the paper's criteria on pooled accumulators.
@@ -385,11 +572,30 @@ pub fn criteria(acc: &ModuleAccum, hdr_mass: f64) -> Result<ModuleCriteria, Stat
     let q = |a: &Accumulator1| a.abs_quantile(0.9, 0.0).unwrap_or(f64::NAN);
     let spread_ratio_e = ratio(q(&acc.e_stable), q(&acc.e_unstable));
     let spread_ratio_rate = ratio(q(&acc.r_stable), q(&acc.r_unstable));
+    let (e_out, r_out) = if acc.limits.e_max > 0.0 {
+        acc.limits.output()
+    } else {
+        (acc.e_stable.grid().hi(), acc.r_stable.grid().hi())
+    };
+    // The output grids: the nodes of the accumulators' grids inside the box.
+    let crop1 = |g: &Grid1, half: f64| -> Result<Grid1, StatsError> {
+        let j = ((half / g.step()).round() as usize).clamp(1, (g.nodes() - 1) / 2);
+        let mid = (g.nodes() - 1) / 2;
+        Grid1::new(g.x(mid - j), g.x(mid + j), 2 * j + 1)
+    };
+    let mut kde = KdeReport {
+        range_e: [-e_out, e_out],
+        range_rate: [-r_out, r_out],
+        ..Default::default()
+    };
 
     // class-conditional KDEs of e on the common grid
     let ks = Kde1::from_accumulator(&acc.e_stable, &opts1);
     let ku = Kde1::from_accumulator(&acc.e_unstable, &opts1);
+    kde.e_stable = ks.as_ref().ok().map(|k| k.bandwidth().into());
+    kde.e_unstable = ku.as_ref().ok().map(|k| k.bandwidth().into());
     let g = *acc.e_stable.grid();
+    let ge_out = crop1(&g, e_out)?;
     let (mut r_cross, mut fig3_e) = (f64::NAN, None);
     if let (Ok(ks), Ok(ku)) = (&ks, &ku) {
         let (fs, fu) = (ks.values(), ku.values());
@@ -406,13 +612,23 @@ pub fn criteria(acc: &ModuleAccum, hdr_mass: f64) -> Result<ModuleCriteria, Stat
             }
         }
         r_cross = r_cross.min(q995);
-        fig3_e = Some((g.points(), [fs, fu]));
+        let (mut cs, mut cu) = (ks.clone(), ku.clone());
+        cs.set_output(ge_out)?;
+        cu.set_output(ge_out)?;
+        fig3_e = Some((ge_out.points(), [cs.values(), cu.values()]));
     }
     let kr_s = Kde1::from_accumulator(&acc.r_stable, &opts1);
     let kr_u = Kde1::from_accumulator(&acc.r_unstable, &opts1);
-    let gr = *acc.r_stable.grid();
+    kde.rate_stable = kr_s.as_ref().ok().map(|k| k.bandwidth().into());
+    kde.rate_unstable = kr_u.as_ref().ok().map(|k| k.bandwidth().into());
+    let gr_out = crop1(acc.r_stable.grid(), r_out)?;
     let fig3_r = match (&kr_s, &kr_u) {
-        (Ok(a), Ok(b)) => Some((gr.points(), [a.values(), b.values()])),
+        (Ok(a), Ok(b)) => {
+            let (mut a, mut b) = (a.clone(), b.clone());
+            a.set_output(gr_out)?;
+            b.set_output(gr_out)?;
+            Some((gr_out.points(), [a.values(), b.values()]))
+        }
         _ => None,
     };
 
@@ -423,6 +639,7 @@ pub fn criteria(acc: &ModuleAccum, hdr_mass: f64) -> Result<ModuleCriteria, Stat
     let (nx, ny) = (g2.x.nodes(), g2.y.nodes());
     let mut classes: [[Vec<(f64, f64)>; 2]; 2] = Default::default(); // [far/near][stable/unstable] of (|rate|, mass)
     let mut quadrant_mass = [0.0f64; 4];
+    let mut drawn = 0.0;
     for ix in 0..nx {
         let e = g2.x.x(ix);
         for iy in 0..ny {
@@ -431,6 +648,9 @@ pub fn criteria(acc: &ModuleAccum, hdr_mass: f64) -> Result<ModuleCriteria, Stat
                 continue;
             }
             let r = g2.y.x(iy);
+            if e.abs() <= e_out * (1.0 + 1e-12) && r.abs() <= r_out * (1.0 + 1e-12) {
+                drawn += m;
+            }
             let qd = match (e >= 0.0, r >= 0.0) {
                 (true, true) => 0,
                 (false, true) => 1,
@@ -445,6 +665,8 @@ pub fn criteria(acc: &ModuleAccum, hdr_mass: f64) -> Result<ModuleCriteria, Stat
             }
         }
     }
+    let binned: f64 = masses.iter().sum();
+    kde.outside_drawn = j.outside_n() + ((binned - drawn).max(0.0) * j.n() as f64).round() as u64;
     let tot: f64 = quadrant_mass.iter().sum();
     if tot > 0.0 {
         for v in &mut quadrant_mass {
@@ -468,35 +690,50 @@ pub fn criteria(acc: &ModuleAccum, hdr_mass: f64) -> Result<ModuleCriteria, Stat
     let near = ratio(wq90(&mut ns_), wq90(&mut nu_));
     let spread_ratio_rate_far_near = ratio(far, near);
 
-    // 95 % highest-density region of the joint KDE
+    // 95 % highest-density region of the joint KDE, judged on the output box
     let k2 = Kde2::from_accumulator(j, &Kde2Options::default());
-    let (area_quadrants, fig9) = match &k2 {
-        Ok(k) => {
-            let (a, level) = k.hdr_area_by_quadrant(hdr_mass, 0.0, 0.0)?;
-            let gg = k.grid();
+    let (region, fig9) = match k2 {
+        Ok(mut k) => {
+            kde.joint = Some(k.bandwidth().into());
+            let ox = crop1(&g2.x, e_out)?;
+            let oy = crop1(&g2.y, r_out)?;
+            k.set_output(Grid2::new(ox, oy))?;
+            let region = k.hdr_region(hdr_mass, 0.0, 0.0)?;
             (
-                a,
+                Some(region),
                 Some(Fig9Data {
-                    x: gg.x.points(),
-                    y: gg.y.points(),
+                    x: ox.points(),
+                    y: oy.points(),
                     z: k.values(),
-                    level,
+                    level: region.level,
+                    unresolved: region.unresolved_reason(),
+                    outside: kde.outside_drawn,
                 }),
             )
         }
-        Err(_) => ([f64::NAN; 4], None),
+        Err(_) => (None, None),
     };
-    let area_stable = area_quadrants[1] + area_quadrants[3];
-    let area_unstable = area_quadrants[0] + area_quadrants[2];
+    let hdr_reason = match &region {
+        Some(r) => r.unresolved_reason(),
+        None => Some("no joint KDE (too few samples or no spread)".into()),
+    };
+    let hdr_resolved = hdr_reason.is_none();
+    let area_quadrants = region.filter(|_| hdr_resolved).map(|r| r.area_quadrants);
+    let (area_stable, area_unstable) = match area_quadrants {
+        Some(a) => (a[1] + a[3], a[0] + a[2]),
+        None => (f64::NAN, f64::NAN),
+    };
     let property1 = spread_ratio_e > 1.0;
     let property2 = spread_ratio_rate > 1.0;
-    let area_test = area_stable > area_unstable;
+    let area_test = hdr_resolved && area_stable > area_unstable;
     let fig3 = match (fig3_e, fig3_r) {
         (Some((e, f_e)), Some((r, f_r))) => {
-            let (e_bins, hs) = hist_from(&acc.e_stable, 60);
-            let (_, hu) = hist_from(&acc.e_unstable, 60);
-            let (r_bins, hrs) = hist_from(&acc.r_stable, 60);
-            let (_, hru) = hist_from(&acc.r_unstable, 60);
+            let (e_bins, hs) = hist_from(&acc.e_stable, 60, e_out);
+            let (_, hu) = hist_from(&acc.e_unstable, 60, e_out);
+            let (r_bins, hrs) = hist_from(&acc.r_stable, 60, r_out);
+            let (_, hru) = hist_from(&acc.r_unstable, 60, r_out);
+            let out_e = outside_range(&acc.e_stable, e_out) + outside_range(&acc.e_unstable, e_out);
+            let out_r = outside_range(&acc.r_stable, r_out) + outside_range(&acc.r_unstable, r_out);
             Some(Fig3Data {
                 e,
                 f_e,
@@ -506,10 +743,12 @@ pub fn criteria(acc: &ModuleAccum, hdr_mass: f64) -> Result<ModuleCriteria, Stat
                 f_r,
                 h_r: [hrs, hru],
                 r_bins,
+                outside: [out_e, out_r],
             })
         }
         _ => None,
     };
+    let n_joint = j.n().max(1) as f64;
     Ok(ModuleCriteria {
         samples: [ns, nu],
         r_cross,
@@ -520,11 +759,17 @@ pub fn criteria(acc: &ModuleAccum, hdr_mass: f64) -> Result<ModuleCriteria, Stat
         area_unstable,
         area_quadrants,
         quadrant_mass,
+        hdr_resolved,
+        hdr_reason,
+        hdr_cells: region.map_or(0, |r| r.cells),
+        hdr_box_fraction: region.map_or(f64::NAN, |r| r.box_fraction),
         property1,
         property2,
         area_test,
         pass: property1 && property2 && area_test,
-        outside: acc.joint.outside_n(),
+        outside: j.outside_n(),
+        outside_fraction: j.outside_n() as f64 / n_joint,
+        kde,
         fig3,
         fig9,
     })

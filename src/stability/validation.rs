@@ -270,20 +270,17 @@ impl CaseVerdict {
 
 fn limits_of(traces: &[&Trace], from: f64) -> [ModuleLimits; 3] {
     std::array::from_fn(|m| {
-        let (mut e_max, mut r_max) = (0.0f64, 0.0f64);
+        let (mut es, mut rs) = (Vec::new(), Vec::new());
         for tr in traces {
             for s in tr.samples.iter().filter(|s| s.t >= from) {
                 let (e, r) = s.module_errors()[m];
                 if e.is_finite() && r.is_finite() {
-                    e_max = e_max.max(e.abs());
-                    r_max = r_max.max(r.abs());
+                    es.push(e);
+                    rs.push(r);
                 }
             }
         }
-        ModuleLimits {
-            e_max: (1.5 * e_max).max(1e-12),
-            r_max: (1.5 * r_max).max(1e-12),
-        }
+        ModuleLimits::robust(&es, &rs, theorem1::CUT)
     })
 }
 
@@ -451,7 +448,7 @@ pub fn case_from_runs(
         &reference,
         ck.ground_truth.settle_max_s,
         e.metrics.t_start,
-        1.5,
+        theorem1::CUT,
     );
     let mut pooled = Pooled::new(limits)?;
     for tr in traces {

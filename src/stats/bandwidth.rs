@@ -1,8 +1,12 @@
 //! Bandwidth rules as scipy's `gaussian_kde` defines them (Scott, Silverman, a scalar factor:
 //! kernel covariance = factor^2 x data covariance, a full matrix in 2-D), an `adjust`
-//! multiplier, and the improved Sheather-Jones rule of Botev, Grotowski and Kroese (2010),
-//! computed from the binned data. The bandwidth used is always returned as the factor and as
-//! `h` (1-D kernel standard deviation) or `H` (2-D kernel covariance).
+//! multiplier, the improved Sheather-Jones rule of Botev, Grotowski and Kroese (2010),
+//! computed from the binned data, and the robust rules: Silverman's robust scale
+//! `min(sigma, IQR / 1.349)` (R's `bw.nrd0`, KDEpy) in 1-D, a quantile-based robust kernel
+//! covariance in 2-D, and `auto` (ISJ with the robust rule as fallback in 1-D, the robust
+//! covariance in 2-D). The bandwidth used is always returned as the factor and as `h` (1-D
+//! kernel standard deviation) or `H` (2-D kernel covariance), with the rule asked for and the
+//! rule actually used (they differ when `auto` falls back).
 use super::accum::Accumulator1;
 use super::fixed::{Moments1, Moments2};
 use super::StatsError;
@@ -14,6 +18,15 @@ use std::str::FromStr;
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum BandwidthRule {
+    /// The robust default: ISJ in 1-D, falling back to [`BandwidthRule::RobustSilverman`]
+    /// when ISJ finds no root; the robust kernel covariance in 2-D.
+    Auto,
+    /// 1-D: `h = 0.9 min(sigma, IQR / 1.349) neff^(-1/5)` (R's `bw.nrd0`, KDEpy's
+    /// `silverman`). 2-D: `H = neff^(-1/3) S` with `S` the robust scatter (per-axis scales
+    /// `min(sigma, IQR / 1.349)`, Gnanadesikan-Kettenring correlation from the IQRs of the
+    /// standardised sum and difference).
+    #[serde(rename = "robust-silverman")]
+    RobustSilverman,
     /// Scott: factor `neff^(-1/(d+4))`.
     Scott,
     /// Silverman: factor `(neff (d+2) / 4)^(-1/(d+4))`.
@@ -27,9 +40,12 @@ pub enum BandwidthRule {
 impl FromStr for BandwidthRule {
     type Err = StatsError;
 
-    /// `scott`, `silverman`, `isj` (any case) or a finite positive number.
+    /// `auto`, `isj`, `robust-silverman`, `scott`, `silverman` (any case) or a finite
+    /// positive number.
     fn from_str(s: &str) -> Result<Self, StatsError> {
         match s.trim().to_ascii_lowercase().as_str() {
+            "auto" => Ok(BandwidthRule::Auto),
+            "robust-silverman" | "robust_silverman" | "nrd0" => Ok(BandwidthRule::RobustSilverman),
             "scott" => Ok(BandwidthRule::Scott),
             "silverman" => Ok(BandwidthRule::Silverman),
             "isj" => Ok(BandwidthRule::Isj),
@@ -41,6 +57,21 @@ impl FromStr for BandwidthRule {
                 }),
                 Err(_) => Err(StatsError::UnknownBandwidth(s.to_string())),
             },
+        }
+    }
+}
+
+impl std::fmt::Display for BandwidthRule {
+    /// The name `mmi kde --bandwidth` accepts (`auto`, `robust-silverman`, ..., or the
+    /// factor).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            BandwidthRule::Auto => f.write_str("auto"),
+            BandwidthRule::RobustSilverman => f.write_str("robust-silverman"),
+            BandwidthRule::Scott => f.write_str("scott"),
+            BandwidthRule::Silverman => f.write_str("silverman"),
+            BandwidthRule::Isj => f.write_str("isj"),
+            BandwidthRule::Factor(v) => write!(f, "{v}"),
         }
     }
 }
@@ -58,8 +89,10 @@ pub fn silverman_factor(neff: f64, d: usize) -> f64 {
 /// A 1-D bandwidth as used.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Bandwidth1 {
-    /// The rule that chose it.
+    /// The rule asked for.
     pub rule: BandwidthRule,
+    /// The rule that chose it (differs from `rule` when `auto` fell back or resolved).
+    pub rule_used: BandwidthRule,
     /// `h / sigma` (including `adjust`), with `sigma` the weighted data standard deviation.
     pub factor: f64,
     /// Kernel standard deviation, data units.
@@ -69,8 +102,10 @@ pub struct Bandwidth1 {
 /// A 2-D bandwidth as used.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Bandwidth2 {
-    /// The rule that chose it.
+    /// The rule asked for.
     pub rule: BandwidthRule,
+    /// The rule that chose it (`robust-silverman` for `auto`).
+    pub rule_used: BandwidthRule,
     /// The factor (including `adjust`): `H = factor^2 x data covariance`.
     pub factor: f64,
     /// Kernel covariance matrix, data units squared.
@@ -96,14 +131,99 @@ fn check_n(n: u64) -> Result<(), StatsError> {
     }
 }
 
-/// The factor of a formula rule, before `adjust`; `None` for ISJ.
+/// The factor of a moment formula rule (Scott, Silverman, factor), before `adjust`; `None`
+/// for the rules that need more than the moments (ISJ, robust, auto).
 pub fn rule_factor(rule: BandwidthRule, neff: f64, d: usize) -> Option<f64> {
     match rule {
         BandwidthRule::Scott => Some(scott_factor(neff, d)),
         BandwidthRule::Silverman => Some(silverman_factor(neff, d)),
         BandwidthRule::Factor(f) => Some(f),
-        BandwidthRule::Isj => None,
+        BandwidthRule::Isj | BandwidthRule::Auto | BandwidthRule::RobustSilverman => None,
     }
+}
+
+/// Silverman's robust scale `min(sigma, IQR / 1.349)`; `sigma` alone when the IQR is zero (a
+/// sample with more than half its weight on one value), as R's `bw.nrd0`.
+pub fn robust_scale(sigma: f64, iqr: f64) -> f64 {
+    let r = iqr / 1.349;
+    if r.is_finite() && r > 0.0 {
+        sigma.min(r)
+    } else {
+        sigma
+    }
+}
+
+/// The 1-D robust rule: `h = 0.9 min(sigma, IQR / 1.349) neff^(-1/5)` times `adjust`
+/// (`rule` is the rule asked for, `auto` or `robust-silverman`).
+pub fn robust_silverman1(
+    m: &Moments1,
+    iqr: f64,
+    rule: BandwidthRule,
+    adjust: f64,
+) -> Result<Bandwidth1, StatsError> {
+    check_adjust(adjust)?;
+    let sigma = checked_std(m)?;
+    let s = robust_scale(sigma, iqr);
+    let h = 0.9 * s * m.neff().powf(-0.2) * adjust;
+    Ok(Bandwidth1 {
+        rule,
+        rule_used: BandwidthRule::RobustSilverman,
+        factor: h / sigma,
+        h,
+    })
+}
+
+/// The robust scatter of a 2-D sample from its quantiles: per-axis scales
+/// `s_i = min(sigma_i, IQR_i / 1.349)` and the Gnanadesikan-Kettenring correlation
+/// `rho = (a^2 - b^2) / (a^2 + b^2)`, with `a` and `b` the robust scales of
+/// `x / s_x + y / s_y` and `x / s_x - y / s_y`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RobustScatter {
+    /// Robust standard deviations of x and y.
+    pub scale: [f64; 2],
+    /// Robust correlation.
+    pub rho: f64,
+}
+
+impl RobustScatter {
+    /// The covariance matrix `[[s_x^2, rho s_x s_y], [rho s_x s_y, s_y^2]]`.
+    pub fn cov(&self) -> [[f64; 2]; 2] {
+        let [a, b] = self.scale;
+        [[a * a, self.rho * a * b], [self.rho * a * b, b * b]]
+    }
+}
+
+/// The 2-D robust rule: `H = f^2 S`, `S` the robust scatter, `f = neff^(-1/6)` (Silverman's
+/// 2-D factor) times `adjust`.
+pub fn robust_bandwidth2(
+    m: &Moments2,
+    scatter: &RobustScatter,
+    rule: BandwidthRule,
+    adjust: f64,
+) -> Result<Bandwidth2, StatsError> {
+    check_adjust(adjust)?;
+    check_n(m.n())?;
+    for (axis, v) in scatter.scale.into_iter().enumerate() {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(StatsError::ZeroVariance {
+                axis,
+                variance: v * v,
+            });
+        }
+    }
+    let c = scatter.cov();
+    let det = c[0][0] * c[1][1] - c[0][1] * c[0][1];
+    if !(scatter.rho.abs() < 1.0) || det.is_nan() || det <= 1e-12 * c[0][0] * c[1][1] {
+        return Err(StatsError::SingularCovariance { det });
+    }
+    let f = silverman_factor(m.neff(), 2) * adjust;
+    let f2 = f * f;
+    Ok(Bandwidth2 {
+        rule,
+        rule_used: BandwidthRule::RobustSilverman,
+        factor: f,
+        cov: [[f2 * c[0][0], f2 * c[0][1]], [f2 * c[0][1], f2 * c[1][1]]],
+    })
 }
 
 /// The data standard deviation from moments, rejecting fewer than two samples and zero
@@ -121,7 +241,7 @@ pub fn checked_std(m: &Moments1) -> Result<f64, StatsError> {
 }
 
 /// A formula bandwidth (Scott, Silverman, factor) from merged moments. ISJ needs the binned
-/// data: see [`isj`].
+/// data (see [`isj`]), the robust rules quantiles (see [`robust_silverman1`]).
 pub fn bandwidth1(
     m: &Moments1,
     rule: BandwidthRule,
@@ -137,9 +257,10 @@ pub fn bandwidth1(
             });
         }
     }
-    let f = rule_factor(rule, m.neff(), 1).ok_or(StatsError::IsjIn2d)? * adjust;
+    let f = rule_factor(rule, m.neff(), 1).ok_or(StatsError::NeedsSample(rule))? * adjust;
     Ok(Bandwidth1 {
         rule,
+        rule_used: rule,
         factor: f,
         h: f * sigma,
     })
@@ -172,10 +293,11 @@ pub fn bandwidth2(
     if det.is_nan() || det <= 1e-12 * c[0][0] * c[1][1] {
         return Err(StatsError::SingularCovariance { det });
     }
-    let f = rule_factor(rule, m.neff(), 2).ok_or(StatsError::IsjIn2d)? * adjust;
+    let f = rule_factor(rule, m.neff(), 2).ok_or(StatsError::NeedsSample(rule))? * adjust;
     let f2 = f * f;
     Ok(Bandwidth2 {
         rule,
+        rule_used: rule,
         factor: f,
         cov: [[f2 * c[0][0], f2 * c[0][1]], [f2 * c[0][1], f2 * c[1][1]]],
     })
@@ -194,6 +316,7 @@ pub fn isj(acc: &Accumulator1, adjust: f64) -> Result<Bandwidth1, StatsError> {
     let h = isj_from_masses(&masses, step, acc.moments().neff())? * adjust;
     Ok(Bandwidth1 {
         rule: BandwidthRule::Isj,
+        rule_used: BandwidthRule::Isj,
         factor: h / sigma,
         h,
     })

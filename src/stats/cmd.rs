@@ -46,6 +46,10 @@ pub fn run_kde(args: &KdeArgs) -> anyhow::Result<()> {
         )));
     }
     let s = load(&args.input, &args.columns, args.weights.as_deref())?;
+    let range = match &args.range {
+        None => None,
+        Some(r) => Some(parse_range(r, s.cols.len())?),
+    };
     // Limits that keep memory bounded (the internal grids are finer still).
     let max_grid = if s.cols.len() == 1 { 1 << 20 } else { 2048 };
     if args.grid > max_grid {
@@ -70,6 +74,7 @@ pub fn run_kde(args: &KdeArgs) -> anyhow::Result<()> {
             };
             let spec = GridSpec1 {
                 points: args.grid,
+                range: range.as_ref().map(|r| r[0]),
                 ..Default::default()
             };
             let k = kde1(&s.cols[0], ws, &opts, &spec)
@@ -80,7 +85,17 @@ pub fn run_kde(args: &KdeArgs) -> anyhow::Result<()> {
                 let _ = writeln!(out, "{},{}", num(*x), num(d));
             }
             let b = k.bandwidth();
-            let mut j = serde_json::json!({"n": k.n(), "factor": b.factor, "h": b.h});
+            let g = k.grid();
+            let mut j = serde_json::json!({
+                "n": k.n(),
+                "factor": b.factor,
+                "h": b.h,
+                "rule": b.rule.to_string(),
+                "rule_used": b.rule_used.to_string(),
+                "outside": k.outside(),
+                "outside_fraction": k.outside_fraction(),
+                "range": [g.lo(), g.hi()],
+            });
             if ws.is_some() {
                 j["neff"] = k.neff().into();
             }
@@ -99,6 +114,7 @@ pub fn run_kde(args: &KdeArgs) -> anyhow::Result<()> {
             };
             let spec = GridSpec2 {
                 points: args.grid,
+                range: range.as_ref().map(|r| [r[0], r[1]]),
                 ..Default::default()
             };
             let k = kde2(&s.cols[0], &s.cols[1], ws, &opts, &spec)
@@ -114,7 +130,16 @@ pub fn run_kde(args: &KdeArgs) -> anyhow::Result<()> {
                 }
             }
             let b = k.bandwidth();
-            let mut j = serde_json::json!({"n": k.n(), "factor": b.factor, "H": b.cov});
+            let mut j = serde_json::json!({
+                "n": k.n(),
+                "factor": b.factor,
+                "H": b.cov,
+                "rule": b.rule.to_string(),
+                "rule_used": b.rule_used.to_string(),
+                "outside": k.outside(),
+                "outside_fraction": k.outside_fraction(),
+                "range": [[g.x.lo(), g.x.hi()], [g.y.lo(), g.y.hi()]],
+            });
             if ws.is_some() {
                 j["neff"] = k.neff().into();
             }
@@ -127,6 +152,41 @@ pub fn run_kde(args: &KdeArgs) -> anyhow::Result<()> {
         println!("{json}");
     }
     Ok(())
+}
+
+/// `--range`: `LO:HI` per column, comma-separated, each finite with `LO < HI`.
+fn parse_range(r: &str, columns: usize) -> anyhow::Result<Vec<(f64, f64)>> {
+    let parts: Vec<&str> = r.split(',').collect();
+    if parts.len() != columns {
+        return Err(input_err(format!(
+            "--range `{r}`: {} range(s) for {columns} column(s) (expected {})",
+            parts.len(),
+            if columns == 1 { "LO:HI" } else { "LO:HI,LO:HI" }
+        )));
+    }
+    parts
+        .iter()
+        .map(|p| {
+            let (a, b) = p
+                .split_once(':')
+                .ok_or_else(|| input_err(format!("--range `{r}`: `{p}` is not LO:HI")))?;
+            let num = |t: &str| -> anyhow::Result<f64> {
+                match t.trim().parse::<f64>() {
+                    Ok(v) if v.is_finite() => Ok(v),
+                    _ => Err(input_err(format!(
+                        "--range `{r}`: `{t}` is not a finite number"
+                    ))),
+                }
+            };
+            let (lo, hi) = (num(a)?, num(b)?);
+            if lo >= hi {
+                return Err(input_err(format!(
+                    "--range `{r}`: need LO < HI, got {lo}:{hi}"
+                )));
+            }
+            Ok((lo, hi))
+        })
+        .collect()
 }
 
 /// Shortest round-trip decimal, in exponent form only where plain form would be long.

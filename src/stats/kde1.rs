@@ -3,14 +3,22 @@
 //! in memory, [`kde1`] picks an internal grid with spacing at most `h / 8` whose every k-th node
 //! is a point of the requested output grid, so the output needs no interpolation.
 //!
+//! The grid of [`kde1`] comes from the bulk of the data, in this order: the bulk's quantiles
+//! `q_lo`, `q_hi` (0.1 % and 99.9 % by default), the bandwidth `h`, the output grid
+//! `[q_lo - c h, q_hi + c h]` (`c` the cut), and the binning grid, that range widened by
+//! another `c h` on each side. A sample left out of the binning lies at least `c h` from every
+//! output point; the count and weight left out are reported ([`Kde1::outside`],
+//! [`Kde1::outside_fraction`]).
+//!
 //! Linear binning blurs each sample by a variance of `step^2 / 6` on average; the kernel is
 //! narrowed by exactly that, which removes the leading binning error (`O(step^2)` becomes
 //! `O(step^4)`).
 use super::accum::Accumulator1;
-use super::bandwidth::{bandwidth1, isj, Bandwidth1, BandwidthRule};
+use super::bandwidth::{bandwidth1, isj, robust_silverman1, Bandwidth1, BandwidthRule};
 use super::fft::convolve1;
 use super::fixed::{validate_samples, validate_weights, Moments1, WEIGHT_ONE};
 use super::grid::Grid1;
+use super::robust::{quantiles, Q_HI, Q_LO};
 use super::StatsError;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -39,7 +47,7 @@ pub struct Kde1Options {
 impl Default for Kde1Options {
     fn default() -> Self {
         Kde1Options {
-            rule: BandwidthRule::Scott,
+            rule: BandwidthRule::Auto,
             adjust: 1.0,
             bounds: Bounds::default(),
         }
@@ -51,10 +59,13 @@ impl Default for Kde1Options {
 pub struct GridSpec1 {
     /// Number of output points.
     pub points: usize,
-    /// Margin beyond the data, in bandwidths (5 keeps all but 3e-7 of the mass on the grid).
+    /// Margin beyond the bulk quantiles, in bandwidths, of the output grid; the binning grid
+    /// extends another `cut` bandwidths.
     pub cut: f64,
-    /// Fixed limits instead of the data range plus margin.
+    /// Fixed output limits instead of the bulk quantiles plus margin.
     pub range: Option<(f64, f64)>,
+    /// Probabilities of the bulk quantiles `q_lo`, `q_hi` (0.1 %, 99.9 %).
+    pub bulk: (f64, f64),
 }
 
 impl Default for GridSpec1 {
@@ -63,6 +74,7 @@ impl Default for GridSpec1 {
             points: 512,
             cut: 5.0,
             range: None,
+            bulk: (Q_LO, Q_HI),
         }
     }
 }
@@ -81,20 +93,54 @@ pub struct Kde1 {
     density: Vec<f64>,
     out: Grid1,
     stride: usize,
+    offset: usize,
     bandwidth: Bandwidth1,
     n: u64,
     neff: f64,
     bounds: Bounds,
+    outside_n: u64,
+    outside_fraction: f64,
+}
+
+/// The bandwidth of `rule` for binned or in-memory data: `isj` computes ISJ, `iqr` the
+/// interquartile range (only called by the robust rules).
+fn choose1(
+    rule: BandwidthRule,
+    adjust: f64,
+    moments: &Moments1,
+    isj_bw: impl FnOnce() -> Result<Bandwidth1, StatsError>,
+    iqr: impl FnOnce() -> Result<f64, StatsError>,
+) -> Result<Bandwidth1, StatsError> {
+    match rule {
+        BandwidthRule::Isj => isj_bw(),
+        BandwidthRule::Auto => match isj_bw() {
+            Ok(b) => Ok(Bandwidth1 {
+                rule: BandwidthRule::Auto,
+                ..b
+            }),
+            Err(StatsError::IsjNoRoot { .. }) => {
+                robust_silverman1(moments, iqr()?, BandwidthRule::Auto, adjust)
+            }
+            Err(e) => Err(e),
+        },
+        BandwidthRule::RobustSilverman => robust_silverman1(moments, iqr()?, rule, adjust),
+        r => bandwidth1(moments, r, adjust),
+    }
 }
 
 impl Kde1 {
-    /// Estimate from an accumulator, the bandwidth chosen from its merged moments (or, for
-    /// ISJ, from its binned grid). Output on the accumulator's grid.
+    /// Estimate from an accumulator, the bandwidth chosen from its merged moments (Scott,
+    /// Silverman, factor), from its binned grid (ISJ, `auto`) or from the moments' standard
+    /// deviation and the binned quartiles (robust Silverman, `auto`'s fallback). Output on the
+    /// accumulator's grid (see [`Kde1::set_output`]).
     pub fn from_accumulator(acc: &Accumulator1, opts: &Kde1Options) -> Result<Kde1, StatsError> {
-        let bw = match opts.rule {
-            BandwidthRule::Isj => isj(acc, opts.adjust)?,
-            r => bandwidth1(acc.moments(), r, opts.adjust)?,
-        };
+        let bw = choose1(
+            opts.rule,
+            opts.adjust,
+            acc.moments(),
+            || isj(acc, opts.adjust),
+            || Ok(acc.quantile(0.75)? - acc.quantile(0.25)?),
+        )?;
         Self::with_bandwidth(acc, bw, opts.bounds)
     }
 
@@ -164,16 +210,55 @@ impl Kde1 {
         for v in &mut dens {
             *v = v.max(0.0);
         }
+        let (below, above) = acc.outside_weight();
         Ok(Kde1 {
             fine: g,
             density: dens,
             out: g,
             stride: 1,
+            offset: 0,
             bandwidth: bw,
             n: acc.n(),
             neff: acc.moments().neff(),
             bounds,
+            outside_n: acc.outside_n(),
+            outside_fraction: (below + above) / acc.total_weight(),
         })
+    }
+
+    /// Report the density on `out`, a grid whose nodes are nodes of the internal grid (a
+    /// sub-range of it, possibly coarser by an integer stride).
+    pub fn set_output(&mut self, out: Grid1) -> Result<(), StatsError> {
+        let f = &self.fine;
+        let d = f.step();
+        let off = ((out.lo() - f.lo()) / d).round();
+        let stride = (out.step() / d).round();
+        let ok = off >= 0.0
+            && stride >= 1.0
+            && (f.lo() + off * d - out.lo()).abs() <= 1e-9 * d
+            && (stride * d - out.step()).abs() <= 1e-9 * d
+            && off as usize + (out.nodes() - 1) * stride as usize <= f.nodes() - 1;
+        if !ok {
+            return Err(StatsError::GridMismatch {
+                left: f.describe(),
+                right: out.describe(),
+            });
+        }
+        self.out = out;
+        self.offset = off as usize;
+        self.stride = stride as usize;
+        Ok(())
+    }
+
+    /// Number of samples left out of the binning grid (beyond the output range by at least
+    /// `cut` bandwidths for [`kde1`]).
+    pub fn outside(&self) -> u64 {
+        self.outside_n
+    }
+
+    /// Their share of the total weight.
+    pub fn outside_fraction(&self) -> f64 {
+        self.outside_fraction
     }
 
     /// The bandwidth used.
@@ -198,7 +283,12 @@ impl Kde1 {
 
     /// The density at the output grid's points.
     pub fn values(&self) -> Vec<f64> {
-        self.density.iter().step_by(self.stride).copied().collect()
+        self.density[self.offset..]
+            .iter()
+            .step_by(self.stride)
+            .take(self.out.nodes())
+            .copied()
+            .collect()
     }
 
     /// The internal grid and the density on it.
@@ -335,9 +425,10 @@ pub(crate) fn scan1(xs: &[f64], ws: Option<&[f64]>) -> Result<(f64, f64, Moments
     Ok((lo, hi, m))
 }
 
-/// A 1-D estimate of a sample in memory: moments, bandwidth, then the grid (data range plus
-/// `cut` bandwidths, or `spec.range`, clipped to the bounds), binning onto an internal grid
-/// `k` times finer (spacing <= h / 8) and convolution.
+/// A 1-D estimate of a sample in memory: moments and bulk quantiles, the bandwidth, then the
+/// output grid (`[q_lo - cut h, q_hi + cut h]`, or `spec.range`, clipped to the bounds) and
+/// the binning grid (`cut h` wider on each unbounded side, `k` times finer than the output
+/// grid, spacing <= h / 8), binning and convolution.
 pub fn kde1(
     xs: &[f64],
     ws: Option<&[f64]>,
@@ -358,6 +449,12 @@ pub fn kde1(
         return Err(StatsError::TooFewSamples {
             n: xs.len() as u64,
             needed: 2,
+        });
+    }
+    if !(spec.cut.is_finite() && spec.cut >= 0.0) {
+        return Err(StatsError::InvalidBandwidth {
+            what: "cut",
+            value: spec.cut,
         });
     }
     let (lo, hi, moments) = scan1(xs, ws)?;
@@ -382,37 +479,76 @@ pub fn kde1(
             reason: format!("a sample ({hi}) lies above it"),
         });
     }
-    let bw = match opts.rule {
-        BandwidthRule::Isj => {
+    let q = quantiles(xs, ws, &[spec.bulk.0, 0.25, 0.75, spec.bulk.1])?;
+    let (q_lo, q_hi, iqr) = (q[0], q[3], q[2] - q[1]);
+    let bw = choose1(
+        opts.rule,
+        opts.adjust,
+        &moments,
+        || {
+            // Botev's grid, the data range plus a tenth on each side, but no wider than the
+            // bulk plus its half-width (or ten robust bandwidths): far outliers would
+            // otherwise leave the bulk a few nodes of the 2^14.
+            let h0 = robust_silverman1(&moments, iqr, BandwidthRule::RobustSilverman, 1.0)?.h;
+            let w = (0.5 * (q_hi - q_lo)).max(10.0 * h0);
             let r = hi - lo;
-            let g = Grid1::new(lo - r / 10.0, hi + r / 10.0, ISJ_NODES)?;
+            let g = Grid1::new(
+                (lo - r / 10.0).max(q_lo - w),
+                (hi + r / 10.0).min(q_hi + w),
+                ISJ_NODES,
+            )?;
             let mut acc = Accumulator1::new(g);
             acc.par_bin_with_moments(xs, ws, moments.clone())?;
-            isj(&acc, opts.adjust)?
-        }
-        r => bandwidth1(&moments, r, opts.adjust)?,
-    };
+            isj(&acc, opts.adjust)
+        },
+        || Ok(iqr),
+    )?;
     let h = bw.h;
-    let (mut a, mut b) = spec.range.unwrap_or((lo - spec.cut * h, hi + spec.cut * h));
-    if let Some(l) = opts.bounds.lower {
-        a = a.max(l);
+    let c = spec.cut;
+    let (mut a, mut b) = spec.range.unwrap_or((q_lo - c * h, q_hi + c * h));
+    let (mut clip_lo, mut clip_hi) = (false, false);
+    if let Some(l) = opts.bounds.lower.filter(|&l| a <= l) {
+        a = l;
+        clip_lo = true;
     }
-    if let Some(u) = opts.bounds.upper {
-        b = b.min(u);
+    if let Some(u) = opts.bounds.upper.filter(|&u| b >= u) {
+        b = u;
+        clip_hi = true;
     }
     let out = Grid1::new(a, b, spec.points)?;
-    let k = ((8.0 * out.step() / h).ceil() as usize).max(1);
-    let k = k.min(((MAX_FINE_NODES - 1) / (spec.points - 1)).max(1));
-    let fine = out.refine(k);
+    let mut k = ((8.0 * out.step() / h).ceil() as usize).max(1);
+    k = k.min(((MAX_FINE_NODES - 1) / (spec.points - 1)).max(1));
+    // The binning margin in internal nodes, for `k` (zero on a side clipped to a bound).
+    let margin = |k: usize, clipped: bool| -> usize {
+        if clipped {
+            0
+        } else {
+            ((c * h * k as f64 / out.step()).ceil() as usize).min(MAX_FINE_NODES)
+        }
+    };
+    let nodes = |k: usize| (spec.points - 1) * k + 1 + margin(k, clip_lo) + margin(k, clip_hi);
+    while k > 1 && nodes(k) > MAX_FINE_NODES {
+        k -= 1;
+    }
+    let (e_lo, e_hi) = (margin(k, clip_lo), margin(k, clip_hi));
+    let room = MAX_FINE_NODES.saturating_sub((spec.points - 1) * k + 1) / 2;
+    let (e_lo, e_hi) = (e_lo.min(room), e_hi.min(room));
+    let d = out.step() / k as f64;
+    let fine = Grid1::new(
+        a - e_lo as f64 * d,
+        b + e_hi as f64 * d,
+        (spec.points - 1) * k + 1 + e_lo + e_hi,
+    )?;
     let mut acc = Accumulator1::new(fine);
     acc.par_bin_with_moments(xs, ws, moments)?;
     let bounds = Bounds {
-        lower: opts.bounds.lower.filter(|&l| l == a),
-        upper: opts.bounds.upper.filter(|&u| u == b),
+        lower: opts.bounds.lower.filter(|&l| l == fine.lo()),
+        upper: opts.bounds.upper.filter(|&u| u == fine.hi()),
     };
     let mut kde = Kde1::with_bandwidth(&acc, bw, bounds)?;
     kde.out = out;
     kde.stride = k;
+    kde.offset = e_lo;
     Ok(kde)
 }
 

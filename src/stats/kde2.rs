@@ -4,15 +4,21 @@
 //! 2 to 4 times finer than the output grid, aligned so that output points are internal nodes.
 //! As in 1-D, the kernel is narrowed by the binning blur (`step^2 / 6` per axis).
 //!
+//! The grid of [`kde2`] comes from the bulk, per axis as in 1-D: the quantiles `q_lo`, `q_hi`
+//! (0.1 %, 99.9 %), the bandwidth, the output grid `[q_lo - c h, q_hi + c h]` (`h` the
+//! kernel standard deviation along the axis, `c` the cut), the binning grid `c h` wider.
+//!
 //! Also: probability mass in a box or quadrant, and highest-density regions (the level that
-//! holds a given mass, and the area of that region per quadrant).
+//! holds a given mass, the area of that region per quadrant, and whether the region is
+//! resolved by the grid: [`HdrRegion`]).
 use super::accum::Accumulator2;
-use super::bandwidth::{bandwidth2, Bandwidth2, BandwidthRule};
+use super::bandwidth::{bandwidth2, robust_bandwidth2, Bandwidth2, BandwidthRule, RobustScatter};
 use super::fft::convolve2;
 use super::fixed::validate_samples;
 use super::fixed::{validate_weights, Moments2, WEIGHT_ONE};
 use super::grid::{Grid1, Grid2};
 use super::kde1::{cubic_at, pilot_reference, range_of, Bounds};
+use super::robust::{quantiles, robust_scatter, Q_HI, Q_LO};
 use super::StatsError;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -31,7 +37,7 @@ pub struct Kde2Options {
 impl Default for Kde2Options {
     fn default() -> Self {
         Kde2Options {
-            rule: BandwidthRule::Scott,
+            rule: BandwidthRule::Auto,
             adjust: 1.0,
             bounds: [Bounds::default(); 2],
         }
@@ -43,10 +49,13 @@ impl Default for Kde2Options {
 pub struct GridSpec2 {
     /// Points per axis (`points x points` output).
     pub points: usize,
-    /// Margin beyond the data, in kernel standard deviations per axis.
+    /// Margin beyond the bulk quantiles, in kernel standard deviations per axis, of the
+    /// output grid; the binning grid extends another `cut` of them.
     pub cut: f64,
-    /// Fixed limits `[(x0, x1), (y0, y1)]` instead of the data range plus margin.
+    /// Fixed output limits `[(x0, x1), (y0, y1)]` instead of the bulk plus margin.
     pub range: Option<[(f64, f64); 2]>,
+    /// Probabilities of the bulk quantiles `q_lo`, `q_hi` per axis (0.1 %, 99.9 %).
+    pub bulk: (f64, f64),
 }
 
 impl Default for GridSpec2 {
@@ -55,7 +64,92 @@ impl Default for GridSpec2 {
             points: 256,
             cut: 5.0,
             range: None,
+            bulk: (Q_LO, Q_HI),
         }
+    }
+}
+
+/// The 95 % (or other) highest-density region of a [`Kde2`] on its output box, and whether
+/// the grid resolves it.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HdrRegion {
+    /// The mass asked for.
+    pub mass: f64,
+    /// The density level: the region is `{f >= level}`.
+    pub level: f64,
+    /// The mass the grid holds in all (the level cannot hold more).
+    pub grid_mass: f64,
+    /// Area of the region inside the output box, per quadrant (order as
+    /// [`Kde2::quadrant_masses`]).
+    pub area_quadrants: [f64; 4],
+    /// Internal-grid nodes of the output box in the region.
+    pub cells: usize,
+    /// The region's area over the output box's area.
+    pub box_fraction: f64,
+    /// A node on the output box's edge, or beyond it, lies in the region.
+    pub touches_edge: bool,
+}
+
+/// Fewest internal-grid nodes a resolved region covers.
+pub const HDR_MIN_CELLS: usize = 64;
+/// Largest share of the output box a resolved region covers.
+pub const HDR_MAX_BOX_FRACTION: f64 = 0.9;
+
+impl HdrRegion {
+    /// `None` when resolved: the grid holds the mass, the boundary stays inside the output
+    /// box (no edge node in the region), and the region covers at least [`HDR_MIN_CELLS`]
+    /// nodes and at most [`HDR_MAX_BOX_FRACTION`] of the box. Otherwise the reason.
+    pub fn unresolved_reason(&self) -> Option<String> {
+        if self.grid_mass < self.mass {
+            Some(format!(
+                "the grid holds {:.4} of the mass, less than the region's {}",
+                self.grid_mass, self.mass
+            ))
+        } else if self.touches_edge {
+            Some("the region reaches the edge of the grid".into())
+        } else if self.cells < HDR_MIN_CELLS {
+            Some(format!(
+                "the region covers {} grid nodes (fewer than {HDR_MIN_CELLS})",
+                self.cells
+            ))
+        } else if self.box_fraction > HDR_MAX_BOX_FRACTION {
+            Some(format!(
+                "the region covers {:.1} % of the grid box (more than {} %)",
+                100.0 * self.box_fraction,
+                100.0 * HDR_MAX_BOX_FRACTION
+            ))
+        } else {
+            None
+        }
+    }
+
+    /// Resolved (see [`HdrRegion::unresolved_reason`]).
+    pub fn resolved(&self) -> bool {
+        self.unresolved_reason().is_none()
+    }
+}
+
+/// The bandwidth of `rule` in 2-D; `scatter` gives the robust scatter (only called by the
+/// robust rules).
+fn choose2(
+    rule: BandwidthRule,
+    adjust: f64,
+    m: &Moments2,
+    scatter: impl FnOnce([f64; 2]) -> Result<RobustScatter, StatsError>,
+) -> Result<Bandwidth2, StatsError> {
+    match rule {
+        BandwidthRule::Isj => Err(StatsError::IsjIn2d),
+        BandwidthRule::Auto | BandwidthRule::RobustSilverman => {
+            let c = m.covariance();
+            for (axis, v) in [c[0][0], c[1][1]].into_iter().enumerate() {
+                if !(v.is_finite() && v > 0.0) {
+                    return Err(StatsError::ZeroVariance { axis, variance: v });
+                }
+            }
+            let sc = scatter([c[0][0].sqrt(), c[1][1].sqrt()])?;
+            robust_bandwidth2(m, &sc, rule, adjust)
+        }
+        r => bandwidth2(m, r, adjust),
     }
 }
 
@@ -70,18 +164,36 @@ pub struct Kde2 {
     density: Vec<f64>,
     out: Grid2,
     stride: [usize; 2],
+    offset: [usize; 2],
     bandwidth: Bandwidth2,
     n: u64,
     neff: f64,
+    outside_n: u64,
+    outside_fraction: f64,
 }
 
 impl Kde2 {
-    /// Estimate from an accumulator, `H` from its merged moments; output on its grid.
+    /// Estimate from an accumulator, `H` from its merged moments (Scott, Silverman, factor)
+    /// or, for the robust rules, from the moments' standard deviations and the quantiles of
+    /// the binned nodes (each node's weight at its position); output on its grid (see
+    /// [`Kde2::set_output`]).
     pub fn from_accumulator(acc: &Accumulator2, opts: &Kde2Options) -> Result<Kde2, StatsError> {
-        if opts.rule == BandwidthRule::Isj {
-            return Err(StatsError::IsjIn2d);
-        }
-        let bw = bandwidth2(acc.moments(), opts.rule, opts.adjust)?;
+        let bw = choose2(opts.rule, opts.adjust, acc.moments(), |sigma| {
+            let g = acc.grid();
+            let my = g.y.nodes();
+            let (mut xs, mut ys, mut ws) = (Vec::new(), Vec::new(), Vec::new());
+            for (k, &c) in acc.raw_counts().iter().enumerate() {
+                if c > 0 {
+                    xs.push(g.x.x(k / my));
+                    ys.push(g.y.x(k % my));
+                    ws.push(c as f64);
+                }
+            }
+            if ws.is_empty() {
+                return Err(StatsError::Empty);
+            }
+            robust_scatter(&xs, &ys, Some(&ws), sigma)
+        })?;
         Self::with_bandwidth(acc, bw, opts.bounds)
     }
 
@@ -186,9 +298,148 @@ impl Kde2 {
             density: dens,
             out: g,
             stride: [1, 1],
+            offset: [0, 0],
             bandwidth: bw,
             n: acc.n(),
             neff: acc.moments().neff(),
+            outside_n: acc.outside_n(),
+            outside_fraction: acc.outside_weight() / acc.total_weight(),
+        })
+    }
+
+    /// Report the density on `out`, whose nodes are nodes of the internal grid (a sub-box,
+    /// possibly coarser by integer strides); the highest-density region is judged on it.
+    pub fn set_output(&mut self, out: Grid2) -> Result<(), StatsError> {
+        let mut off = [0; 2];
+        let mut st = [1; 2];
+        for (axis, (f, o)) in [(self.fine.x, out.x), (self.fine.y, out.y)]
+            .into_iter()
+            .enumerate()
+        {
+            let d = f.step();
+            let a = ((o.lo() - f.lo()) / d).round();
+            let s = (o.step() / d).round();
+            let ok = a >= 0.0
+                && s >= 1.0
+                && (f.lo() + a * d - o.lo()).abs() <= 1e-9 * d
+                && (s * d - o.step()).abs() <= 1e-9 * d
+                && a as usize + (o.nodes() - 1) * s as usize <= f.nodes() - 1;
+            if !ok {
+                return Err(StatsError::GridMismatch {
+                    left: self.fine.describe(),
+                    right: out.describe(),
+                });
+            }
+            off[axis] = a as usize;
+            st[axis] = s as usize;
+        }
+        self.out = out;
+        self.offset = off;
+        self.stride = st;
+        Ok(())
+    }
+
+    /// Number of samples left out of the binning grid.
+    pub fn outside(&self) -> u64 {
+        self.outside_n
+    }
+
+    /// Their share of the total weight.
+    pub fn outside_fraction(&self) -> f64 {
+        self.outside_fraction
+    }
+
+    /// The highest-density region holding probability `p` (level from every internal node,
+    /// the margin beyond the output box included), its area per quadrant about `(cx, cy)`
+    /// inside the output box, and what [`HdrRegion::resolved`] needs.
+    pub fn hdr_region(&self, p: f64, cx: f64, cy: f64) -> Result<HdrRegion, StatsError> {
+        if !(0.0..=1.0).contains(&p) {
+            return Err(StatsError::InvalidProbability(p));
+        }
+        let g = &self.fine;
+        let ax = overlaps(&g.x, f64::NEG_INFINITY, f64::INFINITY);
+        let ay = overlaps(&g.y, f64::NEG_INFINITY, f64::INFINITY);
+        let my = g.y.nodes();
+        let mut cells: Vec<(f64, f64)> = self
+            .density
+            .iter()
+            .enumerate()
+            .map(|(k, &d)| (d, d * ax[k / my] * ay[k % my]))
+            .collect();
+        cells.par_sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
+        let grid_mass: f64 = cells.iter().map(|c| c.1).sum();
+        let mut acc = 0.0;
+        let mut level = cells.last().map_or(0.0, |c| c.0);
+        for c in &cells {
+            acc += c.1;
+            if acc >= p {
+                level = c.0;
+                break;
+            }
+        }
+        let o = &self.out;
+        let (x0, x1, y0, y1) = (o.x.lo(), o.x.hi(), o.y.lo(), o.y.hi());
+        let boxes = [
+            (cx.max(x0), x1, cy.max(y0), y1),
+            (x0, cx.min(x1), cy.max(y0), y1),
+            (x0, cx.min(x1), y0, cy.min(y1)),
+            (cx.max(x0), x1, y0, cy.min(y1)),
+        ];
+        let mut area = [0.0; 4];
+        for (a, (bx0, bx1, by0, by1)) in area.iter_mut().zip(boxes) {
+            let ox = overlaps(&g.x, bx0, bx1);
+            let oy = overlaps(&g.y, by0, by1);
+            *a = ox
+                .iter()
+                .enumerate()
+                .filter(|(_, a)| **a > 0.0)
+                .map(|(i, a)| {
+                    self.density[i * my..(i + 1) * my]
+                        .iter()
+                        .zip(&oy)
+                        .filter(|(d, _)| **d >= level)
+                        .map(|(_, b)| b)
+                        .sum::<f64>()
+                        * a
+                })
+                .sum::<f64>()
+                .max(0.0);
+        }
+        // Nodes of the output box (internal indices), and the region's nodes on its edge or
+        // beyond.
+        let ix = (
+            self.offset[0],
+            self.offset[0] + (o.x.nodes() - 1) * self.stride[0],
+        );
+        let iy = (
+            self.offset[1],
+            self.offset[1] + (o.y.nodes() - 1) * self.stride[1],
+        );
+        let mut inside = 0usize;
+        let mut edge = false;
+        for (k, &d) in self.density.iter().enumerate() {
+            if d < level {
+                continue;
+            }
+            let (i, j) = (k / my, k % my);
+            if i > ix.0 && i < ix.1 && j > iy.0 && j < iy.1 {
+                inside += 1;
+            } else {
+                edge = true;
+                if (ix.0..=ix.1).contains(&i) && (iy.0..=iy.1).contains(&j) {
+                    inside += 1;
+                }
+            }
+        }
+        let box_area = (x1 - x0) * (y1 - y0);
+        Ok(HdrRegion {
+            mass: p,
+            level,
+            grid_mass,
+            area_quadrants: area,
+            cells: inside,
+            box_fraction: area.iter().sum::<f64>() / box_area,
+            touches_edge: edge,
         })
     }
 
@@ -216,8 +467,10 @@ impl Kde2 {
     pub fn values(&self) -> Vec<f64> {
         let my = self.fine.y.nodes();
         let mut v = Vec::with_capacity(self.out.len());
-        for i in (0..self.fine.x.nodes()).step_by(self.stride[0]) {
-            for j in (0..my).step_by(self.stride[1]) {
+        for a in 0..self.out.x.nodes() {
+            let i = self.offset[0] + a * self.stride[0];
+            for b in 0..self.out.y.nodes() {
+                let j = self.offset[1] + b * self.stride[1];
                 v.push(self.density[i * my + j]);
             }
         }
@@ -406,9 +659,10 @@ fn scan2(xs: &[f64], ys: &[f64], ws: Option<&[f64]>) -> Result<Scan2, StatsError
     Ok((r, m))
 }
 
-/// A 2-D estimate of a sample in memory: moments, `H`, the grid (data range plus `cut`
-/// kernel standard deviations per axis, or `spec.range`, clipped to the bounds), binning on an
-/// internal grid 2 to 4 times finer, convolution.
+/// A 2-D estimate of a sample in memory: moments and per-axis bulk quantiles, `H`, the output
+/// grid (`[q_lo - cut h, q_hi + cut h]` per axis, or `spec.range`, clipped to the bounds), the
+/// binning grid (`cut h` wider on each unbounded side, 2 to 4 times finer), binning and
+/// convolution.
 pub fn kde2(
     xs: &[f64],
     ys: &[f64],
@@ -440,6 +694,12 @@ pub fn kde2(
             needed: 2,
         });
     }
+    if !(spec.cut.is_finite() && spec.cut >= 0.0) {
+        return Err(StatsError::InvalidBandwidth {
+            what: "cut",
+            value: spec.cut,
+        });
+    }
     let (ranges, m) = scan2(xs, ys, ws)?;
     for (axis, (lo, hi)) in ranges.iter().enumerate() {
         if lo == hi {
@@ -465,31 +725,60 @@ pub fn kde2(
     if m.sum_weights() <= 0.0 {
         return Err(StatsError::Empty);
     }
-    let bw = bandwidth2(&m, opts.rule, opts.adjust)?;
+    let bw = choose2(opts.rule, opts.adjust, &m, |sigma| {
+        robust_scatter(xs, ys, ws, sigma)
+    })?;
+    let bulk = [
+        quantiles(xs, ws, &[spec.bulk.0, spec.bulk.1])?,
+        quantiles(ys, ws, &[spec.bulk.0, spec.bulk.1])?,
+    ];
+    let c = spec.cut;
     let mut axes = [None, None];
     let mut strides = [1, 1];
+    let mut offsets = [0, 0];
     for axis in 0..2 {
         let h = bw.cov[axis][axis].sqrt();
-        let (lo, hi) = ranges[axis];
         let (mut a, mut b) = match spec.range {
             Some(r) => r[axis],
-            None => (lo - spec.cut * h, hi + spec.cut * h),
+            None => (bulk[axis][0] - c * h, bulk[axis][1] + c * h),
         };
-        if let Some(l) = opts.bounds[axis].lower {
-            a = a.max(l);
+        let (mut clip_lo, mut clip_hi) = (false, false);
+        if let Some(l) = opts.bounds[axis].lower.filter(|&l| a <= l) {
+            a = l;
+            clip_lo = true;
         }
-        if let Some(u) = opts.bounds[axis].upper {
-            b = b.min(u);
+        if let Some(u) = opts.bounds[axis].upper.filter(|&u| b >= u) {
+            b = u;
+            clip_hi = true;
         }
         let out = Grid1::new(a, b, spec.points)?;
         // Spacing at most h / 4 where 2 to 4 times finer than the output allows it: below that,
         // the random part of the binning error (the spread of t(1 - t)) nears 1e-4 of the peak.
-        let k = ((4.0 * out.step() / h).ceil() as usize).clamp(2, 4);
+        let mut k = ((4.0 * out.step() / h).ceil() as usize).clamp(2, 4);
+        let margin = |k: usize, clipped: bool| -> usize {
+            if clipped {
+                0
+            } else {
+                ((c * h * k as f64 / out.step()).ceil() as usize).min(MAX_FINE_2D)
+            }
+        };
+        let nodes = |k: usize| (spec.points - 1) * k + 1 + margin(k, clip_lo) + margin(k, clip_hi);
         // Memory: the internal grid stays within MAX_FINE_2D nodes per axis (huge outputs
-        // are then refined less, or not at all).
-        let k = k.min((MAX_FINE_2D - 1) / (spec.points - 1)).max(1);
+        // are then refined less, or not at all, and their margin clipped).
+        while k > 1 && nodes(k) > MAX_FINE_2D {
+            k -= 1;
+        }
+        let room = MAX_FINE_2D.saturating_sub((spec.points - 1) * k + 1) / 2;
+        let (e_lo, e_hi) = (margin(k, clip_lo).min(room), margin(k, clip_hi).min(room));
+        let d = out.step() / k as f64;
+        let fine = Grid1::new(
+            a - e_lo as f64 * d,
+            b + e_hi as f64 * d,
+            (spec.points - 1) * k + 1 + e_lo + e_hi,
+        )?;
         strides[axis] = k;
-        axes[axis] = Some((out, out.refine(k)));
+        offsets[axis] = e_lo;
+        axes[axis] = Some((out, fine));
     }
     let (ox, fx) = axes[0].expect("set above");
     let (oy, fy) = axes[1].expect("set above");
@@ -497,16 +786,17 @@ pub fn kde2(
     acc.par_bin_with_moments(xs, ys, ws, m)?;
     let bounds = [
         Bounds {
-            lower: opts.bounds[0].lower.filter(|&l| l == ox.lo()),
-            upper: opts.bounds[0].upper.filter(|&u| u == ox.hi()),
+            lower: opts.bounds[0].lower.filter(|&l| l == fx.lo()),
+            upper: opts.bounds[0].upper.filter(|&u| u == fx.hi()),
         },
         Bounds {
-            lower: opts.bounds[1].lower.filter(|&l| l == oy.lo()),
-            upper: opts.bounds[1].upper.filter(|&u| u == oy.hi()),
+            lower: opts.bounds[1].lower.filter(|&l| l == fy.lo()),
+            upper: opts.bounds[1].upper.filter(|&u| u == fy.hi()),
         },
     ];
     let mut kde = Kde2::with_bandwidth(&acc, bw, bounds)?;
     kde.out = Grid2::new(ox, oy);
     kde.stride = strides;
+    kde.offset = offsets;
     Ok(kde)
 }

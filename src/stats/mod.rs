@@ -1,6 +1,6 @@
 //! The statistics engine: histograms, 1-D and 2-D Gaussian kernel density estimates (linear
-//! binning onto a fine grid, zero-padded FFT convolution), bandwidth rules (Scott, Silverman,
-//! ISJ, a numeric factor), mergeable accumulators and an exact direct-sum oracle. It knows
+//! binning onto a fine grid, zero-padded FFT convolution), bandwidth rules (robust `auto`
+//! default, ISJ, robust Silverman, scipy's Scott and Silverman, a numeric factor), mergeable accumulators and an exact direct-sum oracle. It knows
 //! nothing of control: every function takes plain samples or an accumulator of them.
 //!
 //! The data path for a Monte Carlo study:
@@ -25,9 +25,10 @@ pub mod hist;
 pub mod kde1;
 pub mod kde2;
 pub mod npy;
+pub mod robust;
 
 pub use accum::{Accumulator1, Accumulator2};
-pub use bandwidth::{Bandwidth1, Bandwidth2, BandwidthRule};
+pub use bandwidth::{Bandwidth1, Bandwidth2, BandwidthRule, RobustScatter};
 pub use fixed::{Moments1, Moments2};
 pub use grid::{Grid1, Grid2};
 pub use hist::{Histogram1, Histogram2};
@@ -88,8 +89,13 @@ pub enum StatsError {
         value: f64,
     },
     /// A bandwidth rule name that is not known.
-    #[error("unknown bandwidth `{0}`: expected scott, silverman, isj or a positive number")]
+    #[error(
+        "unknown bandwidth `{0}`: expected auto, isj, robust-silverman, scott, silverman or a positive number"
+    )]
     UnknownBandwidth(String),
+    /// A rule that needs the sample (quantiles, binned data), asked of moments alone.
+    #[error("the `{0}` bandwidth needs the sample or its binned grid, not only its moments")]
+    NeedsSample(BandwidthRule),
     /// ISJ is a 1-D rule.
     #[error("the ISJ bandwidth is defined in 1-D only")]
     IsjIn2d,
