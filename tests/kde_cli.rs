@@ -217,3 +217,105 @@ fn csv_weights_column() {
         assert!((a[1] - b[1]).abs() <= 1e-9 * peak, "{} vs {}", a[1], b[1]);
     }
 }
+
+/// N(0, 1)-like bulk with every 2000th sample (0.05 %) at 1000 sigma.
+fn contaminated(n: usize, seed: u64) -> Vec<f64> {
+    let mut v = samples(n, seed);
+    for x in v.iter_mut().step_by(2000) {
+        *x = 1000.0;
+    }
+    v
+}
+
+#[test]
+fn contaminated_sample_default_rule_recovers_the_bulk() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("c.csv");
+    let xs = contaminated(200_000, 7);
+    let ys = contaminated(200_000, 8);
+    let mut csv = String::from("x,y\n");
+    for (x, y) in xs.iter().zip(&ys) {
+        csv.push_str(&format!("{x},{}\n", -y));
+    }
+    std::fs::write(&input, csv).unwrap();
+    let out = dir.path().join("k.csv");
+    let o = mmi(&[
+        "kde",
+        "--input",
+        input.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(j["rule"], "auto");
+    assert_eq!(j["rule_used"], "isj");
+    assert!(j["outside"].as_u64().unwrap() >= 100);
+    let (_, rows) = read_rows(&out);
+    let f0 = rows
+        .iter()
+        .min_by(|a, b| a[0].abs().total_cmp(&b[0].abs()))
+        .unwrap()[1];
+    let truth = 1.0 / (2.0 * std::f64::consts::PI).sqrt();
+    assert!((f0 / truth - 1.0).abs() < 0.03, "f(0) = {f0}");
+    // 2-D
+    let o = mmi(&[
+        "kde",
+        "--input",
+        input.to_str().unwrap(),
+        "--columns",
+        "x,y",
+        "--grid",
+        "129",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(j["rule_used"], "robust-silverman");
+    let (_, rows) = read_rows(&out);
+    let f0 = rows
+        .iter()
+        .min_by(|a, b| (a[0].abs() + a[1].abs()).total_cmp(&(b[0].abs() + b[1].abs())))
+        .unwrap()[2];
+    let truth = 1.0 / (2.0 * std::f64::consts::PI);
+    assert!((f0 / truth - 1.0).abs() < 0.05, "f(0, 0) = {f0}");
+}
+
+#[test]
+fn range_sets_the_output_grid_and_bad_ranges_exit_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("e.csv");
+    let mut csv = String::from("e\n");
+    for x in samples(1000, 9) {
+        csv.push_str(&format!("{x}\n"));
+    }
+    std::fs::write(&input, csv).unwrap();
+    let out = dir.path().join("k.csv");
+    let i = input.to_str().unwrap();
+    let o = out.to_str().unwrap();
+    let r = mmi(&["kde", "--input", i, "--out", o, "--range=-3:3", "--json"]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    assert_eq!(j["range"][0], -3.0);
+    assert_eq!(j["range"][1], 3.0);
+    let (_, rows) = read_rows(&out);
+    assert_eq!(rows[0][0], -3.0);
+    assert_eq!(rows[rows.len() - 1][0], 3.0);
+    for bad in [
+        "--range=3:-3",
+        "--range=a:1",
+        "--range=-1:1,-1:1",
+        "--range=1",
+    ] {
+        let r = mmi(&["kde", "--input", i, "--out", o, bad]);
+        assert_eq!(r.status.code(), Some(2), "{bad}");
+        assert!(
+            String::from_utf8_lossy(&r.stderr).contains("--range"),
+            "{bad}: {}",
+            String::from_utf8_lossy(&r.stderr)
+        );
+    }
+}

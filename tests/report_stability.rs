@@ -112,6 +112,7 @@ fn fig3_data(scale: f64) -> Fig3Data {
         e_bins,
         r,
         r_bins,
+        outside: [0, 0],
     }
 }
 
@@ -137,7 +138,16 @@ fn gaussian2(sx: f64, sy: f64, rho: f64, n: usize) -> (Fig9Data, f64) {
         }
     }
     let level = norm * (-0.5 * CHI2_95).exp();
-    (Fig9Data { x, y, z, level }, sdet)
+    (
+        Fig9Data {
+            x,
+            y,
+            z,
+            level,
+            ..Default::default()
+        },
+        sdet,
+    )
 }
 
 /// HDR area per quadrant (I, II, III, IV) by counting grid cells above the level.
@@ -856,11 +866,7 @@ fn every_figure_writes_png_and_svg() {
 fn oscillator_criteria(a: f64) -> mmi_workbench::stability::theorem1::ModuleCriteria {
     use mmi_workbench::stability::theorem1::{criteria, ModuleAccum, ModuleLimits};
     let w = 2.0 * PI;
-    let mut acc = ModuleAccum::new(ModuleLimits {
-        e_max: 1.2 * a,
-        r_max: 1.2 * a * (w + 0.5),
-    })
-    .unwrap();
+    let mut acc = ModuleAccum::new(ModuleLimits::symmetric(1.2 * a, 1.2 * a * (w + 0.5))).unwrap();
     for j in 0..40 {
         let phi = 2.0 * PI * j as f64 / 40.0;
         for k in 0..2000 {

@@ -483,6 +483,16 @@ fn letter(i: usize) -> char {
     (b'a' + (i % 26) as u8) as char
 }
 
+/// The caption's note on the samples beyond the drawn range (the bulk's 0.1 % and 99.9 %
+/// quantiles widened by 5 bandwidths).
+fn outside_note(n: u64) -> String {
+    if n == 0 {
+        String::new()
+    } else {
+        format!(" ({n} samples outside the range drawn)")
+    }
+}
+
 fn fig3_row<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     m: &Fig3Module<'_>,
@@ -494,7 +504,12 @@ fn fig3_row<DB: DrawingBackend>(
     class_panel(
         &left,
         &ClassPanel {
-            caption: format!("({}) {}: error e", letter(first_letter), m.name),
+            caption: format!(
+                "({}) {}: error e{}",
+                letter(first_letter),
+                m.name,
+                outside_note(d.outside[0])
+            ),
             var: "error e",
             unit: &m.units.error,
             grid: &d.e,
@@ -507,7 +522,12 @@ fn fig3_row<DB: DrawingBackend>(
     class_panel(
         &right,
         &ClassPanel {
-            caption: format!("({}) {}: rate e'", letter(first_letter + 1), m.name),
+            caption: format!(
+                "({}) {}: rate e'{}",
+                letter(first_letter + 1),
+                m.name,
+                outside_note(d.outside[1])
+            ),
             var: "rate e'",
             unit: &m.units.rate,
             grid: &d.r,
@@ -870,10 +890,14 @@ fn fig9_panel<DB: DrawingBackend>(
     // wide enough for the HDR mark's label on the bar
     let bar_w = 170.min(w / 3);
     let (main, bar) = area.split_horizontally(w - bar_w);
-    let caption = match caption_letter {
+    let mut caption = match caption_letter {
         Some(i) => format!("({}) {}: 2-D KDE of (e, e')", letter(i), m.name),
         None => format!("{}: 2-D KDE of (e, e')", m.name),
     };
+    if let Some(r) = &d.unresolved {
+        caption.push_str(&format!(", 95 % region NOT RESOLVED ({r})"));
+    }
+    caption.push_str(&outside_note(d.outside));
     let mut c = chart(
         &main,
         &caption,
