@@ -78,7 +78,9 @@ fn csv_1d() {
     assert_eq!(rows.len(), 200);
     let dx = rows[1][0] - rows[0][0];
     let mass: f64 = rows.iter().map(|r| r[1]).sum::<f64>() * dx;
-    assert!((mass - 1.0).abs() < 1e-6, "{mass}");
+    // The grid spans the bulk's 0.1 % / 99.9 % quantiles plus 5 bandwidths: the kernels of
+    // the few samples beyond the quantiles reach past it (n = 2000: a few 1e-4 of the mass).
+    assert!(mass < 1.0 + 1e-6 && mass > 1.0 - 1e-3, "{mass}");
 }
 
 #[test]

@@ -131,8 +131,8 @@ fn scott_and_silverman_match_a_direct_sum_on_clean_data() {
 
 #[test]
 fn auto_falls_back_visibly_when_isj_has_no_root() {
-    // three distinct values: the ISJ fixed point has no root
-    let xs: Vec<f64> = (0..3000).map(|i| (i % 3) as f64).collect();
+    // ten distinct values, one each: the ISJ fixed point has no root
+    let xs: Vec<f64> = (1..=10).map(f64::from).collect();
     let isj = Kde1Options {
         rule: BandwidthRule::Isj,
         ..Default::default()
@@ -141,9 +141,9 @@ fn auto_falls_back_visibly_when_isj_has_no_root() {
     let k = kde1(&xs, None, &Kde1Options::default(), &GridSpec1::default()).unwrap();
     assert_eq!(k.bandwidth().rule, BandwidthRule::Auto);
     assert_eq!(k.bandwidth().rule_used, BandwidthRule::RobustSilverman);
-    // bw.nrd0: 0.9 min(sd, IQR / 1.349) n^(-1/5), IQR = 2
-    let sd = (2.0f64 / 3.0 * 3000.0 / 2999.0).sqrt();
-    let want = 0.9 * sd.min(2.0 / 1.349) * 3000f64.powf(-0.2);
+    // bw.nrd0: 0.9 min(sd, IQR / 1.349) n^(-1/5); sd = sqrt(55 / 6), IQR = 7.75 - 3.25
+    let sd = (55.0f64 / 6.0).sqrt();
+    let want = 0.9 * sd.min(4.5 / 1.349) * 10f64.powf(-0.2);
     assert!(
         (k.bandwidth().h / want - 1.0).abs() < 1e-9,
         "{}",

@@ -133,7 +133,10 @@ fn accuracy_1d_weighted_and_reflected() {
     let e = rel_err_1d(&k, &xs, Some(&ws), bounds);
     eprintln!("1-D weighted, reflected at 0: max error / peak = {e:.2e}");
     assert!(e <= 1e-4, "{e:e}");
-    assert!((k.mass(0.0, k.grid().hi()) - 1.0).abs() < 1e-6);
+    // The grid is the bulk's (0.1 % / 99.9 % quantiles plus 5 bandwidths, binned 5 more):
+    // the mass on it is 1 less the samples left outside, up to the kernels' tails.
+    let m = k.mass(0.0, f64::INFINITY);
+    assert!((m + k.outside_fraction() - 1.0).abs() < 1e-4, "{m}");
 }
 
 #[test]
@@ -377,7 +380,9 @@ fn quadrant_masses_and_hdr_of_a_correlated_normal() {
     for (got, want) in q.iter().zip([want_pp, want_pm, want_pp, want_pm]) {
         assert!((got - want).abs() < 5e-3, "{q:?} vs {want_pp} / {want_pm}");
     }
-    assert!((q.iter().sum::<f64>() - 1.0).abs() < 1e-6);
+    // 1 less the samples left outside the binning grid (the bulk's range plus 10 bandwidths)
+    let qs = q.iter().sum::<f64>();
+    assert!((qs + k.outside_fraction() - 1.0).abs() < 1e-4, "{qs}");
     let det = s[0][0] * s[1][1] - s[0][1] * s[1][0];
     for p in [0.5, 0.9] {
         let (areas, level) = k.hdr_area_by_quadrant(p, 0.0, 0.0).unwrap();
