@@ -213,7 +213,11 @@ pub fn robust_bandwidth2(
     }
     let c = scatter.cov();
     let det = c[0][0] * c[1][1] - c[0][1] * c[0][1];
-    if !(scatter.rho.abs() < 1.0) || det.is_nan() || det <= 1e-12 * c[0][0] * c[1][1] {
+    if scatter.rho.is_nan()
+        || scatter.rho.abs() >= 1.0
+        || det.is_nan()
+        || det <= 1e-12 * c[0][0] * c[1][1]
+    {
         return Err(StatsError::SingularCovariance { det });
     }
     let f = silverman_factor(m.neff(), 2) * adjust;

@@ -237,7 +237,7 @@ impl Kde1 {
             && stride >= 1.0
             && (f.lo() + off * d - out.lo()).abs() <= 1e-9 * d
             && (stride * d - out.step()).abs() <= 1e-9 * d
-            && off as usize + (out.nodes() - 1) * stride as usize <= f.nodes() - 1;
+            && (off as usize + (out.nodes() - 1) * stride as usize) < f.nodes();
         if !ok {
             return Err(StatsError::GridMismatch {
                 left: f.describe(),

@@ -323,7 +323,7 @@ impl Kde2 {
                 && s >= 1.0
                 && (f.lo() + a * d - o.lo()).abs() <= 1e-9 * d
                 && (s * d - o.step()).abs() <= 1e-9 * d
-                && a as usize + (o.nodes() - 1) * s as usize <= f.nodes() - 1;
+                && (a as usize + (o.nodes() - 1) * s as usize) < f.nodes();
             if !ok {
                 return Err(StatsError::GridMismatch {
                     left: self.fine.describe(),
