@@ -123,7 +123,7 @@ fn a_simulated_run_gives_the_in_process_criteria() {
     for (m, name) in ["output", "base", "actuator"].iter().enumerate() {
         let e: Vec<f64> = tr.samples.iter().map(|s| s.module_errors()[m].0).collect();
         let r: Vec<f64> = tr.samples.iter().map(|s| s.module_errors()[m].1).collect();
-        let (_, n, c) = analyze_pairs(&e, &r, 1.5).unwrap();
+        let (_, n, c) = analyze_pairs(&e, &r, 1.0).unwrap();
         let got = &j["modules"][*name];
         assert_eq!(got["n"], n, "{name}");
         let want = serde_json::to_value(&c).unwrap();
@@ -140,7 +140,7 @@ fn a_simulated_run_gives_the_in_process_criteria() {
             let t0 = tr.samples[0].t;
             let t1 = tr.samples[tr.samples.len() - 1].t;
             let dt = (t1 - t0) / (tr.samples.len() - 1) as f64;
-            let (_, _, c) = analyze_pairs(&e, &lowpass_rate(&e, dt, dt), 1.5).unwrap();
+            let (_, _, c) = analyze_pairs(&e, &lowpass_rate(&e, dt, dt), 1.0).unwrap();
             let want = serde_json::to_value(&c).unwrap();
             for k in keys {
                 let got = &j["modules"]["base_lp"][k];
