@@ -60,7 +60,9 @@ fn s(p: &Path) -> &str {
 /// (undefined when a class is empty, by construction).
 fn no_stray_null(v: &serde_json::Value, path: &str, allowed: &dyn Fn(&str) -> bool) {
     match v {
-        serde_json::Value::Null => assert!(allowed(path), "null at {path}"),
+        serde_json::Value::Null => {
+            assert!(allowed(path) || documented_null(path), "null at {path}")
+        }
         serde_json::Value::Array(a) => {
             for (i, x) in a.iter().enumerate() {
                 no_stray_null(x, &format!("{path}[{i}]"), allowed);
@@ -80,6 +82,16 @@ fn no_stray_null(v: &serde_json::Value, path: &str, allowed: &dyn Fn(&str) -> bo
         }
         _ => {}
     }
+}
+
+/// Nulls the statistics define: `runs_needed` of a decided verdict, an end of a quantile's
+/// distribution-free interval that no order statistic reaches (too few values), the reason of a
+/// resolved highest-density region, the sequential rule of a fixed run count.
+fn documented_null(path: &str) -> bool {
+    path.ends_with(".runs_needed")
+        || path.contains("_ci[")
+        || path.ends_with(".hdr_reason")
+        || path == ".sequential"
 }
 
 fn check_pngs(dir: &Path, at_least: usize) {
@@ -109,7 +121,23 @@ fn check_json_checks(c: &serde_json::Value) {
             r["decay_ratio_max"].as_f64().is_some_and(f64::is_finite),
             "{m}"
         );
-        for k in ["r_cross", "area_stable", "area_unstable", "spread_ratio_e"] {
+        // an unresolved 95 % region (few pooled samples here) has no areas, and says why
+        if r["hdr_resolved"] == false {
+            assert!(r["hdr_reason"].is_string(), "{m}: {}", r["hdr_reason"]);
+            for k in ["area_stable", "area_unstable", "area_quadrants"] {
+                assert!(r[k].is_null(), "{m}.{k}: {}", r[k]);
+            }
+        } else {
+            assert_eq!(r["hdr_resolved"], true, "{m}");
+            for k in ["area_stable", "area_unstable"] {
+                assert!(
+                    r[k].as_f64().is_some_and(f64::is_finite),
+                    "{m}.{k}: {}",
+                    r[k]
+                );
+            }
+        }
+        for k in ["r_cross", "spread_ratio_e"] {
             assert!(
                 r[k].as_f64().is_some_and(f64::is_finite),
                 "{m}.{k}: {}",
@@ -117,8 +145,18 @@ fn check_json_checks(c: &serde_json::Value) {
             );
         }
     }
+    let unresolved: Vec<String> = ["output", "base", "actuator"]
+        .iter()
+        .filter(|m| c["modules"][**m]["hdr_resolved"] == false)
+        .map(|m| format!(".modules.{m}."))
+        .collect();
     let allowed = |p: &str| {
-        p.ends_with(".spread_ratio_rate_far_near")
+        unresolved.iter().any(|m| {
+            p.starts_with(m.as_str())
+                && ["area_stable", "area_unstable", "area_quadrants"]
+                    .iter()
+                    .any(|k| p.ends_with(k))
+        }) || p.ends_with(".spread_ratio_rate_far_near")
             || p == ".theorem2"
             || p == ".settings.modes"
             || p == ".robust"

@@ -213,8 +213,24 @@ mod tests {
             paper_pass: true,
             theorem1: true,
             ground_truth: true,
+            tracking_truth: true,
+            decay_undecided: [false; 3],
+            undecided_reason: None,
             robustness: 0.0,
         }
+    }
+
+    #[test]
+    fn an_undecided_pulse_test_has_margin_zero_and_fails() {
+        let ck = CheckOptions::default();
+        let mut r = record();
+        assert!(margins(&r, &ck, 10.0, false, [true, true, false]).min() > 0.0);
+        // a pulse without response: its ratio reads 0 but the test is undecided
+        r.decay_ratio_max[1] = 0.0;
+        r.decay_undecided[1] = true;
+        let m = margins(&r, &ck, 10.0, false, [true, true, false]);
+        assert_eq!(m.pulse[1], Some(0.0));
+        assert!(m.min() <= 0.0);
     }
 
     #[test]
