@@ -137,7 +137,11 @@ fn worst_and_fragility_do_not_depend_on_the_thread_count() {
         "--no-figures",
     ];
     for (args, file) in [(&w[..], "worst.json"), (&f[..], "fragility.json")] {
-        let (a, b) = (t.path().join("a"), t.path().join("b"));
+        // one folder per command: each replaces its whole --out folder
+        let (a, b) = (
+            t.path().join(format!("a-{file}")),
+            t.path().join(format!("b-{file}")),
+        );
         run("1", args, &a);
         run("2", args, &b);
         let (x, y) = (
@@ -147,7 +151,8 @@ fn worst_and_fragility_do_not_depend_on_the_thread_count() {
         assert_eq!(x, y, "{file} differs between 1 and 2 threads");
     }
     let j: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(t.path().join("a/worst.json")).unwrap()).unwrap();
+        serde_json::from_slice(&std::fs::read(t.path().join("a-worst.json/worst.json")).unwrap())
+            .unwrap();
     for k in [
         "budget",
         "simulations",
@@ -161,8 +166,10 @@ fn worst_and_fragility_do_not_depend_on_the_thread_count() {
     assert!(j["simulations"].as_u64().unwrap() <= 12);
     // never higher than the yardstick
     assert!(j["score"].as_f64().unwrap() <= j["monte_carlo"]["score"].as_f64().unwrap());
-    let j: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(t.path().join("b/fragility.json")).unwrap()).unwrap();
+    let j: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(t.path().join("b-fragility.json/fragility.json")).unwrap(),
+    )
+    .unwrap();
     let levels = j["levels"].as_array().unwrap();
     assert_eq!(levels.len(), 2);
     for l in levels {
