@@ -143,7 +143,7 @@ pub struct SensitivityArgs {
     #[arg(long, value_enum)]
     pub reference: Option<ReferenceKind>,
     /// The outputs, comma separated: numeric `runs.csv` columns (default
-    /// `[sensitivity].outputs`, else tip_rms_error_m, residual_vibration_m,
+    /// `[sensitivity].outputs`, else robustness, tip_rms_error_m, residual_vibration_m,
     /// saturated_fraction, peak_command_n).
     #[arg(long, value_delimiter = ',')]
     pub outputs: Vec<String>,

@@ -178,6 +178,18 @@ fn bad_input_exits_2_with_a_clear_message() {
         );
         assert!(!err.contains("panicked"), "{err}");
     }
+    // `--out` naming a folder: refused (exit 2), the folder and what it holds untouched
+    let folder = dir.path().join("results");
+    std::fs::create_dir(&folder).unwrap();
+    std::fs::write(folder.join("thesis.tex"), "mine").unwrap();
+    let r = mmi(&["kde", "--input", &p(&good), "--out", &p(&folder)]);
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "{err}");
+    assert!(err.contains("is a folder"), "{err}");
+    assert_eq!(
+        std::fs::read_to_string(folder.join("thesis.tex")).unwrap(),
+        "mine"
+    );
     assert!(!out.exists(), "no output on error");
 }
 

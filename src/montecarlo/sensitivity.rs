@@ -110,6 +110,8 @@ const RUN_COLUMNS: &[(&str, Getter, bool)] = &[
     ("paper_pass", |r: &RunRecord| flag(r.paper_pass), true),
     ("theorem1", |r: &RunRecord| flag(r.theorem1), true),
     ("ground_truth", |r: &RunRecord| flag(r.ground_truth), true),
+    // the robustness score: -10 for a diverged run, so defined for every run
+    ("robustness", |r: &RunRecord| Some(r.robustness), true),
 ];
 
 /// The numeric `runs.csv` column `name` (not a drawn parameter): its getter and whether a
@@ -121,9 +123,8 @@ pub fn run_column(name: &str) -> Option<(Getter, bool)> {
         .map(|&(_, g, d)| (g, d))
 }
 
-/// The default outputs: the run's robustness score first once `runs.csv` has it (until then
-/// the harmonic tip RMS error stands in), the residual vibration, the saturated fraction and
-/// the peak command.
+/// The default outputs: the run's robustness score, the tip RMS error, the residual
+/// vibration, the saturated fraction and the peak command.
 pub fn default_outputs() -> Vec<String> {
     let mut v: Vec<String> = Vec::new();
     for n in [
@@ -773,6 +774,7 @@ mod tests {
             "paper_pass",
             "theorem1",
             "ground_truth",
+            "robustness",
         ];
         for h in header {
             assert!(run_column(h).is_some(), "{h}");
@@ -785,5 +787,8 @@ mod tests {
         for o in default_outputs() {
             assert!(run_column(&o).is_some(), "{o}");
         }
+        // the robustness score leads the defaults now that runs.csv has it
+        assert_eq!(default_outputs()[0], "robustness");
+        assert_eq!(default_outputs().len(), 5);
     }
 }

@@ -23,6 +23,14 @@ fn input_err(msg: String) -> anyhow::Error {
 /// `mmi kde`.
 pub fn run_kde(args: &KdeArgs) -> anyhow::Result<()> {
     let file = args.input.display().to_string();
+    // `--out` names one file (replaced atomically, as a compiler's `-o`); a folder there is
+    // never replaced
+    if args.out.is_dir() {
+        return Err(input_err(format!(
+            "--out {}: is a folder; mmi kde writes one CSV file (give its path)",
+            args.out.display()
+        )));
+    }
     let rule: BandwidthRule = args
         .bandwidth
         .parse()
