@@ -1037,6 +1037,32 @@ pub fn level_b_failing(
     })
 }
 
+/// The columns of `runs.csv` after `index`, `seed` and the drawn parameters, in order.
+pub const RUNS_CSV_COLUMNS: &[&str] = &[
+    "stop",
+    "diverged_at_s",
+    "tip_rms_error_m",
+    "tip_max_error_m",
+    "residual_vibration_m",
+    "settling_time_s",
+    "overshoot_fraction",
+    "peak_command_n",
+    "saturated_fraction",
+    "chatter_hz",
+    "chatter_amplitude_n",
+    "decay_ratio_max_output",
+    "decay_ratio_max_base",
+    "decay_ratio_max_actuator",
+    "decay_pass_output",
+    "decay_pass_base",
+    "decay_pass_actuator",
+    "saturation_pass",
+    "paper_pass",
+    "theorem1",
+    "ground_truth",
+    "robustness",
+];
+
 /// Write `runs.csv`, row by row through a buffered file beside it, renamed into place at the
 /// end (the table is never held in memory whole).
 pub fn write_runs_csv(path: &Path, ctx: &RunContext, records: &[RunRecord]) -> anyhow::Result<()> {
@@ -1052,31 +1078,8 @@ pub fn write_runs_csv(path: &Path, ctx: &RunContext, records: &[RunRecord]) -> a
     let mut w = csv::Writer::from_writer(std::io::BufWriter::new(file));
     let mut head: Vec<String> = vec!["index".into(), "seed".into()];
     head.extend(ctx.exp.uncertainty.items.iter().map(|i| i.name.clone()));
-    for h in [
-        "stop",
-        "diverged_at_s",
-        "tip_rms_error_m",
-        "tip_max_error_m",
-        "residual_vibration_m",
-        "settling_time_s",
-        "overshoot_fraction",
-        "peak_command_n",
-        "saturated_fraction",
-        "chatter_hz",
-        "chatter_amplitude_n",
-        "decay_ratio_max_output",
-        "decay_ratio_max_base",
-        "decay_ratio_max_actuator",
-        "decay_pass_output",
-        "decay_pass_base",
-        "decay_pass_actuator",
-        "saturation_pass",
-        "paper_pass",
-        "theorem1",
-        "ground_truth",
-        "robustness",
-    ] {
-        head.push(h.into());
+    for h in RUNS_CSV_COLUMNS {
+        head.push(h.to_string());
     }
     w.write_record(&head)?;
     let o = |v: Option<f64>| v.map_or(String::new(), |x| x.to_string());

@@ -751,31 +751,10 @@ mod tests {
     #[test]
     fn every_numeric_runs_csv_column_is_an_output() {
         // the header write_runs_csv writes, without the experiment's parameter columns
-        let header = [
-            "index",
-            "seed",
-            "diverged_at_s",
-            "tip_rms_error_m",
-            "tip_max_error_m",
-            "residual_vibration_m",
-            "settling_time_s",
-            "overshoot_fraction",
-            "peak_command_n",
-            "saturated_fraction",
-            "chatter_hz",
-            "chatter_amplitude_n",
-            "decay_ratio_max_output",
-            "decay_ratio_max_base",
-            "decay_ratio_max_actuator",
-            "decay_pass_output",
-            "decay_pass_base",
-            "decay_pass_actuator",
-            "saturation_pass",
-            "paper_pass",
-            "theorem1",
-            "ground_truth",
-            "robustness",
-        ];
+        let header = ["index", "seed"]
+            .into_iter()
+            .chain(super::super::check::RUNS_CSV_COLUMNS.iter().copied())
+            .filter(|h| *h != "stop");
         for h in header {
             assert!(run_column(h).is_some(), "{h}");
         }
