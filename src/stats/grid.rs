@@ -12,6 +12,21 @@ pub struct Grid1 {
 }
 
 impl Grid1 {
+    /// Where `out` sits on this grid when its nodes are nodes of this one (a sub-range,
+    /// possibly coarser by an integer stride): `(offset, stride)` in this grid's nodes, or
+    /// `None` when they are not.
+    pub fn subgrid(&self, out: &Grid1) -> Option<(usize, usize)> {
+        let d = self.step();
+        let off = ((out.lo() - self.lo()) / d).round();
+        let stride = (out.step() / d).round();
+        let ok = off >= 0.0
+            && stride >= 1.0
+            && (self.lo() + off * d - out.lo()).abs() <= 1e-9 * d
+            && (stride * d - out.step()).abs() <= 1e-9 * d
+            && (off as usize + (out.nodes() - 1) * stride as usize) < self.nodes();
+        ok.then_some((off as usize, stride as usize))
+    }
+
     /// A grid; rejects non-finite or empty ranges and fewer than two nodes.
     pub fn new(lo: f64, hi: f64, nodes: usize) -> Result<Self, StatsError> {
         if !(lo.is_finite() && hi.is_finite() && lo < hi && nodes >= 2) {

@@ -229,24 +229,15 @@ impl Kde1 {
     /// Report the density on `out`, a grid whose nodes are nodes of the internal grid (a
     /// sub-range of it, possibly coarser by an integer stride).
     pub fn set_output(&mut self, out: Grid1) -> Result<(), StatsError> {
-        let f = &self.fine;
-        let d = f.step();
-        let off = ((out.lo() - f.lo()) / d).round();
-        let stride = (out.step() / d).round();
-        let ok = off >= 0.0
-            && stride >= 1.0
-            && (f.lo() + off * d - out.lo()).abs() <= 1e-9 * d
-            && (stride * d - out.step()).abs() <= 1e-9 * d
-            && (off as usize + (out.nodes() - 1) * stride as usize) < f.nodes();
-        if !ok {
+        let Some((offset, stride)) = self.fine.subgrid(&out) else {
             return Err(StatsError::GridMismatch {
-                left: f.describe(),
+                left: self.fine.describe(),
                 right: out.describe(),
             });
-        }
+        };
         self.out = out;
-        self.offset = off as usize;
-        self.stride = stride as usize;
+        self.offset = offset;
+        self.stride = stride;
         Ok(())
     }
 

@@ -316,22 +316,14 @@ impl Kde2 {
             .into_iter()
             .enumerate()
         {
-            let d = f.step();
-            let a = ((o.lo() - f.lo()) / d).round();
-            let s = (o.step() / d).round();
-            let ok = a >= 0.0
-                && s >= 1.0
-                && (f.lo() + a * d - o.lo()).abs() <= 1e-9 * d
-                && (s * d - o.step()).abs() <= 1e-9 * d
-                && (a as usize + (o.nodes() - 1) * s as usize) < f.nodes();
-            if !ok {
+            let Some((a, s)) = f.subgrid(&o) else {
                 return Err(StatsError::GridMismatch {
                     left: self.fine.describe(),
                     right: out.describe(),
                 });
-            }
-            off[axis] = a as usize;
-            st[axis] = s as usize;
+            };
+            off[axis] = a;
+            st[axis] = s;
         }
         self.out = out;
         self.offset = off;
@@ -385,25 +377,9 @@ impl Kde2 {
             (x0, cx.min(x1), y0, cy.min(y1)),
             (cx.max(x0), x1, y0, cy.min(y1)),
         ];
-        let mut area = [0.0; 4];
-        for (a, (bx0, bx1, by0, by1)) in area.iter_mut().zip(boxes) {
-            let ox = overlaps(&g.x, bx0, bx1);
-            let oy = overlaps(&g.y, by0, by1);
-            *a = ox
-                .iter()
-                .enumerate()
-                .filter(|(_, a)| **a > 0.0)
-                .map(|(i, a)| {
-                    self.density[i * my..(i + 1) * my]
-                        .iter()
-                        .zip(&oy)
-                        .filter(|(d, _)| **d >= level)
-                        .map(|(_, b)| b)
-                        .sum::<f64>()
-                        * a
-                })
-                .sum::<f64>()
-                .max(0.0);
+        let mut area = self.area_above(level, boxes);
+        for a in &mut area {
+            *a = a.max(0.0);
         }
         // Nodes of the output box (internal indices), and the region's nodes on its edge or
         // beyond.
@@ -582,8 +558,6 @@ impl Kde2 {
         cy: f64,
     ) -> Result<([f64; 4], f64), StatsError> {
         let level = self.hdr_level(p)?;
-        let g = &self.fine;
-        let my = g.y.nodes();
         let inf = f64::INFINITY;
         let boxes = [
             (cx, inf, cy, inf),
@@ -591,12 +565,18 @@ impl Kde2 {
             (-inf, cx, -inf, cy),
             (cx, inf, -inf, cy),
         ];
-        let mut out = [0.0; 4];
-        for (o, (x0, x1, y0, y1)) in out.iter_mut().zip(boxes) {
+        Ok((self.area_above(level, boxes), level))
+    }
+
+    /// The area where the density is at or above `level` inside each box `(x0, x1, y0, y1)`
+    /// (each node's cell clipped to the box).
+    fn area_above(&self, level: f64, boxes: [(f64, f64, f64, f64); 4]) -> [f64; 4] {
+        let g = &self.fine;
+        let my = g.y.nodes();
+        boxes.map(|(x0, x1, y0, y1)| {
             let ox = overlaps(&g.x, x0, x1);
             let oy = overlaps(&g.y, y0, y1);
-            *o = ox
-                .iter()
+            ox.iter()
                 .enumerate()
                 .filter(|(_, a)| **a > 0.0)
                 .map(|(i, a)| {
@@ -608,9 +588,8 @@ impl Kde2 {
                         .sum::<f64>()
                         * a
                 })
-                .sum();
-        }
-        Ok((out, level))
+                .sum()
+        })
     }
 }
 
