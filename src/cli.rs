@@ -2,6 +2,7 @@
 //! the library's types, each subcommand dispatched to the module that owns it. Errors become
 //! exit codes in [`main_entry`]: 2 for bad input (a file, a field, a flag), 1 for anything else.
 use crate::config::{ConfigError, ReferenceKind};
+pub use crate::config::{ControllerKind, PlantKind};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -16,74 +17,6 @@ pub struct Cli {
     /// The subcommand.
     #[command(subcommand)]
     pub command: Command,
-}
-
-/// Which plant to simulate.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum PlantKind {
-    /// The rigid three-module equivalent the controller is designed on.
-    Rigid,
-    /// The finite-element beam on its moving support (the virtual experiment).
-    Fe,
-}
-
-impl PlantKind {
-    /// The name as on the command line.
-    pub fn as_str(&self) -> &'static str {
-        match self {
-            PlantKind::Rigid => "rigid",
-            PlantKind::Fe => "fe",
-        }
-    }
-}
-
-/// Which controller to run.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ControllerKind {
-    /// The multimodule imitative controller.
-    Mmi,
-    /// The PD baseline (cart from the tip reference).
-    Pd,
-    /// Zero-vibration input shaping of the tip reference, then PD.
-    Zv,
-    /// Zero-vibration-and-derivative input shaping, then PD.
-    Zvd,
-    /// LQR on the linearized rigid model with reference feed-forward.
-    Lqr,
-    /// Linear MPC with the command and force bounds as constraints.
-    Mpc,
-}
-
-impl ControllerKind {
-    /// The name as on the command line.
-    pub fn as_str(&self) -> &'static str {
-        match self {
-            ControllerKind::Mmi => "mmi",
-            ControllerKind::Pd => "pd",
-            ControllerKind::Zv => "zv",
-            ControllerKind::Zvd => "zvd",
-            ControllerKind::Lqr => "lqr",
-            ControllerKind::Mpc => "mpc",
-        }
-    }
-
-    /// Every controller, MMI first.
-    pub const ALL: [ControllerKind; 6] = [
-        ControllerKind::Mmi,
-        ControllerKind::Pd,
-        ControllerKind::Zv,
-        ControllerKind::Zvd,
-        ControllerKind::Lqr,
-        ControllerKind::Mpc,
-    ];
-
-    /// Does the controller have MMI's three modules (else its decisive verdict judges the tip
-    /// and cart errors only)?
-    pub fn has_modules(&self) -> bool {
-        *self == ControllerKind::Mmi
-    }
 }
 
 /// Subcommands.

@@ -1,6 +1,8 @@
 //! Experiment files: TOML read with serde into raw types ([`RawExperiment`], unknown fields
 //! rejected), then validated once into an [`Experiment`], the only type the rest of the
 //! workbench runs. A rejection names the file, the field, the value and the reason.
+mod kinds;
+pub use kinds::{ControllerKind, PlantKind, ReferenceKind};
 mod validate;
 
 use crate::controller::mmi::MmiParams;
@@ -253,7 +255,7 @@ pub struct CompareOptions {
     pub runs: Option<usize>,
     /// The controllers (default: all six, MMI first).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub controllers: Vec<crate::cli::ControllerKind>,
+    pub controllers: Vec<crate::config::ControllerKind>,
 }
 
 impl CompareOptions {
@@ -263,9 +265,9 @@ impl CompareOptions {
     }
 
     /// The controllers compared: the listed ones, or all six.
-    pub fn controllers(&self) -> Vec<crate::cli::ControllerKind> {
+    pub fn controllers(&self) -> Vec<crate::config::ControllerKind> {
         if self.controllers.is_empty() {
-            crate::cli::ControllerKind::ALL.to_vec()
+            crate::config::ControllerKind::ALL.to_vec()
         } else {
             self.controllers.clone()
         }
@@ -280,7 +282,7 @@ pub struct WorstOptions {
     pub budget: usize,
     /// The plant.
     #[serde(default = "default_plant")]
-    pub plant: crate::cli::PlantKind,
+    pub plant: crate::config::PlantKind,
     /// The reference (`harmonic` or `rectangular`).
     #[serde(default = "default_reference")]
     pub reference: ReferenceKind,
@@ -302,7 +304,7 @@ pub struct FragilityOptions {
     pub method: String,
     /// The plant.
     #[serde(default = "default_plant")]
-    pub plant: crate::cli::PlantKind,
+    pub plant: crate::config::PlantKind,
     /// The reference (`harmonic` or `rectangular`).
     #[serde(default = "default_reference")]
     pub reference: ReferenceKind,
@@ -311,8 +313,8 @@ pub struct FragilityOptions {
     pub margin_budget: usize,
 }
 
-fn default_plant() -> crate::cli::PlantKind {
-    crate::cli::PlantKind::Fe
+fn default_plant() -> crate::config::PlantKind {
+    crate::config::PlantKind::Fe
 }
 fn default_reference() -> ReferenceKind {
     ReferenceKind::Harmonic
@@ -501,7 +503,7 @@ pub struct SensitivityOptions {
     pub samples: Option<usize>,
     /// Plant: `"rigid"` or `"fe"` (default `"fe"`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub plant: Option<crate::cli::PlantKind>,
+    pub plant: Option<crate::config::PlantKind>,
     /// Reference: `"harmonic"` or `"rectangular"` (default `"harmonic"`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reference: Option<ReferenceKind>,
@@ -602,18 +604,6 @@ pub struct Experiment {
     pub sweeps: Vec<SweepConfig>,
     /// The `[sensitivity]` section, if any (validated).
     pub sensitivity: Option<SensitivityOptions>,
-}
-
-/// Which built-in reference to run.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "lowercase")]
-pub enum ReferenceKind {
-    /// `W0 sin(omega t)`.
-    Harmonic,
-    /// `W0 sgn(sin(omega t))`.
-    Rectangular,
-    /// The CSV table of `reference.file`.
-    File,
 }
 
 impl Experiment {

@@ -586,8 +586,8 @@ fn validate_sweeps(c: &Checker, raw: &RawExperiment) -> Result<Vec<SweepConfig>,
             }
         }
         let plant = match sw.plant.as_str() {
-            "rigid" => crate::cli::PlantKind::Rigid,
-            "fe" => crate::cli::PlantKind::Fe,
+            "rigid" => crate::config::PlantKind::Rigid,
+            "fe" => crate::config::PlantKind::Fe,
             other => {
                 return Err(c.fail(
                     &f("plant"),
