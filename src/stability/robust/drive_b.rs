@@ -1,0 +1,306 @@
+//! Level B over the box: the module maps evaluated on the recorded states of the runs
+//! (snapshots), and on each draw's own states ([`level_b_on_draws`]).
+use super::*;
+
+/// Level-B extreme of a module over the snapshots at box point `x`.
+fn alpha_b_extreme(
+    module: Module,
+    p: &PhysicalParams,
+    snaps: &[Snapshot],
+    setup: &SimSetup,
+    lb: &LevelBOptions,
+    take_max: bool,
+) -> f64 {
+    let mut v = if take_max {
+        f64::NEG_INFINITY
+    } else {
+        f64::INFINITY
+    };
+    for s in snaps {
+        let st = level_b::alpha_b_with_params(p, s, &setup.reference, setup.sample_period, lb);
+        let a = if module == Module::Base {
+            st.alpha_x
+        } else {
+            st.alpha_f
+        };
+        v = if take_max { v.max(a) } else { v.min(a) };
+    }
+    v
+}
+
+fn beta_b_max(
+    module: Module,
+    p: &PhysicalParams,
+    snaps: &[Snapshot],
+    setup: &SimSetup,
+    lb: &LevelBOptions,
+) -> f64 {
+    snaps
+        .iter()
+        .map(|s| {
+            let st = level_b::alpha_b_with_params(p, s, &setup.reference, setup.sample_period, lb);
+            if module == Module::Base {
+                st.beta_x().abs()
+            } else {
+                st.beta_f().abs()
+            }
+        })
+        .fold(0.0, f64::max)
+}
+
+/// Level B for both modules: over the box at the nominal run's snapshots, and per draw.
+///
+/// `in_envelope` (per draw: base, actuator), when given, restricts
+/// [`ModuleBound::empirical_max`] to the draws that stayed in the envelope (level A's).
+pub fn level_b(
+    pbox: &ParamBox,
+    runs: &Runs,
+    opts: &RobustOptions,
+    in_envelope: Option<&[(bool, bool)]>,
+) -> Result<
+    (
+        ModuleBounds,
+        LevelBRuns,
+        Option<ModuleMargins>,
+        CoordBox,
+        usize,
+    ),
+    RobustError,
+> {
+    let p0 = runs.p0;
+    let t_s = runs.setup.sample_period;
+    let lb = opts.level_b;
+    let mut plant0 = RigidPlant::new(p0.clone(), t_s, lb.substeps);
+    crate::plant::Plant::reset(&mut plant0, &runs.initial);
+    let ctrl = MmiController::new(runs.mmi.clone(), p0, t_s);
+    let snaps = level_b::nominal_snapshots(&plant0, &ctrl, runs.setup, opts.t_from, opts.stride_b)?;
+    let snaps_beta = if opts.stride_b_beta == opts.stride_b {
+        snaps.clone()
+    } else {
+        level_b::nominal_snapshots(&plant0, &ctrl, runs.setup, opts.t_from, opts.stride_b_beta)?
+    };
+    if snaps.is_empty() || snaps_beta.is_empty() {
+        return Err(RobustError::EmptyEnvelope {
+            what: "level-B snapshots",
+        });
+    }
+    // per run, on its own states
+    let per_run: Vec<Result<RunB, RobustError>> = runs
+        .draws
+        .par_iter()
+        .map(|(p, tr)| {
+            let mut pl = RigidPlant::new(p.clone(), t_s, lb.substeps);
+            crate::plant::Plant::reset(&mut pl, &runs.initial);
+            level_b::run_alpha_b(
+                &pl,
+                &ctrl,
+                runs.setup,
+                runs.rigid_traces.then_some(tr),
+                opts.t_from,
+                opts.stride_run_b,
+                &lb,
+            )
+        })
+        .collect();
+    let mut runs_b = Vec::with_capacity(per_run.len());
+    for r in per_run {
+        runs_b.push(match r {
+            Ok(v) => Some(v),
+            Err(RobustError::EmptyEnvelope { .. }) => None,
+            Err(e) => return Err(e),
+        });
+    }
+    let inside = |i: usize, m: Module| {
+        in_envelope.is_none_or(|f| {
+            f.get(i)
+                .is_some_and(|&(b, a)| if m == Module::Base { b } else { a })
+        })
+    };
+    let emp = |m: Module, only_inside: bool| {
+        runs_b
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| !only_inside || inside(*i, m))
+            .filter_map(|(_, r)| r.as_ref())
+            .map(|r| {
+                if m == Module::Base {
+                    r.resid_x_max
+                } else {
+                    r.resid_f_max
+                }
+            })
+            .reduce(f64::max)
+    };
+
+    let bound_for = |module: Module,
+                     b: &ParamBox|
+     -> Result<(SearchResult, SearchResult), RobustError> {
+        let inf = search::minimize(
+            &|x: &[f64]| alpha_b_extreme(module, &b.apply(p0, x), &snaps, runs.setup, &lb, false),
+            &b.lo,
+            &b.hi,
+            &opts.search_b,
+        )?;
+        let sup = search::maximize(
+            &|x: &[f64]| alpha_b_extreme(module, &b.apply(p0, x), &snaps, runs.setup, &lb, true),
+            &b.lo,
+            &b.hi,
+            &opts.search_b,
+        )?;
+        Ok((inf, sup))
+    };
+    let mut out = Vec::new();
+    for module in [Module::Base, Module::Actuator] {
+        let (inf, sup) = bound_for(module, pbox)?;
+        let beta = search::maximize(
+            &|x: &[f64]| beta_b_max(module, &pbox.apply(p0, x), &snaps_beta, runs.setup, &lb),
+            &pbox.lo,
+            &pbox.hi,
+            &opts.search_b,
+        )?;
+        let s_env = snaps_beta
+            .iter()
+            .map(|s| {
+                let st = level_b::alpha_b_with_params(p0, s, &runs.setup.reference, t_s, &lb);
+                if module == Module::Base {
+                    st.s_x.0.abs()
+                } else {
+                    st.s_f.0.abs()
+                }
+            })
+            .fold(0.0, f64::max);
+        let bound = ultimate_bound(inf.value, sup.value, beta.value);
+        let w = binding(&inf, &sup);
+        out.push(ModuleBound {
+            alpha_inf: inf.value,
+            alpha_sup: sup.value,
+            beta_sup: beta.value,
+            bound,
+            empirical_max: emp(module, true),
+            empirical_max_all: emp(module, false),
+            draws_in_envelope: (0..runs.draws.len()).filter(|&i| inside(i, module)).count(),
+            pass: verdict(inf.value, sup.value),
+            beta_sup_box: None,
+            bound_box: None,
+            s_envelope: s_env,
+            ball_inside: bound.map(|r| r <= s_env),
+            worst_case: pbox.point(&w.argmax),
+            worst_alpha: w.value,
+            sampling_alpha: (inf.sampling_value, sup.sampling_value),
+        });
+    }
+    let actuator = out
+        .pop()
+        .ok_or(RobustError::EmptyEnvelope { what: "modules" })?;
+    let base = out
+        .pop()
+        .ok_or(RobustError::EmptyEnvelope { what: "modules" })?;
+    let margins = if opts.level_b_margin {
+        let cap = opts.margin_max.min(0.999 * pbox.sign_preserving_limit());
+        let mut m = Vec::new();
+        for module in [Module::Base, Module::Actuator] {
+            m.push(search::bisect_margin(
+                |f| {
+                    let (i, s) = bound_for(module, &pbox.scaled(f)?)?;
+                    Ok(verdict(i.value, s.value))
+                },
+                cap,
+                opts.margin_tol.max(1e-2),
+            )?);
+        }
+        Some(ModuleMargins {
+            base: m[0],
+            actuator: m[1],
+        })
+    } else {
+        None
+    };
+    let lbr = LevelBRuns {
+        base_pass: runs_b
+            .iter()
+            .flatten()
+            .filter(|r| r.alpha_x.1 < 1.0)
+            .count(),
+        actuator_pass: runs_b
+            .iter()
+            .flatten()
+            .filter(|r| r.alpha_f.1 < 1.0)
+            .count(),
+        runs: runs_b,
+    };
+    let states: Vec<[f64; 6]> = snaps.iter().map(|s| s.state).collect();
+    let sbox = coord_box(["x", "xd", "y", "yd", "f", "fd"], &states);
+    Ok((
+        ModuleBounds { base, actuator },
+        lbr,
+        margins,
+        sbox,
+        snaps.len(),
+    ))
+}
+
+/// One draw for [`level_b_on_draws`]: its parameters, initial conditions and reference.
+#[derive(Clone, Debug)]
+pub struct DrawB {
+    /// The plant's actual parameters.
+    pub params: PhysicalParams,
+    /// Initial conditions.
+    pub initial: crate::plant::InitialConditions,
+    /// Its reference.
+    pub reference: crate::controller::Reference,
+}
+
+/// Level B on each draw's own states: the closed loop of the experiment replayed on the rigid
+/// design plant with the draw's parameters, initial conditions and reference (noise-free, as
+/// the rest of Theorem 2), `alpha_B` at every `opts.stride_run_b`-th sample from `opts.t_from`
+/// on ([`level_b::run_alpha_b`]). In draw order; `None` for a draw whose replay ended before
+/// any instant could be evaluated. The draws run in parallel.
+pub fn level_b_on_draws(
+    exp: &crate::config::Experiment,
+    draws: &[DrawB],
+    opts: &RobustOptions,
+) -> Result<Vec<Option<RunB>>, RobustError> {
+    opts.validate()?;
+    let t_s = exp.sim.sample_period;
+    let substeps = exp.sim.rigid_substeps.unwrap_or(exp.sim.substeps);
+    let lb = LevelBOptions {
+        substeps,
+        ..opts.level_b
+    };
+    let ctrl = MmiController::new(exp.controller.mmi.clone(), &exp.plant, t_s);
+    let results: Vec<Result<RunB, RobustError>> = draws
+        .par_iter()
+        .map(|d| {
+            let setup = SimSetup {
+                sample_period: t_s,
+                n_samples: exp.n_samples(),
+                reference: d.reference.clone(),
+                sensors: exp.sensors,
+                gauge_coeffs: None,
+                stations: vec![],
+                pulses: vec![],
+                divergence_bound: exp.sim.divergence_bound_m,
+                noise_seed: exp.seed,
+            };
+            let mut pl = RigidPlant::new(d.params.clone(), t_s, substeps);
+            crate::plant::Plant::reset(&mut pl, &d.initial);
+            level_b::run_alpha_b(
+                &pl,
+                &ctrl,
+                &setup,
+                None,
+                opts.t_from,
+                opts.stride_run_b,
+                &lb,
+            )
+        })
+        .collect();
+    results
+        .into_iter()
+        .map(|r| match r {
+            Ok(v) => Ok(Some(v)),
+            Err(RobustError::EmptyEnvelope { .. }) => Ok(None),
+            Err(e) => Err(e),
+        })
+        .collect()
+}
