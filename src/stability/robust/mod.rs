@@ -3,13 +3,13 @@
 //! both levels over the box: `[inf alpha, sup alpha]`, `sup |beta|`, the ultimate bound
 //! `r_ult = sup |beta| / (1 - sup |alpha|)`, the verdict `-1 < inf alpha <= sup alpha < 1`, the
 //! empirical residual beside it, the robustness margin and the worst-case parameters.
-use crate::stability::level_a::{self, ActuatorState, BaseState, Design};
-use crate::stability::level_b::{self, LevelBOptions, RunB, Snapshot};
-use crate::stability::search::{self, Margin, SearchOptions, SearchResult};
 use crate::controller::mmi::{MmiController, MmiParams};
 use crate::plant::rigid::RigidPlant;
 use crate::plant::PhysicalParams;
 use crate::sim::{SimSetup, Trace};
+use crate::stability::level_a::{self, ActuatorState, BaseState, Design};
+use crate::stability::level_b::{self, LevelBOptions, RunB, Snapshot};
+use crate::stability::search::{self, Margin, SearchOptions, SearchResult};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
