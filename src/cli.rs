@@ -545,16 +545,16 @@ fn is_input_error(e: &anyhow::Error) -> bool {
 /// Dispatch a parsed command line.
 pub fn run(cli: &Cli) -> anyhow::Result<()> {
     match &cli.command {
-        Command::Run(a) => crate::job::run_main_job(a, cli.quiet),
-        Command::Modes(a) => crate::plant::fe::run_modes(a),
-        Command::Simulate(a) => crate::sim::run::run_simulate(a, cli.quiet),
-        Command::Kde(a) => crate::stats::cmd::run_kde(a),
+        Command::Run(a) => crate::commands::run::run_main_job(a, cli.quiet),
+        Command::Modes(a) => crate::commands::modes::run_modes(a),
+        Command::Simulate(a) => crate::commands::simulate::run_simulate(a, cli.quiet),
+        Command::Kde(a) => crate::commands::kde::run_kde(a),
         Command::Check(a) => crate::montecarlo::cmd::run_check(a, cli.quiet),
         Command::Compare(a) => crate::montecarlo::compare::run_compare(a, cli.quiet),
         Command::Merge(a) => crate::montecarlo::cmd::run_merge(a, cli.quiet),
         Command::Slurm(a) => crate::montecarlo::slurm::run_slurm(a, cli.quiet),
         Command::Sweep(a) => crate::montecarlo::sweep::run_sweep(a, cli.quiet),
-        Command::Analyze(a) => crate::montecarlo::analyze::run_analyze(a, cli.quiet),
+        Command::Analyze(a) => crate::commands::analyze::run_analyze(a, cli.quiet),
         Command::Sensitivity(a) => crate::montecarlo::sensitivity::run_sensitivity(a, cli.quiet),
         Command::Worst(a) => crate::montecarlo::worst::run_worst(a, cli.quiet),
         Command::Fragility(a) => crate::montecarlo::worst::run_fragility(a, cli.quiet),

@@ -16,10 +16,10 @@
 #![deny(missing_docs)]
 
 pub mod cli;
+pub mod commands;
 pub mod config;
 pub mod controller;
 pub mod io;
-pub mod job;
 pub mod montecarlo;
 pub mod plant;
 pub mod report;

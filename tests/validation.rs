@@ -5,7 +5,7 @@
 use mmi_workbench::cli::PlantKind;
 use mmi_workbench::config::ReferenceKind;
 use mmi_workbench::montecarlo::runner::RunRecord;
-use mmi_workbench::stability::validation::{
+use mmi_workbench::montecarlo::validation::{
     case_from_runs, case_rows, mixed_sources, mmi_case, run_known_case, run_ratios, run_source,
     CaseVerdict, Confusion, KnownCase, KnownSystem,
 };
@@ -375,7 +375,7 @@ fn probe_exponents() {
         let (from, to) = edit.split_once("=>").unwrap();
         let edited = text.replace(from, to);
         assert_ne!(edited, text, "PROBE_EDIT matches nothing");
-        let s = mmi_workbench::stability::validation::source_from(
+        let s = mmi_workbench::montecarlo::validation::source_from(
             &edit,
             &edited,
             Path::new("experiments/paper.toml"),
@@ -388,9 +388,9 @@ fn probe_exponents() {
     }
     for x in exps {
         let label = format!("exponents {x}");
-        let s = mmi_workbench::stability::validation::source_from(
+        let s = mmi_workbench::montecarlo::validation::source_from(
             &label,
-            &mmi_workbench::stability::validation::with_exponents(&text, x),
+            &mmi_workbench::montecarlo::validation::with_exponents(&text, x),
             Path::new("experiments/paper.toml"),
         )
         .unwrap();

@@ -4,7 +4,7 @@
 //! derivative ([`LowPassDerivative`], time constant `--tau`, default one sample period) of the
 //! error. The grid limits come from the bulk of the data (robust quantiles and bandwidths, times `--margin`),
 //! the samples are pooled into a [`ModuleAccum`] and judged by [`theorem1::criteria`].
-use crate::cli::{AnalyzeArgs, InputError};
+use crate::cli::InputError;
 use crate::controller::generalized::LowPassDerivative;
 use crate::stability::theorem1::{self, ModuleAccum, ModuleCriteria, ModuleLimits};
 use anyhow::Context as _;
@@ -263,53 +263,6 @@ pub fn analyze_table(
         });
     }
     Ok((dt, out))
-}
-
-/// `mmi analyze`.
-pub fn run_analyze(args: &AnalyzeArgs, quiet: bool) -> anyhow::Result<()> {
-    let specs = args
-        .modules
-        .iter()
-        .map(|s| ModuleSpec::parse(s))
-        .collect::<Result<Vec<_>, _>>()?;
-    for (i, s) in specs.iter().enumerate() {
-        if specs[..i].iter().any(|q| q.name == s.name) {
-            return Err(InputError(format!("--module {} given twice", s.name)).into());
-        }
-    }
-    let table = read_table(&args.input)?;
-    let (dt, results) = analyze_table(
-        &table,
-        &args.input,
-        &args.time,
-        &specs,
-        args.tau,
-        args.margin,
-        args.t_start,
-    )?;
-    let mut modules = serde_json::Map::new();
-    for m in &results {
-        modules.insert(m.spec.name.clone(), module_json(m));
-    }
-    let json = serde_json::json!({
-        "input": args.input.display().to_string(),
-        "rows": table.rows.len(),
-        "time_column": args.time,
-        "sample_period": dt,
-        "tau": args.tau.unwrap_or(dt),
-        "margin": args.margin,
-        "t_start": args.t_start,
-        "paper_criteria": results.iter().all(|m| m.criteria.pass),
-        "modules": modules,
-    });
-    let staged = crate::io::out::OutDir::prepare(&args.out, "analyze")?;
-    crate::io::write_json(&staged.path().join("analyze.json"), &json)?;
-    let out = staged.finish()?;
-    print!("{}", table_text(&results));
-    if !quiet {
-        eprintln!("wrote {}", out.display());
-    }
-    Ok(())
 }
 
 /// The printed table, one line per module.

@@ -14,4 +14,5 @@ pub mod slurm;
 pub mod sobol_indices;
 pub mod sweep;
 pub mod uncertainty;
+pub mod validation;
 pub mod worst;

@@ -9,6 +9,5 @@ pub mod level_b;
 pub mod robust;
 pub mod search;
 pub mod theorem1;
-pub mod validation;
 
 pub use robust::{ModuleBound, ModuleBounds, ParamBox, RobustError, RobustReport};

@@ -17,7 +17,6 @@
 pub mod accum;
 pub mod bandwidth;
 pub mod binomial;
-pub mod cmd;
 pub mod exact;
 mod fft;
 pub mod fixed;

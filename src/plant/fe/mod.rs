@@ -17,7 +17,7 @@ pub use gauges::{
     calibrate_gauges, calibrate_gauges_with, estimate_tip, FitStats, GaugeCalibration,
 };
 pub use model::{exact_frequencies_hz, FeModel};
-pub use modes::{choose_modes, run_modes, ConvergenceRow, ModeConvergence};
+pub use modes::{choose_modes, ConvergenceRow, ModeConvergence};
 pub use plant::FePlant;
 use serde::{Deserialize, Serialize};
 

@@ -4,8 +4,8 @@
 //! criteria (3a) and the incremental decay test (3b); the MMI loop with exponents 0.6 as the
 //! known-failing closed loop; and the confusion of each per-run verdict against the Monte Carlo
 //! ground truth on a set of draws mixing passing and failing sources.
-use crate::cli::{ControllerKind, PlantKind};
 use crate::config::{CheckOptions, Experiment};
+use crate::config::{ControllerKind, PlantKind};
 use crate::controller::Reference;
 use crate::montecarlo::incremental::{decay, pulse_schedule};
 use crate::montecarlo::runner::{Batch, RunRecord};

@@ -1,11 +1,11 @@
 //! `mmi kde`: read a sample (CSV with a header row, or `.npy`), estimate its 1-D or 2-D
 //! density, write `x,density` or `x,y,density` atomically, optionally print the bandwidth as
 //! JSON. Every problem with the input is an [`InputError`] naming the file, column or row.
-use super::bandwidth::BandwidthRule;
-use super::kde1::{kde1, GridSpec1, Kde1Options};
-use super::kde2::{kde2, GridSpec2, Kde2Options};
-use super::npy::read_npy;
 use crate::cli::{InputError, KdeArgs};
+use crate::stats::bandwidth::BandwidthRule;
+use crate::stats::kde1::{kde1, GridSpec1, Kde1Options};
+use crate::stats::kde2::{kde2, GridSpec2, Kde2Options};
+use crate::stats::npy::read_npy;
 use std::fmt::Write as _;
 use std::path::Path;
 

@@ -1,0 +1,8 @@
+//! The command layer: one file per subcommand. Each handler loads the experiment, calls the
+//! domain modules, shows progress and writes its output folder through [`crate::io::out`]; this
+//! is the only layer that knows the command line's argument types and `anyhow`.
+pub mod analyze;
+pub mod kde;
+pub mod modes;
+pub mod run;
+pub mod simulate;
