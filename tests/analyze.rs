@@ -1,20 +1,13 @@
 //! `mmi analyze` end to end: the `timeseries.csv` of `mmi simulate` gives the criteria computed
 //! in-process from the same run; a damped oscillator passes (with its rate column and with the
 //! low-pass derivative), a growing one fails; bad input exits 2 naming file, column and row.
+use crate::util::mmi_output as mmi;
 use mmi_workbench::cli::{ControllerKind, PlantKind};
 use mmi_workbench::config::{Experiment, ReferenceKind};
 use mmi_workbench::montecarlo::analyze::{analyze_pairs, lowpass_rate};
 use mmi_workbench::montecarlo::sweep::{full_value, set_path};
 use mmi_workbench::sim::run::RunContext;
 use std::path::Path;
-use std::process::{Command, Output};
-
-fn mmi(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mmi"))
-        .args(args)
-        .output()
-        .expect("run mmi")
-}
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()

@@ -1,14 +1,10 @@
 //! `mmi compare`: every controller on the same draws; `compare.json` recomputed independently
 //! from the per-run rows; MMI's rows identical to `mmi check`'s; shards merged byte-identical;
 //! `timing.json` kept apart.
+use crate::util::mmi;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 const CONTROLLERS: [&str; 6] = ["mmi", "pd", "zv", "zvd", "lqr", "mpc"];
-
-fn mmi() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_mmi"))
-}
 
 fn run(args: &[&str], dir: &Path) -> String {
     let o = mmi().args(args).arg("--out").arg(dir).output().unwrap();

@@ -1,12 +1,8 @@
 //! Results never depend on the thread count or on how a batch was split: `check.json` and
 //! `runs.csv` byte-identical between 1 and 2 threads, and between one machine and two shards
 //! merged. Also the merge's refusals (missing, duplicated, foreign shards).
+use crate::util::mmi;
 use std::path::{Path, PathBuf};
-use std::process::Command;
-
-fn mmi() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_mmi"))
-}
 
 fn check(dir: &Path, threads: &str, extra: &[&str]) {
     let st = mmi()

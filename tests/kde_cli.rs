@@ -1,15 +1,8 @@
 //! `mmi kde` end to end: CSV in 1-D, `.npy` in 2-D, and bad input mapped to exit code 2 with a
 //! message naming the file, column or row.
+use crate::util::mmi_output as mmi;
 use mmi_workbench::stats::npy::encode_npy;
 use std::path::Path;
-use std::process::{Command, Output};
-
-fn mmi(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mmi"))
-        .args(args)
-        .output()
-        .expect("run mmi")
-}
 
 /// Deterministic, roughly normal samples without an RNG dependency: sums of 12 uniforms.
 fn samples(n: usize, seed: u64) -> Vec<f64> {

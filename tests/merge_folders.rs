@@ -1,17 +1,11 @@
 //! `mmi merge DIR0 DIR1` (the folders the shards wrote) gives byte for byte what the merge of
 //! the part files inside them gives, for check, sweep and compare parts; a shard given twice
 //! (a folder and a file in it) and a folder without parts are refused by name.
+use crate::util::mmi_output as mmi;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 const SMALL: &str = "tests/data/small.toml";
-
-fn mmi(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mmi"))
-        .args(args)
-        .output()
-        .expect("run mmi")
-}
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()

@@ -4,18 +4,12 @@
 //! folder, a previous output left aside) leaves the previous output intact and nothing hidden
 //! behind the next command; shards add their parts to a shared folder without touching a
 //! user's file.
+use crate::util::mmi_output as mmi;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 const SMALL: &str = "tests/data/small.toml";
 const MARKER: &str = ".mmi-output";
-
-fn mmi(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mmi"))
-        .args(args)
-        .output()
-        .expect("run mmi")
-}
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()

@@ -3,13 +3,10 @@
 //! when missing, skipped with a message elsewhere), the browser exits 0 and its screenshot is a
 //! PNG 1400 px wide and not blank, every image the page references exists and decodes; and an
 //! interrupted `mmi run` leaves the previous report intact.
+use crate::util::mmi;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
-
-fn mmi() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_mmi"))
-}
 
 fn run_report(out: &Path) {
     let o = mmi()

@@ -4,12 +4,9 @@
 //! The same for a sweep (`sweep.csv`, `sweep.json`), whose `--param` / `--set` values reach
 //! every task verbatim however many quotes and `$(..)` they hold; and for a comparison of
 //! controllers (`compare.json`).
+use crate::util::mmi;
 use std::path::Path;
 use std::process::Command;
-
-fn mmi() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_mmi"))
-}
 
 fn bash(script: &Path, task: Option<usize>) {
     let mut c = Command::new("bash");

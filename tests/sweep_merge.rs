@@ -4,15 +4,9 @@
 //! a missing, a duplicated and a foreign shard (another sweep, another experiment, another
 //! split) and a mix of check and sweep parts are refused as input errors that name the
 //! offending file or shard.
+use crate::util::mmi_output as mmi;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn mmi(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mmi"))
-        .args(args)
-        .output()
-        .expect("run mmi")
-}
+use std::process::Output;
 
 fn ok(o: &Output) {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

@@ -1,11 +1,11 @@
 //! Issue 15: subset simulation against an analytic answer, the budgeted search on test functions
 //! with a known minimum (vertex, face, inside), `mmi worst` / `mmi fragility` byte-identical at
 //! 1 and 2 threads, and their bad input refused with exit 2.
+use crate::util::mmi;
 use mmi_workbench::stability::falsify::{falsify, FalsifyOptions};
 use mmi_workbench::stats::subset::{subset_simulation, SubsetOptions};
 use statrs::distribution::{ContinuousCDF, Normal};
 use std::path::Path;
-use std::process::Command;
 
 #[test]
 fn subset_simulation_covers_a_linear_limit_state() {
@@ -85,10 +85,6 @@ fn search_finds_known_minima() {
     for (a, b) in x.iter().zip(&c) {
         assert!((a - b).abs() < 0.005, "{x:?}");
     }
-}
-
-fn mmi() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_mmi"))
 }
 
 fn run(threads: &str, args: &[&str], out: &Path) {
