@@ -3,6 +3,7 @@
 //! exit codes in [`main_entry`]: 2 for bad input (a file, a field, a flag), 1 for anything else.
 use crate::config::{ConfigError, ReferenceKind};
 pub use crate::config::{ControllerKind, PlantKind};
+pub use crate::error::InputError;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -507,11 +508,6 @@ pub struct KdeArgs {
     #[arg(long)]
     pub json: bool,
 }
-
-/// Bad input from the user (a file, a column, a flag): exit code 2.
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct InputError(pub String);
 
 /// Run the command line; the binary's `main` calls this.
 pub fn main_entry() -> ExitCode {

@@ -19,6 +19,7 @@ pub mod cli;
 pub mod commands;
 pub mod config;
 pub mod controller;
+pub mod error;
 pub mod io;
 pub mod montecarlo;
 pub mod plant;

@@ -48,7 +48,7 @@
 //!
 //! For either, `--out` naming a regular file is refused (exit 2). Refusals are
 //! [`InputError`]s (exit code 2).
-use crate::cli::InputError;
+use crate::error::InputError;
 use anyhow::Context as _;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeSet;

@@ -4,8 +4,8 @@
 //! derivative ([`LowPassDerivative`], time constant `--tau`, default one sample period) of the
 //! error. The grid limits come from the bulk of the data (robust quantiles and bandwidths, times `--margin`),
 //! the samples are pooled into a [`ModuleAccum`] and judged by [`theorem1::criteria`].
-use crate::cli::InputError;
 use crate::controller::generalized::LowPassDerivative;
+use crate::error::InputError;
 use crate::stability::theorem1::{self, ModuleAccum, ModuleCriteria, ModuleLimits};
 use anyhow::Context as _;
 use serde::Serialize;

@@ -1,22 +1,9 @@
 //! Per-run seeds and unit-cube samplers. Run i's point depends only on (master seed, i, the
 //! batch size for Latin hypercubes), never on which thread or shard computes it.
 use super::uncertainty::SamplerKind;
-use rand::{Rng, SeedableRng};
+use rand::Rng;
 
-/// SplitMix64 finalizer: a well-mixed 64-bit hash.
-#[inline]
-pub fn mix64(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
-/// The seed of run `i` (and of a purpose `stream`, so that plant draws, sensor noise and pulse
-/// times of one run are independent): a hash of (master, stream, i).
-pub fn run_seed(master: u64, stream: u64, i: u64) -> u64 {
-    mix64(mix64(master ^ mix64(stream)) ^ i)
-}
+pub use crate::stats::seeds::{mix64, run_rng, run_seed};
 
 /// Seed streams.
 pub mod stream {
@@ -28,11 +15,6 @@ pub mod stream {
     pub const PULSES: u64 = 3;
     /// Latin-hypercube permutations.
     pub const LHS: u64 = 4;
-}
-
-/// A generator seeded for run `i` and a stream.
-pub fn run_rng(master: u64, stream: u64, i: u64) -> rand_pcg::Pcg64Mcg {
-    rand_pcg::Pcg64Mcg::seed_from_u64(run_seed(master, stream, i))
 }
 
 /// Unit-cube points for a batch of `n` runs in `dim` dimensions.

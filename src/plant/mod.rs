@@ -5,6 +5,7 @@
 //! A plant owns its state and advances one controller sample period `T` at a time with the
 //! command held (zero-order hold), substepping internally at `T / n_sub`.
 pub mod fe;
+pub mod integrators;
 pub mod params;
 pub mod rigid;
 

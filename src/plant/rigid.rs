@@ -2,7 +2,7 @@
 //! saturated), base on the nonlinear foundation with the disturbance the controller does not
 //! know, and the beam's first mode as an equivalent spring and Rayleigh mass at the tip.
 use super::{InitialConditions, PhysicalParams, Plant, PlantOutputs};
-use crate::sim::integrators::rk4_step;
+use crate::plant::integrators::rk4_step;
 
 /// The rigid plant. State `[x, x', y, y', F, F']`.
 #[derive(Clone, Debug)]

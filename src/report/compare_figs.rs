@@ -3,7 +3,7 @@
 //! decisive test), and the nominal responses of every controller overlaid (tip and command).
 use super::plot::save_both;
 use super::stability_figs::{BarGroup, BarValue, CompareBars, Responses, TimeSeries};
-use crate::cli::ControllerKind;
+use crate::config::ControllerKind;
 use crate::montecarlo::compare::{CompareResult, ControllerSummary};
 use crate::sim::Trace;
 use std::path::Path;

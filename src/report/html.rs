@@ -482,7 +482,7 @@ impl Page {
     pub fn compare(
         &mut self,
         r: &crate::montecarlo::compare::CompareResult,
-        order: &[crate::cli::ControllerKind],
+        order: &[crate::config::ControllerKind],
         timing: &serde_json::Value,
     ) {
         let rows: Vec<_> = order

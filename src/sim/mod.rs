@@ -1,7 +1,7 @@
 //! One closed-loop run: the controller at sample period `T` with zero-order hold, the plant
 //! substepping inside, sensors in between, everything recorded into a [`Trace`]. How the run
 //! ended is a [`StopReason`].
-pub mod integrators;
+pub use crate::plant::integrators;
 pub mod metrics;
 pub mod run;
 

@@ -27,6 +27,7 @@ pub mod kde2;
 pub mod npy;
 pub mod quantile;
 pub mod robust;
+pub mod seeds;
 pub mod subset;
 
 pub use accum::{Accumulator1, Accumulator2};

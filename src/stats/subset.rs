@@ -86,7 +86,7 @@ pub struct SubsetResult {
 }
 
 fn rng(seed: u64, level: u64, k: u64) -> Pcg64Mcg {
-    let h = crate::montecarlo::sampling::run_seed(seed, 0x5b5e_0000 + level, k);
+    let h = crate::stats::seeds::run_seed(seed, 0x5b5e_0000 + level, k);
     Pcg64Mcg::seed_from_u64(h)
 }
 
