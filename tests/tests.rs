@@ -15,6 +15,7 @@ mod fe;
 mod fe_cli;
 mod kde_cli;
 mod kde_robust;
+mod layers;
 mod merge_folders;
 mod mpc;
 mod out_dir;
