@@ -26,7 +26,15 @@ const RULES: &[(&str, &[&str])] = &[
     ),
     (
         "config",
-        &["cli", "commands", "sim", "stats", "stability", "report"],
+        &[
+            "cli",
+            "commands",
+            "sim",
+            "stats",
+            "stability",
+            "montecarlo",
+            "report",
+        ],
     ),
     (
         "plant",
