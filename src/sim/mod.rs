@@ -4,6 +4,7 @@
 pub use crate::plant::integrators;
 pub mod metrics;
 pub mod run;
+pub mod signal;
 
 use crate::config::{SensorOptions, TipSource};
 use crate::controller::{Controller, Measurement, Reference};

@@ -1,0 +1,307 @@
+//! Signal processing for the metrics: a zero-phase Butterworth filter (forward-backward
+//! biquads, padded by a Burg autoregressive extrapolation and started from the filter's steady
+//! state) and a Hann-windowed FFT peak finder. Written here because the filters must match
+//! scipy's `butter` + `sosfiltfilt` conventions exactly and no Rust crate offers zero-phase
+//! filtering with this padding; the FFT itself is realfft's.
+
+/// Dominant sinusoid of `x` sampled at `fs`: `(frequency, amplitude)`, from a Hann-windowed FFT
+/// with the two-bin Hann interpolation (frequency and scalloping loss corrected). The DC bin is
+/// ignored. `None` for fewer than 4 samples or a zero signal.
+pub fn spectral_peak(x: &[f64], fs: f64) -> Option<(f64, f64)> {
+    let n = x.len();
+    if n < 4 || fs.is_nan() || fs <= 0.0 || x.iter().any(|v| !v.is_finite()) {
+        return None;
+    }
+    let wsum: f64;
+    let mut buf: Vec<f64> = {
+        let w: Vec<f64> = (0..n)
+            .map(|i| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / n as f64).cos())
+            .collect();
+        wsum = w.iter().sum();
+        x.iter().zip(&w).map(|(a, b)| a * b).collect()
+    };
+    // one planner per thread: a Monte Carlo batch asks for the same length every run, and the
+    // planner hands back the plan it made the first time (the same plan, the same bits)
+    thread_local! {
+        static PLANNER: std::cell::RefCell<realfft::RealFftPlanner<f64>> =
+            std::cell::RefCell::new(realfft::RealFftPlanner::new());
+    }
+    let fft = PLANNER.with(|p| p.borrow_mut().plan_fft_forward(n));
+    let mut spec = fft.make_output_vec();
+    fft.process(&mut buf, &mut spec).ok()?;
+    let mag: Vec<f64> = spec.iter().map(|c| c.norm()).collect();
+    let (k, &peak) = mag
+        .iter()
+        .enumerate()
+        .skip(1)
+        .max_by(|a, b| a.1.total_cmp(b.1))?;
+    if peak.is_nan() || peak <= 0.0 {
+        return None;
+    }
+    // Hann two-bin interpolation: with alpha = |X(k+-1)| / |X(k)| on the larger neighbour's
+    // side, the offset is (2 alpha - 1) / (alpha + 1) bins
+    let left = if k > 1 { mag[k - 1] } else { 0.0 };
+    let right = mag.get(k + 1).copied().unwrap_or(0.0);
+    let (side, nb) = if right >= left {
+        (1.0, right)
+    } else {
+        (-1.0, left)
+    };
+    let alpha = nb / peak;
+    let delta = ((2.0 * alpha - 1.0) / (alpha + 1.0)).clamp(0.0, 1.0);
+    let d = side * delta;
+    // Hann window spectrum at an offset of d bins, relative to its centre: sinc(d) / (1 - d^2)
+    let gain = if delta < 1e-12 {
+        1.0
+    } else {
+        let pd = std::f64::consts::PI * delta;
+        (pd.sin() / pd) / (1.0 - delta * delta)
+    };
+    let amp = 2.0 * peak / (wsum * gain);
+    let f = (k as f64 + d) * fs / n as f64;
+    Some((f, amp))
+}
+
+/// One second-order section `b0 + b1 z^-1 + b2 z^-2 / (1 + a1 z^-1 + a2 z^-2)`, transposed
+/// direct form II.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Biquad {
+    /// Numerator `[b0, b1, b2]`.
+    pub b: [f64; 3],
+    /// Denominator `[a1, a2]` (`a0 = 1`).
+    pub a: [f64; 2],
+}
+
+impl Biquad {
+    /// DC gain `H(1)`.
+    pub fn dc_gain(&self) -> f64 {
+        (self.b[0] + self.b[1] + self.b[2]) / (1.0 + self.a[0] + self.a[1])
+    }
+}
+
+/// A zero-phase filter: Butterworth sections run forward then backward (`filtfilt`), so the
+/// magnitude is squared and the phase cancels.
+///
+/// Written here because no well-kept Rust crate offers a forward-backward filter with edge
+/// padding and steady-state initial conditions (the `scipy.signal.sosfiltfilt` behaviour the
+/// metric definitions rely on); the design is the textbook bilinear transform of the analogue
+/// Butterworth prototype, prewarped at the corner, one biquad per conjugate pole pair.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ZeroPhase {
+    sections: Vec<Biquad>,
+    /// Samples of odd-reflection padding at each end (clipped to the signal length).
+    pub pad: usize,
+}
+
+fn butter_sections(fc: f64, fs: f64, order: usize, high: bool) -> Vec<Biquad> {
+    let k = (std::f64::consts::PI * fc / fs).tan();
+    let pairs = order.div_ceil(2).max(1);
+    let n = 2 * pairs;
+    (0..pairs)
+        .map(|i| {
+            let theta = std::f64::consts::PI * (2 * i + 1) as f64 / (2 * n) as f64;
+            let q = 1.0 / (2.0 * theta.cos());
+            let norm = 1.0 / (1.0 + k / q + k * k);
+            let a = [2.0 * (k * k - 1.0) * norm, (1.0 - k / q + k * k) * norm];
+            let b = if high {
+                [norm, -2.0 * norm, norm]
+            } else {
+                let b0 = k * k * norm;
+                [b0, 2.0 * b0, b0]
+            };
+            Biquad { b, a }
+        })
+        .collect()
+}
+
+impl ZeroPhase {
+    /// Butterworth low-pass of (even-rounded) `order` at `fc` Hz, sample rate `fs`.
+    pub fn lowpass(fc: f64, fs: f64, order: usize) -> Self {
+        Self {
+            sections: butter_sections(fc, fs, order, false),
+            pad: pad_for(fc, fs),
+        }
+    }
+    /// Butterworth high-pass at `fc` Hz.
+    pub fn highpass(fc: f64, fs: f64, order: usize) -> Self {
+        Self {
+            sections: butter_sections(fc, fs, order, true),
+            pad: pad_for(fc, fs),
+        }
+    }
+    /// Band-pass `[f_lo, f_hi]`: a high-pass at `f_lo` cascaded with a low-pass at `f_hi`, each
+    /// of `order` (for bands as wide as an octave or more this is the practical equivalent of
+    /// the low-pass-to-band-pass transformed design). The low-pass is dropped when `f_hi` is at
+    /// or above Nyquist.
+    pub fn bandpass(f_lo: f64, f_hi: f64, fs: f64, order: usize) -> Self {
+        let mut sections = butter_sections(f_lo, fs, order, true);
+        if f_hi < 0.5 * fs {
+            sections.extend(butter_sections(f_hi, fs, order, false));
+        }
+        Self {
+            sections,
+            pad: pad_for(f_lo, fs),
+        }
+    }
+    /// The sections, in order.
+    pub fn sections(&self) -> &[Biquad] {
+        &self.sections
+    }
+
+    /// Forward-backward filtering of `x`, padded at each end by an autoregressive extrapolation
+    /// of the signal (odd reflection for short signals) and started from the steady state of the
+    /// first padded value at each pass, so the transients of the edges land in the padding.
+    ///
+    /// Why not scipy's odd reflection alone: it matches value and slope at the edge but shifts
+    /// the padded mean by twice the edge value of any oscillation, and a high-pass answers that
+    /// step with a ringing at its corner that lasts several of its time constants (15 % of a
+    /// 15 Hz sine's amplitude a period inside a 0.5 s segment). A Burg AR model continues a sum
+    /// of sinusoids and a smooth trend as they are.
+    pub fn filtfilt(&self, x: &[f64]) -> Vec<f64> {
+        let n = x.len();
+        if n == 0 {
+            return Vec::new();
+        }
+        if n == 1 || x.iter().any(|v| !v.is_finite()) {
+            let g: f64 = self.sections.iter().map(|s| s.dc_gain()).product();
+            if n == 1 {
+                return vec![x[0] * g * g];
+            }
+            // nothing meaningful to filter; keep the non-finite values visible
+            return x
+                .iter()
+                .map(|v| if v.is_finite() { 0.0 } else { *v })
+                .collect();
+        }
+        let p = self.pad;
+        let (left, right) = if n >= 4 * AR_ORDER {
+            let rev: Vec<f64> = x[..n.min(AR_FIT)].iter().rev().copied().collect();
+            let mut left = ar_extend(&rev, p);
+            left.reverse();
+            (left, ar_extend(x, p))
+        } else {
+            let p = p.min(n - 1);
+            (
+                (1..=p).rev().map(|i| 2.0 * x[0] - x[i]).collect(),
+                (1..=p).map(|i| 2.0 * x[n - 1] - x[n - 1 - i]).collect(),
+            )
+        };
+        let lp = left.len();
+        let mut ext = Vec::with_capacity(n + lp + right.len());
+        ext.extend_from_slice(&left);
+        ext.extend_from_slice(x);
+        ext.extend_from_slice(&right);
+        self.pass(&mut ext);
+        ext.reverse();
+        self.pass(&mut ext);
+        ext.reverse();
+        ext[lp..lp + n].to_vec()
+    }
+
+    fn pass(&self, x: &mut [f64]) {
+        let mut level = x[0];
+        for s in &self.sections {
+            // steady state for a constant input `level` (scipy's lfilter_zi for one section)
+            let g = s.dc_gain();
+            let mut z2 = (s.b[2] - s.a[1] * g) * level;
+            let mut z1 = (g - s.b[0]) * level;
+            for v in x.iter_mut() {
+                let xin = *v;
+                let y = s.b[0] * xin + z1;
+                z1 = s.b[1] * xin - s.a[0] * y + z2;
+                z2 = s.b[2] * xin - s.a[1] * y;
+                *v = y;
+            }
+            level *= g;
+        }
+    }
+}
+
+/// Order of the autoregressive model that extends a segment at its edges.
+const AR_ORDER: usize = 16;
+
+/// Samples at each edge the autoregressive model is fitted to (2 s at 1 kHz).
+const AR_FIT: usize = 2048;
+
+/// Burg's AR coefficients `a[0] = 1, a[1..=order]` of `x` (zero mean assumed):
+/// `x[n] ~ -sum a[k] x[n - k]`. Burg's recursion keeps every reflection coefficient within
+/// [-1, 1], so the model is stable and its extrapolation cannot blow up.
+fn burg(x: &[f64], order: usize) -> Vec<f64> {
+    let n = x.len();
+    let mut f = x.to_vec();
+    let mut b = x.to_vec();
+    let mut a = vec![1.0];
+    let mut old = Vec::with_capacity(order + 1);
+    for m in 0..order.min(n.saturating_sub(1)) {
+        let (num, den) = burg_sums(&f[m + 1..], &b[m..n - 1]);
+        if den.is_nan() || den <= 0.0 {
+            break;
+        }
+        let k = -2.0 * num / den;
+        for i in ((m + 1)..n).rev() {
+            let (fi, bi) = (f[i], b[i - 1]);
+            f[i] = fi + k * bi;
+            b[i] = bi + k * fi;
+        }
+        a.push(0.0);
+        old.clear();
+        old.extend_from_slice(&a);
+        for j in 1..=m + 1 {
+            a[j] = old[j] + k * old[m + 1 - j];
+        }
+    }
+    a
+}
+
+/// Burg's sums `(sum f[i] b[i], sum f[i]^2 + b[i]^2)` over two equal-length slices, in four
+/// interleaved partial sums: a single running sum is a chain of dependent additions (four
+/// cycles each), which made Burg's recursion the costliest part of the metrics.
+fn burg_sums(f: &[f64], b: &[f64]) -> (f64, f64) {
+    let (mut num, mut den) = ([0.0f64; 4], [0.0f64; 4]);
+    let (fc, bc) = (f.chunks_exact(4), b.chunks_exact(4));
+    let (f_rest, b_rest) = (fc.remainder(), bc.remainder());
+    for (fq, bq) in fc.zip(bc) {
+        for l in 0..4 {
+            num[l] += fq[l] * bq[l];
+            den[l] += fq[l] * fq[l] + bq[l] * bq[l];
+        }
+    }
+    let mut num = (num[0] + num[1]) + (num[2] + num[3]);
+    let mut den = (den[0] + den[1]) + (den[2] + den[3]);
+    for (fi, bi) in f_rest.iter().zip(b_rest) {
+        num += fi * bi;
+        den += fi * fi + bi * bi;
+    }
+    (num, den)
+}
+
+/// `len` samples continuing `x` past its end by its Burg AR model (around its mean).
+///
+/// The model is fitted to the last [`AR_FIT`] samples only: it continues the signal at the edge,
+/// which its recent past describes (a 16-pole model needs a few hundred samples), and Burg's
+/// recursion costs `AR_ORDER` passes over what it is given.
+fn ar_extend(x: &[f64], len: usize) -> Vec<f64> {
+    let x = &x[x.len().saturating_sub(AR_FIT)..];
+    let mean = x.iter().sum::<f64>() / x.len() as f64;
+    let z: Vec<f64> = x.iter().map(|v| v - mean).collect();
+    let a = burg(&z, AR_ORDER);
+    let mut hist: Vec<f64> = z;
+    hist.reserve(len);
+    for _ in 0..len {
+        let m = hist.len();
+        let next = -(1..a.len()).map(|k| a[k] * hist[m - k]).sum::<f64>();
+        hist.push(next);
+    }
+    hist[x.len()..].iter().map(|v| v + mean).collect()
+}
+
+fn pad_for(fc: f64, fs: f64) -> usize {
+    // three periods of the lowest corner: the slowest pole's transient (time constant about
+    // 1 / (0.38 * 2 pi fc) for order 4) has decayed by e^-7 by then
+    let p = (3.0 * fs / fc).ceil();
+    if p.is_finite() && p > 0.0 {
+        p.min(1e7) as usize
+    } else {
+        0
+    }
+}
