@@ -389,6 +389,7 @@ fn chatter(u: &[f64], fs: f64, f_slow: f64) -> Option<(Option<f64>, f64, f64)> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::sim::signal::*;
     use crate::sim::{Sample, StopReason, Trace};
     use std::f64::consts::PI;
 

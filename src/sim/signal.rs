@@ -93,7 +93,7 @@ pub struct ZeroPhase {
     pub pad: usize,
 }
 
-fn butter_sections(fc: f64, fs: f64, order: usize, high: bool) -> Vec<Biquad> {
+pub(crate) fn butter_sections(fc: f64, fs: f64, order: usize, high: bool) -> Vec<Biquad> {
     let k = (std::f64::consts::PI * fc / fs).tan();
     let pairs = order.div_ceil(2).max(1);
     let n = 2 * pairs;
@@ -218,15 +218,15 @@ impl ZeroPhase {
 }
 
 /// Order of the autoregressive model that extends a segment at its edges.
-const AR_ORDER: usize = 16;
+pub(crate) const AR_ORDER: usize = 16;
 
 /// Samples at each edge the autoregressive model is fitted to (2 s at 1 kHz).
-const AR_FIT: usize = 2048;
+pub(crate) const AR_FIT: usize = 2048;
 
 /// Burg's AR coefficients `a[0] = 1, a[1..=order]` of `x` (zero mean assumed):
 /// `x[n] ~ -sum a[k] x[n - k]`. Burg's recursion keeps every reflection coefficient within
 /// [-1, 1], so the model is stable and its extrapolation cannot blow up.
-fn burg(x: &[f64], order: usize) -> Vec<f64> {
+pub(crate) fn burg(x: &[f64], order: usize) -> Vec<f64> {
     let n = x.len();
     let mut f = x.to_vec();
     let mut b = x.to_vec();
@@ -256,7 +256,7 @@ fn burg(x: &[f64], order: usize) -> Vec<f64> {
 /// Burg's sums `(sum f[i] b[i], sum f[i]^2 + b[i]^2)` over two equal-length slices, in four
 /// interleaved partial sums: a single running sum is a chain of dependent additions (four
 /// cycles each), which made Burg's recursion the costliest part of the metrics.
-fn burg_sums(f: &[f64], b: &[f64]) -> (f64, f64) {
+pub(crate) fn burg_sums(f: &[f64], b: &[f64]) -> (f64, f64) {
     let (mut num, mut den) = ([0.0f64; 4], [0.0f64; 4]);
     let (fc, bc) = (f.chunks_exact(4), b.chunks_exact(4));
     let (f_rest, b_rest) = (fc.remainder(), bc.remainder());
@@ -280,7 +280,7 @@ fn burg_sums(f: &[f64], b: &[f64]) -> (f64, f64) {
 /// The model is fitted to the last [`AR_FIT`] samples only: it continues the signal at the edge,
 /// which its recent past describes (a 16-pole model needs a few hundred samples), and Burg's
 /// recursion costs `AR_ORDER` passes over what it is given.
-fn ar_extend(x: &[f64], len: usize) -> Vec<f64> {
+pub(crate) fn ar_extend(x: &[f64], len: usize) -> Vec<f64> {
     let x = &x[x.len().saturating_sub(AR_FIT)..];
     let mean = x.iter().sum::<f64>() / x.len() as f64;
     let z: Vec<f64> = x.iter().map(|v| v - mean).collect();
@@ -295,7 +295,7 @@ fn ar_extend(x: &[f64], len: usize) -> Vec<f64> {
     hist[x.len()..].iter().map(|v| v + mean).collect()
 }
 
-fn pad_for(fc: f64, fs: f64) -> usize {
+pub(crate) fn pad_for(fc: f64, fs: f64) -> usize {
     // three periods of the lowest corner: the slowest pole's transient (time constant about
     // 1 / (0.38 * 2 pi fc) for order 4) has decayed by e^-7 by then
     let p = (3.0 * fs / fc).ceil();
