@@ -614,6 +614,52 @@ fn level_b_finite_difference_converged() {
     }
 }
 
+// The searches evaluate only the finite-difference steps one number needs
+// (`level_b::alpha_b_part`): every part is bit-identical to the same number of `alpha_b`, on
+// the nominal plant and on a plant far from it.
+#[test]
+fn level_b_parts_equal_the_full_step_bit_for_bit() {
+    use level_b::Part;
+    let exp = paper();
+    let su = setup(&exp, 1.5);
+    let t = exp.sim.sample_period;
+    let lb = LevelBOptions {
+        substeps: exp.sim.rigid_substeps.unwrap_or(exp.sim.substeps),
+        ..LevelBOptions::default()
+    };
+    let mut plant = RigidPlant::new(exp.plant.clone(), t, lb.substeps);
+    plant.reset(&exp.sim.initial);
+    let ctrl = MmiController::new(exp.controller.mmi.clone(), &exp.plant, t);
+    let mut other = exp.plant.clone();
+    other.cart_mass *= 1.1;
+    other.act_omega *= 0.9;
+    other.c2 *= 1.1;
+    let snaps = level_b::nominal_snapshots(&plant, &ctrl, &su, 0.5, 100).unwrap();
+    assert!(snaps.len() >= 5);
+    for p in [&exp.plant, &other] {
+        for s in &snaps {
+            let st = level_b::alpha_b_with_params(p, s, &su.reference, t, &lb);
+            let part = |part| level_b::alpha_b_part_with_params(p, s, &su.reference, t, &lb, part);
+            let pairs = [
+                (Part::AlphaX, st.alpha_x),
+                (Part::AlphaF, st.alpha_f),
+                (Part::BetaX, st.beta_x().abs()),
+                (Part::BetaF, st.beta_f().abs()),
+                (Part::SxNow, st.s_x.0.abs()),
+                (Part::SfNow, st.s_f.0.abs()),
+            ];
+            for (which, full) in pairs {
+                assert_eq!(
+                    part(which).to_bits(),
+                    full.to_bits(),
+                    "{which:?} at k = {}",
+                    s.k
+                );
+            }
+        }
+    }
+}
+
 #[test]
 fn verdict_and_bound_edges() {
     assert!(robust::verdict(-0.99, 0.99));

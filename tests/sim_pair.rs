@@ -106,3 +106,22 @@ fn pair_equals_two_runs_fe() {
 fn pair_without_copies_equals_two_runs() {
     compare(PlantKind::Rigid, true);
 }
+
+/// The pilot's plain-only run (`Batch::plain`) is the plain run of `Batch::run`, bit for bit,
+/// on both plants.
+#[test]
+fn batch_plain_is_the_plain_run_of_batch_run() {
+    let e = exp();
+    let ctx = RunContext::new(&e, false).unwrap();
+    let reference = e.reference(ReferenceKind::Harmonic).unwrap();
+    for kind in [PlantKind::Rigid, PlantKind::Fe] {
+        let batch = Batch::new(&ctx, kind, ControllerKind::Mmi, reference.clone(), 8);
+        for i in [0, 3] {
+            let full = batch.run(i).unwrap().plain;
+            let plain = batch.plain(i).unwrap();
+            assert!(!plain.samples.is_empty());
+            assert_eq!(bits(&full), bits(&plain), "{kind:?} run {i}");
+            assert_eq!(full.stop, plain.stop);
+        }
+    }
+}

@@ -57,6 +57,7 @@ pub enum Feedforward {
 }
 
 use super::generalized::{ab2, LowPassDerivative};
+use super::reference::ReferenceMemo;
 use super::{Controller, Measurement, Reference, Signals};
 use crate::plant::PhysicalParams;
 
@@ -174,6 +175,10 @@ pub struct MmiController {
     // previous-sample values for the AB2 predictions
     prev: Option<Prev>,
     sig: Signals,
+    /// The reference's last values (one sine per sample instead of three).
+    memo: ReferenceMemo,
+    /// `(t, y_d(t))` of the last step, for [`Controller::reference_value`].
+    last_ref: (f64, f64),
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -204,6 +209,8 @@ impl MmiController {
             force: Imitative::default(),
             prev: None,
             sig: Signals::default(),
+            memo: ReferenceMemo::default(),
+            last_ref: (f64::NAN, f64::NAN),
         }
     }
 
@@ -251,7 +258,8 @@ impl Controller for MmiController {
         } else {
             1.0
         };
-        let (v_ref, yd_ref, ydd_ref) = r.value_and_smooth_derivatives(tk, t_s);
+        let (v_ref, yd_ref, ydd_ref) = r.value_and_smooth_derivatives_memo(tk, t_s, &mut self.memo);
+        self.last_ref = (tk, v_ref);
         let (rate_ff, acc_ff) = (ramp * yd_ref, ramp * ydd_ref);
         // Every stage, the output filter included, takes the previous stage's value and the
         // raw reference rate and acceleration (with the previous stage's rate and acceleration
@@ -366,5 +374,9 @@ impl Controller for MmiController {
 
     fn signals(&self) -> Signals {
         self.sig
+    }
+
+    fn reference_value(&self, t: f64) -> Option<f64> {
+        (self.last_ref.0.to_bits() == t.to_bits()).then_some(self.last_ref.1)
     }
 }

@@ -113,4 +113,10 @@ pub trait Controller: Send {
     fn box_clone(&self) -> Option<Box<dyn Controller>> {
         None
     }
+    /// `y_d(t)` of the reference given to the last [`Controller::step`], if that step computed
+    /// it at exactly this `t` (the same bits as `reference.value(t)`): the loop records it
+    /// instead of evaluating the reference again. `None` (the default) when not known.
+    fn reference_value(&self, _t: f64) -> Option<f64> {
+        None
+    }
 }

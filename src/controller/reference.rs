@@ -132,6 +132,71 @@ impl Reference {
     }
 }
 
+/// The last values of a harmonic reference by the exact bits of their time, so that a
+/// controller stepping through `t - dt, t, t + dt` every sample computes one sine instead of
+/// three (`sin` is a pure function of its argument: a value found here is the one a fresh
+/// call would give, bit for bit). Other references pass through uncached.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ReferenceMemo {
+    /// `[amplitude, omega]` bits of the harmonic the values belong to.
+    key: [u64; 2],
+    /// Time bits of the values.
+    t: [u64; 3],
+    /// `y_d` at those times.
+    v: [f64; 3],
+    /// Whether the slots hold values.
+    valid: bool,
+}
+
+impl ReferenceMemo {
+    /// The value at `t` if remembered.
+    #[inline]
+    fn get(&self, key: [u64; 2], t: f64) -> Option<f64> {
+        if !self.valid || self.key != key {
+            return None;
+        }
+        let b = t.to_bits();
+        (0..3).find(|&j| self.t[j] == b).map(|j| self.v[j])
+    }
+}
+
+impl Reference {
+    /// [`Self::value_and_smooth_derivatives`] through `memo`: the same three numbers, bit for
+    /// bit, with the harmonic's sines at `t - dt` and `t` usually taken from the previous
+    /// sample's call.
+    pub fn value_and_smooth_derivatives_memo(
+        &self,
+        t: f64,
+        dt: f64,
+        memo: &mut ReferenceMemo,
+    ) -> (f64, f64, f64) {
+        let Reference::Harmonic { amplitude, omega } = self else {
+            return self.value_and_smooth_derivatives(t, dt);
+        };
+        let key = [amplitude.to_bits(), omega.to_bits()];
+        // `value` of the harmonic; its jumps are none, so `smooth_value(t) = value(t) - 0.0`,
+        // which is `value(t)` exactly
+        let g = |tt: f64| {
+            memo.get(key, tt)
+                .unwrap_or_else(|| amplitude * (omega * tt).sin())
+        };
+        let v = g(t);
+        let tp = t + dt;
+        let yp = g(tp);
+        let y0 = v;
+        // before the start the trajectory is at rest at its initial value
+        let tm = if t - dt < 0.0 { 0.0 } else { t - dt };
+        let ym = g(tm);
+        *memo = ReferenceMemo {
+            key,
+            t: [tm.to_bits(), t.to_bits(), tp.to_bits()],
+            v: [ym, v, yp],
+            valid: true,
+        };
+        (v, (yp - ym) / (2.0 * dt), (yp - 2.0 * y0 + ym) / (dt * dt))
+    }
+}
+
 fn table_value(ts: &[f64], y: &[f64], t: f64) -> f64 {
     if ts.is_empty() {
         return 0.0;
@@ -153,6 +218,48 @@ fn table_value(ts: &[f64], y: &[f64], t: f64) -> f64 {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn the_memo_changes_no_bit() {
+        // one memo carried across samples, across references (the key changes) and across a
+        // restart at t = 0, as controllers use it
+        let refs = [
+            Reference::Harmonic {
+                amplitude: 0.7,
+                omega: 4.398,
+            },
+            Reference::Harmonic {
+                amplitude: -0.35,
+                omega: 9.1,
+            },
+            Reference::Rectangular {
+                amplitude: 0.7,
+                omega: 4.398,
+            },
+        ];
+        let mut memo = super::ReferenceMemo::default();
+        let mut hits = 0;
+        for r in refs.iter().chain(&refs) {
+            for k in 0..4000 {
+                let (t, dt) = (k as f64 * 1e-3, 1e-3);
+                let before = memo;
+                let a = r.value_and_smooth_derivatives_memo(t, dt, &mut memo);
+                let b = r.value_and_smooth_derivatives(t, dt);
+                assert_eq!(
+                    (a.0.to_bits(), a.1.to_bits(), a.2.to_bits()),
+                    (b.0.to_bits(), b.1.to_bits(), b.2.to_bits()),
+                    "{} at {t}",
+                    r.name()
+                );
+                if let Reference::Harmonic { amplitude, omega } = r {
+                    let key = [amplitude.to_bits(), omega.to_bits()];
+                    hits += usize::from(before.get(key, t).is_some());
+                }
+            }
+        }
+        // the memo is used: most samples find y_d(t) from the previous one
+        assert!(hits > 4 * 4000 / 2, "{hits} hits");
+    }
 
     #[test]
     fn value_and_derivatives_together_equal_them_apart() {

@@ -118,7 +118,7 @@ pub fn pilot(ctx: &RunContext, spec: &CheckSpec) -> anyhow::Result<[theorem1::Mo
     );
     let extra: Vec<_> = (0..spec.runs.min(PILOT_DRAWS))
         .into_par_iter()
-        .map(|i| batch.run(i).map(|o| o.plain))
+        .map(|i| batch.plain(i))
         .collect::<anyhow::Result<_>>()?;
     let mut traces = vec![&nominal];
     traces.extend(extra.iter().filter(|t| !t.stop.diverged()));

@@ -328,6 +328,19 @@ impl<'a> Batch<'a> {
         self.run_draw(d, i)
     }
 
+    /// Only the plain run of run `i` (no pulses, no reductions): the trace of [`Batch::run`]'s
+    /// `plain`, bit for bit (the pulsed run of [`crate::sim::simulate_pair`] continues from a
+    /// copy and never touches the plain one), at about half the cost. The pilot's runs.
+    pub fn plain(&self, i: usize) -> anyhow::Result<Trace> {
+        let d = draw(&self.ctx.exp, &self.sampler, &self.reference, i);
+        let mut setup = self.ctx.setup(d.reference.clone(), Vec::new(), d.seed);
+        setup.stations.clear();
+        let mut p = self.ctx.plant(self.plant, &d.params)?;
+        p.reset(&d.initial);
+        let mut c = self.ctx.controller(self.controller);
+        Ok(crate::sim::simulate(p.as_mut(), c.as_mut(), &setup))
+    }
+
     /// Simulate the plant at unit-cube point `u` with the sensor noise and pulse times of run
     /// `i` (plain and pulsed) and reduce it: [`Batch::run`] at the sampler's point of run `i`.
     pub fn run_at(&self, u: &[f64], i: usize) -> anyhow::Result<RunOutput> {

@@ -294,7 +294,10 @@ impl LoopState {
         }
         out.samples.push(Sample {
             t,
-            y_d: setup.reference.value(t),
+            // the controller's own y_d(t) when it computed it (same bits), else computed here
+            y_d: controller
+                .reference_value(t)
+                .unwrap_or_else(|| setup.reference.value(t)),
             y_f: sig.y_f,
             y_f_rate: sig.y_f_rate,
             x_d: sig.x_d,

@@ -125,6 +125,79 @@ pub fn alpha_b(
     }
 }
 
+/// What of a [`StepB`] a caller needs: the searches over the box use one module's numbers
+/// only, so they run only the finite-difference steps those need (2 or 3 of the 5; each
+/// number is bit-identical to the same field of [`alpha_b`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Part {
+    /// The base `alpha_B` (the two velocity-perturbed steps).
+    AlphaX,
+    /// The actuator `alpha_B` (the two force-rate-perturbed steps).
+    AlphaF,
+    /// The base `|beta_B|` (the unperturbed step and the base pair).
+    BetaX,
+    /// The actuator `|beta_B|`.
+    BetaF,
+    /// `|s_x(k)|` of the unperturbed step.
+    SxNow,
+    /// `|s_F(k)|` of the unperturbed step.
+    SfNow,
+}
+
+/// One number of [`alpha_b`] at the closed-loop state, computing only the steps it needs.
+pub fn alpha_b_part(
+    plant: &RigidPlant,
+    ctrl: &MmiController,
+    k: usize,
+    r: &Reference,
+    t_s: f64,
+    opts: &LevelBOptions,
+    part: Part,
+) -> f64 {
+    let dv = opts.eps_velocity;
+    let df = opts.eps_force_rate;
+    let step = |ds: [f64; 6]| two_steps(plant, ctrl, k, r, t_s, ds);
+    let alpha_x = || {
+        let xp = step([0.0, dv, 0.0, 0.0, 0.0, 0.0]);
+        let xm = step([0.0, -dv, 0.0, 0.0, 0.0, 0.0]);
+        (xp[2] - xm[2]) / (xp[0] - xm[0])
+    };
+    let alpha_f = || {
+        let fp = step([0.0, 0.0, 0.0, 0.0, 0.0, df]);
+        let fm = step([0.0, 0.0, 0.0, 0.0, 0.0, -df]);
+        (fp[3] - fm[3]) / (fp[1] - fm[1])
+    };
+    match part {
+        Part::AlphaX => alpha_x(),
+        Part::AlphaF => alpha_f(),
+        // the same expressions as StepB::beta_x / beta_f
+        Part::BetaX => {
+            let base = step([0.0; 6]);
+            (base[2] - alpha_x() * base[0]).abs()
+        }
+        Part::BetaF => {
+            let base = step([0.0; 6]);
+            (base[3] - alpha_f() * base[1]).abs()
+        }
+        Part::SxNow => step([0.0; 6])[0].abs(),
+        Part::SfNow => step([0.0; 6])[1].abs(),
+    }
+}
+
+/// [`alpha_b_part`] at a nominal-run snapshot with the plant's parameters replaced by `p`.
+pub fn alpha_b_part_with_params(
+    p: &PhysicalParams,
+    snap: &Snapshot,
+    r: &Reference,
+    t_s: f64,
+    opts: &LevelBOptions,
+    part: Part,
+) -> f64 {
+    let mut plant = RigidPlant::new(p.clone(), t_s, opts.substeps);
+    plant.set_state(snap.state);
+    alpha_b_part(&plant, &snap.controller, snap.k, r, t_s, opts, part)
+}
+
 /// `alpha_B` at a nominal-run snapshot with the plant's parameters replaced by `p`.
 pub fn alpha_b_with_params(
     p: &PhysicalParams,

@@ -861,13 +861,21 @@ fn alpha_b_extreme(
     } else {
         f64::INFINITY
     };
+    // only the module's perturbed steps (level_b::Part): the same value as alpha_b's field
+    let part = if module == Module::Base {
+        level_b::Part::AlphaX
+    } else {
+        level_b::Part::AlphaF
+    };
     for s in snaps {
-        let st = level_b::alpha_b_with_params(p, s, &setup.reference, setup.sample_period, lb);
-        let a = if module == Module::Base {
-            st.alpha_x
-        } else {
-            st.alpha_f
-        };
+        let a = level_b::alpha_b_part_with_params(
+            p,
+            s,
+            &setup.reference,
+            setup.sample_period,
+            lb,
+            part,
+        );
         v = if take_max { v.max(a) } else { v.min(a) };
     }
     v
@@ -880,15 +888,15 @@ fn beta_b_max(
     setup: &SimSetup,
     lb: &LevelBOptions,
 ) -> f64 {
+    let part = if module == Module::Base {
+        level_b::Part::BetaX
+    } else {
+        level_b::Part::BetaF
+    };
     snaps
         .iter()
         .map(|s| {
-            let st = level_b::alpha_b_with_params(p, s, &setup.reference, setup.sample_period, lb);
-            if module == Module::Base {
-                st.beta_x().abs()
-            } else {
-                st.beta_f().abs()
-            }
+            level_b::alpha_b_part_with_params(p, s, &setup.reference, setup.sample_period, lb, part)
         })
         .fold(0.0, f64::max)
 }
@@ -1006,12 +1014,12 @@ pub fn level_b(
         let s_env = snaps_beta
             .iter()
             .map(|s| {
-                let st = level_b::alpha_b_with_params(p0, s, &runs.setup.reference, t_s, &lb);
-                if module == Module::Base {
-                    st.s_x.0.abs()
+                let part = if module == Module::Base {
+                    level_b::Part::SxNow
                 } else {
-                    st.s_f.0.abs()
-                }
+                    level_b::Part::SfNow
+                };
+                level_b::alpha_b_part_with_params(p0, s, &runs.setup.reference, t_s, &lb, part)
             })
             .fold(0.0, f64::max);
         let bound = ultimate_bound(inf.value, sup.value, beta.value);

@@ -216,10 +216,54 @@ pub fn maximize<F: Fn(&[f64]) -> f64 + Sync>(
         vertex_best = Some((best.0, v));
     }
 
-    let locals: Vec<(f64, Vec<f64>, usize, usize)> = starts
-        .into_par_iter()
-        .map(|x0| local_search(f, lo, hi, x0, opts.evals_per_start.max(1), opts.step_tol))
-        .collect();
+    // the local searches and the random samples side by side, the samples evaluated in
+    // parallel too: each chunk's points are drawn from its own generator in order first, then
+    // evaluated, then reduced in order (the same points, values and winner as one serial loop
+    // per chunk, whatever the thread count)
+    const CHUNK: usize = 256;
+    let n_chunks = opts.samples.div_ceil(CHUNK);
+    let (locals, chunks) = rayon::join(
+        || -> Vec<(f64, Vec<f64>, usize, usize)> {
+            starts
+                .into_par_iter()
+                .map(|x0| local_search(f, lo, hi, x0, opts.evals_per_start.max(1), opts.step_tol))
+                .collect()
+        },
+        || -> Vec<(f64, Vec<f64>, usize)> {
+            let points: Vec<Vec<Vec<f64>>> = (0..n_chunks)
+                .map(|c| {
+                    let mut r =
+                        Pcg64Mcg::seed_from_u64(opts.seed ^ (0x9e37_79b9_7f4a_7c15 ^ c as u64));
+                    let n = CHUNK.min(opts.samples - c * CHUNK);
+                    (0..n)
+                        .map(|_| {
+                            (0..d)
+                                .map(|i| lo[i] + (hi[i] - lo[i]) * r.random::<f64>())
+                                .collect()
+                        })
+                        .collect()
+                })
+                .collect();
+            let values: Vec<Vec<f64>> = points
+                .iter()
+                .map(|pts| pts.par_iter().map(|x| f(x)).collect())
+                .collect();
+            points
+                .into_iter()
+                .zip(values)
+                .map(|(pts, vals)| {
+                    let mut best = (f64::NEG_INFINITY, Vec::new(), 0usize);
+                    for (x, v) in pts.into_iter().zip(vals) {
+                        best.2 += usize::from(!v.is_finite());
+                        if score(v) > best.0 || best.1.is_empty() {
+                            best = (score(v), x, best.2);
+                        }
+                    }
+                    best
+                })
+                .collect()
+        },
+    );
     let mut search_best = (f64::NEG_INFINITY, Vec::new());
     for (v, x, e, b) in locals {
         evals += e;
@@ -229,28 +273,6 @@ pub fn maximize<F: Fn(&[f64]) -> f64 + Sync>(
         }
     }
 
-    const CHUNK: usize = 256;
-    let n_chunks = opts.samples.div_ceil(CHUNK);
-    let chunks: Vec<(f64, Vec<f64>, usize)> = (0..n_chunks)
-        .into_par_iter()
-        .map(|c| {
-            let mut r = Pcg64Mcg::seed_from_u64(opts.seed ^ (0x9e37_79b9_7f4a_7c15 ^ c as u64));
-            let n = CHUNK.min(opts.samples - c * CHUNK);
-            let mut best = (f64::NEG_INFINITY, Vec::new(), 0usize);
-            let mut x = vec![0.0; d];
-            for _ in 0..n {
-                for i in 0..d {
-                    x[i] = lo[i] + (hi[i] - lo[i]) * r.random::<f64>();
-                }
-                let v = f(&x);
-                best.2 += usize::from(!v.is_finite());
-                if score(v) > best.0 || best.1.is_empty() {
-                    best = (score(v), x.clone(), best.2);
-                }
-            }
-            best
-        })
-        .collect();
     evals += opts.samples;
     let mut sample_best = (f64::NEG_INFINITY, Vec::new());
     for (v, x, b) in chunks {
