@@ -155,6 +155,11 @@ impl Nominal {
     }
 }
 
+/// Pre-filter stages kept inline (the configuration allows at most 10; more go to a vector),
+/// so that a copy of the controller allocates nothing (level B copies it at every finite
+/// difference).
+const INLINE_STAGES: usize = 10;
+
 /// The MMI controller: pre-filters and output filter on the tip reference, the tip law and the
 /// inversion of the output dynamics into a base trajectory, the base discrete sliding mode
 /// giving the desired force, the force filter and the actuator discrete sliding mode giving
@@ -165,7 +170,11 @@ pub struct MmiController {
     nominal: PhysicalParams,
     nom: Nominal,
     t: f64,
-    stages: Vec<Imitative>,
+    /// The first `min(prefilter_stages, INLINE_STAGES)` stages.
+    stages: [Imitative; INLINE_STAGES],
+    n_inline: usize,
+    /// The stages beyond [`INLINE_STAGES`] (empty for any valid configuration).
+    more_stages: Vec<Imitative>,
     out: Imitative,
     xd_rate: LowPassDerivative,
     xd_acc: LowPassDerivative,
@@ -194,7 +203,8 @@ struct Prev {
 impl MmiController {
     /// An MMI controller with parameter set `par`, the nominal plant `nominal`, sample period `t`.
     pub fn new(par: MmiParams, nominal: &PhysicalParams, t: f64) -> Self {
-        let stages = vec![Imitative::default(); par.prefilter_stages];
+        let n_inline = par.prefilter_stages.min(INLINE_STAGES);
+        let more_stages = vec![Imitative::default(); par.prefilter_stages - n_inline];
         Self {
             xd_rate: LowPassDerivative::new(par.derivative_tau, t),
             xd_acc: LowPassDerivative::new(par.second_derivative_tau, t),
@@ -204,7 +214,9 @@ impl MmiController {
             nominal: nominal.clone(),
             par,
             t,
-            stages,
+            stages: [Imitative::default(); INLINE_STAGES],
+            n_inline,
+            more_stages,
             out: Imitative::default(),
             force: Imitative::default(),
             prev: None,
@@ -217,6 +229,63 @@ impl MmiController {
     /// The parameter set.
     pub fn params(&self) -> &MmiParams {
         &self.par
+    }
+
+    /// The sliding variables `(s_x, s_F)` that [`Controller::step`] at sample `k` records in
+    /// its signals, bit for bit, computed without the rest of the step (no filter advance but
+    /// the base reference's rate estimate, no command): for a copy that is dropped after, as
+    /// level B's finite differences do with their second step. The controller's state is
+    /// left partly advanced and must not be stepped on.
+    pub fn sliding_variables(&mut self, k: usize, m: &Measurement, r: &Reference) -> (f64, f64) {
+        // the expressions of `step`, in its order, up to s_x and s_F
+        let t_s = self.t;
+        let tk = k as f64 * t_s;
+        let par = &self.par;
+        let nom = self.nom;
+        let y = m.x + m.w;
+        let yd = m.xd + m.wd;
+        if k == 0 {
+            for s in self.stages[..self.n_inline]
+                .iter_mut()
+                .chain(self.more_stages.iter_mut())
+            {
+                *s = Imitative::at(y);
+            }
+            self.out = Imitative::at(y);
+            self.force = Imitative::at(m.f);
+        }
+        let ramp = if par.feedforward_ramp > 0.0 {
+            let s = (tk / par.feedforward_ramp).min(1.0);
+            s * s * (3.0 - 2.0 * s)
+        } else {
+            1.0
+        };
+        let (v_ref, yd_ref, ydd_ref) = r.value_and_smooth_derivatives_memo(tk, t_s, &mut self.memo);
+        self.last_ref = (tk, v_ref);
+        let (rate_ff, acc_ff) = (ramp * yd_ref, ramp * ydd_ref);
+        // the output filter's input is the last stage's value before its advance
+        let last = self
+            .more_stages
+            .last()
+            .or(self.stages[..self.n_inline].last());
+        let v = last.map_or(v_ref, |st| st.z);
+        let (y_f, y_f_rate) = (self.out.z, self.out.zd);
+        let e_f = y_f - v;
+        let ed_f = y_f_rate - rate_ff;
+        let y_f_acc = acc_ff
+            - par
+                .output_filter
+                .eval_predictive(e_f, ed_f, self.out.a_prev - acc_ff);
+        let e_y = y - y_f;
+        let r_y = yd - y_f_rate;
+        let a_star = y_f_acc - par.tip_law.eval_predictive(e_y, r_y, 0.0);
+        let delta = nom.invert(nom.m_e * a_star - nom.c_e * (m.xd - yd));
+        let x_d = y + delta;
+        let x_d_rate = self.xd_rate.update(x_d);
+        let s_x = (m.xd - x_d_rate) + par.base.slope * (m.x - x_d);
+        let (f_f, f_f_rate) = (self.force.z, self.force.zd);
+        let s_f = (m.fd - f_f_rate) + par.actuator.slope * (m.f - f_f);
+        (s_x, s_f)
     }
 }
 
@@ -242,7 +311,10 @@ impl Controller for MmiController {
 
         if k == 0 {
             // filters start at rest at the measured tip position
-            for s in &mut self.stages {
+            for s in self.stages[..self.n_inline]
+                .iter_mut()
+                .chain(self.more_stages.iter_mut())
+            {
                 *s = Imitative::at(y);
             }
             self.out = Imitative::at(y);
@@ -266,7 +338,10 @@ impl Controller for MmiController {
         // instead, the cascade has zeros and overshoots 10-18 %, and the output filter with
         // full feed-forward of its input would imitate it exactly and filter nothing).
         let mut v = v_ref;
-        for st in self.stages.iter_mut() {
+        for st in self.stages[..self.n_inline]
+            .iter_mut()
+            .chain(self.more_stages.iter_mut())
+        {
             let e = st.z - v;
             let ed = st.zd - rate_ff;
             let a = acc_ff - par.prefilter.eval_predictive(e, ed, st.a_prev - acc_ff);
@@ -378,5 +453,50 @@ impl Controller for MmiController {
 
     fn reference_value(&self, t: f64) -> Option<f64> {
         (self.last_ref.0.to_bits() == t.to_bits()).then_some(self.last_ref.1)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::controller::Measurement;
+    use crate::plant::rigid::RigidPlant;
+    use crate::plant::Plant;
+
+    /// `sliding_variables` on a copy gives the bits `step` records, at every sample of a
+    /// closed-loop run, with no stage, the paper's three, and more stages than kept inline;
+    /// and the copies allocate nothing for a valid configuration.
+    #[test]
+    fn sliding_variables_are_the_steps_bits() {
+        let exp = crate::config::Experiment::load(std::path::Path::new("experiments/paper.toml"))
+            .unwrap();
+        let t = exp.sim.sample_period;
+        let r = exp
+            .reference(crate::config::ReferenceKind::Rectangular)
+            .unwrap();
+        for stages in [0, 3, INLINE_STAGES + 2] {
+            let mut par = exp.controller.mmi.clone();
+            par.prefilter_stages = stages;
+            let mut c = MmiController::new(par, &exp.plant, t);
+            assert_eq!(c.more_stages.len(), stages.saturating_sub(INLINE_STAGES));
+            let mut plant = RigidPlant::new(exp.plant.clone(), t, 2);
+            plant.reset(&exp.sim.initial);
+            let mut moved = 0;
+            for k in 0..3000 {
+                let m = Measurement::exact(k as f64 * t, &plant.outputs());
+                let (sx, sf) = c.clone().sliding_variables(k, &m, &r);
+                let u = c.step(k, &m, &r);
+                let sig = c.signals();
+                assert_eq!(
+                    (sx.to_bits(), sf.to_bits()),
+                    (sig.s_x.to_bits(), sig.s_f.to_bits()),
+                    "{stages} stages, sample {k}"
+                );
+                assert_eq!(c.reference_value(k as f64 * t), Some(r.value(k as f64 * t)));
+                moved += usize::from(sig.s_x != 0.0 && sig.s_f != 0.0);
+                plant.advance(u, 0.0);
+            }
+            assert!(moved > 2000, "{moved}");
+        }
     }
 }

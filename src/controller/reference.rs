@@ -150,13 +150,27 @@ pub struct ReferenceMemo {
 
 impl ReferenceMemo {
     /// The value at `t` if remembered.
-    #[inline]
+    #[cfg(test)]
     fn get(&self, key: [u64; 2], t: f64) -> Option<f64> {
         if !self.valid || self.key != key {
             return None;
         }
-        let b = t.to_bits();
-        (0..3).find(|&j| self.t[j] == b).map(|j| self.v[j])
+        self.slot(t.to_bits())
+    }
+
+    /// The value at time bits `b`, the key already checked.
+    #[inline(always)]
+    fn slot(&self, b: u64) -> Option<f64> {
+        // the next sample asks for the previous `t + dt` first, then the previous `t`
+        if self.t[2] == b {
+            Some(self.v[2])
+        } else if self.t[1] == b {
+            Some(self.v[1])
+        } else if self.t[0] == b {
+            Some(self.v[0])
+        } else {
+            None
+        }
     }
 }
 
@@ -176,9 +190,10 @@ impl Reference {
         let key = [amplitude.to_bits(), omega.to_bits()];
         // `value` of the harmonic; its jumps are none, so `smooth_value(t) = value(t) - 0.0`,
         // which is `value(t)` exactly
+        let hit = memo.valid && memo.key == key;
         let g = |tt: f64| {
-            memo.get(key, tt)
-                .unwrap_or_else(|| amplitude * (omega * tt).sin())
+            let found = if hit { memo.slot(tt.to_bits()) } else { None };
+            found.unwrap_or_else(|| amplitude * (omega * tt).sin())
         };
         let v = g(t);
         let tp = t + dt;

@@ -96,9 +96,10 @@ fn two_steps(
     let u = c.step(k, &measure(&pl, k as f64 * t_s), r);
     let s0 = c.signals();
     pl.advance(u, 0.0);
-    c.step(k + 1, &measure(&pl, (k + 1) as f64 * t_s), r);
-    let s1 = c.signals();
-    [s0.s_x, s0.s_f, s1.s_x, s1.s_f]
+    // only the sliding variables of step k + 1 (the copy is dropped): the same bits as
+    // stepping it and reading its signals
+    let (sx1, sf1) = c.sliding_variables(k + 1, &measure(&pl, (k + 1) as f64 * t_s), r);
+    [s0.s_x, s0.s_f, sx1, sf1]
 }
 
 /// `alpha_B` of both modules at the closed-loop state (plant, controller before step `k`).
