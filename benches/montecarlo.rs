@@ -1,11 +1,12 @@
 //! The Monte Carlo path of `mmi check` on paper.toml with the FE plant: one run (draw, FE build
 //! of the kept modes, plain and pulsed simulation, metrics, decay test, the paper's per-run
 //! criteria, pooling into the Theorem 1 accumulators), and a batch of 40 runs on 1 and on 2
-//! threads (the speedup of the second core; `benches/scale.sh` measures the whole command).
+//! threads (the speedup of the second core; `benches/scale.sh` measures the whole command), and
+//! the fixed cost of the command: the pilot and Theorem 2.
 use criterion::{criterion_group, criterion_main, Criterion};
 use mmi_workbench::cli::{ControllerKind, PlantKind};
 use mmi_workbench::config::{Experiment, ReferenceKind};
-use mmi_workbench::montecarlo::check::{pilot, CheckSpec};
+use mmi_workbench::montecarlo::check::{pilot, theorem2, CheckSpec};
 use mmi_workbench::montecarlo::runner::Batch;
 use mmi_workbench::sim::run::RunContext;
 use mmi_workbench::stability::theorem1::Pooled;
@@ -77,6 +78,16 @@ fn montecarlo(c: &mut Criterion) {
             })
         });
     }
+    g.finish();
+    // the fixed cost of `mmi check`: the pilot (the nominal run and 16 plain runs) and
+    // Theorem 2 (levels A and B over the box, level-B margins, 20 draws), on the threads rayon
+    // has (RAYON_NUM_THREADS)
+    let mut g = c.benchmark_group("montecarlo_fixed_fe");
+    g.sample_size(10);
+    g.bench_function("pilot", |b| b.iter(|| pilot(&ctx, &spec).expect("pilot")));
+    g.bench_function("theorem2", |b| {
+        b.iter(|| theorem2(&ctx, &spec).expect("Theorem 2").pass)
+    });
     g.finish();
 }
 
