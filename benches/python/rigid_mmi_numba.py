@@ -2,7 +2,7 @@
 """The Python/numba reference of `closed_loop_rigid_10s` (benches/closed_loop.rs): one 10 s
 closed-loop run of paper.toml, MMI controller (three pre-filter stages, output filter, tip law,
 base and actuator discrete sliding modes), harmonic reference, rigid plant stepped by RK4,
-every sample recorded (the same 24 signals as the Rust `Sample`).
+every sample recorded (24 numbers per sample, about what the Rust `Sample` holds).
 
 The same expressions in the same order as src/controller/mmi.rs and src/plant/rigid.rs, so the
 final state agrees with `mmi simulate --plant rigid` to round-off (checked below against the
