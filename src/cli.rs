@@ -121,6 +121,9 @@ pub enum Command {
     /// The plant of the uncertainty box with the lowest robustness score (falsification), plain
     /// Monte Carlo of the same budget as the yardstick: `worst.json`, Figure 8 of it.
     Worst(WorstArgs),
+    /// A reproducible search of one controller's parameters on the FE plant (nominal plus the
+    /// worst of `--draws` draws, one score for every controller): `tune.json`, `best.toml`.
+    Tune(TuneArgs),
     /// P(fail) against the uncertainty level (plain Monte Carlo or subset simulation) and the
     /// Theorem 1 margin: `fragility.json`, `fragility.png/.svg`.
     Fragility(FragilityArgs),
@@ -189,6 +192,54 @@ pub struct WorstArgs {
     /// Skip the figure.
     #[arg(long)]
     pub no_figures: bool,
+}
+
+/// The references `mmi tune` scores.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum TuneReference {
+    /// The harmonic reference only.
+    Harmonic,
+    /// The rectangular reference only.
+    Rectangular,
+    /// Both, one parameter set (the scores summed).
+    Both,
+}
+
+/// MMI's exponents in `mmi tune`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Exponents {
+    /// Kept as in the experiment.
+    Fixed,
+    /// `gam`, `nu` of every generalized function searched in [0.7, 1.5].
+    Free,
+}
+
+/// `mmi tune`.
+#[derive(Debug, Args)]
+pub struct TuneArgs {
+    /// The experiment file (TOML): its controller section is candidate 0.
+    pub experiment: PathBuf,
+    /// The controller tuned.
+    #[arg(long, value_enum)]
+    pub controller: ControllerKind,
+    /// Evaluations (candidate 0, half the budget of Sobol points, then the pattern search).
+    #[arg(long, default_value_t = 100)]
+    pub budget: usize,
+    /// Draws of the experiment's uncertainty per reference in the score (the worst counts).
+    #[arg(long, default_value_t = 4)]
+    pub draws: usize,
+    /// The references scored: `harmonic`, `rectangular` or `both`.
+    #[arg(long, value_enum, default_value_t = TuneReference::Both)]
+    pub reference: TuneReference,
+    /// MMI's exponents: `fixed` (as in the experiment) or `free`.
+    #[arg(long, value_enum, default_value_t = Exponents::Fixed)]
+    pub exponents: Exponents,
+    /// Seed of the draws and the Sobol points (default: the experiment's).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Output folder: `tune.json`, `best.toml`.
+    #[arg(long)]
+    pub out: PathBuf,
 }
 
 /// `mmi fragility`.
@@ -624,6 +675,7 @@ pub fn run(cli: &Cli) -> anyhow::Result<()> {
         Command::Analyze(a) => crate::montecarlo::analyze::run_analyze(a, cli.quiet),
         Command::Sensitivity(a) => crate::montecarlo::sensitivity::run_sensitivity(a, cli.quiet),
         Command::Worst(a) => crate::montecarlo::worst::run_worst(a, cli.quiet),
+        Command::Tune(a) => crate::montecarlo::tune::run_tune(a, cli.quiet),
         Command::Fragility(a) => crate::montecarlo::worst::run_fragility(a, cli.quiet),
     }
 }

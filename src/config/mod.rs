@@ -151,6 +151,13 @@ pub struct ControllerConfig {
     /// The input shapers' mode (ZV and ZVD, followed by the PD loop).
     #[serde(default)]
     pub shaper: crate::controller::shaper::ShaperParams,
+    /// ZV's own PD gains and shaped mode (as `mmi tune --controller zv` writes them), in place
+    /// of `pd` and `shaper` for ZV.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub zv: Option<crate::controller::shaper::ShapedParams>,
+    /// ZVD's own PD gains and shaped mode, in place of `pd` and `shaper` for ZVD.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub zvd: Option<crate::controller::shaper::ShapedParams>,
     /// The LQR baseline.
     #[serde(default)]
     pub lqr: crate::controller::lqr::LqrParams,

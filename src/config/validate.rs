@@ -295,6 +295,20 @@ pub(super) fn validate(raw: RawExperiment, path: &Path) -> Result<Experiment, Co
             ));
         }
     }
+    for (name, own) in [("zv", raw.controller.zv), ("zvd", raw.controller.zvd)] {
+        let Some(own) = own else { continue };
+        c.non_negative(&format!("controller.{name}.kp"), own.kp)?;
+        c.non_negative(&format!("controller.{name}.kd"), own.kd)?;
+        c.positive(&format!("controller.{name}.frequency_hz"), own.frequency_hz)?;
+        c.finite(&format!("controller.{name}.damping"), own.damping)?;
+        if !(0.0..1.0).contains(&own.damping) {
+            return Err(c.fail(
+                &format!("controller.{name}.damping"),
+                own.damping,
+                "the shaped mode's damping ratio must lie in [0, 1) (an underdamped mode)",
+            ));
+        }
+    }
     let lq = &raw.controller.lqr;
     for (name, v) in [
         ("q_tip", lq.q_tip),
@@ -350,6 +364,7 @@ pub(super) fn validate(raw: RawExperiment, path: &Path) -> Result<Experiment, Co
         1.0,
         "must lie in [0, 1] (0: no disturbance estimate)",
     )?;
+    c.positive("controller.mpc.disturbance_tau", mpc.disturbance_tau)?;
     if mpc.max_iter < 1 || mpc.max_iter > 1_000_000 {
         return Err(c.fail(
             "controller.mpc.max_iter",

@@ -85,6 +85,33 @@ impl QpSolver {
     }
 }
 
+/// The default `disturbance_tau` of the momentum estimator, s (the LQR's).
+pub const DEFAULT_DISTURBANCE_TAU: f64 = 0.005;
+
+fn is_default_tau(v: &f64) -> bool {
+    *v == DEFAULT_DISTURBANCE_TAU
+}
+
+/// The MPC's disturbance estimator (`[controller.mpc] estimator`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MpcEstimator {
+    /// The one-step prediction error of the measured state projected on the disturbance's
+    /// column `E`, gain `disturbance_gain` per sample.
+    #[default]
+    Prediction,
+    /// The LQR's momentum-based estimator: `d = d/dt (m_b x' + m_e y') - (F - k1 x - c1 x')`
+    /// (trapezoidal over one sample; the beam force cancels out of the total momentum),
+    /// low-passed with `disturbance_tau`.
+    Momentum,
+}
+
+impl MpcEstimator {
+    fn is_default(&self) -> bool {
+        *self == MpcEstimator::Prediction
+    }
+}
+
 /// MPC settings (`[controller.mpc]`).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -105,8 +132,18 @@ pub struct MpcParams {
     pub r: f64,
     /// Weight of the command's change from block to block, 1/N^2.
     pub r_rate: f64,
-    /// Gain of the disturbance estimator in (0, 1] (per sample).
+    /// Gain of the prediction-error disturbance estimator in (0, 1] (per sample).
     pub disturbance_gain: f64,
+    /// The disturbance estimator: `prediction` (the one-step prediction error projected on
+    /// the disturbance column, gain `disturbance_gain`; the default) or `momentum` (the LQR's:
+    /// the force the momentum balance of cart and tip does not explain, low-passed with
+    /// `disturbance_tau`). Left out of the serialization when it is the default.
+    #[serde(skip_serializing_if = "MpcEstimator::is_default")]
+    pub estimator: MpcEstimator,
+    /// Time constant of the momentum estimator's low-pass, s (> 0; unused by `prediction`).
+    /// Left out of the serialization when it is the default (5 ms, the LQR's).
+    #[serde(skip_serializing_if = "is_default_tau")]
+    pub disturbance_tau: f64,
     /// Preview the reference's jumps over the horizon. `false` (default): the continuous part
     /// of the reference is previewed over the whole horizon, its jumps only one sample ahead,
     /// as the other controllers see them (a previewed jump makes the tip leave before it,
@@ -135,6 +172,8 @@ impl Default for MpcParams {
             r: 0.0,
             r_rate: 4.0e-3,
             disturbance_gain: 0.5,
+            estimator: MpcEstimator::Prediction,
+            disturbance_tau: DEFAULT_DISTURBANCE_TAU,
             preview_jumps: false,
             max_iter: 400,
             eps: 1e-4,
@@ -179,6 +218,11 @@ pub struct MpcController {
     u_max: f64,
     f_max: f64,
     k1: f64,
+    c1: f64,
+    m_b: f64,
+    m_e: f64,
+    /// low-pass factor `T / (tau + T)` of the momentum estimator
+    alpha: f64,
     n: usize,
     // one-sample discrete model (observer)
     a1: [[f64; 6]; 6],
@@ -257,6 +301,10 @@ impl Clone for MpcController {
             u_max: self.u_max,
             f_max: self.f_max,
             k1: self.k1,
+            c1: self.c1,
+            m_b: self.m_b,
+            m_e: self.m_e,
+            alpha: self.alpha,
             n: self.n,
             a1: self.a1,
             b1: self.b1,
@@ -417,6 +465,10 @@ impl MpcController {
             u_max: nominal.u_max,
             f_max: nominal.f_max,
             k1: nominal.k1,
+            c1: nominal.c1,
+            m_b: nominal.m_b(),
+            m_e: nominal.m_e(),
+            alpha: t / (p.disturbance_tau + t),
             n,
             a1: arr6(&a1),
             b1: vec6(&b1),
@@ -844,7 +896,15 @@ impl MpcController {
     /// disturbance estimator's update.
     fn observe(&mut self, m: &Measurement) -> [f64; NZ] {
         let s = [m.x, m.xd, m.x + m.w, m.xd + m.wd, m.f, m.fd];
-        if let Some(ps) = self.prev_s {
+        if let (Some(ps), MpcEstimator::Momentum) = (self.prev_s, self.p.estimator) {
+            // the LQR's estimator (LqrController::unexplained_force) on the linear model
+            let known = |s: &[f64; 6]| s[4] - self.k1 * s[0] - self.c1 * s[1];
+            let momentum = |s: &[f64; 6]| self.m_b * s[1] + self.m_e * s[3];
+            let raw = (momentum(&s) - momentum(&ps)) / self.t - 0.5 * (known(&s) + known(&ps));
+            if raw.is_finite() {
+                self.d_hat += self.alpha * (raw - self.d_hat);
+            }
+        } else if let Some(ps) = self.prev_s {
             let mut num = 0.0;
             for (i, (row, si)) in self.a1.iter().zip(&s).enumerate() {
                 let pred: f64 = row.iter().zip(&ps).map(|(a, b)| a * b).sum::<f64>()

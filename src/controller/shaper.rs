@@ -37,6 +37,38 @@ pub struct ShaperParams {
     pub damping: Option<f64>,
 }
 
+/// One shaped baseline's own settings (`[controller.zv]`, `[controller.zvd]`, written by
+/// `mmi tune`): its PD gains and shaped mode, used in place of `[controller.pd]` and
+/// `[controller.shaper]` so that ZV and ZVD can each have their own tuning.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ShapedParams {
+    /// Proportional gain of the PD loop, N/m.
+    pub kp: f64,
+    /// Derivative gain of the PD loop, N s/m.
+    pub kd: f64,
+    /// Natural frequency of the shaped mode, Hz.
+    pub frequency_hz: f64,
+    /// Its damping ratio, in `[0, 1)`.
+    pub damping: f64,
+}
+
+impl ShapedParams {
+    /// The shaper and PD settings these stand for.
+    pub fn split(&self) -> (ShaperParams, PdParams) {
+        (
+            ShaperParams {
+                frequency_hz: Some(self.frequency_hz),
+                damping: Some(self.damping),
+            },
+            PdParams {
+                kp: self.kp,
+                kd: self.kd,
+            },
+        )
+    }
+}
+
 impl ShaperParams {
     /// The shaped mode `(omega rad/s, zeta)`: the overrides, else the nominal rigid model's
     /// beam mode.

@@ -13,5 +13,6 @@ pub mod sensitivity;
 pub mod slurm;
 pub mod sobol_indices;
 pub mod sweep;
+pub mod tune;
 pub mod uncertainty;
 pub mod worst;

@@ -28,6 +28,11 @@ pub mod stream {
     pub const PULSES: u64 = 3;
     /// Latin-hypercube permutations.
     pub const LHS: u64 = 4;
+    /// The plant draws of `mmi tune`'s score (disjoint from `DRAW`, which the comparison and
+    /// the check are judged on).
+    pub const TUNE: u64 = 5;
+    /// The sensor noise of `mmi tune`'s draws.
+    pub const TUNE_NOISE: u64 = 6;
 }
 
 /// A generator seeded for run `i` and a stream.

@@ -56,10 +56,16 @@ impl Baselines {
     /// Design every baseline on the experiment's nominal plant.
     pub fn design(exp: &Experiment) -> anyhow::Result<Self> {
         let (c, p, t) = (&exp.controller, &exp.plant, exp.sim.sample_period);
+        // `[controller.zv]` / `[controller.zvd]` replace `pd` and `shaper` for that shaper
+        let shaped = |own: Option<crate::controller::shaper::ShapedParams>| {
+            own.map_or((c.shaper, c.pd), |s| s.split())
+        };
+        let (zv_shaper, zv_pd) = shaped(c.zv);
+        let (zvd_shaper, zvd_pd) = shaped(c.zvd);
         Ok(Self {
-            zv: ShapedPd::new(ShaperKind::Zv, &c.shaper, c.pd, p, t)
+            zv: ShapedPd::new(ShaperKind::Zv, &zv_shaper, zv_pd, p, t)
                 .context("designing the ZV shaper")?,
-            zvd: ShapedPd::new(ShaperKind::Zvd, &c.shaper, c.pd, p, t)
+            zvd: ShapedPd::new(ShaperKind::Zvd, &zvd_shaper, zvd_pd, p, t)
                 .context("designing the ZVD shaper")?,
             lqr: LqrController::new(&c.lqr, p, t).context("designing the LQR")?,
             mpc: MpcController::new(&c.mpc, p, t).context("setting up the MPC")?,
