@@ -5,7 +5,7 @@
 //! fallback of a failed QP.
 use mmi_workbench::cli::PlantKind;
 use mmi_workbench::config::{Experiment, ReferenceKind};
-use mmi_workbench::controller::mpc::{MpcController, MpcParams, MpcStats, QpSolver};
+use mmi_workbench::controller::mpc::{MpcController, MpcEstimator, MpcParams, MpcStats, QpSolver};
 use mmi_workbench::controller::{Controller, Measurement, Reference};
 use mmi_workbench::plant::rigid::RigidPlant;
 use mmi_workbench::plant::{InitialConditions, PhysicalParams, Plant};
@@ -206,7 +206,11 @@ fn disturbance_estimate_converges_to_the_constant_force() {
     // on the linear plant with D0 = 20 N the estimator recovers D0 (the model is exact)
     let c = ctx();
     let t = c.exp.sim.sample_period;
-    let mut mpc = c.baselines.mpc.clone();
+    let p = MpcParams {
+        estimator: MpcEstimator::Prediction,
+        ..c.exp.controller.mpc
+    };
+    let mut mpc = MpcController::new(&p, &c.exp.plant, t).unwrap();
     mpc.reset();
     let mut plant = RigidPlant::new(linear_params(20.0), t, 4);
     plant.reset(&InitialConditions::default());
@@ -222,6 +226,56 @@ fn disturbance_estimate_converges_to_the_constant_force() {
     }
     let d = mpc.disturbance_estimate();
     assert!((d - 20.0).abs() < 1e-3, "estimate {d}");
+}
+
+#[test]
+fn momentum_estimate_converges_to_the_constant_force() {
+    // the LQR's momentum estimator on the linear plant with D0 = 20 N: the momentum balance
+    // is exact up to the trapezoidal rule on the known forces (5 ms low-pass)
+    let c = ctx();
+    let t = c.exp.sim.sample_period;
+    let p = MpcParams {
+        estimator: MpcEstimator::Momentum,
+        disturbance_tau: 0.005,
+        ..c.exp.controller.mpc
+    };
+    let mut mpc = MpcController::new(&p, &c.exp.plant, t).unwrap();
+    mpc.reset();
+    let mut plant = RigidPlant::new(linear_params(20.0), t, 4);
+    plant.reset(&InitialConditions::default());
+    let r = Reference::Harmonic {
+        amplitude: 0.05,
+        omega: 3.0,
+    };
+    for k in 0..500 {
+        let o = plant.outputs();
+        let m = Measurement::exact(k as f64 * t, &o);
+        let u = mpc.step(k, &m, &r);
+        plant.advance(u, 0.0);
+    }
+    let d = mpc.disturbance_estimate();
+    assert!((d - 20.0).abs() < 0.05, "estimate {d}");
+}
+
+#[test]
+fn momentum_estimator_cuts_the_fe_tracking_error() {
+    // the prediction-error estimator attributes the FE beam's stiffer quasi-static deflection
+    // to a cart force; the momentum balance does not depend on the beam model (as for the
+    // LQR): on the nominal FE plant its harmonic tip RMS error must be well below the other's
+    let c = ctx();
+    let t = c.exp.sim.sample_period;
+    let r = c.exp.reference(ReferenceKind::Harmonic).unwrap();
+    let rms = |estimator| {
+        let p = MpcParams {
+            estimator,
+            ..c.exp.controller.mpc
+        };
+        let mpc = MpcController::new(&p, &c.exp.plant, t).unwrap();
+        let (_, m, _) = run_with(c, PlantKind::Fe, mpc, r.clone());
+        m.tip_rms_error_m.unwrap()
+    };
+    let (pred, mom) = (rms(MpcEstimator::Prediction), rms(MpcEstimator::Momentum));
+    assert!(mom < 0.7 * pred, "momentum {mom} m, prediction {pred} m");
 }
 
 #[test]

@@ -90,8 +90,7 @@ fn the_best_is_the_historys_best_and_never_worse_than_candidate_0() {
         );
         let h = j["history"].as_array().unwrap();
         // candidate 0 is the experiment's own set
-        let exp: toml::Table =
-            toml::from_str(&std::fs::read_to_string(small()).unwrap()).unwrap();
+        let exp: toml::Table = toml::from_str(&std::fs::read_to_string(small()).unwrap()).unwrap();
         if c == "pd" {
             let pd = &exp["controller"]["pd"];
             assert_eq!(h[0]["params"]["kp"].as_f64(), pd["kp"].as_float());

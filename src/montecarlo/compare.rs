@@ -569,6 +569,7 @@ pub fn write_outputs(
             &result,
             &spec.controllers,
             &traces,
+            &records_by_controller(parts),
             ctx.exp.plant.u_max,
         )?;
     }

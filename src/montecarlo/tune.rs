@@ -343,7 +343,13 @@ impl Eval {
     /// Is `self` strictly better than `other`: bounds met first, then the lower score (a NaN
     /// score loses every comparison).
     pub fn better(&self, other: &Eval) -> bool {
-        let s = |e: &Eval| if e.score.is_nan() { f64::INFINITY } else { e.score };
+        let s = |e: &Eval| {
+            if e.score.is_nan() {
+                f64::INFINITY
+            } else {
+                e.score
+            }
+        };
         match (self.meets_bounds, other.meets_bounds) {
             (true, false) => true,
             (false, true) => false,
@@ -845,7 +851,10 @@ mod tests {
         };
         let x = run(2, 3000, vec![0.1, 0.9], f);
         let (a, b) = (4.0 * x[0] - 2.0, 4.0 * x[1] - 2.0);
-        assert!((a - 1.0).abs() < 0.02 && (b - 1.0).abs() < 0.04, "({a}, {b})");
+        assert!(
+            (a - 1.0).abs() < 0.02 && (b - 1.0).abs() < 0.04,
+            "({a}, {b})"
+        );
     }
 
     #[test]
@@ -855,14 +864,19 @@ mod tests {
         let f = |x: &[f64]| (x[0] + 0.3).powi(2) + (x[1] - 0.4).powi(2) + (x[2] - 0.6).powi(2);
         let x = run(3, 400, vec![0.5; 3], f);
         assert_eq!(x[0], 0.0, "{x:?}");
-        assert!((x[1] - 0.4).abs() < 1e-3 && (x[2] - 0.6).abs() < 1e-3, "{x:?}");
+        assert!(
+            (x[1] - 0.4).abs() < 1e-3 && (x[2] - 0.6).abs() < 1e-3,
+            "{x:?}"
+        );
     }
 
     #[test]
     fn the_best_is_never_worse_than_candidate_0() {
         // candidate 0 at the optimum: nothing beats it, and the best is candidate 0
         let f = |x: &[f64]| (x[0] - 0.5).powi(2) + (x[1] - 0.5).powi(2);
-        let h = minimize(2, vec![0.5, 0.5], &SearchOptions::new(50, 3), |_, x| ok(f(x)));
+        let h = minimize(2, vec![0.5, 0.5], &SearchOptions::new(50, 3), |_, x| {
+            ok(f(x))
+        });
         assert_eq!(best_index(&h), 0);
         assert!(h.iter().all(|(_, e)| e.score >= h[0].1.score));
     }
@@ -887,7 +901,11 @@ mod tests {
                 .num_threads(threads)
                 .build()
                 .unwrap()
-                .install(|| minimize(3, vec![0.5; 3], &SearchOptions::new(120, 11), |_, x| ok(f(x))))
+                .install(|| {
+                    minimize(3, vec![0.5; 3], &SearchOptions::new(120, 11), |_, x| {
+                        ok(f(x))
+                    })
+                })
         };
         assert_eq!(go(1), go(2));
     }
@@ -916,7 +934,11 @@ mod tests {
             write(&mut c, kind, &names, &v, &exp.plant);
             let back = read(&c, kind, &names, &exp.plant);
             for ((n, a), b) in names.iter().zip(&v).zip(&back) {
-                assert!((a - b).abs() <= 1e-12 * a.abs(), "{}: {n} {a} {b}", kind.as_str());
+                assert!(
+                    (a - b).abs() <= 1e-12 * a.abs(),
+                    "{}: {n} {a} {b}",
+                    kind.as_str()
+                );
             }
         }
     }

@@ -1,11 +1,19 @@
 //! The figures of `mmi compare`: one bar chart per tracking metric (median, whisker to the 95th
 //! percentile), the verdicts (share of draws meeting the ground truth, share passing the
-//! decisive test), and the nominal responses of every controller overlaid (tip and command).
-use super::plot::save_both;
+//! decisive test), the trade-off across controllers (tip error against residual vibration and
+//! peak command, medians with their 95 % ranges over the draws), and the nominal responses of
+//! every controller overlaid (tip and command).
+use super::figures::tick;
+use super::plot::{de, line, ramp, save_both, Figure, FONT, LABEL_PX, TICK_PX};
 use super::stability_figs::{BarGroup, BarValue, CompareBars, Responses, TimeSeries};
+use super::ReportError;
 use crate::cli::ControllerKind;
 use crate::montecarlo::compare::{CompareResult, ControllerSummary};
+use crate::montecarlo::runner::RunRecord;
 use crate::sim::Trace;
+use crate::stats::quantile::quantile;
+use plotters::coord::Shift;
+use plotters::prelude::*;
 use std::path::Path;
 
 /// The tip responses are drawn from every this many samples.
@@ -35,13 +43,155 @@ const METRICS: [(&str, &str, f64, Getter); 5] = [
     }),
 ];
 
+/// One controller's marker of the trade-off figure: per axis the median and the 2.5 % and
+/// 97.5 % quantiles over the draws.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TradeoffPoint {
+    /// The controller.
+    pub name: String,
+    /// Tip error (harmonic RMS, mm; with jumps, the worst settling time, s).
+    pub tip: [f64; 3],
+    /// Residual vibration, mm.
+    pub residual: [f64; 3],
+    /// Peak command, N.
+    pub peak: [f64; 3],
+}
+
+/// The trade-off figure: two panels, tip error against residual vibration and against peak
+/// command, log axes, one marker per controller with its 95 % ranges as bars.
+pub struct Tradeoff {
+    /// The markers.
+    pub points: Vec<TradeoffPoint>,
+    /// The tip error's axis label.
+    pub tip_desc: String,
+    /// Title.
+    pub title: String,
+}
+
+/// `[q 0.025, median, q 0.975]` of the positive values (log axes), `None` when there are none.
+fn range95(v: &[f64]) -> Option<[f64; 3]> {
+    let v: Vec<f64> = v
+        .iter()
+        .copied()
+        .filter(|x| *x > 0.0 && x.is_finite())
+        .collect();
+    Some([
+        quantile(&v, 0.025)?,
+        quantile(&v, 0.5)?,
+        quantile(&v, 0.975)?,
+    ])
+}
+
+/// The trade-off markers of the controllers' records (`has_jumps`: the tip error is the
+/// settling time, else the harmonic RMS). A controller without a value on an axis is left out.
+pub fn tradeoff_points(
+    records: &[(ControllerKind, Vec<RunRecord>)],
+    has_jumps: bool,
+) -> Vec<TradeoffPoint> {
+    records
+        .iter()
+        .filter_map(|(k, recs)| {
+            let col = |f: &dyn Fn(&RunRecord) -> Option<f64>| -> Vec<f64> {
+                recs.iter().filter_map(f).collect()
+            };
+            let tip = if has_jumps {
+                range95(&col(&|r| r.settling_time_s))?
+            } else {
+                range95(&col(&|r| r.tip_rms_error_m.map(|v| v * 1e3)))?
+            };
+            Some(TradeoffPoint {
+                name: k.as_str().to_string(),
+                tip,
+                residual: range95(&col(&|r| r.residual_vibration_m.map(|v| v * 1e3)))?,
+                peak: range95(&col(&|r| r.peak_command_n))?,
+            })
+        })
+        .collect()
+}
+
+fn log_range(v: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
+    let (lo, hi) = v.fold((f64::INFINITY, 0.0f64), |(l, h), x| (l.min(x), h.max(x)));
+    let (lo, hi) = if lo.is_finite() && hi > 0.0 {
+        (lo, hi)
+    } else {
+        (1.0, 10.0)
+    };
+    // a decade at least, padded by 20 % on the log scale each side
+    let (lo, hi) = if hi / lo < 10.0 {
+        let m = (lo * hi).sqrt();
+        (m / 10f64.sqrt(), m * 10f64.sqrt())
+    } else {
+        (lo, hi)
+    };
+    let pad = (hi / lo).powf(0.08);
+    (lo / pad)..(hi * pad)
+}
+
+impl Figure for Tradeoff {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), ReportError> {
+        let root = super::figures::titled(root, &self.title)?;
+        let panels = root.split_evenly((1, 2));
+        let n = self.points.len();
+        let xr = log_range(self.points.iter().flat_map(|p| [p.tip[0], p.tip[2]]));
+        type Get = fn(&TradeoffPoint) -> [f64; 3];
+        let ys: [(&str, Get); 2] = [
+            ("residual vibration (mm)", |p| p.residual),
+            ("peak command |u| (N)", |p| p.peak),
+        ];
+        for (panel, (y_desc, get)) in panels.iter().zip(ys) {
+            let yr = log_range(self.points.iter().flat_map(|p| [get(p)[0], get(p)[2]]));
+            let mut c = ChartBuilder::on(panel)
+                .margin(12)
+                .x_label_area_size(48)
+                .y_label_area_size(70)
+                .build_cartesian_2d(xr.clone().log_scale(), yr.log_scale())
+                .map_err(de)?;
+            c.configure_mesh()
+                .x_desc(self.tip_desc.as_str())
+                .y_desc(y_desc)
+                .axis_desc_style((FONT, LABEL_PX))
+                .label_style((FONT, TICK_PX))
+                .x_label_formatter(&tick)
+                .y_label_formatter(&tick)
+                .light_line_style(RGBColor(240, 240, 240))
+                .bold_line_style(RGBColor(205, 205, 205))
+                .draw()
+                .map_err(de)?;
+            for (i, p) in self.points.iter().enumerate() {
+                let col = ramp(i, n);
+                let y = get(p);
+                let (xm, ym) = (p.tip[1], y[1]);
+                c.draw_series([
+                    PathElement::new(vec![(p.tip[0], ym), (p.tip[2], ym)], line(col, 2)),
+                    PathElement::new(vec![(xm, y[0]), (xm, y[2])], line(col, 2)),
+                ])
+                .map_err(de)?;
+                c.draw_series(std::iter::once(Circle::new((xm, ym), 6, col.filled())))
+                    .map_err(de)?
+                    .label(p.name.as_str())
+                    .legend(move |(x, y)| Circle::new((x + 8, y), 5, col.filled()));
+            }
+            c.configure_series_labels()
+                .position(SeriesLabelPosition::UpperRight)
+                .label_font((FONT, TICK_PX))
+                .background_style(WHITE.mix(0.85))
+                .border_style(RGBColor(190, 190, 190))
+                .draw()
+                .map_err(de)?;
+        }
+        Ok(())
+    }
+}
+
 /// Write the comparison figures (PNG and SVG) into `out`; returns the stems written. A metric
-/// no controller has (the settling time of a harmonic reference) is left out.
+/// no controller has (the settling time of a harmonic reference) is left out. `records` (each
+/// controller's runs) give the trade-off figure `compare_tradeoff`.
 pub fn compare_figures(
     out: &Path,
     r: &CompareResult,
     order: &[ControllerKind],
     nominal: &[(ControllerKind, Trace)],
+    records: &[(ControllerKind, Vec<RunRecord>)],
     u_max: f64,
 ) -> anyhow::Result<Vec<String>> {
     let mut stems = Vec::new();
@@ -128,6 +278,23 @@ pub fn compare_figures(
     save_both(out, "compare_verdicts", (900, 560), &verdicts)?;
     stems.push("compare_verdicts".into());
 
+    // the summary's tip RMS error is null exactly on a reference with jumps
+    let has_jumps = r.controllers.values().all(|c| c.tip_rms_error_m.is_none());
+    let points = tradeoff_points(records, has_jumps);
+    if !points.is_empty() {
+        let fig = Tradeoff {
+            points,
+            tip_desc: if has_jumps {
+                "worst settling time (s)".into()
+            } else {
+                "tip RMS error (mm)".into()
+            },
+            title: format!("Trade-off, medians and 95 % ranges: {what}"),
+        };
+        save_both(out, "compare_tradeoff", (1200, 560), &fig)?;
+        stems.push("compare_tradeoff".into());
+    }
+
     // nominal responses over the first RESPONSE_WINDOW_S (the pattern repeats; report size)
     let shown = |tr: &Trace| -> Vec<crate::sim::Sample> {
         tr.samples
@@ -201,4 +368,85 @@ pub fn compare_figures(
         stems.push("compare_command".into());
     }
     Ok(stems)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record(tip: f64, resid: f64, peak: f64) -> RunRecord {
+        RunRecord {
+            index: 0,
+            seed: 0,
+            values: vec![],
+            stop: "horizon".into(),
+            diverged_at_s: None,
+            tip_rms_error_m: Some(tip),
+            tip_max_error_m: None,
+            residual_vibration_m: Some(resid),
+            settling_time_s: None,
+            overshoot_fraction: None,
+            peak_command_n: Some(peak),
+            saturated_fraction: 0.0,
+            chatter_hz: None,
+            chatter_amplitude_n: None,
+            decay_ratio_max: [0.0; 3],
+            decay_pass: [true; 3],
+            saturation_pass: true,
+            paper_module_pass: [true; 3],
+            paper_pass: true,
+            theorem1: true,
+            ground_truth: true,
+            tracking_truth: true,
+            decay_undecided: [false; 3],
+            undecided_reason: None,
+            robustness: 0.0,
+        }
+    }
+
+    #[test]
+    fn tradeoff_markers_are_the_medians_and_95_percent_ranges() {
+        // 41 draws with tip 1..=41 mm: numpy's quantiles at 2.5 %, 50 %, 97.5 % are 2, 21, 40
+        let recs: Vec<RunRecord> = (1..=41)
+            .map(|i| record(i as f64 * 1e-3, i as f64 * 1e-4, 10.0 * i as f64))
+            .collect();
+        let pts = tradeoff_points(&[(ControllerKind::Pd, recs)], false);
+        assert_eq!(pts.len(), 1);
+        let p = &pts[0];
+        assert_eq!(p.name, "pd");
+        for (got, want) in p.tip.iter().zip([2.0, 21.0, 40.0]) {
+            assert!((got - want).abs() < 1e-9, "{:?}", p.tip);
+        }
+        for (got, want) in p.residual.iter().zip([0.2, 2.1, 4.0]) {
+            assert!((got - want).abs() < 1e-9, "{:?}", p.residual);
+        }
+        for (got, want) in p.peak.iter().zip([20.0, 210.0, 400.0]) {
+            assert!((got - want).abs() < 1e-9, "{:?}", p.peak);
+        }
+        // with jumps the tip axis is the settling time: none here, so no marker
+        let recs = vec![record(1e-3, 1e-4, 10.0)];
+        assert!(tradeoff_points(&[(ControllerKind::Pd, recs)], true).is_empty());
+    }
+
+    #[test]
+    fn tradeoff_figure_names_every_controller() {
+        let recs = |s: f64| -> Vec<RunRecord> {
+            (1..=20)
+                .map(|i| record(s * i as f64 * 1e-3, 1e-5 * i as f64, 100.0 * i as f64))
+                .collect()
+        };
+        let fig = Tradeoff {
+            points: tradeoff_points(
+                &[
+                    (ControllerKind::Mmi, recs(0.1)),
+                    (ControllerKind::Lqr, recs(3.0)),
+                ],
+                false,
+            ),
+            tip_desc: "tip RMS error (mm)".into(),
+            title: "t".into(),
+        };
+        let svg = super::super::plot::render_svg(&fig, (1200, 560)).unwrap();
+        assert!(svg.contains(">mmi<") && svg.contains(">lqr<"));
+    }
 }
