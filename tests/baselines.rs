@@ -7,6 +7,7 @@ use mmi_workbench::config::{Experiment, ReferenceKind};
 use mmi_workbench::controller::lqr::{
     dare_residual, discretize, lqr_gain, rigid_linear_model, solve_dare, LqrController,
 };
+use mmi_workbench::controller::pd::PdParams;
 use mmi_workbench::controller::shaper::{ShapedPd, ShaperKind, ShaperParams};
 use mmi_workbench::controller::Reference;
 use mmi_workbench::sim::metrics::Metrics;
@@ -17,10 +18,25 @@ use std::f64::consts::PI;
 use std::path::Path;
 use std::sync::OnceLock;
 
+/// paper.toml with the PD family pinned to the soft, overdamped hand-tuned loop these tests'
+/// linear theory describes (kp 400 N/m, kd 120 N s/m, the shaped mode 25 Hz / 1.5 %, the same
+/// loop for ZV and ZVD; docs/baselines.md): the tuned sets of paper.toml (`mmi tune`,
+/// underdamped, one per controller) are judged by `mmi compare`, not here. The LQR is
+/// paper.toml's.
 fn ctx() -> &'static RunContext {
     static CTX: OnceLock<RunContext> = OnceLock::new();
     CTX.get_or_init(|| {
-        let exp = Experiment::load(Path::new("experiments/paper.toml")).unwrap();
+        let mut exp = Experiment::load(Path::new("experiments/paper.toml")).unwrap();
+        exp.controller.pd = PdParams {
+            kp: 400.0,
+            kd: 120.0,
+        };
+        exp.controller.shaper = ShaperParams {
+            frequency_hz: Some(25.0),
+            damping: Some(0.015),
+        };
+        exp.controller.zv = None;
+        exp.controller.zvd = None;
         RunContext::new(&exp, false).unwrap()
     })
 }
@@ -169,10 +185,9 @@ fn shaped_reference_is_the_weighted_sum_of_delayed_references() {
 /// (`M x'' = kp (r - x) + kd (r' - x') - k1 x - c1 x' + D0`, the beam quasi-rigid at 0.7 Hz)
 /// fed the shaped reference `S(s) y_d`: the harmonic part `|1 - S T| W0 / sqrt 2` and the offset
 /// `D0 / (kp + k1)`.
-fn pd_rms_prediction(imp: &[(f64, f64)]) -> f64 {
+fn pd_rms_prediction(imp: &[(f64, f64)], kp: f64, kd: f64) -> f64 {
     let e = &ctx().exp;
     let p = &e.plant;
-    let (kp, kd) = (e.controller.pd.kp, e.controller.pd.kd);
     let w = e.reference.omega;
     let m = p.m_total();
     // T(jw) = (kd jw + kp) / (-m w^2 + (kd + c1) jw + kp + k1), complex arithmetic by hand
@@ -197,15 +212,15 @@ fn shaped_pd_tracks_the_harmonic_as_the_linear_theory_predicts() {
         (ShaperKind::Zvd, ControllerKind::Zvd),
     ] {
         let e = &ctx().exp;
-        let s = ShapedPd::new(
-            kind,
-            &e.controller.shaper,
-            e.controller.pd,
-            &e.plant,
-            e.sim.sample_period,
-        )
-        .unwrap();
-        let predicted = pd_rms_prediction(s.impulses());
+        // the shaper's own section when the experiment has one (as the run uses it)
+        let own = if kind == ShaperKind::Zv {
+            e.controller.zv
+        } else {
+            e.controller.zvd
+        };
+        let (shaper, pd) = own.map_or((e.controller.shaper, e.controller.pd), |o| o.split());
+        let s = ShapedPd::new(kind, &shaper, pd, &e.plant, e.sim.sample_period).unwrap();
+        let predicted = pd_rms_prediction(s.impulses(), pd.kp, pd.kd);
         let (tr, m) = run(ck, ReferenceKind::Harmonic);
         assert!(!tr.stop.diverged(), "{kind:?} diverged");
         let rms = m.tip_rms_error_m.unwrap();
@@ -323,9 +338,19 @@ fn six_state_design_residual_is_tiny_and_the_loop_is_stable() {
     let w = &e.controller.lqr;
     let (a, b) = rigid_linear_model(&e.plant);
     let (ad, bd) = discretize(&a, &b, e.sim.sample_period);
+    // Q written out element by element: the tip y (state 2), its rate (3), and the
+    // deflection y - x (states 2 and 0): q_d (y - x)^2 = q_d (y^2 - 2 x y + x^2)
     let mut q = DMatrix::zeros(6, 6);
-    q[(2, 2)] = w.q_tip;
+    q[(2, 2)] = w.q_tip + w.q_deflection;
+    q[(0, 0)] = w.q_deflection;
+    q[(0, 2)] = -w.q_deflection;
+    q[(2, 0)] = -w.q_deflection;
     q[(3, 3)] = w.q_tip_rate;
+    assert_eq!(
+        (w.q_deflection_rate, w.q_force, w.q_force_rate),
+        (0.0, 0.0, 0.0),
+        "this test writes Q for the tip, its rate and the deflection only"
+    );
     let r = DMatrix::from_element(1, 1, w.r);
     let p = solve_dare(&ad, &bd, &q, &r).unwrap();
     let res = dare_residual(&ad, &bd, &q, &r, &p);
@@ -333,7 +358,7 @@ fn six_state_design_residual_is_tiny_and_the_loop_is_stable() {
     // P symmetric positive semi-definite
     assert!((&p - p.transpose()).norm() < 1e-9 * p.norm());
     assert!(p.clone().symmetric_eigen().eigenvalues.min() > -1e-9 * p.norm());
-    // the controller's gain is this one (paper.toml weights only on the tip and its rate)
+    // the controller's gain is this one
     let k = lqr_gain(&ad, &bd, &r, &p).unwrap();
     let c = LqrController::new(w, &e.plant, e.sim.sample_period).unwrap();
     for (i, g) in c.gain().iter().enumerate() {

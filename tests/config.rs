@@ -314,6 +314,30 @@ rule!(
     "controller.shaper.frequency_hz"
 );
 rule!(
+    zv_damping_below_one,
+    "controller.zv.damping",
+    1.0,
+    "controller.zv.damping"
+);
+rule!(
+    zvd_frequency_positive,
+    "controller.zvd.frequency_hz",
+    0.0,
+    "controller.zvd.frequency_hz"
+);
+rule!(
+    zv_kp_non_negative,
+    "controller.zv.kp",
+    -1.0,
+    "controller.zv.kp"
+);
+rule!(
+    mpc_disturbance_tau_positive,
+    "controller.mpc.disturbance_tau",
+    0.0,
+    "controller.mpc.disturbance_tau"
+);
+rule!(
     shaper_damping_below_one,
     "controller.shaper.damping",
     1.0,
