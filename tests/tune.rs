@@ -117,6 +117,9 @@ fn best_toml_reproduces_best_score() {
     let dir = tempfile::tempdir().unwrap();
     for (c, extra) in [
         ("zv", vec!["--budget", "12"]),
+        // the best is candidate 0 and the experiment has no [controller.zvd]: best.toml
+        // writes the shared PD and shaper settings as ZVD's own section
+        ("zvd", vec!["--budget", "1"]),
         ("mmi", vec!["--budget", "30", "--exponents", "free"]),
     ] {
         let out = dir.path().join(c);
@@ -141,7 +144,7 @@ fn best_toml_reproduces_best_score() {
         let again = tune(&pasted, &dir.path().join(format!("{c}-again")), 1, &args1);
         assert_eq!(again["history"][0]["params"], j["best"], "{c}");
         assert_eq!(again["best_score"], j["best_score"], "{c}");
-        assert!(j["history"].as_array().unwrap().len() > 1);
+        assert!(c == "zvd" || j["history"].as_array().unwrap().len() > 1);
     }
 }
 
@@ -166,4 +169,44 @@ fn bad_input_exits_2() {
         assert!(!o.stderr.is_empty(), "{args:?}: no message");
         assert!(!dir.path().join("x").exists(), "{args:?}: wrote output");
     }
+}
+
+/// docs/tuning.md's table of the MMI tuning is experiments/tuning/mmi.json's (candidate 0 and
+/// the best, to the 4 digits printed) and mmi-free-exponents.json's best.
+#[test]
+fn the_tuning_doc_table_is_the_committed_runs() {
+    let doc = std::fs::read_to_string("docs/tuning.md").unwrap();
+    let load = |p: &str| -> serde_json::Value {
+        serde_json::from_slice(&std::fs::read(p).unwrap()).unwrap()
+    };
+    let lin = load("experiments/tuning/mmi.json");
+    let free = load("experiments/tuning/mmi-free-exponents.json");
+    let start = doc
+        .find("| parameter | candidate 0 (paper.toml) |")
+        .expect("the table");
+    let mut rows = 0;
+    for line in doc[start..].lines().skip(2) {
+        if !line.starts_with("| `") {
+            break;
+        }
+        let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+        let name = cells[1].trim_matches('`');
+        let num = |s: &str| s.parse::<f64>().unwrap();
+        let close = |doc: f64, v: &serde_json::Value, what: &str| {
+            let v = v.as_f64().unwrap_or(1.0);
+            assert!(
+                (doc - v).abs() <= 5e-4 * v.abs(),
+                "{name} {what}: doc {doc}, json {v}"
+            );
+        };
+        close(
+            num(cells[2]),
+            &lin["history"][0]["params"][name],
+            "candidate 0",
+        );
+        close(num(cells[3]), &lin["best"][name], "best");
+        close(num(cells[4]), &free["best"][name], "free");
+        rows += 1;
+    }
+    assert_eq!(rows, 14, "13 linear parameters and the tip law's gam");
 }

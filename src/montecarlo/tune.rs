@@ -721,12 +721,20 @@ pub fn tune(
 }
 
 /// `best.toml`: the `[controller.NAME]` section of the best set, to paste into an experiment.
-pub fn best_toml(kind: ControllerKind, cfg: &ControllerConfig, r: &TuneResult) -> String {
+/// (ZV and ZVD: their own section, from `[controller.pd]` and `[controller.shaper]` on the
+/// `nominal` model when the experiment has none.)
+pub fn best_toml(
+    kind: ControllerKind,
+    cfg: &ControllerConfig,
+    r: &TuneResult,
+    nominal: &crate::plant::PhysicalParams,
+) -> String {
     let section = match kind {
         ControllerKind::Mmi => toml::Value::try_from(&cfg.mmi),
         ControllerKind::Pd => toml::Value::try_from(cfg.pd),
-        ControllerKind::Zv => toml::Value::try_from(cfg.zv),
-        ControllerKind::Zvd => toml::Value::try_from(cfg.zvd),
+        ControllerKind::Zv | ControllerKind::Zvd => {
+            toml::Value::try_from(shaped_of(cfg, kind, nominal))
+        }
         ControllerKind::Lqr => toml::Value::try_from(cfg.lqr),
         ControllerKind::Mpc => toml::Value::try_from(cfg.mpc),
     }
@@ -783,7 +791,7 @@ pub fn run_tune(args: &crate::cli::TuneArgs, quiet: bool) -> anyhow::Result<()> 
         .context("writing tune.json")?;
     crate::io::write_atomic_str(
         &staged.path().join("best.toml"),
-        &best_toml(args.controller, &cfg, &result),
+        &best_toml(args.controller, &cfg, &result, &exp.plant),
     )
     .context("writing best.toml")?;
     let out = staged.finish()?;
