@@ -447,6 +447,9 @@ mod tests {
             title: "t".into(),
         };
         let svg = super::super::plot::render_svg(&fig, (1200, 560)).unwrap();
-        assert!(svg.contains("mmi") && svg.contains("lqr"), "the legend names both");
+        assert!(
+            svg.contains("mmi") && svg.contains("lqr"),
+            "the legend names both"
+        );
     }
 }
