@@ -652,8 +652,9 @@ fn mpc_needs_an_input_weight() {
 }
 
 #[test]
-fn mpc_section_is_optional_with_the_paper_values_as_defaults() {
-    let e = Experiment::load(Path::new("experiments/paper.toml")).unwrap();
+fn mpc_section_is_optional_with_the_code_defaults() {
+    // paper.toml carries the tuned weights (mmi tune); without the section the code defaults
+    // (the hand-tuned weights, the tuning's candidate 0) apply
     let mut v = paper_value();
     v.get_mut("controller")
         .unwrap()
@@ -661,7 +662,10 @@ fn mpc_section_is_optional_with_the_paper_values_as_defaults() {
         .unwrap()
         .remove("mpc");
     let d = load(&v).unwrap();
-    assert_eq!(d.controller.mpc, e.controller.mpc);
+    assert_eq!(
+        d.controller.mpc,
+        mmi_workbench::controller::mpc::MpcParams::default()
+    );
 }
 
 // ---------------------------------------------------------------------------------------------
