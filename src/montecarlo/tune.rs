@@ -3,9 +3,9 @@
 //! - **Space**: each controller's parameters with documented ranges ([`space`]), searched in
 //!   the unit cube (a log scale for the positive, scale-like ones).
 //! - **Score** (the same for every controller, [`Scorer`]): per reference, harmonic tip RMS /
-//!   1 mm + residual vibration / 0.2 mm + 100 x saturated fraction (harmonic), settling / 0.6 s
-//!   + overshoot / 2 % + residual / 0.2 mm + 100 x saturated fraction (rectangle; a jump that
-//!   never settles counts the run's length), on the nominal FE plant plus the worst of `K`
+//!   1 mm + residual vibration / 0.2 mm + 100 x saturated fraction (harmonic), and settling /
+//!   0.6 s + overshoot / 2 % + residual / 0.2 mm + 100 x saturated fraction (rectangle; a jump
+//!   that never settles counts the run's length), on the nominal FE plant plus the worst of `K`
 //!   draws of the experiment's uncertainty, summed over the references. A candidate that
 //!   misses a ground-truth bound on the nominal plant ranks behind every one that meets them.
 //!   The draws come from the seed stream [`stream::TUNE`], disjoint from the draws `mmi
