@@ -33,5 +33,6 @@ mod snapshot;
 mod stats;
 mod sweep;
 mod sweep_merge;
+mod tune;
 mod validation;
 mod worst;

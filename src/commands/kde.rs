@@ -1,7 +1,8 @@
 //! `mmi kde`: read a sample (CSV with a header row, or `.npy`), estimate its 1-D or 2-D
 //! density, write `x,density` or `x,y,density` atomically, optionally print the bandwidth as
 //! JSON. Every problem with the input is an [`InputError`] naming the file, column or row.
-use crate::cli::{InputError, KdeArgs};
+use crate::cli::KdeArgs;
+use crate::error::InputError;
 use crate::stats::bandwidth::BandwidthRule;
 use crate::stats::kde1::{kde1, GridSpec1, Kde1Options};
 use crate::stats::kde2::{kde2, GridSpec2, Kde2Options};

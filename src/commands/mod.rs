@@ -6,3 +6,4 @@ pub mod kde;
 pub mod modes;
 pub mod run;
 pub mod simulate;
+pub mod tune;

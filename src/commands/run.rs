@@ -6,7 +6,8 @@
 //! staging sibling folder and swapped into place at the end ([`crate::io::out::OutDir`]): an
 //! interrupted run leaves the previous report intact, and a folder holding anything mmi did not
 //! write is refused.
-use crate::cli::{ControllerKind, PlantKind, RunArgs};
+use crate::cli::RunArgs;
+use crate::config::{ControllerKind, PlantKind};
 use crate::config::{Experiment, ReferenceKind};
 use crate::montecarlo::check::{finalize, run_part, table, write_runs_csv, CheckSpec, Shard};
 use crate::plant::fe::exact_frequencies_hz;

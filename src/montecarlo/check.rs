@@ -4,8 +4,8 @@
 //! pooled accumulators, and [`finalize`] turns the merged parts into exactly what one machine
 //! produces (one machine runs the single shard 0/1 through the same path).
 use super::runner::{Batch, RunRecord};
-use crate::cli::{ControllerKind, PlantKind};
 use crate::config::ReferenceKind;
+use crate::config::{ControllerKind, PlantKind};
 use crate::sim::run::RunContext;
 use crate::stability::theorem1::{self, ModuleCriteria, Pooled};
 use crate::stats::binomial::{self, Decision};
@@ -292,7 +292,7 @@ fn run_indices(
 /// Check that parts form one complete batch: same format, experiment hash and spec, shards
 /// 0..n-1 each exactly once. Returns them in shard order.
 pub fn validate_parts(parts: Vec<(String, Part)>) -> anyhow::Result<Vec<Part>> {
-    use crate::cli::InputError;
+    use crate::error::InputError;
     if parts.is_empty() {
         return Err(InputError("no parts given".into()).into());
     }

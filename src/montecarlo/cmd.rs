@@ -2,8 +2,10 @@
 use super::check::{
     finalize, run_part, table, validate_parts, write_runs_csv, CheckSpec, Part, Shard,
 };
-use crate::cli::{CheckArgs, ControllerKind, InputError, MergeArgs, RunsArg};
+use crate::cli::{CheckArgs, MergeArgs, RunsArg};
+use crate::config::ControllerKind;
 use crate::config::Experiment;
+use crate::error::InputError;
 use crate::io::out::{OutDir, SharedDir};
 use crate::sim::run::RunContext;
 use std::path::Path;

@@ -14,9 +14,11 @@
 //! out of `compare.json`.
 use super::check::{proportion, Shard};
 use super::runner::{judged_modules, Batch, RunRecord};
-use crate::cli::{CompareArgs, ControllerKind, InputError, PlantKind};
+use crate::cli::CompareArgs;
 use crate::config::ReferenceKind;
+use crate::config::{ControllerKind, PlantKind};
 use crate::controller::{Controller, Measurement, Reference, Signals};
+use crate::error::InputError;
 use crate::sim::run::RunContext;
 use crate::sim::{simulate, Trace};
 use crate::stats::binomial::Decision;
@@ -569,6 +571,7 @@ pub fn write_outputs(
             &result,
             &spec.controllers,
             &traces,
+            &records_by_controller(parts),
             ctx.exp.plant.u_max,
         )?;
     }

@@ -13,6 +13,7 @@ pub mod sensitivity;
 pub mod slurm;
 pub mod sobol_indices;
 pub mod sweep;
+pub mod tune;
 pub mod uncertainty;
 pub mod validation;
 pub mod worst;

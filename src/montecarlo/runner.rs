@@ -4,7 +4,7 @@
 //! shard runs a deterministic subset of indices.
 use super::incremental::{decay, pulse_schedule, ModuleDecay};
 use super::sampling::{run_rng, run_seed, stream, Sampler};
-use crate::cli::{ControllerKind, PlantKind};
+use crate::config::{ControllerKind, PlantKind};
 use crate::config::{Experiment, GroundTruth};
 use crate::controller::Reference;
 use crate::plant::{InitialConditions, PhysicalParams};

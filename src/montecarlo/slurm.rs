@@ -6,8 +6,9 @@
 //!
 //! What differs between the commands is only the [`Task`]: the subcommand, its arguments and
 //! the name of a shard's part file. The scripts around it are the same for every command.
-use crate::cli::{InputError, SlurmArgs, SlurmCommand, SweepArgs};
+use crate::cli::{SlurmArgs, SlurmCommand, SweepArgs};
 use crate::config::{Experiment, ReferenceKind};
+use crate::error::InputError;
 use crate::io::out::SharedDir;
 use anyhow::Context as _;
 use std::path::{Path, PathBuf};

@@ -7,8 +7,10 @@
 //! Writes `sweep.csv` (one row per point, the parameter values first), `sweep.json` and the
 //! figures of [`crate::report::sweep_figs`].
 use super::check::{finalize, run_part, spread, CheckSpec, Shard};
-use crate::cli::{ControllerKind, InputError, SweepArgs};
+use crate::cli::SweepArgs;
+use crate::config::ControllerKind;
 use crate::config::{Experiment, ReferenceKind};
+use crate::error::InputError;
 use crate::sim::run::RunContext;
 use crate::stats::binomial::Decision;
 use anyhow::Context as _;
@@ -305,7 +307,7 @@ pub struct SweepSpec {
     /// Runs per point (`None`: the experiment's `check.runs`).
     pub runs: Option<usize>,
     /// Plant.
-    pub plant: crate::cli::PlantKind,
+    pub plant: crate::config::PlantKind,
     /// Reference.
     pub reference: ReferenceKind,
 }
