@@ -106,9 +106,8 @@ pub enum Command {
     Compare(CompareArgs),
     /// Merge the partial results of `--shard` runs into exactly what one machine produces.
     Merge(MergeArgs),
-    /// Write a Slurm job array of a sharded `mmi check`, `mmi sweep`, `mmi compare` or
-    /// `mmi sensitivity` and its
-    /// dependent merge job.
+    /// Write a Slurm job array of a sharded `mmi check`, `mmi sweep`, `mmi compare`,
+    /// `mmi sensitivity` or `mmi fragility` and its dependent merge job.
     Slurm(SlurmArgs),
     /// A Monte Carlo check batch at every point of a parameter grid or of Sobol points.
     Sweep(SweepArgs),
@@ -222,6 +221,11 @@ pub struct FragilityArgs {
     /// Master seed (default: the experiment's).
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Run only shard `i/n` (numbered from 0) and write `DIR/fragility-part-i-of-n.json` for
+    /// `mmi merge`: with `--method mc` a contiguous block of all levels' runs; `subset` and
+    /// `auto` levels and the margin are sequential and run whole, unit `k` in shard `k mod n`.
+    #[arg(long)]
+    pub shard: Option<String>,
     /// Output folder.
     #[arg(long)]
     pub out: PathBuf,
@@ -387,6 +391,9 @@ pub enum SlurmCommand {
     Compare,
     /// `mmi sensitivity` (its simulations are sharded).
     Sensitivity,
+    /// `mmi fragility` (its plain Monte Carlo runs are sharded; `subset` / `auto` levels and
+    /// the margin run whole, one task each).
+    Fragility,
 }
 
 /// `mmi slurm`.
@@ -429,9 +436,21 @@ pub struct SlurmArgs {
     /// `--command sensitivity`: the outputs, comma separated, as for `mmi sensitivity`.
     #[arg(long, value_delimiter = ',')]
     pub outputs: Vec<String>,
-    /// `--command sensitivity`: the seed, as for `mmi sensitivity`.
+    /// `--command sensitivity` or `fragility`: the seed, as for `mmi sensitivity` /
+    /// `mmi fragility`.
     #[arg(long)]
     pub seed: Option<u64>,
+    /// `--command fragility`: the levels, comma separated, as for `mmi fragility`.
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    pub levels: Vec<f64>,
+    /// `--command fragility`: `mc`, `subset` or `auto` (default `auto`), as for
+    /// `mmi fragility`.
+    #[arg(long)]
+    pub method: Option<String>,
+    /// `--command fragility`: the budget of each search of the margin (default 50; 0: no
+    /// margin), as for `mmi fragility`.
+    #[arg(long)]
+    pub margin_budget: Option<usize>,
     /// The plant.
     #[arg(long, value_enum, default_value_t = PlantKind::Fe)]
     pub plant: PlantKind,
@@ -450,8 +469,10 @@ pub struct SlurmArgs {
 #[derive(Debug, Args)]
 pub struct MergeArgs {
     /// The partial results (`part-i-of-n.json` of `mmi check`, `sweep-part-i-of-n.json` of
-    /// `mmi sweep` or `compare-part-i-of-n.json` of `mmi compare`, one kind), every shard
-    /// exactly once: part files, or the folders the shards wrote them into (every part in it).
+    /// `mmi sweep`, `compare-part-i-of-n.json` of `mmi compare`,
+    /// `sensitivity-part-i-of-n.json` of `mmi sensitivity` or `fragility-part-i-of-n.json` of
+    /// `mmi fragility`, one kind), every shard exactly once: part files, or the folders the
+    /// shards wrote them into (every part in it).
     #[arg(required = true)]
     pub parts: Vec<PathBuf>,
     /// Output folder (replaced when it holds an earlier mmi output, refused when it holds

@@ -3,7 +3,7 @@
 //! one-machine run; a re-run of one task changes nothing; a missing shard is refused by name.
 //! The same for a sweep (`sweep.csv`, `sweep.json`), whose `--param` / `--set` values reach
 //! every task verbatim however many quotes and `$(..)` they hold; and for a comparison of
-//! controllers (`compare.json`).
+//! controllers (`compare.json`) and for a fragility curve (`fragility.json`).
 use std::path::Path;
 use std::process::Command;
 
@@ -285,6 +285,125 @@ fn compare_job_array_then_merge_equals_one_machine() {
             std::fs::read(job.join("result").join(f)).unwrap(),
             "{f} of the job array differs from one machine"
         );
+    }
+}
+
+#[test]
+fn fragility_job_array_then_merge_equals_one_machine() {
+    // plain Monte Carlo levels split by run ranges over 3 tasks, the margin run whole in task 0
+    let t = tempfile::tempdir().unwrap();
+    let job = t.path().join("job");
+    let flags = [
+        "--levels",
+        "1,4",
+        "--runs",
+        "12",
+        "--method",
+        "mc",
+        "--margin-budget",
+        "5",
+        "--plant",
+        "rigid",
+        "--seed",
+        "5",
+    ];
+    let o = mmi()
+        .args([
+            "--quiet",
+            "slurm",
+            "tests/data/small.toml",
+            "--command",
+            "fragility",
+            "--shards",
+            "3",
+        ])
+        .args(flags)
+        .arg("--out")
+        .arg(&job)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let array = std::fs::read_to_string(job.join("array.sbatch")).unwrap();
+    assert!(array.contains("#SBATCH --array=0-2\n"), "{array}");
+    assert!(array.contains(" fragility "), "{array}");
+    assert!(
+        array.contains("--levels 1,4 --runs 12 --method mc --margin-budget 5"),
+        "{array}"
+    );
+    assert!(array.contains("--seed 5"), "{array}");
+    for task in 0..3 {
+        bash(&job.join("array.sbatch"), Some(task));
+    }
+    let merge = std::fs::read_to_string(job.join("merge.sbatch")).unwrap();
+    assert!(merge.contains("fragility-part-2-of-3.json"), "{merge}");
+    bash(&job.join("merge.sbatch"), None);
+    let whole = t.path().join("whole");
+    let o = mmi()
+        .args(["--quiet", "fragility", "tests/data/small.toml"])
+        .args(flags)
+        .arg("--out")
+        .arg(&whole)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        std::fs::read(whole.join("fragility.json")).unwrap(),
+        std::fs::read(job.join("result/fragility.json")).unwrap(),
+        "fragility.json of the job array differs from one machine"
+    );
+    // the fragility flags belong to --command fragility, its bad input is refused now
+    let bad: [(&[&str], &str); 5] = [
+        (
+            &["--command", "check", "--shards", "2", "--levels", "1"],
+            "--levels belongs to --command fragility",
+        ),
+        (
+            &["--command", "check", "--shards", "2", "--seed", "3"],
+            "--seed belongs to --command sensitivity or --command fragility",
+        ),
+        (
+            &["--command", "fragility", "--shards", "2"],
+            "needs --levels",
+        ),
+        (
+            &[
+                "--command",
+                "fragility",
+                "--shards",
+                "2",
+                "--levels",
+                "1,0.5",
+            ],
+            "increasing",
+        ),
+        (
+            &[
+                "--command",
+                "fragility",
+                "--shards",
+                "4",
+                "--levels",
+                "1",
+                "--method",
+                "subset",
+                "--margin-budget",
+                "5",
+            ],
+            "more shards than the fragility's 2 work units",
+        ),
+    ];
+    for (extra, want) in bad {
+        let o = mmi()
+            .args(["--quiet", "slurm", "tests/data/small.toml"])
+            .args(extra)
+            .arg("--out")
+            .arg(t.path().join("x"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(err.contains(want), "{extra:?}: {err}");
+        assert!(!t.path().join("x/array.sbatch").exists());
     }
 }
 

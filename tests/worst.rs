@@ -255,3 +255,135 @@ fn bad_worst_and_fragility_sections_exit_2_naming_the_field() {
         assert!(err.contains(field), "{section}: {err}");
     }
 }
+
+/// `mmi fragility` with `--shard i/n` into `dir` (`threads` rayon threads).
+fn fragility_shard(threads: &str, args: &[&str], shard: &str, dir: &Path) {
+    let mut a: Vec<&str> = args.to_vec();
+    a.extend(["--shard", shard]);
+    run(threads, &a, dir);
+}
+
+fn merge_parts(parts: &[&Path], out: &Path) -> std::process::Output {
+    mmi()
+        .args(["--quiet", "merge"])
+        .args(parts)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn sharded_fragility_merges_to_the_one_machine_result() {
+    // plain Monte Carlo levels (split by run ranges) with the margin (run whole), and auto
+    // levels (run whole, one task each): 1 shard and 3 shards, 1 and 2 threads, merged, give
+    // the unsharded fragility.json byte for byte
+    let t = tempfile::tempdir().unwrap();
+    let common = [
+        "fragility",
+        "tests/data/small.toml",
+        "--plant",
+        "rigid",
+        "--levels",
+        "1,3,4",
+        "--runs",
+        "16",
+        "--margin-budget",
+        "6",
+    ];
+    for method in ["mc", "auto"] {
+        let mut args = common.to_vec();
+        args.extend(["--method", method]);
+        let whole = t.path().join(format!("whole-{method}"));
+        run("2", &args, &whole);
+        let want = std::fs::read(whole.join("fragility.json")).unwrap();
+        for (n, threads) in [(1, "1"), (3, "1"), (3, "2")] {
+            let parts = t.path().join(format!("parts-{method}-{n}-{threads}"));
+            for i in 0..n {
+                fragility_shard(threads, &args, &format!("{i}/{n}"), &parts);
+            }
+            let out = t.path().join(format!("merged-{method}-{n}-{threads}"));
+            let o = merge_parts(&[&parts], &out);
+            assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+            assert_eq!(
+                std::fs::read(out.join("fragility.json")).unwrap(),
+                want,
+                "{method}: {n} shards at {threads} threads differ from one machine"
+            );
+            assert!(out.join("fragility.png").exists() && out.join("fragility.svg").exists());
+        }
+        // the split really splits: with mc, every shard holds some of the runs
+        if method == "mc" {
+            for i in 0..3 {
+                let p: serde_json::Value = serde_json::from_slice(
+                    &std::fs::read(
+                        t.path()
+                            .join(format!("parts-mc-3-1/fragility-part-{i}-of-3.json")),
+                    )
+                    .unwrap(),
+                )
+                .unwrap();
+                let runs: u64 = p["mc"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|b| b["end"].as_u64().unwrap() - b["start"].as_u64().unwrap())
+                    .sum();
+                assert_eq!(runs, 16, "shard {i}: 48 runs in 3 shards");
+            }
+        }
+    }
+
+    // a duplicated, a missing and a foreign part are refused by name
+    let dir = t.path().join("parts-mc-3-1");
+    let p = |i: usize| dir.join(format!("fragility-part-{i}-of-3.json"));
+    let refused = |parts: &[&Path], needle: &str| {
+        let o = merge_parts(parts, &t.path().join("refused"));
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains(needle), "{needle}: {err}");
+        assert!(!t.path().join("refused").exists());
+    };
+    refused(&[&p(0), &p(1), &p(1), &p(2)], "fragility-part-1-of-3.json");
+    refused(&[&p(0), &p(1), &p(1), &p(2)], "given twice");
+    refused(&[&p(0), &p(2)], "missing shard(s) 1/3");
+    // a shard of the same split but another seed
+    let other = t.path().join("other-seed");
+    let mut args = common.to_vec();
+    args.extend(["--method", "mc", "--seed", "7"]);
+    fragility_shard("1", &args, "1/3", &other);
+    let foreign = other.join("fragility-part-1-of-3.json");
+    refused(&[&p(0), &foreign, &p(2)], "a different fragility run");
+    refused(&[&p(0), &foreign, &p(2)], &foreign.display().to_string());
+    // a part of another command
+    let check = t.path().join("check");
+    run(
+        "1",
+        &[
+            "check",
+            "tests/data/small.toml",
+            "--plant",
+            "rigid",
+            "--runs",
+            "2",
+            "--shard",
+            "1/3",
+        ],
+        &check,
+    );
+    refused(
+        &[&p(0), &check.join("part-1-of-3.json"), &p(2)],
+        "cannot merge parts of different commands",
+    );
+    // a shard that is not one, and --shard with a bad value
+    let (code, err) = exit_code(&[
+        "fragility",
+        "tests/data/small.toml",
+        "--levels",
+        "1",
+        "--shard",
+        "3/3",
+    ]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("--shard"), "{err}");
+}

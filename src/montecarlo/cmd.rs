@@ -99,15 +99,18 @@ pub enum PartKind {
     Compare,
     /// `mmi sensitivity --shard` (`sensitivity-part-i-of-n.json`).
     Sensitivity,
+    /// `mmi fragility --shard` (`fragility-part-i-of-n.json`).
+    Fragility,
 }
 
 impl PartKind {
     /// Every kind.
-    pub const ALL: [PartKind; 4] = [
+    pub const ALL: [PartKind; 5] = [
         PartKind::Check,
         PartKind::Sweep,
         PartKind::Compare,
         PartKind::Sensitivity,
+        PartKind::Fragility,
     ];
 
     /// The `format` tag of this kind's parts.
@@ -117,6 +120,7 @@ impl PartKind {
             PartKind::Sweep => super::sweep::PART_FORMAT,
             PartKind::Compare => super::compare::COMPARE_PART_FORMAT,
             PartKind::Sensitivity => super::sensitivity::PART_FORMAT,
+            PartKind::Fragility => super::worst::PART_FORMAT,
         }
     }
 
@@ -127,6 +131,7 @@ impl PartKind {
             PartKind::Sweep => "mmi sweep",
             PartKind::Compare => "mmi compare",
             PartKind::Sensitivity => "mmi sensitivity",
+            PartKind::Fragility => "mmi fragility",
         }
     }
 
@@ -204,12 +209,14 @@ pub fn shard_order(parts: &[(String, Shard)]) -> Result<Vec<usize>, InputError> 
 }
 
 /// Is `name` the file name of a part (`part-i-of-n.json`, `sweep-part-i-of-n.json`,
-/// `compare-part-i-of-n.json`)?
+/// `compare-part-i-of-n.json`, `sensitivity-part-i-of-n.json`, `fragility-part-i-of-n.json`)?
 pub fn is_part_name(name: &str) -> bool {
     let Some(rest) = name
         .strip_prefix("part-")
         .or_else(|| name.strip_prefix("sweep-part-"))
         .or_else(|| name.strip_prefix("compare-part-"))
+        .or_else(|| name.strip_prefix("sensitivity-part-"))
+        .or_else(|| name.strip_prefix("fragility-part-"))
     else {
         return false;
     };
@@ -241,8 +248,9 @@ pub fn expand_parts(args: &[std::path::PathBuf]) -> Result<Vec<std::path::PathBu
             .collect();
         if found.is_empty() {
             return Err(InputError(format!(
-                "{}: a folder without parts (part-i-of-n.json, sweep-part-i-of-n.json or \
-                 compare-part-i-of-n.json, written by --shard i/n)",
+                "{}: a folder without parts (part-i-of-n.json, sweep-part-i-of-n.json, \
+                 compare-part-i-of-n.json, sensitivity-part-i-of-n.json or \
+                 fragility-part-i-of-n.json, written by --shard i/n)",
                 p.display()
             )));
         }
@@ -286,6 +294,7 @@ pub fn run_merge(args: &MergeArgs, quiet: bool) -> anyhow::Result<()> {
         PartKind::Sweep => super::sweep::merge(&texts, &args.out, args.no_figures, quiet),
         PartKind::Compare => super::compare::merge(args, &texts, quiet),
         PartKind::Sensitivity => super::sensitivity::merge(args, &texts, quiet),
+        PartKind::Fragility => super::worst::merge(args, &texts, quiet),
     }
 }
 

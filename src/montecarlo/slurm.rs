@@ -1,5 +1,5 @@
-//! `mmi slurm`: a ready Slurm job array for a sharded `mmi check`, `mmi sweep`, `mmi compare`
-//! or `mmi sensitivity` — one array
+//! `mmi slurm`: a ready Slurm job array for a sharded `mmi check`, `mmi sweep`, `mmi compare`,
+//! `mmi sensitivity` or `mmi fragility` — one array
 //! task per shard, numbered from 0 like Slurm's array indices and with the shard count written
 //! out (so that re-submitting one index, `sbatch --array=K`, still means the same shard), and
 //! the merge as a job that depends on the whole array.
@@ -50,10 +50,25 @@ pub fn task(args: &SlurmArgs, exp: &Experiment) -> anyhow::Result<Task> {
         let own = [
             (args.samples.is_some(), "--samples"),
             (!args.outputs.is_empty(), "--outputs"),
-            (args.seed.is_some(), "--seed"),
         ];
         if let Some((_, flag)) = own.iter().find(|(given, _)| *given) {
             return Err(InputError(format!("{flag} belongs to --command sensitivity")).into());
+        }
+    }
+    if args.command != SlurmCommand::Fragility {
+        if args.seed.is_some() && args.command != SlurmCommand::Sensitivity {
+            return Err(InputError(
+                "--seed belongs to --command sensitivity or --command fragility".into(),
+            )
+            .into());
+        }
+        let own = [
+            (!args.levels.is_empty(), "--levels"),
+            (args.method.is_some(), "--method"),
+            (args.margin_budget.is_some(), "--margin-budget"),
+        ];
+        if let Some((_, flag)) = own.iter().find(|(given, _)| *given) {
+            return Err(InputError(format!("{flag} belongs to --command fragility")).into());
         }
     }
     match args.command {
@@ -61,7 +76,65 @@ pub fn task(args: &SlurmArgs, exp: &Experiment) -> anyhow::Result<Task> {
         SlurmCommand::Sweep => sweep_task(args),
         SlurmCommand::Compare => compare_task(args, exp),
         SlurmCommand::Sensitivity => sensitivity_task(args, exp),
+        SlurmCommand::Fragility => fragility_task(args, exp),
     }
+}
+
+fn fragility_task(args: &SlurmArgs, exp: &Experiment) -> anyhow::Result<Task> {
+    let foreign = [
+        (!args.params.is_empty(), "--param"),
+        (args.sobol.is_some(), "--sobol"),
+        (!args.set.is_empty(), "--set"),
+        (!args.controllers.is_empty(), "--controllers"),
+    ];
+    if let Some((_, flag)) = foreign.iter().find(|(given, _)| *given) {
+        return Err(InputError(format!("{flag} does not belong to --command fragility")).into());
+    }
+    if args.levels.is_empty() {
+        return Err(
+            InputError("--command fragility needs --levels, e.g. --levels 0.5,1,2".into()).into(),
+        );
+    }
+    let mut e = exp.clone();
+    if let Some(s) = args.seed {
+        e.seed = s;
+    }
+    // everything is checked now, not in the array tasks
+    let spec = super::worst::resolve_spec(
+        &e,
+        &args.levels,
+        fixed_runs(args.runs)?,
+        args.method.as_deref().unwrap_or("auto"),
+        args.margin_budget.unwrap_or(50),
+        args.plant,
+        args.reference,
+    )?;
+    if args.shards > spec.max_shards() {
+        return Err(InputError(format!(
+            "--shards {}: more shards than the fragility's {} work units ({} plain Monte Carlo \
+             runs, {} run whole: subset / auto levels and the margin)",
+            args.shards,
+            spec.max_shards(),
+            spec.mc_simulations(),
+            spec.whole_units().len()
+        ))
+        .into());
+    }
+    let levels: Vec<String> = spec.levels.iter().map(|l| l.to_string()).collect();
+    Ok(Task {
+        command: "fragility",
+        args: vec![
+            quote(&abs(&args.experiment)?.display().to_string()),
+            format!("--levels {}", levels.join(",")),
+            format!("--runs {}", spec.runs),
+            format!("--method {}", spec.method.as_str()),
+            format!("--margin-budget {}", spec.margin_budget),
+            format!("--plant {}", spec.plant.as_str()),
+            format!("--reference {}", reference_name(spec.reference)),
+            format!("--seed {}", e.seed),
+        ],
+        part_file: super::worst::part_file,
+    })
 }
 
 fn sensitivity_task(args: &SlurmArgs, exp: &Experiment) -> anyhow::Result<Task> {

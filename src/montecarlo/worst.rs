@@ -6,18 +6,19 @@
 //! The search and subset simulation are generic ([`crate::stability::falsify`],
 //! [`crate::stats::subset`]); this module gives them their limit-state function: one
 //! simulation (plain run and pulsed twin) of the plant at a unit-cube point, reduced to rho.
+use super::check::Shard;
 use super::robustness::DIVERGED;
 use super::runner::{Batch, RunOutput};
 use super::sampling::{mix64, Sampler};
 use super::uncertainty::Uncertainty;
-use crate::cli::{ControllerKind, FragilityArgs, InputError, PlantKind, WorstArgs};
+use crate::cli::{ControllerKind, FragilityArgs, InputError, MergeArgs, PlantKind, WorstArgs};
 use crate::config::{Experiment, ReferenceKind};
 use crate::sim::run::RunContext;
 use crate::stability::falsify::{falsify, FalsifyOptions};
 use crate::stats::subset::{subset_simulation, SubsetOptions};
 use anyhow::Context as _;
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -428,7 +429,8 @@ pub fn run_worst(args: &WorstArgs, quiet: bool) -> anyhow::Result<()> {
 }
 
 /// The method of a fragility level.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Method {
     /// Plain Monte Carlo.
     Mc,
@@ -439,6 +441,15 @@ pub enum Method {
 }
 
 impl Method {
+    /// The name as on the command line.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Method::Mc => "mc",
+            Method::Subset => "subset",
+            Method::Auto => "auto",
+        }
+    }
+
     /// Parse `mc`, `subset`, `auto`.
     pub fn parse(s: &str) -> Result<Self, InputError> {
         match s {
@@ -453,12 +464,12 @@ impl Method {
 }
 
 /// One level of `fragility.json`.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FragilityLevel {
     /// Uncertainty level.
     pub level: f64,
     /// `mc` or `subset` (the method that gave `p_fail`).
-    pub method: &'static str,
+    pub method: String,
     /// Simulations spent on the level (for `auto`, plain Monte Carlo's included).
     pub runs: usize,
     /// Failing simulations (subset: among the last subset level's samples).
@@ -476,7 +487,7 @@ pub struct FragilityLevel {
 }
 
 /// The margin of `fragility.json`.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Margin {
     /// The largest level at which the search found no failing plant (null: one at every level
     /// tried).
@@ -507,7 +518,7 @@ pub struct FragilityReport {
 }
 
 /// What [`fragility`] computes.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FragilitySpec {
     /// Levels (checked by [`check_levels`]).
     pub levels: Vec<f64>,
@@ -523,16 +534,25 @@ pub struct FragilitySpec {
     pub margin_budget: usize,
 }
 
-/// Plain Monte Carlo at a level: failures and runs (the runs of `mmi check` at level 1, each
-/// with its own nuisance).
-fn mc_level(c: &RunContext, spec: &FragilitySpec) -> anyhow::Result<usize> {
+/// Plain Monte Carlo at a level over the run indices `range` (of `spec.runs`): the failing run
+/// indices, ascending (the runs of `mmi check` at level 1, each with its own nuisance).
+fn mc_level(
+    c: &RunContext,
+    spec: &FragilitySpec,
+    range: std::ops::Range<usize>,
+) -> anyhow::Result<Vec<usize>> {
     let reference = c.exp.reference(spec.reference)?;
     let batch = Batch::new(c, spec.plant, ControllerKind::Mmi, reference, spec.runs);
-    let fails: Vec<bool> = (0..spec.runs)
+    let fails: Vec<bool> = range
+        .clone()
         .into_par_iter()
         .map(|i| batch.run(i).map(|o| o.record.robustness <= 0.0))
         .collect::<anyhow::Result<_>>()?;
-    Ok(fails.iter().filter(|&&f| f).count())
+    Ok(range
+        .zip(fails)
+        .filter(|(_, f)| *f)
+        .map(|(i, _)| i)
+        .collect())
 }
 
 /// Subset simulation at a level: the plant at `u = Phi(z)`, simulated with the nuisance
@@ -572,79 +592,362 @@ fn subset_level(
     ))
 }
 
-/// The fragility curve and the margin.
-pub fn fragility(
+/// Format tag of `mmi fragility --shard` parts.
+pub const PART_FORMAT: &str = "mmi-fragility-part/1";
+
+/// The part file shard `i` of `n` writes (`fragility-part-i-of-n.json`).
+pub fn part_file(i: usize, n: usize) -> String {
+    format!("fragility-part-{i}-of-{n}.json")
+}
+
+/// A piece of a fragility computation that one task runs whole: a level whose method is
+/// sequential (subset simulation, or `auto`, which may switch to it), or the margin's bisection.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WholeUnit {
+    /// The level of this index in [`FragilitySpec::levels`].
+    Level(usize),
+    /// The margin.
+    Margin,
+}
+
+impl FragilitySpec {
+    /// Plain Monte Carlo simulations the shards split by index ranges: every run of every level
+    /// when the method is `mc` (levels in order, `runs` each), else none.
+    pub fn mc_simulations(&self) -> usize {
+        if self.method == Method::Mc {
+            self.levels.len() * self.runs
+        } else {
+            0
+        }
+    }
+
+    /// The units run whole, in order: the `subset` / `auto` levels, then the margin. Unit `k`
+    /// goes to shard `k mod n`.
+    pub fn whole_units(&self) -> Vec<WholeUnit> {
+        let mut u = Vec::new();
+        if self.method != Method::Mc {
+            u.extend((0..self.levels.len()).map(WholeUnit::Level));
+        }
+        if self.margin_budget > 0 {
+            u.push(WholeUnit::Margin);
+        }
+        u
+    }
+
+    /// The most shards that each get some work: [`Self::mc_simulations`] plus the whole units.
+    pub fn max_shards(&self) -> usize {
+        self.mc_simulations() + self.whole_units().len()
+    }
+
+    /// Check the spec against an uncertainty (levels, runs): an input error naming the flag.
+    pub fn check(&self, u: &Uncertainty) -> Result<(), InputError> {
+        check_levels(&self.levels, u).map_err(|w| InputError(format!("--levels: {w}")))?;
+        if self.runs == 0 {
+            return Err(InputError("--runs must be at least 1".into()));
+        }
+        Ok(())
+    }
+}
+
+/// One shard's plain Monte Carlo runs of one level.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct McBlock {
+    /// Index of the level in [`FragilitySpec::levels`].
+    pub level: usize,
+    /// First run index.
+    pub start: usize,
+    /// One past the last run index.
+    pub end: usize,
+    /// The failing run indices, ascending.
+    pub failing: Vec<usize>,
+}
+
+/// A partial result of `mmi fragility --shard i/n`: its share of the plain Monte Carlo runs (a
+/// contiguous block of all levels' runs, levels in order) and the whole units (levels of
+/// `subset` / `auto`, the margin) that fall to it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Part {
+    /// [`PART_FORMAT`].
+    pub format: String,
+    /// The experiment's name.
+    pub experiment: String,
+    /// The experiment's hash: parts of different experiments are refused.
+    pub hash: String,
+    /// The master seed (the experiment's, or `--seed`).
+    pub seed: u64,
+    /// What is computed.
+    pub spec: FragilitySpec,
+    /// The reference's name (for the report).
+    pub reference: String,
+    /// Which shard.
+    pub shard: Shard,
+    /// Its plain Monte Carlo runs, by level.
+    pub mc: Vec<McBlock>,
+    /// Its whole levels: (index in `spec.levels`, result).
+    pub levels: Vec<(usize, FragilityLevel)>,
+    /// The margin, when it fell to this shard.
+    pub margin: Option<Margin>,
+    /// Wall time of the shard, s (not part of the identity of results).
+    pub timing_s: f64,
+}
+
+/// The seed of a level's subset simulation.
+fn level_seed(master: u64, level: f64) -> u64 {
+    mix64(master ^ level.to_bits())
+}
+
+/// One level run whole (`subset`, or `auto`: plain Monte Carlo, then subset simulation when it
+/// saw fewer than [`AUTO_MIN_FAILURES`] failures).
+fn whole_level(
     ctx: &RunContext,
     spec: &FragilitySpec,
+    level: f64,
     quiet: bool,
-) -> anyhow::Result<FragilityReport> {
-    check_levels(&spec.levels, &ctx.exp.uncertainty)
-        .map_err(|w| InputError(format!("--levels: {w}")))?;
-    if spec.runs == 0 {
-        return Err(InputError("--runs must be at least 1".into()).into());
-    }
-    let mut levels = Vec::new();
-    for &level in &spec.levels {
-        let c = context_at(ctx, level)?;
-        let seed = mix64(c.exp.seed ^ level.to_bits());
-        let mut mc = None;
-        if spec.method != Method::Subset {
-            if !quiet {
-                eprintln!(
-                    "fragility: level {level}, Monte Carlo, {} runs ...",
-                    spec.runs
-                );
-            }
-            let k = mc_level(&c, spec)?;
-            mc = Some(k);
-            if spec.method == Method::Mc || k >= AUTO_MIN_FAILURES {
-                let ci = crate::stats::binomial::clopper_pearson(k as u64, spec.runs as u64, 0.95);
-                levels.push(FragilityLevel {
-                    level,
-                    method: "mc",
-                    runs: spec.runs,
-                    failures: k,
-                    p_fail: k as f64 / spec.runs as f64,
-                    p_fail_ci: ci,
-                    upper_bound: false,
-                    cov: None,
-                    monte_carlo: None,
-                });
-                continue;
-            }
-        }
+) -> anyhow::Result<FragilityLevel> {
+    let c = context_at(ctx, level)?;
+    let mut mc = None;
+    if spec.method == Method::Auto {
         if !quiet {
             eprintln!(
-                "fragility: level {level}, subset simulation, {} samples per level ...",
+                "fragility: level {level}, Monte Carlo, {} runs ...",
                 spec.runs
             );
         }
-        let s = subset_level(&c, spec, seed)?;
-        let spent_mc = mc.map_or(0, |_| spec.runs);
-        levels.push(FragilityLevel {
-            level,
-            method: "subset",
-            runs: s.evaluations + spent_mc,
-            failures: s.failures,
-            p_fail: s.p,
-            p_fail_ci: s.ci,
-            upper_bound: s.upper_bound,
-            cov: s.cov.is_finite().then_some(s.cov),
-            monte_carlo: mc.map(|k| (k, spec.runs)),
-        });
+        let k = mc_level(&c, spec, 0..spec.runs)?.len();
+        if k >= AUTO_MIN_FAILURES {
+            return Ok(mc_entry(level, spec.runs, k));
+        }
+        mc = Some(k);
     }
-    let margin = if spec.margin_budget > 0 {
-        Some(margin(ctx, spec, quiet)?)
-    } else {
-        None
+    if !quiet {
+        eprintln!(
+            "fragility: level {level}, subset simulation, {} samples per level ...",
+            spec.runs
+        );
+    }
+    let s = subset_level(&c, spec, level_seed(c.exp.seed, level))?;
+    let spent_mc = mc.map_or(0, |_| spec.runs);
+    Ok(FragilityLevel {
+        level,
+        method: "subset".into(),
+        runs: s.evaluations + spent_mc,
+        failures: s.failures,
+        p_fail: s.p,
+        p_fail_ci: s.ci,
+        upper_bound: s.upper_bound,
+        cov: s.cov.is_finite().then_some(s.cov),
+        monte_carlo: mc.map(|k| (k, spec.runs)),
+    })
+}
+
+/// A plain Monte Carlo level: `k` failures in `n` runs, Clopper-Pearson.
+fn mc_entry(level: f64, n: usize, k: usize) -> FragilityLevel {
+    FragilityLevel {
+        level,
+        method: "mc".into(),
+        runs: n,
+        failures: k,
+        p_fail: k as f64 / n as f64,
+        p_fail_ci: crate::stats::binomial::clopper_pearson(k as u64, n as u64, 0.95),
+        upper_bound: false,
+        cov: None,
+        monte_carlo: None,
+    }
+}
+
+/// Run one shard of a fragility computation ([`Shard::ALL`]: all of it): the plain Monte Carlo
+/// runs in its block of [`FragilitySpec::mc_simulations`] (in parallel, collected in index
+/// order) and the [`FragilitySpec::whole_units`] `k` with `k mod n = i`.
+pub fn run_part(
+    ctx: &RunContext,
+    spec: &FragilitySpec,
+    shard: Shard,
+    quiet: bool,
+) -> anyhow::Result<Part> {
+    spec.check(&ctx.exp.uncertainty)?;
+    let t0 = std::time::Instant::now();
+    let range = shard.range(spec.mc_simulations());
+    let mut mc = Vec::new();
+    if spec.method == Method::Mc {
+        for (li, &level) in spec.levels.iter().enumerate() {
+            let lo = li * spec.runs;
+            let (a, b) = (range.start.max(lo), range.end.min(lo + spec.runs));
+            if a >= b {
+                continue;
+            }
+            if !quiet {
+                eprintln!(
+                    "fragility: level {level}, Monte Carlo, runs {}..{} of {} ...",
+                    a - lo,
+                    b - lo,
+                    spec.runs
+                );
+            }
+            let c = context_at(ctx, level)?;
+            mc.push(McBlock {
+                level: li,
+                start: a - lo,
+                end: b - lo,
+                failing: mc_level(&c, spec, (a - lo)..(b - lo))?,
+            });
+        }
+    }
+    let mut levels = Vec::new();
+    let mut margin_r = None;
+    for (k, unit) in spec.whole_units().into_iter().enumerate() {
+        if k % shard.count != shard.index {
+            continue;
+        }
+        match unit {
+            WholeUnit::Level(li) => {
+                levels.push((li, whole_level(ctx, spec, spec.levels[li], quiet)?));
+            }
+            WholeUnit::Margin => margin_r = Some(margin(ctx, spec, quiet)?),
+        }
+    }
+    Ok(Part {
+        format: PART_FORMAT.into(),
+        experiment: ctx.exp.name.clone(),
+        hash: ctx.exp.hash.clone(),
+        seed: ctx.exp.seed,
+        spec: spec.clone(),
+        reference: ctx.exp.reference(spec.reference)?.name().to_string(),
+        shard,
+        mc,
+        levels,
+        margin: margin_r,
+        timing_s: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// Join the parts of one split (in shard order, checked by the caller) into the report: each
+/// plain Monte Carlo level's runs covered exactly once by the blocks, each whole unit present
+/// exactly once.
+pub fn assemble(parts: &[Part]) -> Result<FragilityReport, InputError> {
+    let p0 = parts
+        .first()
+        .ok_or_else(|| InputError("no parts given".into()))?;
+    let spec = &p0.spec;
+    let mut levels = Vec::with_capacity(spec.levels.len());
+    for (li, &level) in spec.levels.iter().enumerate() {
+        if spec.method == Method::Mc {
+            // the blocks in shard order tile 0..runs
+            let mut next = 0;
+            let mut k = 0;
+            for b in parts.iter().flat_map(|p| &p.mc).filter(|b| b.level == li) {
+                if b.start != next || b.end < b.start || b.end > spec.runs {
+                    return Err(InputError(format!(
+                        "level {level}: the parts' runs {}..{} do not continue at run {next}",
+                        b.start, b.end
+                    )));
+                }
+                next = b.end;
+                k += b.failing.len();
+            }
+            if next != spec.runs {
+                return Err(InputError(format!(
+                    "level {level}: the parts hold runs 0..{next}, not all {} runs",
+                    spec.runs
+                )));
+            }
+            levels.push(mc_entry(level, spec.runs, k));
+        } else {
+            let mut found = parts
+                .iter()
+                .flat_map(|p| &p.levels)
+                .filter(|(i, _)| *i == li)
+                .map(|(_, l)| l);
+            match (found.next(), found.next()) {
+                (Some(l), None) => levels.push(l.clone()),
+                (None, _) => {
+                    return Err(InputError(format!("level {level}: in none of the parts")));
+                }
+                (Some(_), Some(_)) => {
+                    return Err(InputError(format!("level {level}: in more than one part")));
+                }
+            }
+        }
+    }
+    let margins: Vec<&Margin> = parts.iter().filter_map(|p| p.margin.as_ref()).collect();
+    let margin = match (spec.margin_budget > 0, margins.len()) {
+        (false, 0) => None,
+        (true, 1) => Some(margins[0].clone()),
+        (_, n) => {
+            return Err(InputError(format!(
+                "the parts hold {n} margins, not {}",
+                usize::from(spec.margin_budget > 0)
+            )));
+        }
     };
     Ok(FragilityReport {
         levels,
         margin,
         plant: spec.plant,
-        reference: ctx.exp.reference(spec.reference)?.name().to_string(),
-        seed: ctx.exp.seed,
+        reference: p0.reference.clone(),
+        seed: p0.seed,
     })
+}
+
+/// The fragility curve and the margin: [`run_part`] of [`Shard::ALL`], [`assemble`]d (the same
+/// code as a sharded run and its merge).
+pub fn fragility(
+    ctx: &RunContext,
+    spec: &FragilitySpec,
+    quiet: bool,
+) -> anyhow::Result<FragilityReport> {
+    let part = run_part(ctx, spec, Shard::ALL, quiet)?;
+    Ok(assemble(&[part])?)
+}
+
+/// `mmi merge` of `mmi fragility --shard` parts: same experiment (hash), seed and spec, every
+/// shard of one split once; `fragility.json` and the curve written exactly as one machine writes
+/// them.
+pub fn merge(args: &MergeArgs, texts: &[(String, String)], quiet: bool) -> anyhow::Result<()> {
+    let mut parts: Vec<(String, Part)> = Vec::new();
+    for (name, text) in texts {
+        let p: Part = serde_json::from_str(text)
+            .map_err(|e| InputError(format!("{name}: not a fragility part: {e}")))?;
+        if p.shard.index >= p.shard.count {
+            return Err(InputError(format!(
+                "{name}: shard {}/{} is not a shard (need 0 <= i < n)",
+                p.shard.index, p.shard.count
+            ))
+            .into());
+        }
+        if let Some((n0, p0)) = parts.first() {
+            if p.hash != p0.hash {
+                return Err(InputError(format!(
+                    "{name}: from a different experiment ({:?}, hash {}) than {n0} ({:?}, hash {})",
+                    p.experiment,
+                    &p.hash[..12.min(p.hash.len())],
+                    p0.experiment,
+                    &p0.hash[..12.min(p0.hash.len())]
+                ))
+                .into());
+            }
+            if p.spec != p0.spec || p.seed != p0.seed || p.reference != p0.reference {
+                return Err(InputError(format!(
+                    "{name}: a different fragility run (seed {}, {:?}) than {n0} (seed {}, {:?})",
+                    p.seed, p.spec, p0.seed, p0.spec
+                ))
+                .into());
+            }
+        }
+        parts.push((name.clone(), p));
+    }
+    let shards: Vec<(String, Shard)> = parts.iter().map(|(n, p)| (n.clone(), p.shard)).collect();
+    let order = super::cmd::shard_order(&shards)?;
+    let mut slots: Vec<Option<Part>> = parts.into_iter().map(|(_, p)| Some(p)).collect();
+    let parts: Vec<Part> = order.into_iter().filter_map(|i| slots[i].take()).collect();
+    let r = assemble(&parts)?;
+    let staged = crate::io::out::OutDir::prepare(&args.out, "merge")?;
+    write_fragility(staged.path(), &r, !args.no_figures)?;
+    let out = staged.finish()?;
+    print!("{}", fragility_table(&r));
+    if !quiet {
+        eprintln!("wrote {}", out.display());
+    }
+    Ok(())
 }
 
 /// The margin: the search (stopping at its first failure) at each level in turn until one
@@ -771,37 +1074,85 @@ pub fn write_fragility(
     Ok(stems)
 }
 
-/// `mmi fragility`.
+/// The spec of `mmi fragility`'s flags (and of `mmi slurm --command fragility`'s), checked
+/// against the experiment: every input error now, before any simulation.
+#[allow(clippy::too_many_arguments)]
+pub fn resolve_spec(
+    exp: &Experiment,
+    levels: &[f64],
+    runs: Option<usize>,
+    method: &str,
+    margin_budget: usize,
+    plant: PlantKind,
+    reference: ReferenceKind,
+) -> Result<FragilitySpec, InputError> {
+    let method = Method::parse(method)?;
+    if reference == ReferenceKind::File {
+        return Err(InputError(
+            "mmi fragility runs the harmonic or the rectangular reference".into(),
+        ));
+    }
+    let spec = FragilitySpec {
+        levels: levels.to_vec(),
+        runs: runs.unwrap_or(exp.check.runs),
+        method,
+        plant,
+        reference,
+        margin_budget,
+    };
+    spec.check(&exp.uncertainty)?;
+    Ok(spec)
+}
+
+/// `mmi fragility`: the whole computation, or with `--shard i/n` one shard's part
+/// (`DIR/fragility-part-i-of-n.json`) for `mmi merge`.
 pub fn run_fragility(args: &FragilityArgs, quiet: bool) -> anyhow::Result<()> {
     let mut exp = Experiment::load(&args.experiment)?;
     if let Some(s) = args.seed {
         exp.seed = s;
     }
-    let method = Method::parse(&args.method)?;
-    let runs = args.runs.unwrap_or(exp.check.runs);
-    if runs == 0 {
-        return Err(InputError("--runs must be at least 1".into()).into());
-    }
-    if args.reference == ReferenceKind::File {
-        return Err(InputError(
-            "mmi fragility runs the harmonic or the rectangular reference".into(),
-        )
-        .into());
-    }
-    check_levels(&args.levels, &exp.uncertainty)
-        .map_err(|w| InputError(format!("--levels: {w}")))?;
-    // --out checked before the runs (crate::io::out)
-    let staged = crate::io::out::OutDir::prepare(&args.out, "fragility")?;
-    let ctx = RunContext::new(&exp, false)?;
-    let spec = FragilitySpec {
-        levels: args.levels.clone(),
-        runs,
-        method,
-        plant: args.plant,
-        reference: args.reference,
-        margin_budget: args.margin_budget,
+    let spec = resolve_spec(
+        &exp,
+        &args.levels,
+        args.runs,
+        &args.method,
+        args.margin_budget,
+        args.plant,
+        args.reference,
+    )?;
+    let shard = match &args.shard {
+        Some(s) => Shard::parse(s).map_err(InputError)?,
+        None => Shard::ALL,
     };
-    let r = fragility(&ctx, &spec, quiet)?;
+    // --out checked before the runs (crate::io::out): a shard adds its part to a shared
+    // folder, a whole run replaces a folder of its own
+    let part_name = part_file(shard.index, shard.count);
+    let (shared, staged) = if args.shard.is_some() {
+        let d = crate::io::out::SharedDir::open(&args.out, "fragility", &[&part_name])?;
+        (Some(d), None)
+    } else {
+        (
+            None,
+            Some(crate::io::out::OutDir::prepare(&args.out, "fragility")?),
+        )
+    };
+    let ctx = RunContext::new(&exp, false)?;
+    let part = run_part(&ctx, &spec, shard, quiet)?;
+    if let Some(d) = shared {
+        let path = d.write_json(&part_name, &part)?;
+        if !quiet {
+            eprintln!(
+                "wrote {} ({} Monte Carlo runs, {} whole units, {:.1} s)",
+                path.display(),
+                part.mc.iter().map(|b| b.end - b.start).sum::<usize>(),
+                part.levels.len() + usize::from(part.margin.is_some()),
+                part.timing_s
+            );
+        }
+        return Ok(());
+    }
+    let r = assemble(&[part])?;
+    let staged = staged.expect("prepared when not sharded");
     write_fragility(staged.path(), &r, !args.no_figures)?;
     let out = staged.finish()?;
     print!("{}", fragility_table(&r));
