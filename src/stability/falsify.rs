@@ -1,6 +1,8 @@
 //! Budgeted falsification (issue 15): minimize a score over the unit cube `[0, 1]^d` with at
-//! most `budget` evaluations, a score `<= 0` being a failure. Space-filling starts (scrambled
-//! Sobol points), then a projected coordinate pattern search from the best start: all `2 d`
+//! most `budget` evaluations, a score `<= 0` being a failure. Starts first: the box's structured
+//! points ([`structured_points`]: the centre, a two-level fractional-factorial design of
+//! vertices and its foldover, the face centres), then space-filling scrambled Sobol points;
+//! then a projected coordinate pattern search from the best start: all `2 d`
 //! neighbours `x +- h_i e_i` (clamped to the cube) are evaluated as one batch, the best
 //! improving one is taken, the steps halve when none improves; when every step is below the
 //! tolerance the search restarts from the next best unused start with fresh steps.
@@ -15,7 +17,8 @@ use rayon::prelude::*;
 pub struct FalsifyOptions {
     /// Largest number of evaluations.
     pub budget: usize,
-    /// Space-filling starts (capped at the budget; default a third of it, at least 1).
+    /// Starts (capped at the budget; default a third of it, at least 1): the structured points
+    /// first ([`structured_points`], as many as fit), then scrambled Sobol points.
     pub starts: Option<usize>,
     /// First step of the pattern search, as a fraction of the cube's side.
     pub step: f64,
@@ -102,6 +105,56 @@ impl<F: Fn(&[f64]) -> f64 + Sync> State<'_, F> {
     }
 }
 
+/// The box's structured points, in the order the search evaluates them: the centre; then the
+/// vertices of a two-level fractional-factorial design, each followed by its mirror image (the
+/// foldover); then the face centres (coordinate `i` at 1, then at 0, the others at 1/2), for
+/// `i = 0, 1, ..`. Exact duplicates are dropped.
+///
+/// The design: the rows `r = 0 .. m-1` of the Sylvester-Hadamard matrix of order `m`, the least
+/// power of two above `dim`, `H[r][c] = (-1)^popcount(r & c)`, columns `1 ..= dim` (a vertex
+/// coordinate is 1 where `H = +1`, 0 where `H = -1`). Any two distinct nonzero columns are
+/// independent over GF(2), so every pair of coordinates takes each of its four corner
+/// combinations `m / 4` times among the `m` rows (an orthogonal array of strength 2,
+/// resolution III), and with the foldover every triple takes its eight (resolution IV). A
+/// failure that needs two parameters at given faces, as on the FE beam (actuator frequency
+/// high and its damping low; docs/worst.md), is then met within the first `2 m + 1` points,
+/// whatever the other parameters. Row 0 and its mirror are the all-high and all-low vertices.
+pub fn structured_points(dim: usize) -> Vec<Vec<f64>> {
+    let mut pts: Vec<Vec<f64>> = vec![vec![0.5; dim]];
+    if dim == 0 {
+        return pts;
+    }
+    let m = (dim + 1).next_power_of_two();
+    for r in 0..m {
+        let v: Vec<f64> = (1..=dim)
+            .map(|c| {
+                if (r & c).count_ones() % 2 == 0 {
+                    1.0
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let fold: Vec<f64> = v.iter().map(|x| 1.0 - x).collect();
+        pts.push(v);
+        pts.push(fold);
+    }
+    for i in 0..dim {
+        for end in [1.0, 0.0] {
+            let mut x = vec![0.5; dim];
+            x[i] = end;
+            pts.push(x);
+        }
+    }
+    let mut out: Vec<Vec<f64>> = Vec::with_capacity(pts.len());
+    for p in pts {
+        if !out.contains(&p) {
+            out.push(p);
+        }
+    }
+    out
+}
+
 /// Minimize `f` over `[0, 1]^dim` with at most `opts.budget` evaluations.
 pub fn falsify<F: Fn(&[f64]) -> f64 + Sync>(
     f: &F,
@@ -124,13 +177,14 @@ pub fn falsify<F: Fn(&[f64]) -> f64 + Sync>(
         return st.res;
     }
     let n0 = opts.starts.unwrap_or(opts.budget / 3).clamp(1, opts.budget);
-    let starts: Vec<Vec<f64>> = (0..n0 as u32)
-        .map(|i| {
-            (0..dim as u32)
-                .map(|j| sobol_burley::sample(i, j, opts.seed) as f64)
-                .collect()
-        })
-        .collect();
+    let mut starts = structured_points(dim);
+    starts.truncate(n0);
+    let sobol = n0 - starts.len();
+    starts.extend((0..sobol as u32).map(|i| {
+        (0..dim as u32)
+            .map(|j| sobol_burley::sample(i, j, opts.seed) as f64)
+            .collect::<Vec<f64>>()
+    }));
     let vals = st.eval(starts.clone());
     // starts by score (stable: ties by index)
     let mut order: Vec<usize> = (0..vals.len()).collect();
@@ -243,6 +297,75 @@ mod tests {
         );
         assert_eq!(Some(r.evaluations), r.first_failure_at);
         assert_eq!(run(&f, 2, 0).evaluations, 0);
+    }
+
+    #[test]
+    fn structured_points_cover_every_pair_of_faces() {
+        for dim in [1, 2, 3, 5, 7, 8, 14, 15, 16] {
+            let pts = structured_points(dim);
+            assert_eq!(pts[0], vec![0.5; dim]);
+            let m = (dim + 1).next_power_of_two();
+            let vertices = &pts[1..];
+            let nv = vertices
+                .iter()
+                .take_while(|x| x.iter().all(|&v| v == 0.0 || v == 1.0))
+                .count();
+            assert!(nv <= 2 * m, "{dim}: {nv} vertices");
+            // from 3 parameters on, rows and mirrors are all distinct (at 2 the design is the
+            // full factorial, 4 vertices)
+            if dim >= 3 {
+                assert_eq!(nv, 2 * m, "{dim}: rows and mirrors are distinct");
+            }
+            // the first m + m (rows and mirrors interleaved) hold every combination of every
+            // pair; the first 2 of them the all-high and all-low vertices
+            assert_eq!(vertices[0], vec![1.0; dim]);
+            assert_eq!(vertices[1], vec![0.0; dim]);
+            for a in 0..dim {
+                for b in (a + 1)..dim {
+                    for (va, vb) in [(0.0, 0.0), (0.0, 1.0), (1.0, 0.0), (1.0, 1.0)] {
+                        let n = vertices[..nv]
+                            .iter()
+                            .filter(|x| x[a] == va && x[b] == vb)
+                            .count();
+                        assert_eq!(n, nv / 4, "{dim}: ({a}, {b}) = ({va}, {vb})");
+                    }
+                }
+            }
+            // then the 2 d face centres, no duplicate anywhere
+            assert_eq!(pts.len(), 1 + nv + if dim == 1 { 0 } else { 2 * dim });
+            for (i, p) in pts.iter().enumerate() {
+                assert!(!pts[..i].contains(p), "{dim}: duplicate {p:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_failure_at_two_faces_is_found_among_the_first_vertices() {
+        // 14 parameters (as paper.toml); the score fails only near the corner x9 high, x3 low:
+        // 1 % of the box, so plain sampling needs ~100 draws; the design meets it by 2 m + 1 = 33
+        let f = |x: &[f64]| ((0.9 - x[9]).max(x[3] - 0.1)).max(-1.0);
+        let r = falsify(
+            &f,
+            14,
+            &FalsifyOptions {
+                budget: 200,
+                stop_at_failure: true,
+                ..Default::default()
+            },
+        );
+        let k = r.first_failure_at.expect("a failure");
+        assert!(k <= 33, "first failure at {k}");
+        assert_eq!((r.argmin[9], r.argmin[3]), (1.0, 0.0));
+        // Sobol starts alone (the design skipped: starts beyond it) take far longer
+        let sobol_first = (0..200u32)
+            .position(|i| {
+                let x: Vec<f64> = (0..14u32)
+                    .map(|j| sobol_burley::sample(i, j, 0x15) as f64)
+                    .collect();
+                f(&x) <= 0.0
+            })
+            .map_or(201, |i| i + 1);
+        assert!(sobol_first > k, "Sobol {sobol_first} vs design {k}");
     }
 
     #[test]
