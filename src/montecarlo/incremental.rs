@@ -27,6 +27,25 @@ pub fn pulse_schedule(ck: &CheckOptions, duration: f64, rng: &mut impl Rng) -> V
         .collect()
 }
 
+/// The pulses of [`pulse_schedule`] from `2 * pulse_count` unit-cube coordinates instead of a
+/// generator (subset simulation's limit state, docs/worst.md): pulse `j`'s sign `+` when
+/// `u[2 j] < 1/2`, its time offset `u[2 j + 1] * 0.2 * slot` into its slot. The same law as
+/// [`pulse_schedule`]'s draws (a fair sign, a uniform offset), other realizations.
+pub fn pulse_schedule_at(ck: &CheckOptions, duration: f64, u: &[f64]) -> Vec<Pulse> {
+    let slot = (duration - ck.pulse_start) / ck.pulse_count as f64;
+    let force = ck.pulse_impulse / ck.pulse_duration;
+    (0..ck.pulse_count)
+        .map(|j| {
+            let sign = if u[2 * j] < 0.5 { 1.0 } else { -1.0 };
+            Pulse {
+                t: ck.pulse_start + j as f64 * slot + u[2 * j + 1] * 0.2 * slot,
+                duration: ck.pulse_duration,
+                force: sign * force,
+            }
+        })
+        .collect()
+}
+
 /// Decay ratios of one module's transients.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ModuleDecay {
@@ -161,6 +180,35 @@ mod tests {
             stations: Vec::new(),
             stations_w: Vec::new(),
             stop: StopReason::Horizon,
+        }
+    }
+
+    #[test]
+    fn pulses_from_coordinates_follow_the_generator_s_law() {
+        // the ends of each coordinate give the ends of the generator's ranges: a sign each
+        // way, the offset 0 and 0.2 slot into the slot
+        let ck = crate::config::CheckOptions::default();
+        let dur = 10.0;
+        let slot = (dur - ck.pulse_start) / ck.pulse_count as f64;
+        let n = ck.pulse_count;
+        let lo = pulse_schedule_at(&ck, dur, &vec![0.0; 2 * n]);
+        let hi = pulse_schedule_at(&ck, dur, &vec![0.999_999; 2 * n]);
+        let mut rng = rand_pcg::Pcg64Mcg::new(7);
+        let drawn: Vec<Vec<Pulse>> = (0..200)
+            .map(|_| pulse_schedule(&ck, dur, &mut rng))
+            .collect();
+        for j in 0..n {
+            let t0 = ck.pulse_start + j as f64 * slot;
+            assert_eq!(lo[j].t, t0);
+            assert!((hi[j].t - (t0 + 0.2 * slot)).abs() < 1e-5 * slot);
+            assert!(lo[j].force > 0.0 && hi[j].force < 0.0);
+            assert_eq!(lo[j].force, -hi[j].force);
+            assert_eq!(lo[j].duration, ck.pulse_duration);
+            // the generator's draws lie in the same range, with the same two forces
+            for d in &drawn {
+                assert!(d[j].t >= lo[j].t && d[j].t <= t0 + 0.2 * slot);
+                assert!(d[j].force == lo[j].force || d[j].force == hi[j].force);
+            }
         }
     }
 

@@ -339,10 +339,20 @@ impl<'a> Batch<'a> {
     /// run `pulses_of` (the record's index is the draw's).
     pub fn run_draw(&self, d: Draw, pulses_of: usize) -> anyhow::Result<RunOutput> {
         let e = &self.ctx.exp;
+        let mut rng = run_rng(e.seed, stream::PULSES, pulses_of as u64);
+        let pulses = pulse_schedule(&e.check, e.sim.duration, &mut rng);
+        self.run_draw_pulses(d, &pulses)
+    }
+
+    /// Simulate a given draw (plain and pulsed) with the given pulses and reduce it.
+    pub fn run_draw_pulses(
+        &self,
+        d: Draw,
+        pulses: &[crate::sim::Pulse],
+    ) -> anyhow::Result<RunOutput> {
+        let e = &self.ctx.exp;
         let i = d.index;
         let ck = &e.check;
-        let mut rng = run_rng(e.seed, stream::PULSES, pulses_of as u64);
-        let pulses = pulse_schedule(ck, e.sim.duration, &mut rng);
         let mut plain_setup = self.ctx.setup(d.reference.clone(), Vec::new(), d.seed);
         plain_setup.stations.clear();
         // one plant build serves both runs: the pulsed run continues from a copy of the plain
@@ -352,7 +362,7 @@ impl<'a> Batch<'a> {
         let mut c = self.ctx.controller(self.controller);
         let initial = d.initial;
         let (plain, pulsed) =
-            crate::sim::simulate_pair(p.as_mut(), c.as_mut(), &plain_setup, &pulses, &|p| {
+            crate::sim::simulate_pair(p.as_mut(), c.as_mut(), &plain_setup, pulses, &|p| {
                 p.reset(&initial)
             });
         let m = crate::sim::metrics::compute(
@@ -362,7 +372,7 @@ impl<'a> Batch<'a> {
             self.ctx.first_mode_hz,
             e.plant.u_max,
         );
-        let dec = decay(&plain, &pulsed, &pulses, ck.decay_threshold);
+        let dec = decay(&plain, &pulsed, pulses, ck.decay_threshold);
         let sat = saturated_fraction(&plain, e.plant.u_max, ck.startup);
         let saturation_pass = saturation_ok(sat, ck.saturation_max);
         let diverged = plain.stop.diverged() || pulsed.stop.diverged();

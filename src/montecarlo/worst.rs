@@ -484,6 +484,9 @@ pub struct FragilityLevel {
     pub cov: Option<f64>,
     /// Plain Monte Carlo's failures and runs when `auto` switched to subset simulation.
     pub monte_carlo: Option<(usize, usize)>,
+    /// Subset simulation's thresholds of rho, one per subset level (the last 0 when it reached
+    /// the failure domain; null for Monte Carlo).
+    pub thresholds: Option<Vec<f64>>,
 }
 
 /// The margin of `fragility.json`.
@@ -555,12 +558,16 @@ fn mc_level(
         .collect())
 }
 
-/// Subset simulation at a level: the plant at `u = Phi(z)`, simulated with the nuisance
-/// (sensor noise, pulse times) of run [`SEARCH_NUISANCE`] like the search's plants, so that the
-/// limit state is a deterministic function of the plant that the Markov chains can follow. (A
-/// nuisance drawn per sample, from a hash of `z`, estimates the same probability as plain Monte
-/// Carlo in principle, but the chains then stall: each move redraws the pulse times, which move
-/// rho as much as the plant does; measured in docs/worst.md.)
+/// Subset simulation at a level. Its standard normal space holds the plant and the pulses:
+/// `z` has the `d` uncertainty coordinates, the plant at `u = Phi(z)`, and then
+/// `2 * check.pulse_count` more, pulse `j`'s sign and time offset at
+/// `Phi(z[d + 2 j])`, `Phi(z[d + 2 j + 1])` ([`super::incremental::pulse_schedule_at`]): the
+/// limit state is a deterministic function of `z` that the Markov chains can follow, and its
+/// failure probability is plain Monte Carlo's (plant and pulse times random). The sensor noise
+/// (none in paper.toml) is run [`SEARCH_NUISANCE`]'s. (A first version held run 0's pulse times
+/// fixed: it estimated P(fail) given those pulses, 0 below level ~0.8 on paper.toml where
+/// plain sampling's pulses do fail; a second drew the pulses from a hash of `z`, and its chains
+/// stalled: docs/worst.md.)
 fn subset_level(
     c: &RunContext,
     spec: &FragilitySpec,
@@ -569,10 +576,14 @@ fn subset_level(
     let reference = c.exp.reference(spec.reference)?;
     let batch = Batch::new(c, spec.plant, ControllerKind::Mmi, reference, spec.runs);
     let phi = statrs::distribution::Normal::new(0.0, 1.0)?;
+    let e = &c.exp;
+    let d = e.uncertainty.dim();
     let g = |z: &[f64]| -> f64 {
         use statrs::distribution::ContinuousCDF;
         let u: Vec<f64> = z.iter().map(|&zi| phi.cdf(zi)).collect();
-        let v = rho_of(batch.run_at(&u, SEARCH_NUISANCE));
+        let pulses = super::incremental::pulse_schedule_at(&e.check, e.sim.duration, &u[d..]);
+        let draw = super::runner::draw_at(e, &u[..d], &batch.reference, SEARCH_NUISANCE);
+        let v = rho_of(batch.run_draw_pulses(draw, &pulses));
         if v.is_nan() {
             DIVERGED
         } else {
@@ -581,7 +592,7 @@ fn subset_level(
     };
     Ok(subset_simulation(
         &g,
-        c.exp.uncertainty.dim(),
+        d + 2 * e.check.pulse_count,
         &SubsetOptions {
             n: spec.runs,
             p0: SUBSET_P0,
@@ -737,6 +748,7 @@ fn whole_level(
         upper_bound: s.upper_bound,
         cov: s.cov.is_finite().then_some(s.cov),
         monte_carlo: mc.map(|k| (k, spec.runs)),
+        thresholds: Some(s.levels.iter().map(|l| l.threshold).collect()),
     })
 }
 
@@ -752,6 +764,7 @@ fn mc_entry(level: f64, n: usize, k: usize) -> FragilityLevel {
         upper_bound: false,
         cov: None,
         monte_carlo: None,
+        thresholds: None,
     }
 }
 
