@@ -17,8 +17,9 @@ use rayon::prelude::*;
 pub struct FalsifyOptions {
     /// Largest number of evaluations.
     pub budget: usize,
-    /// Starts (capped at the budget; default a third of it, at least 1): the structured points
-    /// first ([`structured_points`], as many as fit), then scrambled Sobol points.
+    /// Starts (capped at the budget; default a third of it, or the centre and the `2 m` design
+    /// vertices of [`structured_points`] when more and they fit in half of it; at least 1): the
+    /// structured points first (as many as fit), then scrambled Sobol points.
     pub starts: Option<usize>,
     /// First step of the pattern search, as a fraction of the cube's side.
     pub step: f64,
@@ -176,7 +177,13 @@ pub fn falsify<F: Fn(&[f64]) -> f64 + Sync>(
     if opts.budget == 0 {
         return st.res;
     }
-    let n0 = opts.starts.unwrap_or(opts.budget / 3).clamp(1, opts.budget);
+    // default: a third of the budget, but the whole design (centre and 2 m vertices) when it
+    // fits in half of it (a small budget, as the margin's searches, would cut the design short)
+    let design = 1 + 2 * (dim + 1).next_power_of_two();
+    let n0 = opts
+        .starts
+        .unwrap_or((opts.budget / 3).max(design.min(opts.budget / 2)))
+        .clamp(1, opts.budget);
     let mut starts = structured_points(dim);
     starts.truncate(n0);
     let sobol = n0 - starts.len();
