@@ -117,8 +117,10 @@ pub enum Command {
     /// to every uncertain parameter (Saltelli design, bootstrap intervals):
     /// `sensitivity.json`, `runs.csv`, `sensitivity.png/.svg`, `failures.png/.svg`.
     Sensitivity(SensitivityArgs),
-    /// The plant of the uncertainty box with the lowest robustness score (falsification), plain
-    /// Monte Carlo of the same budget as the yardstick: `worst.json`, Figure 8 of it.
+    /// The plant of the uncertainty box with the lowest robustness score (falsification: the
+    /// box's centre and a two-level design of its vertices first, then Sobol starts and a
+    /// coordinate search), plain Monte Carlo of the same budget as the yardstick: `worst.json`,
+    /// Figure 8 of it.
     Worst(WorstArgs),
     /// P(fail) against the uncertainty level (plain Monte Carlo or subset simulation) and the
     /// Theorem 1 margin: `fragility.json`, `fragility.png/.svg`.
@@ -207,6 +209,8 @@ pub struct FragilityArgs {
     #[arg(long)]
     pub runs: Option<usize>,
     /// `mc`, `subset` or `auto` (plain Monte Carlo, subset simulation below 10 failures).
+    /// Subset simulation draws the plant and the pulse times; its `P < 1e-8` after 8 levels is
+    /// where its chains stopped, not a proven bound (see `thresholds`; docs/worst.md).
     #[arg(long, default_value = "auto")]
     pub method: String,
     /// Budget of each search of the margin's bisection (0: no margin).
