@@ -97,18 +97,18 @@ const KNOWN: &[(&str, &str)] = &[
     ("src/config/validate.rs", "montecarlo"),
     // the command handlers of check, merge, compare, sweep, slurm, sensitivity, worst and
     // fragility still live beside their batches (their clap argument types, progress bars,
-    // figures and output folders)
+    // figures and output folders); tune's batch and check's show the progress bar of cli
     ("src/montecarlo/check.rs", "cli"),
     ("src/montecarlo/cmd.rs", "cli"),
     ("src/montecarlo/cmd.rs", "report"),
     ("src/montecarlo/compare.rs", "cli"),
     ("src/montecarlo/compare.rs", "report"),
-    ("src/montecarlo/runner.rs", "cli"),
     ("src/montecarlo/sensitivity.rs", "cli"),
     ("src/montecarlo/sensitivity.rs", "report"),
     ("src/montecarlo/slurm.rs", "cli"),
     ("src/montecarlo/sweep.rs", "cli"),
     ("src/montecarlo/sweep.rs", "report"),
+    ("src/montecarlo/tune.rs", "cli"),
     ("src/montecarlo/worst.rs", "cli"),
     ("src/montecarlo/worst.rs", "report"),
 ];
