@@ -95,12 +95,10 @@ const KNOWN: &[(&str, &str)] = &[
     // types and checks that live in montecarlo (Uncertainty::from_raw, SweepSpec, ...)
     ("src/config/mod.rs", "montecarlo"),
     ("src/config/validate.rs", "montecarlo"),
-    // the command handlers of check, merge, compare, sweep, slurm, sensitivity, worst and
+    // the command handlers of compare, sweep, slurm, sensitivity, worst and
     // fragility still live beside their batches (their clap argument types, progress bars,
     // figures and output folders); tune's batch and check's show the progress bar of cli
     ("src/montecarlo/check.rs", "cli"),
-    ("src/montecarlo/cmd.rs", "cli"),
-    ("src/montecarlo/cmd.rs", "report"),
     ("src/montecarlo/compare.rs", "cli"),
     ("src/montecarlo/compare.rs", "report"),
     ("src/montecarlo/sensitivity.rs", "cli"),

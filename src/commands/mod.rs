@@ -2,7 +2,9 @@
 //! domain modules, shows progress and writes its output folder through [`crate::io::out`]; this
 //! is the only layer that knows the command line's argument types and `anyhow`.
 pub mod analyze;
+pub mod check;
 pub mod kde;
+pub mod merge;
 pub mod modes;
 pub mod run;
 pub mod simulate;

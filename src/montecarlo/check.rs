@@ -328,7 +328,7 @@ pub fn validate_parts(parts: Vec<(String, Part)>) -> anyhow::Result<Vec<Part>> {
         }
     }
     let shards: Vec<(String, Shard)> = parts.iter().map(|(n, p)| (n.clone(), p.shard)).collect();
-    let order = super::cmd::shard_order(&shards)?;
+    let order = super::parts::shard_order(&shards)?;
     let mut parts: Vec<Option<Part>> = parts.into_iter().map(|(_, p)| Some(p)).collect();
     Ok(order.into_iter().filter_map(|i| parts[i].take()).collect())
 }

@@ -404,7 +404,7 @@ pub fn validate_compare_parts(
         }
     }
     let shards: Vec<(String, Shard)> = parts.iter().map(|(n, p)| (n.clone(), p.shard)).collect();
-    let order = super::cmd::shard_order(&shards)?;
+    let order = super::parts::shard_order(&shards)?;
     let mut parts: Vec<Option<ComparePart>> = parts.into_iter().map(|(_, p)| Some(p)).collect();
     Ok(order.into_iter().filter_map(|i| parts[i].take()).collect())
 }
@@ -658,7 +658,7 @@ pub fn merge(
     }
     let parts = validate_compare_parts(parts)?;
     let exp_path =
-        super::cmd::find_experiment(&args.parts[0], &parts[0].experiment, &parts[0].hash)?;
+        super::parts::find_experiment(&args.parts[0], &parts[0].experiment, &parts[0].hash)?;
     let exp = crate::config::Experiment::load(&exp_path)?;
     let staged = crate::io::out::OutDir::prepare(&args.out, "merge")?;
     let ctx = RunContext::new(&exp, false)?;

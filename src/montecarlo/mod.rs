@@ -3,9 +3,9 @@
 //! analysis of recorded time series.
 pub mod analyze;
 pub mod check;
-pub mod cmd;
 pub mod compare;
 pub mod incremental;
+pub mod parts;
 pub mod robustness;
 pub mod runner;
 pub mod sampling;

@@ -722,11 +722,11 @@ pub fn merge(args: &MergeArgs, texts: &[(String, String)], quiet: bool) -> anyho
         parts.push((name.clone(), p));
     }
     let shards: Vec<(String, Shard)> = parts.iter().map(|(n, p)| (n.clone(), p.shard)).collect();
-    let order = super::cmd::shard_order(&shards)?;
+    let order = super::parts::shard_order(&shards)?;
     let mut slots: Vec<Option<Part>> = parts.into_iter().map(|(_, p)| Some(p)).collect();
     let parts: Vec<Part> = order.into_iter().filter_map(|i| slots[i].take()).collect();
     let exp_path =
-        super::cmd::find_experiment(&args.parts[0], &parts[0].experiment, &parts[0].hash)?;
+        super::parts::find_experiment(&args.parts[0], &parts[0].experiment, &parts[0].hash)?;
     let exp = Experiment::load(&exp_path)?;
     if exp.hash != parts[0].hash {
         return Err(InputError(format!(

@@ -729,7 +729,7 @@ pub fn merge(
         .iter()
         .map(|(n, p)| (n.clone(), p.sweep.shard))
         .collect();
-    let order = super::cmd::shard_order(&shards)?;
+    let order = super::parts::shard_order(&shards)?;
     let mut results = Vec::with_capacity(p0.sweep.points);
     let mut timing = Vec::new();
     for &k in &order {

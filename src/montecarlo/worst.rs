@@ -951,7 +951,7 @@ pub fn merge(args: &MergeArgs, texts: &[(String, String)], quiet: bool) -> anyho
         parts.push((name.clone(), p));
     }
     let shards: Vec<(String, Shard)> = parts.iter().map(|(n, p)| (n.clone(), p.shard)).collect();
-    let order = super::cmd::shard_order(&shards)?;
+    let order = super::parts::shard_order(&shards)?;
     let mut slots: Vec<Option<Part>> = parts.into_iter().map(|(_, p)| Some(p)).collect();
     let parts: Vec<Part> = order.into_iter().filter_map(|i| slots[i].take()).collect();
     let r = assemble(&parts)?;

@@ -1,92 +1,11 @@
-//! `mmi check` and `mmi merge` (of check, sweep, ... parts: a dispatch on the part's kind).
-use super::check::{
-    finalize, run_part, table, validate_parts, write_runs_csv, CheckSpec, Part, Shard,
-};
-use crate::cli::{CheckArgs, MergeArgs, RunsArg};
-use crate::config::ControllerKind;
+//! The shard-part protocol every sharded command shares: the part kinds and their `format`
+//! tags, the part file names, the shard-order check (exactly one split `0/n .. n-1/n`, no
+//! duplicate, none missing), the expansion of folders into their parts, and the experiment a
+//! part came from.
 use crate::config::Experiment;
 use crate::error::InputError;
-use crate::io::out::{OutDir, SharedDir};
-use crate::sim::run::RunContext;
+use crate::montecarlo::check::Shard;
 use std::path::Path;
-
-/// `mmi check`.
-pub fn run_check(args: &CheckArgs, quiet: bool) -> anyhow::Result<()> {
-    let exp = Experiment::load(&args.experiment)?;
-    let auto = args.runs == Some(RunsArg::Auto);
-    if auto && args.shard.is_some() {
-        return Err(InputError(
-            "--runs auto cannot be combined with --shard: its batches run until the verdict is decided, which depends on every earlier run; give a run count (--runs N) to shard".into(),
-        )
-        .into());
-    }
-    if !auto && args.max_runs.is_some() {
-        return Err(InputError("--max-runs goes with --runs auto".into()).into());
-    }
-    let runs = match args.runs {
-        Some(RunsArg::Count(n)) => n,
-        Some(RunsArg::Auto) => args.max_runs.unwrap_or(2000),
-        None => exp.check.runs,
-    };
-    if runs == 0 {
-        return Err(InputError(
-            if auto {
-                "--max-runs must be at least 1"
-            } else {
-                "--runs must be at least 1"
-            }
-            .into(),
-        )
-        .into());
-    }
-    if args.reference == crate::config::ReferenceKind::File {
-        return Err(
-            InputError("mmi check runs the harmonic or the rectangular reference".into()).into(),
-        );
-    }
-    let shard = match &args.shard {
-        Some(s) => Shard::parse(s).map_err(InputError)?,
-        None => Shard::ALL,
-    };
-    // --out checked before the runs (crate::io::out): a shard adds its part to a shared
-    // folder, a whole check replaces a folder of its own
-    let part_name = format!("part-{}-of-{}.json", shard.index, shard.count);
-    let (shared, staged) = if args.shard.is_some() {
-        (
-            Some(SharedDir::open(&args.out, "check", &[&part_name])?),
-            None,
-        )
-    } else {
-        (None, Some(OutDir::prepare(&args.out, "check")?))
-    };
-    let ctx = RunContext::new(&exp, false)?;
-    let spec = CheckSpec {
-        plant: args.plant,
-        reference: args.reference,
-        controller: ControllerKind::Mmi,
-        runs,
-    };
-    if auto {
-        let (parts, seq) = super::check::run_auto(&ctx, &spec, !quiet)?;
-        let staged = staged.expect("prepared when not sharded");
-        return write_outputs(&ctx, &parts, Some(seq), staged, args.no_figures, quiet);
-    }
-    let part = run_part(&ctx, &spec, shard, !quiet)?;
-    if let Some(shared) = shared {
-        let path = shared.write_json(&part_name, &part)?;
-        if !quiet {
-            eprintln!(
-                "wrote {} ({} runs, {:.1} s)",
-                path.display(),
-                part.records.len(),
-                part.timing_s
-            );
-        }
-        return Ok(());
-    }
-    let staged = staged.expect("prepared when not sharded");
-    write_outputs(&ctx, &[part], None, staged, args.no_figures, quiet)
-}
 
 /// The kinds of partial result `mmi merge` combines, told apart by the `format` field every
 /// part carries. A new kind is a variant here, its tag in [`PartKind::format`] and one arm in
@@ -262,78 +181,6 @@ pub fn expand_parts(args: &[std::path::PathBuf]) -> Result<Vec<std::path::PathBu
     Ok(out)
 }
 
-/// `mmi merge`: the parts (files, or the parts inside folders: [`expand_parts`]); read every
-/// part, tell its kind from its `format` tag, refuse a mix of kinds (naming a part of each),
-/// then hand the parts to the kind's merge.
-pub fn run_merge(args: &MergeArgs, quiet: bool) -> anyhow::Result<()> {
-    let args = &MergeArgs {
-        parts: expand_parts(&args.parts)?,
-        out: args.out.clone(),
-        no_figures: args.no_figures,
-    };
-    let mut texts = Vec::new();
-    let mut kinds = Vec::new();
-    for p in &args.parts {
-        let name = p.display().to_string();
-        let text = std::fs::read_to_string(p)
-            .map_err(|e| InputError(format!("{name}: cannot read: {e}")))?;
-        kinds.push(part_kind(&name, &text)?);
-        texts.push((name, text));
-    }
-    let kind = kinds[0];
-    if let Some(k) = kinds.iter().position(|&k| k != kind) {
-        return Err(InputError(format!(
-            "cannot merge parts of different commands: {} is a part of `{}`, {} of `{}`",
-            texts[0].0,
-            kind.command(),
-            texts[k].0,
-            kinds[k].command()
-        ))
-        .into());
-    }
-    match kind {
-        PartKind::Check => merge_check(args, &texts, quiet),
-        PartKind::Sweep => super::sweep::merge(&texts, &args.out, args.no_figures, quiet),
-        PartKind::Compare => super::compare::merge(args, &texts, quiet),
-        PartKind::Sensitivity => super::sensitivity::merge(args, &texts, quiet),
-        PartKind::Fragility => super::worst::merge(args, &texts, quiet),
-    }
-}
-
-/// The merge of `mmi check` parts.
-fn merge_check(args: &MergeArgs, texts: &[(String, String)], quiet: bool) -> anyhow::Result<()> {
-    let mut parts = Vec::new();
-    for (name, text) in texts {
-        let part: Part = serde_json::from_str(text)
-            .map_err(|e| InputError(format!("{name}: not a check part: {e}")))?;
-        if part.shard.index >= part.shard.count {
-            return Err(InputError(format!(
-                "{name}: shard {}/{} is not a shard (need 0 <= i < n)",
-                part.shard.index, part.shard.count
-            ))
-            .into());
-        }
-        parts.push((name.clone(), part));
-    }
-    let parts = validate_parts(parts)?;
-    // the experiment is re-read from the echo every part carries through its hash: the merge
-    // needs the file the parts came from, found beside the first part or given by its path
-    let exp_path = find_experiment(&args.parts[0], &parts[0].experiment, &parts[0].hash)?;
-    let exp = Experiment::load(&exp_path)?;
-    if exp.hash != parts[0].hash {
-        return Err(InputError(format!(
-            "{}: the experiment file has changed since the parts were run (hash {} vs {})",
-            exp_path.display(),
-            &exp.hash[..12],
-            &parts[0].hash[..12]
-        ))
-        .into());
-    }
-    let staged = OutDir::prepare(&args.out, "merge")?;
-    let ctx = RunContext::new(&exp, false)?;
-    write_outputs(&ctx, &parts, None, staged, args.no_figures, quiet)
-}
-
 /// The experiment file a part came from: `experiment.toml` beside it, or
 /// `experiments/NAME.toml`, whichever has the part's hash.
 pub fn find_experiment(
@@ -360,49 +207,6 @@ pub fn find_experiment(
         experiment
     ))
     .into())
-}
-
-/// Write `check.json`, `runs.csv`, `timing.json` and the figures into `staged`, then swap it
-/// into place.
-fn write_outputs(
-    ctx: &RunContext,
-    parts: &[Part],
-    sequential: Option<super::check::Sequential>,
-    staged: OutDir,
-    no_figures: bool,
-    quiet: bool,
-) -> anyhow::Result<()> {
-    let (mut result, records, crits) = finalize(ctx, parts)?;
-    if let Some(seq) = sequential {
-        super::check::apply_sequential(&mut result, seq);
-    }
-    let out = staged.path();
-    crate::io::write_json(&out.join("check.json"), &result)?;
-    write_runs_csv(&out.join("runs.csv"), ctx, &records)?;
-    let timing = serde_json::json!({
-        "shards": parts.iter().map(|p| serde_json::json!({"shard": p.shard, "timing_s": p.timing_s, "runs": p.records.len()})).collect::<Vec<_>>(),
-        "total_s": parts.iter().map(|p| p.timing_s).sum::<f64>(),
-    });
-    crate::io::write_json(&out.join("timing.json"), &timing)?;
-    if !no_figures {
-        crate::report::check_figures(out, &crits)?;
-        // where the failing draws lie in the box (written only when some runs fail)
-        crate::report::sensitivity_figs::failures_figure(
-            out,
-            &ctx.exp,
-            &records,
-            &format!(
-                "{} plant, {} reference, {} runs",
-                result.plant, result.reference, result.runs
-            ),
-        )?;
-    }
-    let out = staged.finish()?;
-    print!("{}", table(&result));
-    if !quiet {
-        eprintln!("wrote {}", out.display());
-    }
-    Ok(())
 }
 
 #[cfg(test)]
