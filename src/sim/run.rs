@@ -1,7 +1,6 @@
 //! From an experiment to runs: the [`RunContext`] builds plants (rigid, or FE with the mode
 //! count chosen once on the nominal beam) and controllers, calibrates the gauges when asked.
-use crate::config::{ControllerKind, PlantKind};
-use crate::config::{Experiment, TipSource};
+use crate::config::{ControllerKind, Experiment, PlantKind, TipSource};
 use crate::controller::lqr::LqrController;
 use crate::controller::mmi::MmiController;
 use crate::controller::mpc::MpcController;
