@@ -194,8 +194,9 @@ pub struct FragilityArgs {
     #[arg(long)]
     pub runs: Option<usize>,
     /// `mc`, `subset` or `auto` (plain Monte Carlo, subset simulation below 10 failures).
-    /// Subset simulation draws the plant and the pulse times; its `P < 1e-8` after 8 levels is
-    /// where its chains stopped, not a proven bound (see `thresholds`; docs/worst.md).
+    /// Subset simulation draws the plant and the pulse times and follows the subset score;
+    /// after 8 levels without failure it reports `P < 1e-8` only while its chains progress,
+    /// else `undecided` (`status`, `note`; docs/worst.md).
     #[arg(long, default_value = "auto")]
     pub method: String,
     /// Budget of each search of the margin's bisection (0: no margin).
@@ -223,6 +224,33 @@ pub struct FragilityArgs {
     pub no_figures: bool,
 }
 
+/// The plant and the reference of a batch (`mmi check`, `compare`, `sweep`, `slurm`).
+#[derive(Clone, Copy, Debug, Args)]
+pub struct TargetArgs {
+    /// The plant: `rigid` or `fe`.
+    #[arg(long, value_enum, default_value_t = PlantKind::Fe)]
+    pub plant: PlantKind,
+    /// The reference (one per call): `harmonic` or `rectangular`.
+    #[arg(long, value_enum, default_value_t = ReferenceKind::Harmonic)]
+    pub reference: ReferenceKind,
+}
+
+/// Where a sharded batch writes (`mmi check`, `compare`, `sweep`): one shard or the whole
+/// batch, the output folder, the figures.
+#[derive(Debug, Args)]
+pub struct OutputArgs {
+    /// Run only shard `i/n` (numbered from 0) and add its part file (`part-i-of-n.json`,
+    /// `compare-part-i-of-n.json`, `sweep-part-i-of-n.csv/.json`) to DIR for `mmi merge`.
+    #[arg(long)]
+    pub shard: Option<String>,
+    /// Output folder.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Skip the figures.
+    #[arg(long)]
+    pub no_figures: bool,
+}
+
 /// `mmi sweep`.
 #[derive(Debug, Args)]
 pub struct SweepArgs {
@@ -242,21 +270,12 @@ pub struct SweepArgs {
     /// A fixed override `NAME=VALUE` applied before the sweep (e.g. `sim.duration=3`).
     #[arg(long = "set")]
     pub set: Vec<String>,
-    /// The plant: `rigid` or `fe`.
-    #[arg(long, value_enum, default_value_t = PlantKind::Fe)]
-    pub plant: PlantKind,
-    /// The reference: `harmonic` or `rectangular`.
-    #[arg(long, value_enum, default_value_t = ReferenceKind::Harmonic)]
-    pub reference: ReferenceKind,
-    /// Run only the points of shard `i/n` (numbered from 0): `sweep-part-i-of-n.csv/.json`.
-    #[arg(long)]
-    pub shard: Option<String>,
-    /// Output folder.
-    #[arg(long)]
-    pub out: PathBuf,
-    /// Skip the figures.
-    #[arg(long)]
-    pub no_figures: bool,
+    /// The plant and the reference.
+    #[command(flatten)]
+    pub target: TargetArgs,
+    /// The shard, the output folder, the figures.
+    #[command(flatten)]
+    pub output: OutputArgs,
 }
 
 /// `mmi analyze`.
@@ -301,21 +320,12 @@ pub struct CheckArgs {
     /// With `--runs auto`: the most runs (default 2000).
     #[arg(long)]
     pub max_runs: Option<usize>,
-    /// The plant: `rigid` or `fe`.
-    #[arg(long, value_enum, default_value_t = PlantKind::Fe)]
-    pub plant: PlantKind,
-    /// The reference (one per call): `harmonic` or `rectangular`.
-    #[arg(long, value_enum, default_value_t = ReferenceKind::Harmonic)]
-    pub reference: ReferenceKind,
-    /// Run only shard `i/n` (numbered from 0) and write `DIR/part-i-of-n.json` for `mmi merge`.
-    #[arg(long)]
-    pub shard: Option<String>,
-    /// Output folder.
-    #[arg(long)]
-    pub out: PathBuf,
-    /// Skip the figures.
-    #[arg(long)]
-    pub no_figures: bool,
+    /// The plant and the reference.
+    #[command(flatten)]
+    pub target: TargetArgs,
+    /// The shard, the output folder, the figures.
+    #[command(flatten)]
+    pub output: OutputArgs,
 }
 
 /// `--runs` of `mmi check` and `mmi slurm`: a run count or `auto`.
@@ -348,25 +358,15 @@ pub struct CompareArgs {
     /// Monte Carlo runs per controller (default: `check.runs` of the experiment).
     #[arg(long)]
     pub runs: Option<usize>,
-    /// The plant: `rigid` or `fe`.
-    #[arg(long, value_enum, default_value_t = PlantKind::Fe)]
-    pub plant: PlantKind,
-    /// The reference (one per call): `harmonic` or `rectangular`.
-    #[arg(long, value_enum, default_value_t = ReferenceKind::Harmonic)]
-    pub reference: ReferenceKind,
+    /// The plant and the reference.
+    #[command(flatten)]
+    pub target: TargetArgs,
     /// The controllers, comma separated (default: mmi,pd,zv,zvd,lqr,mpc).
     #[arg(long, value_enum, value_delimiter = ',')]
     pub controllers: Vec<ControllerKind>,
-    /// Run only shard `i/n` (numbered from 0) and write `DIR/compare-part-i-of-n.json` for
-    /// `mmi merge`.
-    #[arg(long)]
-    pub shard: Option<String>,
-    /// Output folder.
-    #[arg(long)]
-    pub out: PathBuf,
-    /// Skip the figures.
-    #[arg(long)]
-    pub no_figures: bool,
+    /// The shard, the output folder, the figures.
+    #[command(flatten)]
+    pub output: OutputArgs,
 }
 
 /// What `mmi slurm` shards.
@@ -440,12 +440,9 @@ pub struct SlurmArgs {
     /// margin), as for `mmi fragility`.
     #[arg(long)]
     pub margin_budget: Option<usize>,
-    /// The plant.
-    #[arg(long, value_enum, default_value_t = PlantKind::Fe)]
-    pub plant: PlantKind,
-    /// The reference.
-    #[arg(long, value_enum, default_value_t = ReferenceKind::Harmonic)]
-    pub reference: ReferenceKind,
+    /// The plant and the reference.
+    #[command(flatten)]
+    pub target: TargetArgs,
     /// Output folder: `array.sbatch`, `merge.sbatch`, `submit.sh`, `parts/`, `logs/`, `result/`.
     #[arg(long)]
     pub out: PathBuf,
@@ -471,34 +468,6 @@ pub struct MergeArgs {
     /// Skip the figures.
     #[arg(long)]
     pub no_figures: bool,
-}
-
-/// A progress bar on stderr, hidden under `--quiet` or when stderr is not a terminal.
-pub fn progress_bar(len: u64, what: &str, show: bool) -> indicatif::ProgressBar {
-    use std::io::IsTerminal;
-    if !show || !std::io::stderr().is_terminal() {
-        return indicatif::ProgressBar::hidden();
-    }
-    let pb = indicatif::ProgressBar::new(len);
-    if let Ok(style) = indicatif::ProgressStyle::with_template(&format!(
-        "{{bar:40}} {{pos}}/{{len}} {what} {{elapsed_precise}} (eta {{eta}})"
-    )) {
-        pb.set_style(style);
-    }
-    pb
-}
-
-/// A spinner with `what` on stderr for work of unknown length, under the same rules as
-/// [`progress_bar`] (hidden when `show` is false or stderr is not a terminal).
-pub fn progress_spinner(what: &str, show: bool) -> indicatif::ProgressBar {
-    use std::io::IsTerminal;
-    if !show || !std::io::stderr().is_terminal() {
-        return indicatif::ProgressBar::hidden();
-    }
-    let pb = indicatif::ProgressBar::new_spinner();
-    pb.set_message(what.to_string());
-    pb.enable_steady_tick(std::time::Duration::from_millis(120));
-    pb
 }
 
 /// `mmi run`.
@@ -622,14 +591,14 @@ pub fn run(cli: &Cli) -> anyhow::Result<()> {
         Command::Simulate(a) => crate::commands::simulate::run_simulate(a, cli.quiet),
         Command::Kde(a) => crate::commands::kde::run_kde(a),
         Command::Check(a) => crate::commands::check::run_check(a, cli.quiet),
-        Command::Compare(a) => crate::montecarlo::compare::run_compare(a, cli.quiet),
+        Command::Compare(a) => crate::commands::compare::run_compare(a, cli.quiet),
         Command::Merge(a) => crate::commands::merge::run_merge(a, cli.quiet),
-        Command::Slurm(a) => crate::montecarlo::slurm::run_slurm(a, cli.quiet),
-        Command::Sweep(a) => crate::montecarlo::sweep::run_sweep(a, cli.quiet),
+        Command::Slurm(a) => crate::commands::slurm::run_slurm(a, cli.quiet),
+        Command::Sweep(a) => crate::commands::sweep::run_sweep(a, cli.quiet),
         Command::Analyze(a) => crate::commands::analyze::run_analyze(a, cli.quiet),
-        Command::Sensitivity(a) => crate::montecarlo::sensitivity::run_sensitivity(a, cli.quiet),
-        Command::Worst(a) => crate::montecarlo::worst::run_worst(a, cli.quiet),
+        Command::Sensitivity(a) => crate::commands::sensitivity::run_sensitivity(a, cli.quiet),
+        Command::Worst(a) => crate::commands::worst::run_worst(a, cli.quiet),
         Command::Tune(a) => crate::commands::tune::run_tune(a, cli.quiet),
-        Command::Fragility(a) => crate::montecarlo::worst::run_fragility(a, cli.quiet),
+        Command::Fragility(a) => crate::commands::fragility::run_fragility(a, cli.quiet),
     }
 }

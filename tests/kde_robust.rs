@@ -189,3 +189,39 @@ fn pooled_region_with_a_chattering_draw_stays_resolved() {
     // the figure's data carry the count outside the drawn box
     assert!(c.fig9.as_ref().unwrap().outside >= 500);
 }
+
+// Two classes with the same error samples, added in the same order (each e once with a rate
+// of the opposite sign, stable, and once with one of its own sign, unstable): the two error
+// KDEs are the same function, so Theorem 1's per-class answers are ties, known exactly. Every
+// sample counts once in its class; the crossover radius (the smallest r with f_s(e) >= f_u(e)
+// for all |e| >= r) is 0, as equality is no violation; the error spread ratio is exactly 1,
+// which is not Property 1's "> 1".
+#[test]
+fn identical_error_classes_tie_exactly() {
+    let mut r = Pcg64::seed_from_u64(11);
+    let n = 20_000;
+    let mut acc = ModuleAccum::new(ModuleLimits::symmetric(5e-3, 5e-2)).unwrap();
+    for _ in 0..n {
+        let e: f64 = 1e-3 * r.sample::<f64, _>(StandardNormal);
+        let rate: f64 = 1e-2 * (0.1 + r.random::<f64>());
+        if e == 0.0 {
+            continue;
+        }
+        acc.add(e, -e.signum() * rate).unwrap();
+        acc.add(e, e.signum() * rate).unwrap();
+    }
+    let c = criteria(&acc, 0.95).unwrap();
+    assert_eq!(c.samples[0], c.samples[1]);
+    assert!(c.samples[0] >= n as u64 - 1, "{:?}", c.samples);
+    assert_eq!(
+        c.r_cross, 0.0,
+        "r_cross {} for identical classes",
+        c.r_cross
+    );
+    assert_eq!(c.spread_ratio_e, 1.0);
+    assert!(!c.property1);
+    assert!(!c.pass);
+    // the figure's two error densities are the same numbers
+    let f = c.fig3.as_ref().expect("both classes have a KDE");
+    assert_eq!(f.f_e[0], f.f_e[1]);
+}

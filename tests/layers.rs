@@ -91,24 +91,7 @@ const RULES: &[(&str, &[&str])] = &[
 
 /// Files that still break a rule, with the reason; to be emptied (issue 16).
 const KNOWN: &[(&str, &str)] = &[
-    // config validates the uncertainty, sweep, sensitivity and fragility sections through the
-    // types and checks that live in montecarlo (Uncertainty::from_raw, SweepSpec, ...)
-    ("src/config/mod.rs", "montecarlo"),
-    ("src/config/validate.rs", "montecarlo"),
-    // the command handlers of compare, sweep, slurm, sensitivity, worst and
-    // fragility still live beside their batches (their clap argument types, progress bars,
-    // figures and output folders); tune's batch and check's show the progress bar of cli
-    ("src/montecarlo/check.rs", "cli"),
-    ("src/montecarlo/compare.rs", "cli"),
-    ("src/montecarlo/compare.rs", "report"),
-    ("src/montecarlo/sensitivity.rs", "cli"),
-    ("src/montecarlo/sensitivity.rs", "report"),
-    ("src/montecarlo/slurm.rs", "cli"),
-    ("src/montecarlo/sweep.rs", "cli"),
-    ("src/montecarlo/sweep.rs", "report"),
-    ("src/montecarlo/tune.rs", "cli"),
-    ("src/montecarlo/worst.rs", "cli"),
-    ("src/montecarlo/worst.rs", "report"),
+    // empty: every layer rule holds (issue 16)
 ];
 
 fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {

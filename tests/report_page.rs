@@ -362,7 +362,13 @@ fn theorem2_tables_on_the_page() {
             controller: ControllerKind::Mmi,
             runs: 2,
         };
-        let part = run_part(&ctx, &spec, Shard::ALL, false).unwrap();
+        let part = run_part(
+            &ctx,
+            &spec,
+            Shard::ALL,
+            &mmi_workbench::montecarlo::progress::Silent,
+        )
+        .unwrap();
         let (r, _, _) = finalize(&ctx, std::slice::from_ref(&part)).unwrap();
         assert_eq!(
             r.robust.as_ref().unwrap()["margin"]["level_b"].is_null(),

@@ -159,6 +159,35 @@ fn search_is_deterministic() {
     assert_eq!(a, b);
 }
 
+// The evaluations a search reports are the calls it made, also when the random samples are not
+// a whole number of the sampler's chunks (300 = 256 + 44) and vertices are enumerated.
+#[test]
+fn search_reports_the_evaluations_it_made() {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let calls = AtomicUsize::new(0);
+    let f = |x: &[f64]| {
+        calls.fetch_add(1, Ordering::Relaxed);
+        (x[0] * 3.0).sin() + x[1] * x[1] - x[2]
+    };
+    let lo = [0.0, -1.0, -1.0];
+    let hi = [1.0, 1.0, 2.0];
+    for (samples, max_vertex_dim) in [(300, 0), (2048, 0), (300, 8), (1, 0)] {
+        calls.store(0, Ordering::Relaxed);
+        let opts = SearchOptions {
+            samples,
+            max_vertex_dim,
+            ..quick()
+        };
+        let r = search::maximize(&f, &lo, &hi, &opts).unwrap();
+        assert_eq!(
+            r.evaluations,
+            calls.load(Ordering::Relaxed),
+            "samples {samples}, vertices up to dimension {max_vertex_dim}"
+        );
+        assert!(r.evaluations >= samples);
+    }
+}
+
 #[test]
 fn search_rejects_bad_bounds_and_nan() {
     let f = |_: &[f64]| 0.0;
@@ -658,6 +687,52 @@ fn level_b_parts_equal_the_full_step_bit_for_bit() {
             }
         }
     }
+}
+
+// The margin bisection on a verdict with a known threshold `t` (holds iff factor <= t): the
+// factor it returns passes, lies within the relative tolerance below `t` (the contract of
+// `margin_tol`), and the evaluations are those of halving [0, max] until the interval is at
+// most `rel_tol` times its upper end: 1 + the smallest n with max / 2^n <= rel_tol * t (the
+// upper end is above t, so that n is sufficient, and max / 2^(n-1) > rel_tol * (t + max / 2^(n-1))
+// for these t, so it is necessary). Small thresholds, where a tolerance taken absolute or
+// divided by the upper end would stop far too early or too late.
+#[test]
+fn margin_bisection_reaches_its_relative_tolerance() {
+    let max = 1.0;
+    let rel_tol = 1e-3;
+    for t in [0.05, 0.0123, 0.0371, 0.43] {
+        let mut calls = 0usize;
+        let m = search::bisect_margin(
+            |f| {
+                calls += 1;
+                Ok(f <= t)
+            },
+            max,
+            rel_tol,
+        )
+        .unwrap();
+        assert!(!m.capped);
+        assert_eq!(m.evaluations, calls);
+        assert!(m.factor <= t, "t {t}: factor {} fails", m.factor);
+        assert!(
+            t - m.factor <= rel_tol * t,
+            "t {t}: factor {} is not within {rel_tol} of t",
+            m.factor
+        );
+        let n = (max / (rel_tol * t)).log2().ceil() as usize;
+        // both sides of the count, checked here rather than assumed
+        assert!(max / 2f64.powi(n as i32) <= rel_tol * t);
+        let w = max / 2f64.powi(n as i32 - 1);
+        assert!(w > rel_tol * (t + w));
+        assert_eq!(m.evaluations, 1 + n, "t {t}");
+    }
+    // a verdict that holds at the largest scaling: capped, one evaluation
+    let m = search::bisect_margin(|_| Ok(true), 2.5, rel_tol).unwrap();
+    assert!(m.capped && m.factor == 2.5 && m.evaluations == 1);
+    assert!(matches!(
+        search::bisect_margin(|_| Ok(true), 0.0, rel_tol),
+        Err(RobustError::BadFactor { .. })
+    ));
 }
 
 #[test]

@@ -3,7 +3,9 @@
 # shared/tools/slurm-local.sh): a 4-shard `mmi check` of a small experiment submitted as a job
 # array with its dependent merge, byte-identical to the one-machine check.json; then the merge's
 # refusal of a missing shard; then a 2-shard `mmi sweep` (2 x 2 grid) through the cluster,
-# byte-identical to the one-machine sweep.csv and sweep.json. Run by .ci/run after
+# byte-identical to the one-machine sweep.csv and sweep.json; then a 3-shard `mmi fragility`
+# (plain Monte Carlo at two levels split by run ranges, the margin's bisection run whole in one
+# task) through the cluster, byte-identical to the one-machine fragility.json. Run by .ci/run after
 # `cargo test --release` (needs root).
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
@@ -60,4 +62,16 @@ for f in sweep.csv sweep.json; do
   cmp "$work/sweep-whole/$f" "$work/sweep-job/result/$f" || { echo "FAIL: $f of the Slurm sweep differs"; cat "$work"/sweep-job/logs/* || true; exit 1; }
 done
 echo "slurm: 2-shard sweep job array merged, sweep.csv and sweep.json identical to one machine ($((SECONDS - t_sweep)) s)"
-echo "2 passed, 0 failed"
+# a fragility curve: 3 shards (two levels' runs by index ranges, the margin whole in task 0)
+t_frag=$SECONDS
+frag=(--plant rigid --levels 1,4 --runs 12 --method mc --margin-budget 5 --seed 5)
+"$mmi" --quiet fragility tests/data/small.toml "${frag[@]}" --out "$work/frag-whole" >/dev/null
+"$mmi" --quiet slurm tests/data/small.toml --command fragility --shards 3 "${frag[@]}" --out "$work/frag-job" --submit
+for _ in $(seq 1 1200); do
+  [ -z "$(squeue -h -o %i 2>/dev/null)" ] && break
+  sleep 0.25
+done
+[ -z "$(squeue -h -o %i 2>/dev/null)" ] || { echo "FAIL: fragility jobs still queued"; squeue; exit 1; }
+cmp "$work/frag-whole/fragility.json" "$work/frag-job/result/fragility.json" || { echo "FAIL: fragility.json of the Slurm job array differs"; cat "$work"/frag-job/logs/* || true; exit 1; }
+echo "slurm: 3-shard fragility job array merged, fragility.json identical to one machine ($((SECONDS - t_frag)) s)"
+echo "3 passed, 0 failed"

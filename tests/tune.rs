@@ -168,7 +168,8 @@ fn bad_input_exits_2() {
 }
 
 /// docs/tuning.md's table of the MMI tuning is experiments/tuning/mmi.json's (candidate 0 and
-/// the best, to the 4 digits printed) and mmi-free-exponents.json's best.
+/// the best, to the 4 digits printed) and mmi-free-exponents.json's best: every linear
+/// parameter and every exponent the free run moved away from 1.
 #[test]
 fn the_tuning_doc_table_is_the_committed_runs() {
     let doc = std::fs::read_to_string("docs/tuning.md").unwrap();
@@ -178,9 +179,9 @@ fn the_tuning_doc_table_is_the_committed_runs() {
     let lin = load("experiments/tuning/mmi.json");
     let free = load("experiments/tuning/mmi-free-exponents.json");
     let start = doc
-        .find("| parameter | candidate 0 (paper.toml) |")
+        .find("| parameter | candidate 0 (the earlier default) |")
         .expect("the table");
-    let mut rows = 0;
+    let mut rows = std::collections::BTreeSet::new();
     for line in doc[start..].lines().skip(2) {
         if !line.starts_with("| `") {
             break;
@@ -202,7 +203,20 @@ fn the_tuning_doc_table_is_the_committed_runs() {
         );
         close(num(cells[3]), &lin["best"][name], "best");
         close(num(cells[4]), &free["best"][name], "free");
-        rows += 1;
+        rows.insert(name.to_string());
     }
-    assert_eq!(rows, 14, "13 linear parameters and the tip law's gam");
+    let keys = |v: &serde_json::Value| -> Vec<String> {
+        v["best"].as_object().unwrap().keys().cloned().collect()
+    };
+    let mut want: std::collections::BTreeSet<String> = keys(&lin).into_iter().collect();
+    for k in keys(&free) {
+        let moved = (free["best"][&k].as_f64().unwrap() - 1.0).abs() > 5e-4;
+        if (k.ends_with(".gam") || k.ends_with(".nu")) && moved {
+            want.insert(k);
+        }
+    }
+    assert_eq!(
+        rows, want,
+        "the linear parameters and the exponents the free run moved"
+    );
 }

@@ -7,8 +7,9 @@ use mmi_workbench::config::ReferenceKind;
 use mmi_workbench::montecarlo::runner::RunRecord;
 use mmi_workbench::montecarlo::validation::{
     case_from_runs, case_rows, mixed_sources, mmi_case, run_known_case, run_ratios, run_source,
-    CaseVerdict, Confusion, KnownCase, KnownSystem,
+    simulate_known, CaseVerdict, Confusion, KnownCase, KnownSystem,
 };
+use mmi_workbench::sim::Pulse;
 use std::f64::consts::PI;
 use std::path::Path;
 
@@ -18,6 +19,61 @@ fn case(system: KnownSystem, slots_tau: f64) -> CaseVerdict {
     let c = run_known_case(&KnownCase::new(system, slots_tau, 8, SEED)).unwrap();
     eprintln!("{}", case_rows(std::slice::from_ref(&c)));
     c
+}
+
+// The known systems' integrator against the closed form of the damped oscillator
+// x'' + 2 zeta omega x' + omega^2 x = 0: x(t) = exp(-zeta omega t) (x0 cos(wd t) + (v0 + zeta
+// omega x0) / wd sin(wd t)), wd = omega sqrt(1 - zeta^2). RK4 at 1000 steps a period is
+// accurate to ~1e-11 of the amplitude; a kick (one force pulse held over whole substeps) adds
+// its impulse to the velocity, and the free response from the kicked state is the closed form
+// again.
+#[test]
+fn known_oscillator_integrator_matches_the_closed_form() {
+    let (zeta, omega) = (0.1, 3.0);
+    let sys = KnownSystem::Oscillator { zeta, omega };
+    let wd = omega * (1.0 - zeta * zeta).sqrt();
+    let exact = |x0: f64, v0: f64, t: f64| {
+        let a = (v0 + zeta * omega * x0) / wd;
+        let env = (-zeta * omega * t).exp();
+        let x = env * (x0 * (wd * t).cos() + a * (wd * t).sin());
+        let v = -zeta * omega * x + env * (-x0 * wd * (wd * t).sin() + a * wd * (wd * t).cos());
+        (x, v)
+    };
+    let period = 2.0 * PI / omega;
+    let (t_s, substeps, n) = (period / 100.0, 10, 400);
+    let (x0, v0) = (0.7, -1.3);
+    let tr = simulate_known(&sys, (x0, v0), t_s, substeps, n, &[]);
+    assert_eq!(tr.samples.len(), n);
+    for s in &tr.samples {
+        let (x, v) = exact(x0, v0, s.t);
+        assert!((s.y - x).abs() < 1e-9, "x at t {}: {} vs {x}", s.t, s.y);
+        assert!((s.yd - v).abs() < 1e-8, "v at t {}: {} vs {v}", s.t, s.yd);
+    }
+    // one kick of impulse J (unit mass) over two whole substeps starting on a sample: over so
+    // short a pulse the state after it is the free one plus J in velocity, to O(J h)
+    let h = t_s / substeps as f64;
+    let (t_k, j) = (100.0 * t_s, 1e-3);
+    let pulse = Pulse {
+        t: t_k,
+        duration: 2.0 * h,
+        force: j / (2.0 * h),
+    };
+    let kicked = simulate_known(&sys, (x0, v0), t_s, substeps, n, &[pulse]);
+    let (xk, vk) = exact(x0, v0, t_k);
+    for s in kicked.samples.iter().filter(|s| s.t > t_k + t_s) {
+        // the free response from (x, v + J) at the kick's centre, differenced against the plain
+        // run's, is the kick's own response
+        let (x, v) = exact(xk, vk + j, s.t - t_k - h);
+        let (xp, vp) = exact(xk, vk, s.t - t_k - h);
+        let (dx, dv) = (s.y - exact(x0, v0, s.t).0, s.yd - exact(x0, v0, s.t).1);
+        assert!(
+            (dx - (x - xp)).abs() < 2e-3 * j,
+            "kick response x at t {}: {dx} vs {}",
+            s.t,
+            x - xp
+        );
+        assert!((dv - (v - vp)).abs() < 2e-3 * j * omega);
+    }
 }
 
 #[test]

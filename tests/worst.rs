@@ -169,11 +169,72 @@ fn worst_and_fragility_do_not_depend_on_the_thread_count() {
     let levels = j["levels"].as_array().unwrap();
     assert_eq!(levels.len(), 2);
     for l in levels {
-        for k in ["level", "method", "runs", "failures", "p_fail", "p_fail_ci"] {
+        for k in [
+            "level",
+            "method",
+            "runs",
+            "failures",
+            "p_fail",
+            "p_fail_ci",
+            "status",
+        ] {
             assert!(l.get(k).is_some(), "fragility level lacks {k}");
         }
     }
     assert!(j["margin"]["budget"].as_u64() == Some(6));
+}
+
+/// One level of `mmi fragility` on paper.toml's FE plant: (p_fail, its interval, status).
+fn fragility_level(dir: &Path, level: &str, runs: &str, method: &str) -> (f64, f64, f64, String) {
+    let out = dir.join(method);
+    let o = mmi()
+        .args([
+            "--quiet",
+            "fragility",
+            "experiments/paper.toml",
+            "--levels",
+            level,
+        ])
+        .args(["--runs", runs, "--method", method, "--margin-budget", "0"])
+        .arg("--no-figures")
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("fragility.json")).unwrap()).unwrap();
+    let l = &j["levels"][0];
+    (
+        l["p_fail"].as_f64().unwrap_or(f64::NAN),
+        l["p_fail_ci"][0].as_f64().unwrap(),
+        l["p_fail_ci"][1].as_f64().unwrap(),
+        l["status"].as_str().unwrap().to_string(),
+    )
+}
+
+#[test]
+fn subset_simulation_agrees_with_plain_monte_carlo_on_the_fe_plant() {
+    // level 1 of paper.toml (about 1 % fail): plain Monte Carlo of 1,000 runs against subset
+    // simulation of 200 a level following the subset score (whose failure domain is rho's, so
+    // both estimate one P): their 95 % intervals overlap. (Each estimate inside the other's
+    // interval is stricter than the two intervals allow: on this seed plain sampling's first
+    // 1,000 runs read 0.6 % [0.22, 1.30 %] against 1.12 % over 20,000, subset simulation 1.6 %
+    // [0.87, 2.95 %].) A score with another failure domain, or chains that stall, fails here.
+    let t = tempfile::tempdir().unwrap();
+    let (p_mc, lo_mc, hi_mc, _) = fragility_level(t.path(), "1", "1000", "mc");
+    let (p_ss, lo_ss, hi_ss, status) = fragility_level(t.path(), "1", "200", "subset");
+    eprintln!(
+        "mc {p_mc:.3e} [{lo_mc:.3e}, {hi_mc:.3e}], subset {p_ss:.3e} [{lo_ss:.3e}, {hi_ss:.3e}] \
+         {status}"
+    );
+    assert_eq!(status, "estimate");
+    assert!(p_mc > 0.0, "plain Monte Carlo saw no failure");
+    assert!(lo_ss <= p_ss && p_ss <= hi_ss);
+    assert!(
+        lo_ss <= hi_mc && lo_mc <= hi_ss,
+        "intervals apart: subset [{lo_ss}, {hi_ss}], mc [{lo_mc}, {hi_mc}]"
+    );
 }
 
 fn exit_code(args: &[&str]) -> (Option<i32>, String) {

@@ -1,5 +1,6 @@
 //! `mmi check`: the Monte Carlo check of an experiment (or one shard of it), written as
 //! `check.json`, `runs.csv`, `timing.json` and the figures.
+use super::progress::Terminal;
 use crate::cli::{CheckArgs, RunsArg};
 use crate::config::ControllerKind;
 use crate::config::Experiment;
@@ -12,7 +13,7 @@ use crate::sim::run::RunContext;
 pub fn run_check(args: &CheckArgs, quiet: bool) -> anyhow::Result<()> {
     let exp = Experiment::load(&args.experiment)?;
     let auto = args.runs == Some(RunsArg::Auto);
-    if auto && args.shard.is_some() {
+    if auto && args.output.shard.is_some() {
         return Err(InputError(
             "--runs auto cannot be combined with --shard: its batches run until the verdict is decided, which depends on every earlier run; give a run count (--runs N) to shard".into(),
         )
@@ -37,39 +38,47 @@ pub fn run_check(args: &CheckArgs, quiet: bool) -> anyhow::Result<()> {
         )
         .into());
     }
-    if args.reference == crate::config::ReferenceKind::File {
+    if args.target.reference == crate::config::ReferenceKind::File {
         return Err(
             InputError("mmi check runs the harmonic or the rectangular reference".into()).into(),
         );
     }
-    let shard = match &args.shard {
+    let shard = match &args.output.shard {
         Some(s) => Shard::parse(s).map_err(InputError)?,
         None => Shard::ALL,
     };
     // --out checked before the runs (crate::io::out): a shard adds its part to a shared
     // folder, a whole check replaces a folder of its own
     let part_name = format!("part-{}-of-{}.json", shard.index, shard.count);
-    let (shared, staged) = if args.shard.is_some() {
+    let (shared, staged) = if args.output.shard.is_some() {
         (
-            Some(SharedDir::open(&args.out, "check", &[&part_name])?),
+            Some(SharedDir::open(&args.output.out, "check", &[&part_name])?),
             None,
         )
     } else {
-        (None, Some(OutDir::prepare(&args.out, "check")?))
+        (None, Some(OutDir::prepare(&args.output.out, "check")?))
     };
     let ctx = RunContext::new(&exp, false)?;
     let spec = CheckSpec {
-        plant: args.plant,
-        reference: args.reference,
+        plant: args.target.plant,
+        reference: args.target.reference,
         controller: ControllerKind::Mmi,
         runs,
     };
     if auto {
-        let (parts, seq) = crate::montecarlo::check::run_auto(&ctx, &spec, !quiet)?;
+        let (parts, seq) =
+            crate::montecarlo::check::run_auto(&ctx, &spec, &Terminal::unless(quiet))?;
         let staged = staged.expect("prepared when not sharded");
-        return write_outputs(&ctx, &parts, Some(seq), staged, args.no_figures, quiet);
+        return write_outputs(
+            &ctx,
+            &parts,
+            Some(seq),
+            staged,
+            args.output.no_figures,
+            quiet,
+        );
     }
-    let part = run_part(&ctx, &spec, shard, !quiet)?;
+    let part = run_part(&ctx, &spec, shard, &Terminal::unless(quiet))?;
     if let Some(shared) = shared {
         let path = shared.write_json(&part_name, &part)?;
         if !quiet {
@@ -83,7 +92,7 @@ pub fn run_check(args: &CheckArgs, quiet: bool) -> anyhow::Result<()> {
         return Ok(());
     }
     let staged = staged.expect("prepared when not sharded");
-    write_outputs(&ctx, &[part], None, staged, args.no_figures, quiet)
+    write_outputs(&ctx, &[part], None, staged, args.output.no_figures, quiet)
 }
 
 /// Write `check.json`, `runs.csv`, `timing.json` and the figures into `staged`, then swap it

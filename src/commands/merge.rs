@@ -5,9 +5,10 @@ use crate::cli::MergeArgs;
 use crate::config::Experiment;
 use crate::error::InputError;
 use crate::io::out::OutDir;
-use crate::montecarlo::check::{validate_parts, Part};
+use crate::montecarlo::check::Part;
 use crate::montecarlo::parts::*;
 use crate::sim::run::RunContext;
+use std::path::Path;
 
 /// `mmi merge`: the parts (files, or the parts inside folders: [`expand_parts`]); read every
 /// part, tell its kind from its `format` tag, refuse a mix of kinds (naming a part of each),
@@ -40,45 +41,25 @@ pub fn run_merge(args: &MergeArgs, quiet: bool) -> anyhow::Result<()> {
     }
     match kind {
         PartKind::Check => merge_check(args, &texts, quiet),
-        PartKind::Sweep => {
-            crate::montecarlo::sweep::merge(&texts, &args.out, args.no_figures, quiet)
-        }
-        PartKind::Compare => crate::montecarlo::compare::merge(args, &texts, quiet),
-        PartKind::Sensitivity => crate::montecarlo::sensitivity::merge(args, &texts, quiet),
-        PartKind::Fragility => crate::montecarlo::worst::merge(args, &texts, quiet),
+        PartKind::Sweep => super::sweep::merge(&texts, &args.out, args.no_figures, quiet),
+        PartKind::Compare => super::compare::merge(args, &texts, quiet),
+        PartKind::Sensitivity => super::sensitivity::merge(args, &texts, quiet),
+        PartKind::Fragility => super::fragility::merge(args, &texts, quiet),
     }
 }
 
 /// The merge of `mmi check` parts.
 fn merge_check(args: &MergeArgs, texts: &[(String, String)], quiet: bool) -> anyhow::Result<()> {
-    let mut parts = Vec::new();
-    for (name, text) in texts {
-        let part: Part = serde_json::from_str(text)
-            .map_err(|e| InputError(format!("{name}: not a check part: {e}")))?;
-        if part.shard.index >= part.shard.count {
-            return Err(InputError(format!(
-                "{name}: shard {}/{} is not a shard (need 0 <= i < n)",
-                part.shard.index, part.shard.count
-            ))
-            .into());
-        }
-        parts.push((name.clone(), part));
-    }
-    let parts = validate_parts(parts)?;
-    // the experiment is re-read from the echo every part carries through its hash: the merge
-    // needs the file the parts came from, found beside the first part or given by its path
-    let exp_path = find_experiment(&args.parts[0], &parts[0].experiment, &parts[0].hash)?;
-    let exp = Experiment::load(&exp_path)?;
-    if exp.hash != parts[0].hash {
-        return Err(InputError(format!(
-            "{}: the experiment file has changed since the parts were run (hash {} vs {})",
-            exp_path.display(),
-            &exp.hash[..12],
-            &parts[0].hash[..12]
-        ))
-        .into());
-    }
+    let parts: Vec<Part> = read_parts(texts)?.into_iter().map(|(_, p)| p).collect();
+    let exp = experiment_of(&args.parts[0], &parts[0])?;
     let staged = OutDir::prepare(&args.out, "merge")?;
     let ctx = RunContext::new(&exp, false)?;
     write_outputs(&ctx, &parts, None, staged, args.no_figures, quiet)
+}
+
+/// The experiment the parts were run on (read again from its file, found by
+/// [`find_experiment`] through the part's hash): `first` is the first part's path.
+pub(crate) fn experiment_of<P: ShardPart>(first: &Path, part: &P) -> anyhow::Result<Experiment> {
+    let path = find_experiment(first, part.experiment(), part.hash())?;
+    Ok(Experiment::load(&path)?)
 }

@@ -6,6 +6,7 @@
 //! staging sibling folder and swapped into place at the end ([`crate::io::out::OutDir`]): an
 //! interrupted run leaves the previous report intact, and a folder holding anything mmi did not
 //! write is refused.
+use super::progress::Terminal;
 use crate::cli::RunArgs;
 use crate::config::{ControllerKind, PlantKind};
 use crate::config::{Experiment, ReferenceKind};
@@ -181,7 +182,7 @@ pub fn run_main_job(args: &RunArgs, quiet: bool) -> anyhow::Result<()> {
             controller: ControllerKind::Mmi,
             runs: exp.check.runs,
         };
-        let part = run_part(&ctx, &spec, Shard::ALL, !quiet)?;
+        let part = run_part(&ctx, &spec, Shard::ALL, &Terminal::unless(quiet))?;
         let (result, records, crits) = finalize(&ctx, std::slice::from_ref(&part))?;
         let name = exp.reference(kind)?.name().to_string();
         let dir = tmp.join(format!("check-{name}"));
@@ -234,10 +235,15 @@ pub fn run_main_job(args: &RunArgs, quiet: bool) -> anyhow::Result<()> {
             runs: compare_runs,
             controllers: controllers.clone(),
         };
-        let part = crate::montecarlo::compare::run_compare_part(&ctx, &spec, Shard::ALL, !quiet)?;
+        let part = crate::montecarlo::compare::run_compare_part(
+            &ctx,
+            &spec,
+            Shard::ALL,
+            &Terminal::unless(quiet),
+        )?;
         let name = exp.reference(kind)?.name().to_string();
         let dir = tmp.join(format!("compare-{name}"));
-        let (result, stems) = crate::montecarlo::compare::write_outputs(
+        let (result, stems) = crate::commands::compare::write_outputs(
             &ctx,
             std::slice::from_ref(&part),
             &dir,
@@ -349,7 +355,7 @@ fn run_sweeps(
                 sw.points.len()
             );
         }
-        let bar = crate::cli::progress_bar(sw.points.len() as u64, "points", !quiet);
+        let bar = super::progress::progress_bar(sw.points.len() as u64, "points", !quiet);
         let mut rows = Vec::with_capacity(sw.points.len());
         for (i, pt) in sw.points.iter().enumerate() {
             rows.push(
@@ -409,9 +415,10 @@ fn run_sensitivity(
             spec.plant.as_str()
         );
     }
-    let part = sa::run_part(ctx, &spec, Shard::ALL, !quiet)?;
+    let part = sa::run_part(ctx, &spec, Shard::ALL, &Terminal::unless(quiet))?;
     let dir = tmp.join("sensitivity");
-    let w = sa::write_outputs(ctx, std::slice::from_ref(&part), &dir, false)?;
+    let w =
+        crate::commands::sensitivity::write_outputs(ctx, std::slice::from_ref(&part), &dir, false)?;
     // the per-simulation rows stay out of the committed report (size); `mmi sensitivity`
     // writes them
     let _ = std::fs::remove_file(dir.join("runs.csv"));
@@ -431,7 +438,7 @@ fn run_sensitivity(
 }
 
 /// Step 7: `[worst]` and `[fragility]` through the code of `mmi worst` and `mmi fragility`
-/// ([`crate::montecarlo::worst`]): `worst/` and `fragility/` in the report, the summary's
+/// ([`crate::montecarlo::worst`], [`crate::montecarlo::fragility`]): `worst/` and `fragility/` in the report, the summary's
 /// `worst` and `fragility` (null when the section is absent).
 fn run_worst_fragility(
     exp: &Experiment,
@@ -440,6 +447,7 @@ fn run_worst_fragility(
     page: &mut Page,
     quiet: bool,
 ) -> anyhow::Result<(serde_json::Value, serde_json::Value)> {
+    use crate::montecarlo::fragility as f;
     use crate::montecarlo::worst as w;
     let mut worst = serde_json::Value::Null;
     let mut fragility = serde_json::Value::Null;
@@ -461,7 +469,9 @@ fn run_worst_fragility(
         };
         let (r, trace) = w::worst(ctx, &spec, true)?;
         let dir = tmp.join("worst");
-        for stem in w::write_worst(&dir, &r, trace.as_ref(), exp.plant.u_max, true)? {
+        for stem in
+            crate::commands::worst::write_worst(&dir, &r, trace.as_ref(), exp.plant.u_max, true)?
+        {
             page.figure(
                 Section::Worst,
                 &rel(tmp, &dir.join(format!("{stem}.png"))),
@@ -484,19 +494,19 @@ fn run_worst_fragility(
                 o.runs
             );
         }
-        let spec = w::FragilitySpec {
+        let spec = f::FragilitySpec {
             levels: o.levels.clone(),
             runs: o.runs,
-            method: w::Method::parse(&o.method)?,
+            method: f::Method::parse(&o.method)?,
             plant: o.plant,
             reference: o.reference,
             margin_budget: o.margin_budget,
         };
-        let r = w::fragility(ctx, &spec, true)?;
+        let r = f::fragility(ctx, &spec, true)?;
         let dir = tmp.join("fragility");
         // the section first, so its figure goes into it (not into the worst plant's)
         page.fragility(&r);
-        for stem in w::write_fragility(&dir, &r, true)? {
+        for stem in crate::commands::fragility::write_fragility(&dir, &r, true)? {
             page.figure(
                 Section::Worst,
                 &rel(tmp, &dir.join(format!("{stem}.png"))),
@@ -505,7 +515,7 @@ fn run_worst_fragility(
             );
         }
         if !quiet {
-            eprint!("{}", w::fragility_table(&r));
+            eprint!("{}", f::fragility_table(&r));
         }
         fragility = serde_json::to_value(&r)?;
     }

@@ -1,5 +1,6 @@
 //! `mmi tune`: one reproducible search of a controller's parameters (see
 //! [`crate::montecarlo::tune`]), written as `tune.json` and `best.toml`.
+use super::progress::Terminal;
 use crate::cli::{Exponents, TuneReference};
 use crate::config::{ControllerKind, Experiment, ReferenceKind};
 use crate::error::InputError;
@@ -39,7 +40,7 @@ pub fn run_tune(args: &crate::cli::TuneArgs, quiet: bool) -> anyhow::Result<()> 
         exponents,
         seed: args.seed.unwrap_or(exp.seed),
     };
-    let (result, cfg) = tune(&exp, &spec, !quiet)?;
+    let (result, cfg) = tune(&exp, &spec, &Terminal::unless(quiet))?;
     crate::io::write_json(&staged.path().join("tune.json"), &result)
         .context("writing tune.json")?;
     crate::io::write_atomic_str(

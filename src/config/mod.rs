@@ -2,18 +2,21 @@
 //! rejected), then validated once into an [`Experiment`], the only type the rest of the
 //! workbench runs. A rejection names the file, the field, the value and the reason.
 mod kinds;
+pub mod sensitivity;
+pub mod sweep_spec;
+pub mod uncertainty;
 pub use kinds::{ControllerKind, PlantKind, ReferenceKind};
 mod validate;
 
 use crate::controller::mmi::MmiParams;
 use crate::controller::pd::PdParams;
 use crate::controller::Reference;
-use crate::montecarlo::uncertainty::{RawUncertainty, Uncertainty};
 use crate::plant::fe::FeOptions;
 use crate::plant::{InitialConditions, PhysicalParams};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
+use uncertainty::{RawUncertainty, Uncertainty};
 
 /// Errors reading or validating an experiment file.
 #[derive(Debug, thiserror::Error)]
@@ -559,7 +562,7 @@ pub struct SweepConfig {
     /// Name.
     pub name: String,
     /// What runs at every point.
-    pub spec: crate::montecarlo::sweep::SweepSpec,
+    pub spec: sweep_spec::SweepSpec,
     /// The points (grid in order, last parameter fastest, or the Sobol points).
     pub points: Vec<Vec<f64>>,
 }

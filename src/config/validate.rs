@@ -1,4 +1,5 @@
 //! One rule per field: the validation that turns a [`RawExperiment`] into an [`Experiment`].
+use super::uncertainty::Uncertainty;
 use super::{hash_raw, ConfigError, Experiment, RawExperiment, ReferenceKind, SweepConfig};
 use crate::controller::{GParams, Reference};
 use std::path::Path;
@@ -85,6 +86,60 @@ impl Checker<'_> {
 
 pub(super) fn validate(raw: RawExperiment, path: &Path) -> Result<Experiment, ConfigError> {
     let c = Checker { file: path };
+    validate_name(&c, &raw)?;
+    validate_plant(&c, &raw)?;
+    validate_fe(&c, &raw)?;
+    validate_sim(&c, &raw)?;
+    let reference_table = validate_reference(&c, &raw, path)?;
+    validate_sensors(&c, &raw)?;
+    validate_mmi(&c, &raw)?;
+    validate_pd(&c, &raw)?;
+    validate_shapers(&c, &raw)?;
+    validate_lqr(&c, &raw)?;
+    validate_mpc(&c, &raw)?;
+    validate_metrics(&c, &raw)?;
+    let uncertainty = Uncertainty::from_raw(
+        &raw.uncertainty,
+        &raw.plant,
+        &raw.sim.initial,
+        &raw.reference,
+        path,
+    )?;
+    validate_check(&c, &raw)?;
+    let sweeps = validate_sweeps(&c, &raw)?;
+    validate_compare(&c, &raw)?;
+    validate_sensitivity(&c, &raw, &uncertainty)?;
+    validate_worst(&c, &raw, &uncertainty)?;
+    validate_fragility(&c, &raw, &uncertainty)?;
+    let hash = hash_raw(&raw);
+    Ok(Experiment {
+        path: path.to_path_buf(),
+        hash,
+        name: raw.name,
+        seed: raw.seed,
+        description: raw.description,
+        plant: raw.plant,
+        fe: raw.fe,
+        sim: raw.sim,
+        reference: raw.reference,
+        reference_table,
+        sensors: raw.sensors,
+        controller: raw.controller,
+        metrics: raw.metrics,
+        uncertainty_raw: raw.uncertainty,
+        uncertainty,
+        check: raw.check,
+        compare: raw.compare,
+        worst: raw.worst,
+        fragility: raw.fragility,
+        sweep_raw: raw.sweep,
+        sweeps,
+        sensitivity: raw.sensitivity,
+    })
+}
+
+/// Check the experiment's name.
+fn validate_name(c: &Checker, raw: &RawExperiment) -> Result<(), ConfigError> {
     if raw.name.trim().is_empty()
         || !raw
             .name
@@ -97,7 +152,11 @@ pub(super) fn validate(raw: RawExperiment, path: &Path) -> Result<Experiment, Co
             "must be non-empty, letters, digits, '-', '_' or '.' (it names the report folder)",
         ));
     }
+    Ok(())
+}
 
+/// Check `[plant]`.
+fn validate_plant(c: &Checker, raw: &RawExperiment) -> Result<(), ConfigError> {
     let p = &raw.plant;
     for (f, v) in [
         ("plant.cart_mass", p.cart_mass),
@@ -154,7 +213,11 @@ pub(super) fn validate(raw: RawExperiment, path: &Path) -> Result<Experiment, Co
             "must be smaller than the beam length (a slender beam)",
         ));
     }
+    Ok(())
+}
 
+/// Check `[fe]`.
+fn validate_fe(c: &Checker, raw: &RawExperiment) -> Result<(), ConfigError> {
     let fe = &raw.fe;
     if fe.elements < 2 || fe.elements > 2000 {
         return Err(c.fail("fe.elements", fe.elements, "must lie in [2, 2000]"));
@@ -189,7 +252,11 @@ pub(super) fn validate(raw: RawExperiment, path: &Path) -> Result<Experiment, Co
             "the two gauges must be on different elements",
         ));
     }
+    Ok(())
+}
 
+/// Check `[sim]`.
+fn validate_sim(c: &Checker, raw: &RawExperiment) -> Result<(), ConfigError> {
     let s = &raw.sim;
     c.range(
         "sim.sample_period",
@@ -218,22 +285,33 @@ pub(super) fn validate(raw: RawExperiment, path: &Path) -> Result<Experiment, Co
     c.finite("sim.initial.v0", s.initial.v0)?;
     c.finite("sim.initial.w0", s.initial.w0)?;
     c.positive("sim.divergence_bound_m", s.divergence_bound_m)?;
+    Ok(())
+}
 
+/// Check `[reference]`; read its table when it names a file.
+fn validate_reference(
+    c: &Checker,
+    raw: &RawExperiment,
+    path: &Path,
+) -> Result<Option<Reference>, ConfigError> {
     let r = &raw.reference;
     c.positive("reference.amplitude", r.amplitude)?;
     c.positive("reference.omega", r.omega)?;
-    if r.omega * s.sample_period > 0.5 {
+    if r.omega * raw.sim.sample_period > 0.5 {
         return Err(c.fail(
             "reference.omega",
             r.omega,
             "too fast for the sample period (omega T must be below 0.5)",
         ));
     }
-    let reference_table = match &r.file {
-        None => None,
-        Some(f) => Some(load_reference_csv(&c, path, f)?),
-    };
+    match &r.file {
+        None => Ok(None),
+        Some(f) => Ok(Some(load_reference_csv(c, path, f)?)),
+    }
+}
 
+/// Check `[sensors]`.
+fn validate_sensors(c: &Checker, raw: &RawExperiment) -> Result<(), ConfigError> {
     for (f, v) in [
         ("sensors.noise.x", raw.sensors.noise.x),
         ("sensors.noise.xd", raw.sensors.noise.xd),
@@ -250,7 +328,11 @@ pub(super) fn validate(raw: RawExperiment, path: &Path) -> Result<Experiment, Co
     ] {
         c.non_negative(f, v)?;
     }
+    Ok(())
+}
 
+/// Check `[controller.mmi]`.
+fn validate_mmi(c: &Checker, raw: &RawExperiment) -> Result<(), ConfigError> {
     let m = &raw.controller.mmi;
     if m.prefilter_stages > 10 {
         return Err(c.fail(
@@ -279,8 +361,18 @@ pub(super) fn validate(raw: RawExperiment, path: &Path) -> Result<Experiment, Co
         m.second_derivative_tau,
     )?;
     c.non_negative("controller.mmi.feedforward_ramp", m.feedforward_ramp)?;
+    Ok(())
+}
+
+/// Check `[controller.pd]`.
+fn validate_pd(c: &Checker, raw: &RawExperiment) -> Result<(), ConfigError> {
     c.non_negative("controller.pd.kp", raw.controller.pd.kp)?;
     c.non_negative("controller.pd.kd", raw.controller.pd.kd)?;
+    Ok(())
+}
+
+/// Check `[controller.shaper]`, `[controller.zv]`, `[controller.zvd]`.
+fn validate_shapers(c: &Checker, raw: &RawExperiment) -> Result<(), ConfigError> {
     let sh = &raw.controller.shaper;
     if let Some(f) = sh.frequency_hz {
         c.positive("controller.shaper.frequency_hz", f)?;
@@ -309,6 +401,11 @@ pub(super) fn validate(raw: RawExperiment, path: &Path) -> Result<Experiment, Co
             ));
         }
     }
+    Ok(())
+}
+
+/// Check `[controller.lqr]`.
+fn validate_lqr(c: &Checker, raw: &RawExperiment) -> Result<(), ConfigError> {
     let lq = &raw.controller.lqr;
     for (name, v) in [
         ("q_tip", lq.q_tip),
@@ -329,6 +426,11 @@ pub(super) fn validate(raw: RawExperiment, path: &Path) -> Result<Experiment, Co
             "must be > 0: without a tip weight the LQR does not track",
         ));
     }
+    Ok(())
+}
+
+/// Check `[controller.mpc]`.
+fn validate_mpc(c: &Checker, raw: &RawExperiment) -> Result<(), ConfigError> {
     let mpc = &raw.controller.mpc;
     if mpc.horizon < 1 || mpc.horizon > 200 {
         return Err(c.fail(
@@ -382,7 +484,12 @@ pub(super) fn validate(raw: RawExperiment, path: &Path) -> Result<Experiment, Co
     if let Some(reason) = mpc.solver.unavailable_reason() {
         return Err(c.fail("controller.mpc.solver", mpc.solver.as_str(), reason));
     }
+    Ok(())
+}
 
+/// Check `[metrics]`.
+fn validate_metrics(c: &Checker, raw: &RawExperiment) -> Result<(), ConfigError> {
+    let s = &raw.sim;
     c.non_negative("metrics.t_start", raw.metrics.t_start)?;
     if raw.metrics.t_start >= s.duration {
         return Err(c.fail(
@@ -398,14 +505,12 @@ pub(super) fn validate(raw: RawExperiment, path: &Path) -> Result<Experiment, Co
         0.5,
         "must lie in (0, 0.5]",
     )?;
+    Ok(())
+}
 
-    let uncertainty = crate::montecarlo::uncertainty::Uncertainty::from_raw(
-        &raw.uncertainty,
-        &raw.plant,
-        &raw.sim.initial,
-        &raw.reference,
-        path,
-    )?;
+/// Check `[check]`.
+fn validate_check(c: &Checker, raw: &RawExperiment) -> Result<(), ConfigError> {
+    let s = &raw.sim;
     let ck = &raw.check;
     if ck.runs < 1 || ck.runs > 10_000_000 {
         return Err(c.fail("check.runs", ck.runs, "must lie in [1, 1e7]"));
@@ -476,8 +581,11 @@ pub(super) fn validate(raw: RawExperiment, path: &Path) -> Result<Experiment, Co
         "check.ground_truth.residual_max_m",
         ck.ground_truth.residual_max_m,
     )?;
+    Ok(())
+}
 
-    let sweeps = validate_sweeps(&c, &raw)?;
+/// Check `[compare]`.
+fn validate_compare(c: &Checker, raw: &RawExperiment) -> Result<(), ConfigError> {
     if raw.compare.runs == Some(0) {
         return Err(c.fail("compare.runs", 0, "must be at least 1"));
     }
@@ -493,12 +601,29 @@ pub(super) fn validate(raw: RawExperiment, path: &Path) -> Result<Experiment, Co
             "lists this controller twice",
         ));
     }
+    Ok(())
+}
 
+/// Check `[sensitivity]`.
+fn validate_sensitivity(
+    c: &Checker,
+    raw: &RawExperiment,
+    uncertainty: &Uncertainty,
+) -> Result<(), ConfigError> {
     if let Some(sa) = &raw.sensitivity {
         let names: Vec<String> = uncertainty.items.iter().map(|i| i.name.clone()).collect();
-        crate::montecarlo::sensitivity::validate_options(sa, &names)
+        super::sensitivity::validate_options(sa, &names)
             .map_err(|(field, value, reason)| c.fail(&field, value, &reason))?;
     }
+    Ok(())
+}
+
+/// Check `[worst]`.
+fn validate_worst(
+    c: &Checker,
+    raw: &RawExperiment,
+    uncertainty: &Uncertainty,
+) -> Result<(), ConfigError> {
     if let Some(w) = &raw.worst {
         if w.budget == 0 {
             return Err(c.fail("worst.budget", 0, "must be at least 1"));
@@ -510,6 +635,15 @@ pub(super) fn validate(raw: RawExperiment, path: &Path) -> Result<Experiment, Co
             return Err(c.fail("worst.level", w.level, &why));
         }
     }
+    Ok(())
+}
+
+/// Check `[fragility]`.
+fn validate_fragility(
+    c: &Checker,
+    raw: &RawExperiment,
+    uncertainty: &Uncertainty,
+) -> Result<(), ConfigError> {
     if let Some(f) = &raw.fragility {
         if f.runs == 0 {
             return Err(c.fail("fragility.runs", 0, "must be at least 1"));
@@ -520,36 +654,11 @@ pub(super) fn validate(raw: RawExperiment, path: &Path) -> Result<Experiment, Co
         if !matches!(f.method.as_str(), "mc" | "subset" | "auto") {
             return Err(c.fail("fragility.method", &f.method, "one of mc, subset, auto"));
         }
-        if let Err(why) = crate::montecarlo::worst::check_levels(&f.levels, &uncertainty) {
+        if let Err(why) = super::uncertainty::check_levels(&f.levels, uncertainty) {
             return Err(c.fail("fragility.levels", format!("{:?}", f.levels), &why));
         }
     }
-
-    let hash = hash_raw(&raw);
-    Ok(Experiment {
-        path: path.to_path_buf(),
-        hash,
-        name: raw.name,
-        seed: raw.seed,
-        description: raw.description,
-        plant: raw.plant,
-        fe: raw.fe,
-        sim: raw.sim,
-        reference: raw.reference,
-        reference_table,
-        sensors: raw.sensors,
-        controller: raw.controller,
-        metrics: raw.metrics,
-        uncertainty_raw: raw.uncertainty,
-        uncertainty,
-        check: raw.check,
-        compare: raw.compare,
-        worst: raw.worst,
-        fragility: raw.fragility,
-        sweep_raw: raw.sweep,
-        sweeps,
-        sensitivity: raw.sensitivity,
-    })
+    Ok(())
 }
 
 /// Largest number of points a `[[sweep]]` may have.
@@ -558,7 +667,7 @@ const MAX_SWEEP_POINTS: usize = 1_000_000;
 /// The `[[sweep]]` tables: each range parsed as `mmi sweep --param` would, each path naming a
 /// numeric field of the experiment (an integer field only taking whole values), names unique.
 fn validate_sweeps(c: &Checker, raw: &RawExperiment) -> Result<Vec<SweepConfig>, ConfigError> {
-    use crate::montecarlo::sweep::{get_path, points, set_path, ParamSpec, SweepSpec};
+    use super::sweep_spec::{get_path, points, set_path, ParamSpec, SweepSpec};
     if raw.sweep.is_empty() {
         return Ok(Vec::new());
     }

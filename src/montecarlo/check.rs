@@ -3,7 +3,11 @@
 //! one or more shards; each shard's [`Part`] carries the experiment's hash, its records and its
 //! pooled accumulators, and [`finalize`] turns the merged parts into exactly what one machine
 //! produces (one machine runs the single shard 0/1 through the same path).
+use super::progress::Progress;
 use super::runner::{Batch, RunRecord};
+pub use super::runs_csv::{write_runs_csv, RUNS_CSV_COLUMNS};
+pub use super::shard::Shard;
+pub use super::summary::*;
 use crate::config::ReferenceKind;
 use crate::config::{ControllerKind, PlantKind};
 use crate::sim::run::RunContext;
@@ -12,52 +16,11 @@ use crate::stats::binomial::{self, Decision};
 use anyhow::Context as _;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use std::path::Path;
 
 /// Format tag of partial results.
 /// Version 2 (issue 12): the records carry the tracking-only truth and the undecided pulse
 /// test, the results the intervals and decisions; parts of version 1 are refused by name.
 pub const PART_FORMAT: &str = "mmi-check-part/2";
-
-/// A shard `i` of `n` (numbered from 0, like Slurm's array indices).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub struct Shard {
-    /// Index, from 0.
-    pub index: usize,
-    /// Count.
-    pub count: usize,
-}
-
-impl Shard {
-    /// The whole batch.
-    pub const ALL: Shard = Shard { index: 0, count: 1 };
-
-    /// Parse `i/n`.
-    pub fn parse(s: &str) -> Result<Self, String> {
-        let (a, b) = s
-            .split_once('/')
-            .ok_or_else(|| format!("--shard {s:?}: expected i/n, e.g. 0/4"))?;
-        let index: usize = a
-            .trim()
-            .parse()
-            .map_err(|_| format!("--shard {s:?}: {a:?} is not an index"))?;
-        let count: usize = b
-            .trim()
-            .parse()
-            .map_err(|_| format!("--shard {s:?}: {b:?} is not a count"))?;
-        if count == 0 || index >= count {
-            return Err(format!(
-                "--shard {s:?}: need 0 <= i < n (shards are numbered from 0)"
-            ));
-        }
-        Ok(Self { index, count })
-    }
-
-    /// The run indices of this shard: a contiguous block.
-    pub fn range(&self, runs: usize) -> std::ops::Range<usize> {
-        (self.index * runs / self.count)..((self.index + 1) * runs / self.count)
-    }
-}
 
 /// What a check batch runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -95,6 +58,16 @@ pub struct Part {
     /// depend on the runs; [`finalize`] computes it when absent). Not written to part files.
     #[serde(skip)]
     pub robust: Option<crate::stability::RobustReport>,
+}
+
+impl super::parts::ShardPart for Part {
+    const WHAT: &'static str = "check";
+    const BATCH: &'static str = "batch";
+    const FORMAT: &'static str = PART_FORMAT;
+    super::parts::part_fields!();
+    fn identity(&self) -> Vec<(&'static str, String)> {
+        vec![("spec", format!("{:?}", self.spec))]
+    }
 }
 
 /// Draws of the pilot (the first by index): enough that the bulk's quantiles cover the spread
@@ -138,7 +111,7 @@ pub fn run_part(
     ctx: &RunContext,
     spec: &CheckSpec,
     shard: Shard,
-    progress: bool,
+    progress: &dyn Progress,
 ) -> anyhow::Result<Part> {
     let limits = pilot(ctx, spec)?;
     run_indices(
@@ -165,7 +138,7 @@ pub const AUTO_BATCH: usize = 64;
 pub fn run_auto(
     ctx: &RunContext,
     spec: &CheckSpec,
-    progress: bool,
+    progress: &dyn Progress,
 ) -> anyhow::Result<(Vec<Part>, Sequential)> {
     let ck = &ctx.exp.check;
     let max = spec.runs;
@@ -209,7 +182,7 @@ fn run_indices(
     limits: [theorem1::ModuleLimits; 3],
     range: std::ops::Range<usize>,
     with_theorem2: bool,
-    progress: bool,
+    progress: &dyn Progress,
 ) -> anyhow::Result<Part> {
     let t0 = std::time::Instant::now();
     let e = &ctx.exp;
@@ -234,7 +207,7 @@ fn run_indices(
         }
     };
     let runs_task = || -> Vec<anyhow::Result<RunRecord>> {
-        let bar = crate::cli::progress_bar(range.len() as u64, "runs", progress);
+        let bar = progress.bar(range.len() as u64, "runs");
         let records = range
             .clone()
             .into_par_iter()
@@ -257,15 +230,17 @@ fn run_indices(
                 Ok(o.record)
             })
             .collect();
-        bar.finish_and_clear();
+        bar.finish();
         records
     };
-    let spinner = crate::cli::progress_spinner(
-        "Theorem 2 (robust bounds)",
-        progress && with_theorem2 && ck.theorem2,
-    );
-    let robust = robust_task();
-    spinner.finish_and_clear();
+    let robust = if with_theorem2 && ck.theorem2 {
+        let spinner = progress.spinner("Theorem 2 (robust bounds)");
+        let robust = robust_task();
+        spinner.finish();
+        robust
+    } else {
+        robust_task()
+    };
     let robust = robust?;
     let results = runs_task();
     let records = results.into_iter().collect::<anyhow::Result<Vec<_>>>()?;
@@ -287,238 +262,6 @@ fn run_indices(
         timing_s: t0.elapsed().as_secs_f64(),
         robust,
     })
-}
-
-/// Check that parts form one complete batch: same format, experiment hash and spec, shards
-/// 0..n-1 each exactly once. Returns them in shard order.
-pub fn validate_parts(parts: Vec<(String, Part)>) -> anyhow::Result<Vec<Part>> {
-    use crate::error::InputError;
-    if parts.is_empty() {
-        return Err(InputError("no parts given".into()).into());
-    }
-    let (name0, p0) = (&parts[0].0.clone(), parts[0].1.clone());
-    for (name, p) in &parts {
-        if p.format != PART_FORMAT {
-            return Err(InputError(format!(
-                "{name}: not a check part (format {:?}, expected {PART_FORMAT:?})",
-                p.format
-            ))
-            .into());
-        }
-        if p.hash != p0.hash {
-            return Err(InputError(format!(
-                "{name}: from a different experiment (hash {} of {:?}) than {name0} (hash {} of {:?})",
-                &p.hash[..12.min(p.hash.len())], p.experiment, &p0.hash[..12.min(p0.hash.len())], p0.experiment
-            ))
-            .into());
-        }
-        if p.spec != p0.spec {
-            return Err(InputError(format!(
-                "{name}: a different batch ({:?}) than {name0} ({:?})",
-                p.spec, p0.spec
-            ))
-            .into());
-        }
-        if p.shard.count != p0.shard.count {
-            return Err(InputError(format!(
-                "{name}: shard {}/{} does not belong to a split into {}",
-                p.shard.index, p.shard.count, p0.shard.count
-            ))
-            .into());
-        }
-    }
-    let shards: Vec<(String, Shard)> = parts.iter().map(|(n, p)| (n.clone(), p.shard)).collect();
-    let order = super::parts::shard_order(&shards)?;
-    let mut parts: Vec<Option<Part>> = parts.into_iter().map(|(_, p)| Some(p)).collect();
-    Ok(order.into_iter().filter_map(|i| parts[i].take()).collect())
-}
-
-/// Counts of a criterion's verdicts against a truth (the ground truth, or the tracking-only
-/// truth), with the terms the two share.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Confusion {
-    /// Criterion passes, truth passes.
-    pub pass_pass: usize,
-    /// Criterion passes, truth fails.
-    pub pass_fail: usize,
-    /// Criterion fails, truth passes.
-    pub fail_pass: usize,
-    /// Criterion fails, truth fails.
-    pub fail_fail: usize,
-    /// Share of runs where the criterion agrees with the truth.
-    pub agreement: f64,
-    /// Clopper-Pearson interval of `agreement` at the check's confidence.
-    pub agreement_ci: [f64; 2],
-    /// The criterion judged (a key of [`CRITERION_TERMS`]).
-    pub criterion: String,
-    /// The truth it is judged against (`ground_truth` or `tracking_truth`).
-    pub truth: String,
-    /// The terms the criterion and the truth share (agreement on a shared term is partly true
-    /// by construction); empty for an independent pair.
-    pub shared_terms: Vec<String>,
-}
-
-/// The terms of each per-run criterion. A diverged run fails every criterion and both truths:
-/// divergence is an outcome each of them observes, not a term of a definition.
-pub const CRITERION_TERMS: [(&str, &[&str]); 4] = [
-    ("paper_criteria", &["pooled_kde"]),
-    ("decay", &["pulse_decay"]),
-    ("saturation", &["saturation"]),
-    ("theorem1", &["pulse_decay", "saturation"]),
-];
-
-/// The terms of each truth: `tracking` is the tracking bounds (tip RMS error, or settling and
-/// overshoot with jumps, and the residual vibration).
-pub const TRUTH_TERMS: [(&str, &[&str]); 2] = [
-    ("ground_truth", &["tracking", "saturation"]),
-    ("tracking_truth", &["tracking"]),
-];
-
-fn terms<'a>(table: &[(&str, &'a [&'a str])], key: &str) -> &'a [&'a str] {
-    table
-        .iter()
-        .find(|(k, _)| *k == key)
-        .map_or(&[], |(_, t)| *t)
-}
-
-/// The terms `criterion` and `truth` share (names of [`CRITERION_TERMS`], [`TRUTH_TERMS`]).
-pub fn shared_terms(criterion: &str, truth: &str) -> Vec<String> {
-    let t = terms(&TRUTH_TERMS, truth);
-    terms(&CRITERION_TERMS, criterion)
-        .iter()
-        .filter(|c| t.contains(c))
-        .map(|c| c.to_string())
-        .collect()
-}
-
-fn confusion(
-    records: &[RunRecord],
-    criterion: &str,
-    truth: &str,
-    confidence: f64,
-    f: impl Fn(&RunRecord) -> bool,
-) -> Confusion {
-    let mut c = Confusion::default();
-    let is_true = |r: &RunRecord| {
-        if truth == "tracking_truth" {
-            r.tracking_truth
-        } else {
-            r.ground_truth
-        }
-    };
-    for r in records {
-        match (f(r), is_true(r)) {
-            (true, true) => c.pass_pass += 1,
-            (true, false) => c.pass_fail += 1,
-            (false, true) => c.fail_pass += 1,
-            (false, false) => c.fail_fail += 1,
-        }
-    }
-    let agree = (c.pass_pass + c.fail_fail) as u64;
-    let n = records.len() as u64;
-    c.agreement = agree as f64 / n.max(1) as f64;
-    let (lo, hi) = binomial::clopper_pearson(agree, n, confidence);
-    c.agreement_ci = [lo, hi];
-    c.criterion = criterion.into();
-    c.truth = truth.into();
-    c.shared_terms = shared_terms(criterion, truth);
-    c
-}
-
-/// A pass fraction with its Clopper-Pearson bounds and three-way decision.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Proportion {
-    /// Passing runs.
-    pub k: u64,
-    /// Runs.
-    pub n: u64,
-    /// `k / n` (0 when `n = 0`).
-    pub fraction: f64,
-    /// Two-sided interval.
-    pub ci: [f64; 2],
-    /// One-sided lower bound.
-    pub lower: f64,
-    /// One-sided upper bound.
-    pub upper: f64,
-    /// Pass when `lower >= level`, fail when `upper < level`.
-    pub decision: Decision,
-    /// When undecided: the runs at which the observed fraction, if it held, would decide.
-    pub runs_needed: Option<u64>,
-}
-
-/// The [`Proportion`] of `k` of `n` against `level` at `confidence`.
-pub fn proportion(k: u64, n: u64, level: f64, confidence: f64) -> Proportion {
-    let (lo, hi) = binomial::clopper_pearson(k, n, confidence);
-    let decision = binomial::decide(k, n, level, confidence);
-    Proportion {
-        k,
-        n,
-        fraction: k as f64 / n.max(1) as f64,
-        ci: [lo, hi],
-        lower: binomial::clopper_pearson_lower(k, n, confidence),
-        upper: binomial::clopper_pearson_upper(k, n, confidence),
-        decision,
-        runs_needed: if decision == Decision::Undecided {
-            binomial::runs_needed(k, n, level, confidence)
-        } else {
-            None
-        },
-    }
-}
-
-/// Distribution summary of a per-run quantity: quantiles by [`crate::stats::quantile`]'s
-/// one definition (linear interpolation, numpy's default), with distribution-free
-/// order-statistic intervals of the median and the 95th percentile.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Spread {
-    /// Minimum.
-    pub min: f64,
-    /// Median.
-    pub median: f64,
-    /// 95th percentile.
-    pub p95: f64,
-    /// Maximum.
-    pub max: f64,
-    /// Values counted (finite).
-    pub n: usize,
-    /// Interval of the median (order statistics; an end `null` when too few values).
-    #[serde(default)]
-    pub median_ci: [Option<f64>; 2],
-    /// Interval of the 95th percentile.
-    #[serde(default)]
-    pub p95_ci: [Option<f64>; 2],
-}
-
-/// Summary of finite values, intervals at 95 % confidence.
-pub fn spread(values: impl IntoIterator<Item = f64>) -> Spread {
-    spread_at(values, 0.95)
-}
-
-/// Summary of finite values, intervals at `confidence`.
-pub fn spread_at(values: impl IntoIterator<Item = f64>, confidence: f64) -> Spread {
-    use crate::stats::quantile::{quantile_ci_sorted, quantile_sorted};
-    let mut v: Vec<f64> = values.into_iter().filter(|x| x.is_finite()).collect();
-    if v.is_empty() {
-        return Spread {
-            min: f64::NAN,
-            median: f64::NAN,
-            p95: f64::NAN,
-            max: f64::NAN,
-            n: 0,
-            median_ci: [None, None],
-            p95_ci: [None, None],
-        };
-    }
-    v.sort_by(f64::total_cmp);
-    Spread {
-        min: v[0],
-        median: quantile_sorted(&v, 0.5),
-        p95: quantile_sorted(&v, 0.95),
-        max: v[v.len() - 1],
-        n: v.len(),
-        median_ci: quantile_ci_sorted(&v, 0.5, confidence),
-        p95_ci: quantile_ci_sorted(&v, 0.95, confidence),
-    }
 }
 
 /// Per-module entries of `check.json`.
@@ -1035,93 +778,6 @@ pub fn level_b_failing(
         seconds: t0.elapsed().as_secs_f64(),
         draws: out,
     })
-}
-
-/// The columns of `runs.csv` after `index`, `seed` and the drawn parameters, in order.
-pub const RUNS_CSV_COLUMNS: &[&str] = &[
-    "stop",
-    "diverged_at_s",
-    "tip_rms_error_m",
-    "tip_max_error_m",
-    "residual_vibration_m",
-    "settling_time_s",
-    "overshoot_fraction",
-    "peak_command_n",
-    "saturated_fraction",
-    "chatter_hz",
-    "chatter_amplitude_n",
-    "decay_ratio_max_output",
-    "decay_ratio_max_base",
-    "decay_ratio_max_actuator",
-    "decay_pass_output",
-    "decay_pass_base",
-    "decay_pass_actuator",
-    "saturation_pass",
-    "paper_pass",
-    "theorem1",
-    "ground_truth",
-    "robustness",
-];
-
-/// Write `runs.csv`, row by row through a buffered file beside it, renamed into place at the
-/// end (the table is never held in memory whole).
-pub fn write_runs_csv(path: &Path, ctx: &RunContext, records: &[RunRecord]) -> anyhow::Result<()> {
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty());
-    if let Some(d) = dir {
-        std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
-    }
-    let mut tmp_name = path.file_name().unwrap_or_default().to_os_string();
-    tmp_name.push(".tmp");
-    let tmp = path.with_file_name(tmp_name);
-    let file =
-        std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-    let mut w = csv::Writer::from_writer(std::io::BufWriter::new(file));
-    let mut head: Vec<String> = vec!["index".into(), "seed".into()];
-    head.extend(ctx.exp.uncertainty.items.iter().map(|i| i.name.clone()));
-    for h in RUNS_CSV_COLUMNS {
-        head.push(h.to_string());
-    }
-    w.write_record(&head)?;
-    let o = |v: Option<f64>| v.map_or(String::new(), |x| x.to_string());
-    for r in records {
-        let mut row: Vec<String> = vec![r.index.to_string(), r.seed.to_string()];
-        row.extend(r.values.iter().map(|v| v.to_string()));
-        row.extend([
-            r.stop.clone(),
-            o(r.diverged_at_s),
-            o(r.tip_rms_error_m),
-            o(r.tip_max_error_m),
-            o(r.residual_vibration_m),
-            o(r.settling_time_s),
-            o(r.overshoot_fraction),
-            o(r.peak_command_n),
-            r.saturated_fraction.to_string(),
-            o(r.chatter_hz),
-            o(r.chatter_amplitude_n),
-            r.decay_ratio_max[0].to_string(),
-            r.decay_ratio_max[1].to_string(),
-            r.decay_ratio_max[2].to_string(),
-            r.decay_pass[0].to_string(),
-            r.decay_pass[1].to_string(),
-            r.decay_pass[2].to_string(),
-            r.saturation_pass.to_string(),
-            r.paper_pass.to_string(),
-            r.theorem1.to_string(),
-            r.ground_truth.to_string(),
-            r.robustness.to_string(),
-        ]);
-        w.write_record(&row)?;
-    }
-    let buf = w
-        .into_inner()
-        .map_err(|e| anyhow::anyhow!("{}: {e}", tmp.display()))?;
-    let file = buf
-        .into_inner()
-        .map_err(|e| anyhow::anyhow!("{}: {e}", tmp.display()))?;
-    file.sync_all()
-        .with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))?;
-    Ok(())
 }
 
 /// A table of the result for the terminal.

@@ -13,8 +13,8 @@
 //! replaying the measurements of a nominal closed loop through a fresh controller, and kept
 //! out of `compare.json`.
 use super::check::{proportion, Shard};
+use super::progress::Progress;
 use super::runner::{judged_modules, Batch, RunRecord};
-use crate::cli::CompareArgs;
 use crate::config::ReferenceKind;
 use crate::config::{ControllerKind, PlantKind};
 use crate::controller::{Controller, Measurement, Reference, Signals};
@@ -26,7 +26,6 @@ use anyhow::Context as _;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-use std::path::Path;
 
 /// The `format` of a compare part.
 /// Version 2 (issue 12): the records carry the tracking-only truth and the undecided pulse
@@ -82,6 +81,16 @@ pub struct ComparePart {
     pub runs: Vec<ControllerRuns>,
     /// Timings by controller name.
     pub timing: BTreeMap<String, ControllerTiming>,
+}
+
+impl super::parts::ShardPart for ComparePart {
+    const WHAT: &'static str = "compare";
+    const BATCH: &'static str = "comparison";
+    const FORMAT: &'static str = COMPARE_PART_FORMAT;
+    super::parts::part_fields!();
+    fn identity(&self) -> Vec<(&'static str, String)> {
+        vec![("spec", format!("{:?}", self.spec))]
+    }
 }
 
 /// One controller's summary in `compare.json`.
@@ -318,16 +327,12 @@ pub fn run_compare_part(
     ctx: &RunContext,
     spec: &CompareSpec,
     shard: Shard,
-    progress: bool,
+    progress: &dyn Progress,
 ) -> anyhow::Result<ComparePart> {
     let e = &ctx.exp;
     let reference = e.reference(spec.reference)?;
     let range = shard.range(spec.runs);
-    let bar = crate::cli::progress_bar(
-        (range.len() * spec.controllers.len()) as u64,
-        "runs",
-        progress,
-    );
+    let bar = progress.bar((range.len() * spec.controllers.len()) as u64, "runs");
     let mut runs = Vec::new();
     let mut timing = BTreeMap::new();
     for &kind in &spec.controllers {
@@ -357,7 +362,7 @@ pub fn run_compare_part(
             records,
         });
     }
-    bar.finish_and_clear();
+    bar.finish();
     Ok(ComparePart {
         format: COMPARE_PART_FORMAT.into(),
         experiment: e.name.clone(),
@@ -367,50 +372,6 @@ pub fn run_compare_part(
         runs,
         timing,
     })
-}
-
-/// Check a set of compare parts (same format, experiment, spec and split; every shard once)
-/// and put them in shard order.
-pub fn validate_compare_parts(
-    parts: Vec<(String, ComparePart)>,
-) -> anyhow::Result<Vec<ComparePart>> {
-    let Some((name0, p0)) = parts.first().cloned() else {
-        return Err(InputError("no parts given".into()).into());
-    };
-    for (name, p) in &parts {
-        if p.format != COMPARE_PART_FORMAT {
-            return Err(InputError(format!(
-                "{name}: not a compare part (format {:?}, expected {COMPARE_PART_FORMAT:?})",
-                p.format
-            ))
-            .into());
-        }
-        if p.hash != p0.hash {
-            return Err(InputError(format!(
-                "{name}: from a different experiment (hash {} of {:?}) than {name0} (hash {} of {:?})",
-                short(&p.hash),
-                p.experiment,
-                short(&p0.hash),
-                p0.experiment
-            ))
-            .into());
-        }
-        if p.spec != p0.spec {
-            return Err(InputError(format!(
-                "{name}: a different comparison ({:?}) than {name0} ({:?})",
-                p.spec, p0.spec
-            ))
-            .into());
-        }
-    }
-    let shards: Vec<(String, Shard)> = parts.iter().map(|(n, p)| (n.clone(), p.shard)).collect();
-    let order = super::parts::shard_order(&shards)?;
-    let mut parts: Vec<Option<ComparePart>> = parts.into_iter().map(|(_, p)| Some(p)).collect();
-    Ok(order.into_iter().filter_map(|i| parts[i].take()).collect())
-}
-
-fn short(h: &str) -> &str {
-    &h[..12.min(h.len())]
 }
 
 /// The records of every controller, parts concatenated in shard order.
@@ -537,138 +498,6 @@ pub fn table(r: &CompareResult, order: &[ControllerKind]) -> String {
         );
     }
     s
-}
-
-/// Write `compare.json`, `timing.json`, `runs-NAME.csv` and (unless `no_figures`) the figures
-/// into `out`; returns the result and the figure stems written.
-pub fn write_outputs(
-    ctx: &RunContext,
-    parts: &[ComparePart],
-    out: &Path,
-    no_figures: bool,
-) -> anyhow::Result<(CompareResult, Vec<String>)> {
-    let result = summarize(ctx, parts)?;
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    crate::io::write_json(&out.join("compare.json"), &result)
-        .with_context(|| format!("writing {}", out.join("compare.json").display()))?;
-    crate::io::write_json(&out.join("timing.json"), &merged_timing(parts))
-        .with_context(|| format!("writing {}", out.join("timing.json").display()))?;
-    for (kind, recs) in records_by_controller(parts) {
-        super::check::write_runs_csv(&out.join(format!("runs-{}.csv", kind.as_str())), ctx, &recs)?;
-    }
-    let mut stems = Vec::new();
-    if !no_figures {
-        let spec = &parts[0].spec;
-        let reference = ctx.exp.reference(spec.reference)?;
-        let mut traces = Vec::new();
-        for &kind in &spec.controllers {
-            let setup = ctx.setup(reference.clone(), Vec::new(), ctx.exp.seed);
-            let (trace, _) = ctx.run(spec.plant, kind, &ctx.exp.plant, &setup)?;
-            traces.push((kind, trace));
-        }
-        stems = crate::report::compare_figs::compare_figures(
-            out,
-            &result,
-            &spec.controllers,
-            &traces,
-            &records_by_controller(parts),
-            ctx.exp.plant.u_max,
-        )?;
-    }
-    Ok((result, stems))
-}
-
-/// `mmi compare`.
-pub fn run_compare(args: &CompareArgs, quiet: bool) -> anyhow::Result<()> {
-    let exp = crate::config::Experiment::load(&args.experiment)?;
-    let runs = args.runs.unwrap_or(exp.check.runs);
-    if runs == 0 {
-        return Err(InputError("--runs must be at least 1".into()).into());
-    }
-    if args.reference == ReferenceKind::File {
-        return Err(InputError(
-            "mmi compare runs the harmonic or the rectangular reference".into(),
-        )
-        .into());
-    }
-    let controllers = if args.controllers.is_empty() {
-        ControllerKind::ALL.to_vec()
-    } else {
-        let mut c = args.controllers.clone();
-        c.dedup();
-        c
-    };
-    let shard = match &args.shard {
-        Some(s) => Shard::parse(s).map_err(InputError)?,
-        None => Shard::ALL,
-    };
-    // --out checked before the runs (crate::io::out): a shard adds its part to a shared
-    // folder, a whole comparison replaces a folder of its own
-    let part_name = format!("compare-part-{}-of-{}.json", shard.index, shard.count);
-    let (shared, staged) = if args.shard.is_some() {
-        let d = crate::io::out::SharedDir::open(&args.out, "compare", &[&part_name])?;
-        (Some(d), None)
-    } else {
-        (
-            None,
-            Some(crate::io::out::OutDir::prepare(&args.out, "compare")?),
-        )
-    };
-    let ctx = RunContext::new(&exp, false)?;
-    let spec = CompareSpec {
-        plant: args.plant,
-        reference: args.reference,
-        runs,
-        controllers,
-    };
-    let part = run_compare_part(&ctx, &spec, shard, !quiet)?;
-    if let Some(shared) = shared {
-        let path = shared.write_json(&part_name, &part)?;
-        if !quiet {
-            eprintln!("wrote {}", path.display());
-        }
-        return Ok(());
-    }
-    let staged = staged.expect("prepared when not sharded");
-    let (result, _) = write_outputs(
-        &ctx,
-        std::slice::from_ref(&part),
-        staged.path(),
-        args.no_figures,
-    )?;
-    let out = staged.finish()?;
-    print!("{}", table(&result, &spec.controllers));
-    if !quiet {
-        eprintln!("wrote {}", out.join("compare.json").display());
-    }
-    Ok(())
-}
-
-/// `mmi merge` of compare parts (`compare-part-i-of-n.json`, their texts read by the caller).
-pub fn merge(
-    args: &crate::cli::MergeArgs,
-    texts: &[(String, String)],
-    quiet: bool,
-) -> anyhow::Result<()> {
-    let mut parts = Vec::new();
-    for (name, text) in texts {
-        let part: ComparePart = serde_json::from_str(text)
-            .map_err(|e| InputError(format!("{name}: not a compare part: {e}")))?;
-        parts.push((name.clone(), part));
-    }
-    let parts = validate_compare_parts(parts)?;
-    let exp_path =
-        super::parts::find_experiment(&args.parts[0], &parts[0].experiment, &parts[0].hash)?;
-    let exp = crate::config::Experiment::load(&exp_path)?;
-    let staged = crate::io::out::OutDir::prepare(&args.out, "merge")?;
-    let ctx = RunContext::new(&exp, false)?;
-    let (result, _) = write_outputs(&ctx, &parts, staged.path(), args.no_figures)?;
-    let out = staged.finish()?;
-    print!("{}", table(&result, &parts[0].spec.controllers));
-    if !quiet {
-        eprintln!("wrote {}", out.join("compare.json").display());
-    }
-    Ok(())
 }
 
 #[cfg(test)]

@@ -4,16 +4,21 @@
 pub mod analyze;
 pub mod check;
 pub mod compare;
+pub mod fragility;
 pub mod incremental;
 pub mod parts;
+pub mod progress;
 pub mod robustness;
 pub mod runner;
+pub mod runs_csv;
 pub mod sampling;
 pub mod sensitivity;
-pub mod slurm;
+pub mod shard;
 pub mod sobol_indices;
+pub mod summary;
 pub mod sweep;
 pub mod tune;
-pub mod uncertainty;
+/// The uncertainty specifications live with the configuration ([`crate::config::uncertainty`]).
+pub use crate::config::uncertainty;
 pub mod validation;
 pub mod worst;

@@ -41,7 +41,7 @@ impl PartKind {
             PartKind::Sweep => super::sweep::PART_FORMAT,
             PartKind::Compare => super::compare::COMPARE_PART_FORMAT,
             PartKind::Sensitivity => super::sensitivity::PART_FORMAT,
-            PartKind::Fragility => super::worst::PART_FORMAT,
+            PartKind::Fragility => super::fragility::PART_FORMAT,
         }
     }
 
@@ -88,6 +88,96 @@ pub fn part_kind(name: &str, text: &str) -> Result<PartKind, InputError> {
             known()
         ))
     })
+}
+
+/// A shard's partial result as `mmi merge` reads it: the one protocol of every sharded command
+/// (check, compare, sweep, sensitivity, fragility). [`read_parts`] is its one validator.
+pub trait ShardPart: serde::de::DeserializeOwned {
+    /// What the part is of, in messages: "not a {WHAT} part".
+    const WHAT: &'static str;
+    /// What one complete set of parts makes, in messages: "a different {BATCH} than ...".
+    const BATCH: &'static str;
+    /// The `format` tag this version writes and reads.
+    const FORMAT: &'static str;
+    /// The part's `format` field.
+    fn format(&self) -> &str;
+    /// The experiment's name.
+    fn experiment(&self) -> &str;
+    /// The experiment's hash: parts of different experiments are refused.
+    fn hash(&self) -> &str;
+    /// Which shard of which split.
+    fn shard(&self) -> Shard;
+    /// What else must agree between the parts of one batch, as `(field, value shown)`.
+    fn identity(&self) -> Vec<(&'static str, String)>;
+}
+
+/// The accessors of [`ShardPart`] for a part that holds `format`, `experiment`, `hash` and
+/// `shard` as fields of its own (every kind but the sweep's, which nests them in its result).
+macro_rules! part_fields {
+    () => {
+        fn format(&self) -> &str {
+            &self.format
+        }
+        fn experiment(&self) -> &str {
+            &self.experiment
+        }
+        fn hash(&self) -> &str {
+            &self.hash
+        }
+        fn shard(&self) -> $crate::montecarlo::shard::Shard {
+            self.shard
+        }
+    };
+}
+pub(crate) use part_fields;
+
+/// Read the parts of one batch (`(file name, JSON text)` pairs): each must parse as `P` and
+/// carry `P::FORMAT`, all must come from one experiment (hash) and one batch
+/// ([`ShardPart::identity`]), and together make exactly one split `0/n .. n-1/n`
+/// ([`shard_order`]). Every refusal names the file. Returns the parts in shard order.
+pub fn read_parts<P: ShardPart>(
+    texts: &[(String, String)],
+) -> Result<Vec<(String, P)>, InputError> {
+    let mut parts: Vec<(String, P)> = Vec::with_capacity(texts.len());
+    for (name, text) in texts {
+        let p: P = serde_json::from_str(text)
+            .map_err(|e| InputError(format!("{name}: not a {} part: {e}", P::WHAT)))?;
+        if p.format() != P::FORMAT {
+            return Err(InputError(format!(
+                "{name}: not a {} part (format {:?}, expected {:?})",
+                P::WHAT,
+                p.format(),
+                P::FORMAT
+            )));
+        }
+        if let Some((name0, p0)) = parts.first() {
+            if p.hash() != p0.hash() {
+                return Err(InputError(format!(
+                    "{name}: from a different experiment (hash {} of {:?}) than {name0} (hash {} of {:?})",
+                    short(p.hash()),
+                    p.experiment(),
+                    short(p0.hash()),
+                    p0.experiment()
+                )));
+            }
+            let (a, b) = (p0.identity(), p.identity());
+            if let Some(((field, x), (_, y))) = a.iter().zip(&b).find(|(x, y)| x != y) {
+                return Err(InputError(format!(
+                    "{name}: a different {} than {name0} ({field} {y} vs {x})",
+                    P::BATCH
+                )));
+            }
+        }
+        parts.push((name.clone(), p));
+    }
+    let shards: Vec<(String, Shard)> = parts.iter().map(|(n, p)| (n.clone(), p.shard())).collect();
+    let order = shard_order(&shards)?;
+    let mut slots: Vec<Option<(String, P)>> = parts.into_iter().map(Some).collect();
+    Ok(order.into_iter().filter_map(|i| slots[i].take()).collect())
+}
+
+fn short(h: &str) -> &str {
+    &h[..12.min(h.len())]
 }
 
 /// The order (by shard index) of parts that must form exactly one split `0/n .. n-1/n`:

@@ -18,6 +18,12 @@
 //! test but whose `1 - value / bound` rounds to 0 or below gets the smallest positive margin
 //! ([`f64::MIN_POSITIVE`]); one that fails but rounds above 0 gets `-1e-12`. So the sign of rho
 //! is the verdict, bit for bit.
+//!
+//! Subset simulation follows a second score of the same run, [`subset_score`]: rho where the run
+//! fails, and where it passes the smaller of rho and each judged module's *log decay margin*
+//! ([`decay_log_margin`]), which keeps falling as a pulse transient decays more slowly while
+//! `1 - ratio / threshold` stays near 1. Both have the same sign at every run, so the failure
+//! domain, and P(fail), are the same (docs/worst.md).
 use super::runner::RunRecord;
 use crate::config::CheckOptions;
 
@@ -69,6 +75,37 @@ fn signed(m: f64, pass: bool) -> f64 {
         (true, false) => f64::MIN_POSITIVE,
         (false, true) => TIE,
     }
+}
+
+/// The log decay margin of a passing pulse test (`ratio < threshold`):
+/// `ln(threshold / max(ratio, eps)) / ln(threshold / eps)`, `eps` = [`f64::EPSILON`], in
+/// `(0, 1]`: 1 for a transient that decays to round-off within its window, 0 at the threshold.
+/// The decades of decay left, as a share of the decades between the threshold and round-off.
+/// A failing, tied or undecided test, or a threshold at or below `eps`, gives `None` (the
+/// linear margin of [`margin_lt`] decides).
+pub fn decay_log_margin(ratio: f64, threshold: f64) -> Option<f64> {
+    let eps = f64::EPSILON;
+    if !(ratio.is_finite() && ratio < threshold && threshold > eps) {
+        return None;
+    }
+    let m = (threshold / ratio.max(eps)).ln() / (threshold / eps).ln();
+    Some(signed(m.min(1.0), true))
+}
+
+/// The score subset simulation follows: rho where the run fails (`rho <= 0`); where it passes,
+/// the smallest of rho and [`decay_log_margin`] of each judged module. Same sign as rho at
+/// every run (a passing run's log margins are all in `(0, 1]`), so `{score <= 0}` is the
+/// failure domain; unlike rho it keeps falling as a judged module's pulse transient decays more
+/// slowly, the precursor of the failures of paper.toml (docs/worst.md).
+pub fn subset_score(r: &RunRecord, ck: &CheckOptions, judged: [bool; 3]) -> f64 {
+    let rho = r.robustness;
+    if rho.is_nan() || rho <= 0.0 {
+        return rho;
+    }
+    (0..3)
+        .filter(|&m| judged[m])
+        .filter_map(|m| decay_log_margin(r.decay_ratio_max[m], ck.decay_threshold))
+        .fold(rho, f64::min)
 }
 
 /// The component margins of one run (`None`: left out).
@@ -259,6 +296,74 @@ mod tests {
         // even with a bound beyond the run's length
         let m = margins(&r, &ck, 0.1, true, [true, true, false]);
         assert!(m.settling.unwrap() < 0.0);
+    }
+
+    #[test]
+    fn decay_log_margin_falls_with_the_decades_left_and_is_positive_exactly_when_it_passes() {
+        let thr = 0.1;
+        let full = (thr / f64::EPSILON).ln();
+        for (ratio, want) in [
+            (1e-3, (thr / 1e-3).ln() / full),
+            (1e-9, (thr / 1e-9).ln() / full),
+        ] {
+            let m = decay_log_margin(ratio, thr).unwrap();
+            assert!((m - want).abs() < 1e-14, "{ratio}: {m} vs {want}");
+        }
+        assert_eq!(decay_log_margin(0.0, thr), Some(1.0));
+        assert_eq!(decay_log_margin(1e-20, thr), Some(1.0));
+        // monotone: a slower decay, a smaller margin
+        let r: Vec<f64> = (1..60).map(|k| 10f64.powf(-(k as f64) / 4.0)).collect();
+        for w in r.windows(2) {
+            assert!(decay_log_margin(w[0], thr) <= decay_log_margin(w[1], thr));
+        }
+        // just below the threshold: positive; at or above: none (the linear margin decides)
+        let below = f64::from_bits(thr.to_bits() - 1);
+        assert!(decay_log_margin(below, thr).unwrap() > 0.0);
+        assert_eq!(decay_log_margin(thr, thr), None);
+        assert_eq!(decay_log_margin(0.5, thr), None);
+        assert_eq!(decay_log_margin(f64::NAN, thr), None);
+    }
+
+    #[test]
+    fn subset_score_has_the_sign_of_rho_on_every_component_mix() {
+        // a grid of records passing and failing by each component
+        let ck = CheckOptions::default();
+        let judged = [true, true, true];
+        let mut n = 0;
+        for &sat in &[0.0, 0.005, 0.01, 0.02] {
+            for &tip in &[0.2e-3, 0.9e-3, 1.0e-3, 1.5e-3] {
+                for &ratio in &[0.0, 1e-12, 1e-4, 0.05, 0.0999, 0.1, 0.5, f64::INFINITY] {
+                    for &undecided in &[false, true] {
+                        for diverged in [false, true] {
+                            let mut r = record();
+                            r.saturated_fraction = sat;
+                            r.tip_rms_error_m = Some(tip);
+                            r.decay_ratio_max = [1e-9, ratio, 1e-6];
+                            r.decay_undecided = [false, undecided, false];
+                            r.robustness = robustness(&r, diverged, &ck, 10.0, false, judged);
+                            let g = subset_score(&r, &ck, judged);
+                            assert_eq!(g > 0.0, r.robustness > 0.0, "{sat} {tip} {ratio}");
+                            assert!(g <= r.robustness);
+                            if r.robustness <= 0.0 {
+                                assert_eq!(g, r.robustness);
+                            }
+                            n += 1;
+                        }
+                    }
+                }
+            }
+        }
+        assert_eq!(n, 4 * 4 * 8 * 2 * 2);
+        // the log margin sees the slower decay that rho does not
+        let mut a = record();
+        a.decay_ratio_max = [1e-10, 1e-10, 1e-10];
+        let mut b = a.clone();
+        b.decay_ratio_max = [1e-10, 1e-3, 1e-10];
+        for r in [&mut a, &mut b] {
+            r.robustness = robustness(r, false, &ck, 10.0, false, judged);
+        }
+        assert_eq!(a.robustness, b.robustness);
+        assert!(subset_score(&b, &ck, judged) < subset_score(&a, &ck, judged));
     }
 
     #[test]

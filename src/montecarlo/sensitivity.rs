@@ -11,26 +11,22 @@
 //! drawn parameters are defined for every run and keep it. Simulations run as shards
 //! (`--shard i/n`, a contiguous block of the design's points each) that [`merge`] joins into
 //! exactly what one machine writes.
-use super::check::{write_runs_csv, Shard};
+use super::check::Shard;
+use super::progress::Progress;
 use super::runner::{draw_at, Batch, RunRecord};
 use super::sampling::{run_seed, stream};
 use super::sobol_indices::{Design, Estimate, ParamIndices, BOOTSTRAP_RESAMPLES};
-use crate::cli::{MergeArgs, SensitivityArgs};
+pub use crate::config::sensitivity::{check_outputs, validate_options, DEFAULT_SAMPLES};
 use crate::config::{ControllerKind, PlantKind};
-use crate::config::{Experiment, ReferenceKind, SensitivityOptions};
+use crate::config::{Experiment, ReferenceKind};
 use crate::error::InputError;
 use crate::sim::run::RunContext;
-use anyhow::Context as _;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-use std::path::Path;
 
 /// Format tag of partial results.
 pub const PART_FORMAT: &str = "mmi-sensitivity-part/1";
-
-/// Base samples when neither `--samples` nor `[sensitivity].samples` says.
-pub const DEFAULT_SAMPLES: usize = 64;
 
 /// An index above this counts as "the parameter matters" on the report page.
 pub const INFLUENTIAL: f64 = 0.1;
@@ -157,18 +153,12 @@ enum Source {
 /// Resolve an output name against `runs.csv`'s columns (`params`: the drawn parameters'
 /// columns); the error says what the numeric columns are.
 fn source(name: &str, params: &[String]) -> Result<Source, String> {
+    crate::config::sensitivity::check_output(name, params)?;
     if let Some((g, d)) = run_column(name) {
         return Ok(Source::Column(g, d));
     }
-    if let Some(i) = params.iter().position(|p| p == name) {
-        return Ok(Source::Param(i));
-    }
-    let known: Vec<&str> = RUN_COLUMNS.iter().map(|c| c.0).collect();
-    Err(format!(
-        "unknown output {name:?}: not a numeric column of runs.csv (one of {}, or a drawn parameter such as {})",
-        known.join(", "),
-        params.first().map_or("plant.<name>", |s| s.as_str())
-    ))
+    let i = params.iter().position(|p| p == name).expect("checked");
+    Ok(Source::Param(i))
 }
 
 /// The value of an output in a record (NaN: missing).
@@ -182,58 +172,6 @@ fn value(src: Source, r: &RunRecord) -> f64 {
             get(r).unwrap_or(f64::NAN)
         }
     }
-}
-
-/// Check the outputs: known, not repeated, at least one.
-fn check_outputs(outputs: &[String], params: &[String]) -> Result<(), String> {
-    if outputs.is_empty() {
-        return Err("no output named".into());
-    }
-    for (i, o) in outputs.iter().enumerate() {
-        source(o, params)?;
-        if outputs[..i].contains(o) {
-            return Err(format!("output {o:?} is listed twice"));
-        }
-    }
-    Ok(())
-}
-
-/// Validate a `[sensitivity]` section against the experiment's uncertain parameters
-/// (`params`, their `runs.csv` names): `Err((field, value, reason))`.
-pub fn validate_options(
-    o: &SensitivityOptions,
-    params: &[String],
-) -> Result<(), (String, String, String)> {
-    if params.is_empty() {
-        return Err((
-            "sensitivity".into(),
-            "(section present)".into(),
-            "the experiment has no uncertain parameter ([uncertainty] is empty or all fixed): there is nothing to be sensitive to".into(),
-        ));
-    }
-    if let Some(n) = o.samples {
-        super::sobol_indices::check_samples(n)
-            .map_err(|r| ("sensitivity.samples".into(), n.to_string(), r))?;
-    }
-    if o.reference == Some(ReferenceKind::File) {
-        return Err((
-            "sensitivity.reference".into(),
-            "\"file\"".into(),
-            "the sensitivity runs the harmonic or the rectangular reference".into(),
-        ));
-    }
-    if !o.outputs.is_empty() {
-        check_outputs(&o.outputs, params)
-            .map_err(|r| ("sensitivity.outputs".into(), format!("{:?}", o.outputs), r))?;
-    }
-    Design::new(o.samples.unwrap_or(DEFAULT_SAMPLES), params.len(), 0).map_err(|r| {
-        (
-            "sensitivity".into(),
-            format!("{} parameters", params.len()),
-            r,
-        )
-    })?;
-    Ok(())
 }
 
 /// What a sensitivity analysis runs.
@@ -334,12 +272,22 @@ pub struct Part {
     pub timing_s: f64,
 }
 
+impl super::parts::ShardPart for Part {
+    const WHAT: &'static str = "sensitivity";
+    const BATCH: &'static str = "analysis";
+    const FORMAT: &'static str = PART_FORMAT;
+    super::parts::part_fields!();
+    fn identity(&self) -> Vec<(&'static str, String)> {
+        vec![("spec", format!("{:?}", self.spec))]
+    }
+}
+
 /// Run one shard of the design's simulations (rayon, collected in index order).
 pub fn run_part(
     ctx: &RunContext,
     spec: &SensitivitySpec,
     shard: Shard,
-    progress: bool,
+    progress: &dyn Progress,
 ) -> anyhow::Result<Part> {
     let t0 = std::time::Instant::now();
     let e = &ctx.exp;
@@ -356,7 +304,7 @@ pub fn run_part(
     // the noise and the pulses of run 0 in every simulation: the output is a function of the
     // parameters alone
     let noise = run_seed(e.seed, stream::NOISE, 0);
-    let bar = crate::cli::progress_bar(range.len() as u64, "simulations", progress);
+    let bar = progress.bar(range.len() as u64, "simulations");
     let records = range
         .into_par_iter()
         .map(|k| -> anyhow::Result<RunRecord> {
@@ -367,7 +315,7 @@ pub fn run_part(
             Ok(o.record)
         })
         .collect::<anyhow::Result<Vec<_>>>();
-    bar.finish_and_clear();
+    bar.finish();
     Ok(Part {
         format: PART_FORMAT.into(),
         experiment: e.name.clone(),
@@ -523,54 +471,6 @@ pub fn finalize(
     Ok((result, records))
 }
 
-/// What [`write_outputs`] wrote: the result and the figure stems.
-pub struct Written {
-    /// `sensitivity.json`'s content.
-    pub result: SensitivityResult,
-    /// Figure stems written (`sensitivity`, `failures`).
-    pub stems: Vec<String>,
-}
-
-/// Estimate and write `out/`: `sensitivity.json`, `runs.csv` (every simulation), `timing.json`
-/// and, unless `no_figures`, `sensitivity.png/.svg` and (when some simulations fail)
-/// `failures.png/.svg`. The one place that writes the output folder.
-pub fn write_outputs(
-    ctx: &RunContext,
-    parts: &[Part],
-    out: &Path,
-    no_figures: bool,
-) -> anyhow::Result<Written> {
-    let (result, records) = finalize(&ctx.exp, parts)?;
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    crate::io::write_json(&out.join("sensitivity.json"), &result)
-        .with_context(|| format!("writing {}", out.display()))?;
-    write_runs_csv(&out.join("runs.csv"), ctx, &records)?;
-    let timing = serde_json::json!({
-        "shards": parts.iter().map(|p| serde_json::json!({"shard": p.shard, "timing_s": p.timing_s, "simulations": p.records.len()})).collect::<Vec<_>>(),
-        "total_s": parts.iter().map(|p| p.timing_s).sum::<f64>(),
-    });
-    crate::io::write_json(&out.join("timing.json"), &timing)?;
-    let mut stems = Vec::new();
-    if !no_figures {
-        crate::report::sensitivity_figs::sensitivity_figure(out, &result)?;
-        stems.push("sensitivity".to_string());
-        if crate::report::sensitivity_figs::failures_figure(
-            out,
-            &ctx.exp,
-            &records,
-            &format!(
-                "{} plant, {} reference, {} simulations of the Saltelli design",
-                result.plant, result.reference, result.simulations
-            ),
-        )?
-        .is_some()
-        {
-            stems.push("failures".to_string());
-        }
-    }
-    Ok(Written { result, stems })
-}
-
 /// A table of the result for the terminal: per output, the parameters by total index.
 pub fn table(r: &SensitivityResult) -> String {
     use std::fmt::Write;
@@ -621,134 +521,21 @@ pub fn table(r: &SensitivityResult) -> String {
     s
 }
 
-/// `mmi sensitivity`.
-pub fn run_sensitivity(args: &SensitivityArgs, quiet: bool) -> anyhow::Result<()> {
-    let exp = Experiment::load(&args.experiment)?;
-    let spec = resolve_spec(
-        &exp,
-        args.samples,
-        args.plant,
-        args.reference,
-        &args.outputs,
-        args.seed,
-    )?;
-    let shard = match &args.shard {
-        Some(s) => Shard::parse(s).map_err(InputError)?,
-        None => Shard::ALL,
-    };
-    let design = design(&exp, &spec)?;
-    if shard.count > design.simulations() {
-        return Err(InputError(format!(
-            "--shard {}/{}: more shards than the design's {} simulations",
-            shard.index,
-            shard.count,
-            design.simulations()
-        ))
-        .into());
-    }
-    // --out checked before the runs (crate::io::out): a shard adds its part to a shared
-    // folder, a whole analysis replaces a folder of its own
-    let part_name = part_file(shard.index, shard.count);
-    let (shared, staged) = if args.shard.is_some() {
-        let d = crate::io::out::SharedDir::open(&args.out, "sensitivity", &[&part_name])?;
-        (Some(d), None)
-    } else {
-        (
-            None,
-            Some(crate::io::out::OutDir::prepare(&args.out, "sensitivity")?),
-        )
-    };
-    let ctx = RunContext::new(&exp, false)?;
-    if !quiet {
-        eprintln!(
-            "sensitivity: {} base samples x ({} parameters + 2) = {} simulations on the {} plant ...",
-            spec.samples,
-            design.d,
-            design.simulations(),
-            spec.plant.as_str()
-        );
-    }
-    let part = run_part(&ctx, &spec, shard, !quiet)?;
-    if let Some(d) = shared {
-        let path = d.write_json(&part_name, &part)?;
-        if !quiet {
-            eprintln!(
-                "wrote {} ({} simulations, {:.1} s)",
-                path.display(),
-                part.records.len(),
-                part.timing_s
-            );
-        }
-        return Ok(());
-    }
-    let staged = staged.expect("prepared when not sharded");
-    let w = write_outputs(&ctx, &[part], staged.path(), args.no_figures)?;
-    let out = staged.finish()?;
-    print!("{}", table(&w.result));
-    if !quiet {
-        eprintln!("wrote {}", out.display());
-    }
-    Ok(())
-}
-
 /// The part file shard `i` of `n` writes.
 pub fn part_file(i: usize, n: usize) -> String {
     format!("sensitivity-part-{i}-of-{n}.json")
 }
 
-/// `mmi merge` of `mmi sensitivity --shard` parts: same experiment (hash) and spec, every
-/// shard of one split once; written exactly as one machine writes it.
-pub fn merge(args: &MergeArgs, texts: &[(String, String)], quiet: bool) -> anyhow::Result<()> {
-    let mut parts: Vec<(String, Part)> = Vec::new();
-    for (name, text) in texts {
-        let p: Part = serde_json::from_str(text)
-            .map_err(|e| InputError(format!("{name}: not a sensitivity part: {e}")))?;
-        if let Some((n0, p0)) = parts.first() {
-            if p.hash != p0.hash {
-                return Err(InputError(format!(
-                    "{name}: from a different experiment ({:?}) than {n0} ({:?})",
-                    p.experiment, p0.experiment
-                ))
-                .into());
-            }
-            if p.spec != p0.spec {
-                return Err(InputError(format!(
-                    "{name}: a different analysis ({:?}) than {n0} ({:?})",
-                    p.spec, p0.spec
-                ))
-                .into());
-            }
-        }
-        parts.push((name.clone(), p));
-    }
-    let shards: Vec<(String, Shard)> = parts.iter().map(|(n, p)| (n.clone(), p.shard)).collect();
-    let order = super::parts::shard_order(&shards)?;
-    let mut slots: Vec<Option<Part>> = parts.into_iter().map(|(_, p)| Some(p)).collect();
-    let parts: Vec<Part> = order.into_iter().filter_map(|i| slots[i].take()).collect();
-    let exp_path =
-        super::parts::find_experiment(&args.parts[0], &parts[0].experiment, &parts[0].hash)?;
-    let exp = Experiment::load(&exp_path)?;
-    if exp.hash != parts[0].hash {
-        return Err(InputError(format!(
-            "{}: the experiment file has changed since the parts were run",
-            exp_path.display()
-        ))
-        .into());
-    }
-    let staged = crate::io::out::OutDir::prepare(&args.out, "merge")?;
-    let ctx = RunContext::new(&exp, false)?;
-    let w = write_outputs(&ctx, &parts, staged.path(), args.no_figures)?;
-    let out = staged.finish()?;
-    print!("{}", table(&w.result));
-    if !quiet {
-        eprintln!("wrote {}", out.display());
-    }
-    Ok(())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_getters_name_exactly_the_columns_config_accepts() {
+        let names: Vec<&str> = RUN_COLUMNS.iter().map(|c| c.0).collect();
+        let columns: Vec<&str> = crate::config::sensitivity::output_columns().collect();
+        assert_eq!(names, columns);
+    }
 
     #[test]
     fn every_numeric_runs_csv_column_is_an_output() {

@@ -22,33 +22,17 @@
 //! - **Zero variance**: when `V` is zero (every value the same, to 1e-12 of its size) the
 //!   indices are undefined: `None`, with a note, never NaN.
 use super::sampling::run_rng;
+pub use crate::config::sensitivity::{
+    check_params, check_samples, MAX_PARAMS, MAX_SAMPLES, MIN_SAMPLES,
+};
 use rand::Rng;
 use rayon::prelude::*;
 
 /// Bootstrap resamples of the base rows.
 pub const BOOTSTRAP_RESAMPLES: usize = 1000;
 
-/// Smallest number of base samples `N`.
-pub const MIN_SAMPLES: usize = 16;
-
-/// Largest number of base samples `N` (the Sobol sequence of `sobol_burley` has 2^16 points).
-pub const MAX_SAMPLES: usize = 1 << 16;
-
-/// Most parameters: the design needs `2 d` of the sequence's 256 dimensions.
-pub const MAX_PARAMS: usize = 128;
-
 /// The seed stream of the bootstrap resamples.
 const BOOTSTRAP_STREAM: u64 = 5;
-
-/// Check a number of base samples: a power of two in `[16, 65536]`.
-pub fn check_samples(n: usize) -> Result<(), String> {
-    if !(MIN_SAMPLES..=MAX_SAMPLES).contains(&n) || !n.is_power_of_two() {
-        return Err(format!(
-            "{n} base samples: must be a power of two from {MIN_SAMPLES} to {MAX_SAMPLES} (the Sobol sequence is balanced at powers of two)"
-        ));
-    }
-    Ok(())
-}
 
 /// A Saltelli design: `N` base rows in `d` parameters, `N (d + 2)` points of the unit cube.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -64,14 +48,7 @@ impl Design {
     /// The design of `n` base samples in `d` parameters, scrambled by `seed`.
     pub fn new(n: usize, d: usize, seed: u64) -> Result<Self, String> {
         check_samples(n)?;
-        if d == 0 {
-            return Err("no uncertain parameter: the sensitivity of what?".into());
-        }
-        if d > MAX_PARAMS {
-            return Err(format!(
-                "{d} uncertain parameters: at most {MAX_PARAMS} (the design uses 2 d Sobol dimensions of 256)"
-            ));
-        }
+        check_params(d)?;
         Ok(Self {
             n,
             d,

@@ -5,208 +5,21 @@
 //! or value gets the normal validation error. Points run in order, each batch in parallel
 //! inside, and the numbers do not depend on the thread count (the check batch does not).
 //! Writes `sweep.csv` (one row per point, the parameter values first), `sweep.json` and the
-//! figures of [`crate::report::sweep_figs`].
+//! figures of `crate::report::sweep_figs`.
 use super::check::{finalize, run_part, spread, CheckSpec, Shard};
-use crate::cli::SweepArgs;
+pub use crate::config::sweep_spec::{get_path, points, set_path, ParamSpec, SweepSpec};
 use crate::config::ControllerKind;
-use crate::config::{Experiment, ReferenceKind};
+use crate::config::Experiment;
 use crate::error::InputError;
 use crate::sim::run::RunContext;
 use crate::stats::binomial::Decision;
 use anyhow::Context as _;
 use serde::{Deserialize, Deserializer, Serialize};
 
-/// One `--param` range.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct ParamSpec {
-    /// Dotted path into the experiment file (`controller.mmi.base.proximity`).
-    pub path: String,
-    /// First value (may exceed `stop`: a descending range).
-    pub start: f64,
-    /// Last value.
-    pub stop: f64,
-    /// Points of the range (`None` for a Sobol range `NAME=START:STOP`).
-    pub n: Option<usize>,
-}
-
-impl ParamSpec {
-    /// Parse `NAME=START:STOP:N` (grid) or, with `sobol`, `NAME=START:STOP`.
-    pub fn parse(s: &str, sobol: bool) -> Result<Self, InputError> {
-        let form = if sobol {
-            "NAME=START:STOP"
-        } else {
-            "NAME=START:STOP:N"
-        };
-        let bad = |why: String| InputError(format!("--param {s:?}: {why} (expected {form})"));
-        let (name, range) = s.split_once('=').ok_or_else(|| bad("no `=`".into()))?;
-        let name = name.trim();
-        if name.is_empty() || name.split('.').any(|p| p.trim().is_empty()) {
-            return Err(bad("empty name or empty path segment".into()));
-        }
-        let parts: Vec<&str> = range.split(':').map(str::trim).collect();
-        let want = if sobol { 2 } else { 3 };
-        if parts.len() != want {
-            return Err(bad(format!(
-                "{} field(s) after `=`, {want} wanted",
-                parts.len()
-            )));
-        }
-        let num = |what: &str, t: &str| -> Result<f64, InputError> {
-            match t.parse::<f64>() {
-                Ok(v) if v.is_finite() => Ok(v),
-                _ => Err(bad(format!("{what} {t:?} is not a finite number"))),
-            }
-        };
-        let start = num("START", parts[0])?;
-        let stop = num("STOP", parts[1])?;
-        let n = if sobol {
-            None
-        } else {
-            let n: usize = parts[2]
-                .parse()
-                .map_err(|_| bad(format!("N {:?} is not a whole number", parts[2])))?;
-            if n < 1 {
-                return Err(bad("N must be at least 1".into()));
-            }
-            if n == 1 && start != stop {
-                return Err(bad("N = 1 needs START = STOP".into()));
-            }
-            Some(n)
-        };
-        Ok(Self {
-            path: name.to_string(),
-            start,
-            stop,
-            n,
-        })
-    }
-
-    /// The values of a grid range: `n` evenly spaced from `start` to `stop` (both included).
-    pub fn values(&self) -> Vec<f64> {
-        let n = self.n.unwrap_or(1);
-        if n == 1 {
-            return vec![self.start];
-        }
-        (0..n)
-            .map(|i| {
-                if i == n - 1 {
-                    self.stop
-                } else {
-                    self.start + (self.stop - self.start) * i as f64 / (n - 1) as f64
-                }
-            })
-            .collect()
-    }
-}
-
-/// The points of a sweep: the Cartesian product of the grid ranges (the last parameter varies
-/// fastest), or `m` Sobol points scaled into the ranges (seeded from `seed`).
-pub fn points(specs: &[ParamSpec], sobol: Option<usize>, seed: u64) -> Vec<Vec<f64>> {
-    if let Some(m) = sobol {
-        let seed = (seed ^ (seed >> 32)) as u32;
-        return (0..m)
-            .map(|i| {
-                specs
-                    .iter()
-                    .enumerate()
-                    .map(|(j, p)| {
-                        let u = sobol_burley::sample(i as u32, j as u32, seed) as f64;
-                        p.start + (p.stop - p.start) * u
-                    })
-                    .collect()
-            })
-            .collect();
-    }
-    let mut out: Vec<Vec<f64>> = vec![Vec::new()];
-    for p in specs {
-        let vals = p.values();
-        out = out
-            .into_iter()
-            .flat_map(|pre| {
-                vals.iter().map(move |&v| {
-                    let mut q = pre.clone();
-                    q.push(v);
-                    q
-                })
-            })
-            .collect();
-    }
-    out
-}
-
 /// The experiment as a complete TOML value (every field present, defaults included), so that a
 /// path can name a field the file leaves at its default.
 pub fn full_value(exp: &Experiment) -> anyhow::Result<toml::Value> {
     toml::Value::try_from(exp.to_raw()).context("serializing the experiment")
-}
-
-fn keys_of(t: &toml::Table) -> String {
-    t.keys().cloned().collect::<Vec<_>>().join(", ")
-}
-
-/// Set the field at dotted `path` of `root` from the text `value`, read according to the
-/// field's present type (float, integer, boolean or string). Errors name the path and, for an
-/// unknown name, the names that exist at that level.
-pub fn set_path(root: &mut toml::Value, path: &str, value: &str) -> Result<(), InputError> {
-    let segs: Vec<&str> = path.split('.').collect();
-    let mut cur = root;
-    for (i, seg) in segs.iter().enumerate() {
-        let done = segs[..i].join(".");
-        let here = if done.is_empty() {
-            "the experiment".to_string()
-        } else {
-            format!("`{done}`")
-        };
-        let table = match cur {
-            toml::Value::Table(t) => t,
-            _ => {
-                return Err(InputError(format!(
-                    "{path}: {here} is not a table, it has no field `{seg}`"
-                )))
-            }
-        };
-        if !table.contains_key(*seg) {
-            return Err(InputError(format!(
-                "{path}: unknown field `{seg}` in {here} (fields: {})",
-                keys_of(table)
-            )));
-        }
-        cur = table.get_mut(*seg).expect("checked");
-    }
-    let bad = |kind: &str| {
-        InputError(format!(
-            "{path}: {value:?} is not a valid {kind} for this field"
-        ))
-    };
-    let new = match cur {
-        toml::Value::Float(_) => {
-            toml::Value::Float(value.trim().parse::<f64>().map_err(|_| bad("number"))?)
-        }
-        toml::Value::Integer(_) => {
-            let v: f64 = value.trim().parse().map_err(|_| bad("whole number"))?;
-            if v.fract() != 0.0 || v.abs() > 9.0e15 {
-                return Err(bad("whole number"));
-            }
-            toml::Value::Integer(v as i64)
-        }
-        toml::Value::Boolean(_) => {
-            toml::Value::Boolean(value.trim().parse::<bool>().map_err(|_| bad("boolean"))?)
-        }
-        toml::Value::String(_) => toml::Value::String(value.to_string()),
-        _ => {
-            return Err(InputError(format!(
-                "{path}: is a table or an array, not a single value"
-            )))
-        }
-    };
-    *cur = new;
-    Ok(())
-}
-
-/// The value at dotted `path`, if there is one.
-pub fn get_path<'a>(root: &'a toml::Value, path: &str) -> Option<&'a toml::Value> {
-    path.split('.')
-        .try_fold(root, |v, seg| v.as_table()?.get(seg))
 }
 
 /// Validate an edited value as an experiment (anchored at `exp`'s path).
@@ -297,21 +110,6 @@ pub const METRIC_COLUMNS: [&str; 20] = [
     "ground_truth_ci_hi",
 ];
 
-/// What a sweep runs at every point.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct SweepSpec {
-    /// The ranges.
-    pub params: Vec<ParamSpec>,
-    /// Sobol points instead of the grid.
-    pub sobol: Option<usize>,
-    /// Runs per point (`None`: the experiment's `check.runs`).
-    pub runs: Option<usize>,
-    /// Plant.
-    pub plant: crate::config::PlantKind,
-    /// Reference.
-    pub reference: ReferenceKind,
-}
-
 /// Run one point: edit, validate, check batch with Theorem 2 off.
 pub fn run_point(
     base: &toml::Value,
@@ -344,7 +142,7 @@ pub fn run_point(
         controller: ControllerKind::Mmi,
         runs,
     };
-    let parts = [run_part(&ctx, &cs, Shard::ALL, false)?];
+    let parts = [run_part(&ctx, &cs, Shard::ALL, &super::progress::Silent)?];
     let (r, records, _) = finalize(&ctx, &parts)?;
     let tip = spread(records.iter().filter_map(|r| r.tip_rms_error_m));
     Ok(PointResult {
@@ -414,46 +212,6 @@ pub fn csv_text(params: &[ParamSpec], rows: &[PointResult]) -> anyhow::Result<St
     Ok(String::from_utf8(w.into_inner()?)?)
 }
 
-/// Parse the command line's sweep flags into a spec and the point list.
-pub fn spec_from_args(
-    args: &SweepArgs,
-    seed: u64,
-) -> Result<(SweepSpec, Vec<Vec<f64>>), InputError> {
-    if args.params.is_empty() {
-        return Err(InputError("at least one --param is needed".into()));
-    }
-    if let Some(0) = args.sobol {
-        return Err(InputError("--sobol must be at least 1".into()));
-    }
-    if let Some(0) = args.runs {
-        return Err(InputError("--runs must be at least 1".into()));
-    }
-    if args.reference == ReferenceKind::File {
-        return Err(InputError(
-            "mmi sweep runs the harmonic or the rectangular reference".into(),
-        ));
-    }
-    let params = args
-        .params
-        .iter()
-        .map(|s| ParamSpec::parse(s, args.sobol.is_some()))
-        .collect::<Result<Vec<_>, _>>()?;
-    for (i, p) in params.iter().enumerate() {
-        if params[..i].iter().any(|q| q.path == p.path) {
-            return Err(InputError(format!("--param {} given twice", p.path)));
-        }
-    }
-    let pts = points(&params, args.sobol, seed);
-    let spec = SweepSpec {
-        params,
-        sobol: args.sobol,
-        runs: args.runs,
-        plant: args.plant,
-        reference: args.reference,
-    };
-    Ok((spec, pts))
-}
-
 /// Format tag of a sweep's partial result (`sweep-part-i-of-n.json`).
 /// Version 2 (issue 12): the records carry the tracking-only truth and the undecided pulse
 /// test, the results the intervals and decisions; parts of version 1 are refused by name.
@@ -503,245 +261,62 @@ pub struct SweepPart {
     pub sweep: SweepResult,
 }
 
-/// A sweep ready to run: the experiment with its overrides, the TOML every point edits, the
-/// spec and the points. Everything the command line can get wrong is found here, before the
-/// first batch (and by `mmi slurm` before anything is submitted).
-pub struct Prepared {
-    /// The experiment with the `--set` overrides.
-    pub exp: Experiment,
-    /// Its complete TOML value.
-    pub base: toml::Value,
-    /// The spec.
-    pub spec: SweepSpec,
-    /// The points.
-    pub points: Vec<Vec<f64>>,
+impl super::parts::ShardPart for SweepPart {
+    const WHAT: &'static str = "sweep";
+    const BATCH: &'static str = "sweep";
+    const FORMAT: &'static str = PART_FORMAT;
+    fn format(&self) -> &str {
+        &self.format
+    }
+    fn experiment(&self) -> &str {
+        &self.sweep.experiment
+    }
+    fn hash(&self) -> &str {
+        &self.sweep.hash
+    }
+    fn shard(&self) -> Shard {
+        self.sweep.shard
+    }
+    fn identity(&self) -> Vec<(&'static str, String)> {
+        let x = &self.sweep;
+        let show = |v: &dyn std::fmt::Debug| format!("{v:?}");
+        vec![
+            ("seed", show(&x.seed)),
+            ("plant", show(&x.plant)),
+            ("reference", show(&x.reference)),
+            ("mode", show(&x.mode)),
+            ("params", show(&x.params)),
+            ("set", show(&x.set)),
+            ("points", show(&x.points)),
+            ("runs", show(&self.runs)),
+            ("theorem2", show(&x.theorem2)),
+        ]
+    }
 }
 
-/// Load, apply `--set`, parse the ranges and check that every point can be made.
-pub fn prepare(args: &SweepArgs) -> anyhow::Result<Prepared> {
-    let exp0 = Experiment::load(&args.experiment)?;
-    let mut base = full_value(&exp0)?;
-    for s in &args.set {
-        let (k, v) = s
-            .split_once('=')
-            .ok_or_else(|| InputError(format!("--set {s:?}: expected NAME=VALUE")))?;
-        set_path(&mut base, k.trim(), v.trim())?;
-    }
-    let exp = revalidate(&base, &exp0).context("the experiment with the --set overrides")?;
-    let (spec, pts) = spec_from_args(args, exp.seed)?;
-    // every path must name a number and take every value of the sweep before the first batch
-    // runs (an integer field rejects 7.5 here, not after hours of batches)
-    for p in &spec.params {
-        match get_path(&base, &p.path) {
-            Some(toml::Value::Float(_)) | Some(toml::Value::Integer(_)) => {}
-            Some(_) => {
-                return Err(InputError(format!(
-                    "--param {}: not a numeric field (use --set for other values)",
-                    p.path
-                ))
-                .into())
-            }
-            None => {}
-        }
-    }
-    for pt in &pts {
-        let mut v = base.clone();
-        for (p, x) in spec.params.iter().zip(pt) {
-            set_path(&mut v, &p.path, &format!("{x:?}"))?;
-        }
-    }
-    Ok(Prepared {
-        exp,
-        base,
-        spec,
-        points: pts,
-    })
-}
+/// One shard's wall time, s, and points (for `timing.json`; not part of the results).
+pub type ShardTiming = (Shard, f64, usize);
 
-/// `mmi sweep`.
-pub fn run_sweep(args: &SweepArgs, quiet: bool) -> anyhow::Result<()> {
-    let Prepared {
-        exp,
-        base,
-        spec,
-        points: pts,
-    } = prepare(args)?;
-    let shard = match &args.shard {
-        Some(s) => Shard::parse(s).map_err(InputError)?,
-        None => Shard::ALL,
-    };
-    // --out checked before the points run (crate::io::out): a shard adds its part to a
-    // shared folder, a whole sweep replaces a folder of its own
-    let stem = format!("sweep-part-{}-of-{}", shard.index, shard.count);
-    let (csv_name, json_name) = (format!("{stem}.csv"), format!("{stem}.json"));
-    let (shared, staged) = if args.shard.is_some() {
-        let d = crate::io::out::SharedDir::open(&args.out, "sweep", &[&csv_name, &json_name])?;
-        (Some(d), None)
-    } else {
-        (
-            None,
-            Some(crate::io::out::OutDir::prepare(&args.out, "sweep")?),
-        )
-    };
-    let range = shard.range(pts.len());
-    let t0 = std::time::Instant::now();
-    let bar = crate::cli::progress_bar(range.len() as u64, "points", !quiet);
-    let mut rows = Vec::new();
-    for i in range.clone() {
-        rows.push(run_point(&base, &exp, &spec, i, &pts[i])?);
-        bar.inc(1);
-    }
-    bar.finish_and_clear();
-    let timing_s = t0.elapsed().as_secs_f64();
-    let result = SweepResult {
-        experiment: exp.name.clone(),
-        hash: exp.hash.clone(),
-        seed: exp.seed,
-        plant: spec.plant.as_str().to_string(),
-        reference: format!("{:?}", spec.reference).to_lowercase(),
-        mode: if spec.sobol.is_some() {
-            "sobol"
-        } else {
-            "grid"
-        }
-        .to_string(),
-        params: spec.params.clone(),
-        set: args.set.clone(),
-        points: pts.len(),
-        shard,
-        theorem2: false,
-        results: rows,
-    };
-    if let Some(shared) = shared {
-        let csv = csv_text(&result.params, &result.results)?;
-        shared.write_str(&csv_name, &csv)?;
-        let part = SweepPart {
-            format: PART_FORMAT.into(),
-            runs: spec.runs,
-            timing_s,
-            sweep: result,
-        };
-        let path = shared.write_json(&json_name, &part)?;
-        print!("{}", table(&part.sweep.params, &part.sweep.results));
-        if !quiet {
-            eprintln!(
-                "wrote {} ({} points, {timing_s:.1} s)",
-                path.display(),
-                part.sweep.results.len()
-            );
-        }
-        return Ok(());
-    }
-    let timing = [(shard, timing_s, result.results.len())];
-    let staged = staged.expect("prepared when not sharded");
-    write_outputs(&result, &timing, staged, args.no_figures, quiet)
-}
-
-/// Write `sweep.csv`, `sweep.json`, `timing.json` (per shard: wall time and points; not part
-/// of the identity of results) and the figures into `staged`, swap it into place; print the
-/// table.
-pub fn write_outputs(
-    result: &SweepResult,
-    timing: &[(Shard, f64, usize)],
-    staged: crate::io::out::OutDir,
-    no_figures: bool,
-    quiet: bool,
-) -> anyhow::Result<()> {
-    let out = staged.path();
-    let csv = csv_text(&result.params, &result.results)?;
-    let csv_path = out.join("sweep.csv");
-    crate::io::write_atomic_str(&csv_path, &csv)
-        .with_context(|| format!("writing {}", csv_path.display()))?;
-    crate::io::write_json(&out.join("sweep.json"), result)?;
-    let t = serde_json::json!({
-        "shards": timing.iter().map(|(s, t, n)| serde_json::json!({"shard": s, "timing_s": t, "points": n})).collect::<Vec<_>>(),
-        "total_s": timing.iter().map(|(_, t, _)| t).sum::<f64>(),
-    });
-    crate::io::write_json(&out.join("timing.json"), &t)?;
-    if !no_figures {
-        let names: Vec<String> = result.params.iter().map(|p| p.path.clone()).collect();
-        let grid = result.mode == "grid";
-        let stems = crate::report::sweep_figs::sweep_figures(out, &names, &result.results, grid)?;
-        if stems.is_empty() && !quiet {
-            eprintln!("no figures: they are drawn for one or two parameters");
-        }
-    }
-    let out = staged.finish()?;
-    print!("{}", table(&result.params, &result.results));
-    if !quiet {
-        eprintln!("wrote {}", out.display());
-    }
-    Ok(())
-}
-
-/// What must agree between two parts of one sweep: `None`, or the first field that differs.
-fn differs(a: &SweepPart, b: &SweepPart) -> Option<String> {
-    let (x, y) = (&a.sweep, &b.sweep);
-    let show = |v: &dyn std::fmt::Debug| format!("{v:?}");
-    let fields: [(&str, String, String); 9] = [
-        ("seed", show(&x.seed), show(&y.seed)),
-        ("plant", show(&x.plant), show(&y.plant)),
-        ("reference", show(&x.reference), show(&y.reference)),
-        ("mode", show(&x.mode), show(&y.mode)),
-        ("params", show(&x.params), show(&y.params)),
-        ("set", show(&x.set), show(&y.set)),
-        ("points", show(&x.points), show(&y.points)),
-        ("runs", show(&a.runs), show(&b.runs)),
-        ("theorem2", show(&x.theorem2), show(&y.theorem2)),
-    ];
-    fields
-        .into_iter()
-        .find(|(_, p, q)| p != q)
-        .map(|(f, p, q)| format!("{f} {q} vs {p}"))
-}
-
-/// `mmi merge` of sweep parts (`(file name, text)` pairs, every one tagged [`PART_FORMAT`]):
+/// The merge of sweep parts (`(file name, text)` pairs, every one tagged [`PART_FORMAT`]):
 /// refuses parts of another experiment or sweep and a missing or duplicated shard, naming
-/// them; writes exactly what the one-machine sweep writes.
-pub fn merge(
+/// them; returns the merged result (exactly the one-machine sweep's) and the shards' timing.
+pub fn merge_parts(
     texts: &[(String, String)],
-    out: &std::path::Path,
-    no_figures: bool,
-    quiet: bool,
-) -> anyhow::Result<()> {
-    let mut parts: Vec<(String, SweepPart)> = Vec::new();
-    for (name, text) in texts {
-        let p: SweepPart = serde_json::from_str(text)
-            .map_err(|e| InputError(format!("{name}: not a sweep part: {e}")))?;
-        parts.push((name.clone(), p));
-    }
-    let Some((name0, p0)) = parts.first() else {
-        return Err(InputError("no parts given".into()).into());
+) -> Result<(SweepResult, Vec<ShardTiming>), InputError> {
+    let parts: Vec<(String, SweepPart)> = super::parts::read_parts(texts)?;
+    let Some((_, p0)) = parts.first() else {
+        return Err(InputError("no parts given".into()));
     };
-    for (name, p) in &parts {
-        if p.sweep.hash != p0.sweep.hash {
-            return Err(InputError(format!(
-                "{name}: from a different experiment (hash {} of {:?}) than {name0} (hash {} of {:?})",
-                short(&p.sweep.hash), p.sweep.experiment, short(&p0.sweep.hash), p0.sweep.experiment
-            ))
-            .into());
-        }
-        if let Some(d) = differs(p0, p) {
-            return Err(InputError(format!("{name}: a different sweep than {name0} ({d})")).into());
-        }
-    }
-    let shards: Vec<(String, Shard)> = parts
-        .iter()
-        .map(|(n, p)| (n.clone(), p.sweep.shard))
-        .collect();
-    let order = super::parts::shard_order(&shards)?;
     let mut results = Vec::with_capacity(p0.sweep.points);
     let mut timing = Vec::new();
-    for &k in &order {
-        let (name, p) = &parts[k];
+    for (name, p) in &parts {
         let want = p.sweep.shard.range(p.sweep.points);
         let got: Vec<usize> = p.sweep.results.iter().map(|r| r.point).collect();
         if got != want.clone().collect::<Vec<_>>() {
             return Err(InputError(format!(
                 "{name}: holds points {got:?}, but shard {}/{} covers {want:?}",
                 p.sweep.shard.index, p.sweep.shard.count
-            ))
-            .into());
+            )));
         }
         results.extend(p.sweep.results.iter().cloned());
         timing.push((p.sweep.shard, p.timing_s, p.sweep.results.len()));
@@ -751,12 +326,7 @@ pub fn merge(
         results,
         ..p0.sweep.clone()
     };
-    let staged = crate::io::out::OutDir::prepare(out, "merge")?;
-    write_outputs(&merged, &timing, staged, no_figures, quiet)
-}
-
-fn short(h: &str) -> &str {
-    &h[..12.min(h.len())]
+    Ok((merged, timing))
 }
 
 /// The printed summary: one line per point.

@@ -20,6 +20,7 @@
 //! Why not a crate: argmin's derivative-free solvers are sequential (one point at a time) and
 //! unconstrained; the evaluations here are whole simulations, wanted in parallel batches, in
 //! a box, with a lexicographic rank (bounds met, then score).
+use super::progress::Progress;
 use super::runner::{draw_at, meets_ground_truth, saturated_fraction, Draw};
 use super::sampling::{run_rng, run_seed, stream};
 use crate::config::{ControllerConfig, Experiment, ReferenceKind};
@@ -128,24 +129,31 @@ pub fn space(kind: ControllerKind, exponents: bool) -> Vec<ParamSpec> {
             v
         }
         ControllerKind::Pd => vec![P::log("kp", 50.0, 20000.0), P::log("kd", 5.0, 3000.0)],
+        // The shaped mode: 5-40 Hz holds the closed loop's modes (cart loop ~5 Hz, beam and
+        // actuator modes 20-26 Hz); above 40 Hz there is none below the beam's second mode
+        // (149 Hz, beyond the 25 Hz actuator) and the shaper tends to no shaping (PD). Damping
+        // up to 0.8: the closed loop's cart and actuator modes have 0.4-0.77 (docs/tuning.md).
         ControllerKind::Zv | ControllerKind::Zvd => vec![
             P::log("kp", 50.0, 20000.0),
             P::log("kd", 5.0, 3000.0),
             P::log("frequency_hz", 5.0, 40.0),
-            P::lin("damping", 0.0, 0.3),
+            P::lin("damping", 0.0, 0.8),
         ],
+        // disturbance_tau: the estimator's gain is alpha = T / (tau + T), so tau below the
+        // sample period T is a gain between 1/2 and 1 (0.05 ms: 0.95, near the raw estimate).
         ControllerKind::Lqr => vec![
             P::log("q_tip", 0.1, 1000.0),
             P::log("q_tip_rate", 1.0e-4, 10.0),
             P::log("q_deflection", 1.0e-2, 1.0e5),
-            P::log("disturbance_tau", 5.0e-4, 0.05),
+            P::log("disturbance_tau", 5.0e-5, 0.05),
         ],
         ControllerKind::Mpc => vec![
             P::log("q_tip", 1.0e4, 1.0e8),
             P::log("q_tip_rate", 10.0, 1.0e5),
-            P::log("q_terminal", 1.0, 30.0),
+            // the last stage's weight stands in for the cost beyond the 250 ms horizon
+            P::log("q_terminal", 1.0, 1000.0),
             P::log("r_rate", 1.0e-4, 0.1),
-            P::log("disturbance_tau", 5.0e-4, 0.05),
+            P::log("disturbance_tau", 5.0e-5, 0.05),
         ],
     }
 }
@@ -655,7 +663,7 @@ pub struct TuneSpec {
 pub fn tune(
     exp: &Experiment,
     spec: &TuneSpec,
-    progress: bool,
+    progress: &dyn Progress,
 ) -> anyhow::Result<(TuneResult, ControllerConfig)> {
     let kind = spec.controller;
     let space = space(kind, spec.exponents && kind == ControllerKind::Mmi);
@@ -678,7 +686,7 @@ pub fn tune(
         }
         c
     };
-    let bar = crate::cli::progress_bar(spec.budget as u64, "evaluations", progress);
+    let bar = progress.bar(spec.budget as u64, "evaluations");
     let seed = (spec.seed ^ (spec.seed >> 32)) as u32;
     let hist = minimize(
         space.len(),
@@ -690,7 +698,7 @@ pub fn tune(
             e
         },
     );
-    bar.finish_and_clear();
+    bar.finish();
     let b = best_index(&hist);
     let named = |i: usize, x: &[f64]| -> BTreeMap<String, f64> {
         names

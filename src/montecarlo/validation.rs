@@ -616,3 +616,45 @@ pub fn case_rows(cases: &[CaseVerdict]) -> String {
     }
     s
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    // The check of a known case runs the case's own pulses: its count (here not the default
+    // 3), each one sample period long with the case's kick as impulse, one early in each slot
+    // of the case's length, and the case's decay threshold.
+    #[test]
+    fn check_options_carry_the_case_pulses() {
+        let mut case = KnownCase::new(
+            KnownSystem::Oscillator {
+                zeta: 0.2,
+                omega: 2.0,
+            },
+            4.0,
+            1,
+            7,
+        );
+        case.pulse_count = 5;
+        case.decay_threshold = 0.07;
+        let ck = case.check_options();
+        assert_ne!(case.sample_period, CheckOptions::default().pulse_duration);
+        assert_eq!(ck.decay_threshold, 0.07);
+        let pulses = pulse_schedule(
+            &ck,
+            case.duration(),
+            &mut rand_pcg::Pcg64Mcg::seed_from_u64(1),
+        );
+        assert_eq!(pulses.len(), 5);
+        for (j, p) in pulses.iter().enumerate() {
+            assert_eq!(p.duration, case.sample_period);
+            assert!((p.force.abs() * p.duration - case.kick).abs() <= 1e-12 * case.kick);
+            let start = case.pulse_start + j as f64 * case.slot;
+            assert!(
+                p.t >= start - 1e-9 && p.t <= start + 0.2 * case.slot + 1e-9,
+                "pulse {j} at {} outside the start of slot [{start}, ...)",
+                p.t
+            );
+        }
+    }
+}

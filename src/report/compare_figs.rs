@@ -4,7 +4,7 @@
 //! peak command, medians with their 95 % ranges over the draws), and the nominal responses of
 //! every controller overlaid (tip and command).
 use super::figures::tick;
-use super::plot::{de, line, ramp, save_both, Figure, FONT, LABEL_PX, TICK_PX};
+use super::plot::{de, line, save_both, Figure, FONT, LABEL_PX, TICK_PX};
 use super::stability_figs::{BarGroup, BarValue, CompareBars, Responses, TimeSeries};
 use super::ReportError;
 use crate::config::ControllerKind;
@@ -127,11 +127,87 @@ fn log_range(v: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
     (lo / pad)..(hi * pad)
 }
 
+/// Each controller's colour (Okabe-Ito) and marker shape in the trade-off figure, by name, so
+/// that a controller looks the same in every comparison.
+pub fn controller_style(name: &str) -> (RGBColor, Marker) {
+    match name {
+        "mmi" => (RGBColor(213, 94, 0), Marker::Circle),
+        "pd" => (RGBColor(0, 0, 0), Marker::Square),
+        "zv" => (RGBColor(230, 159, 0), Marker::TriangleUp),
+        "zvd" => (RGBColor(0, 158, 115), Marker::TriangleDown),
+        "lqr" => (RGBColor(0, 114, 178), Marker::Diamond),
+        "mpc" => (RGBColor(204, 121, 167), Marker::Cross),
+        _ => (RGBColor(86, 180, 233), Marker::Circle),
+    }
+}
+
+/// A marker shape of the trade-off figure.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Marker {
+    /// Filled circle.
+    Circle,
+    /// Filled square.
+    Square,
+    /// Filled triangle, point up.
+    TriangleUp,
+    /// Filled triangle, point down.
+    TriangleDown,
+    /// Filled diamond.
+    Diamond,
+    /// A thick diagonal cross.
+    Cross,
+}
+
+/// The outline of marker `m` of half-size `s` px, in pixels around its centre (one polygon for
+/// every shape, the circle a 20-gon).
+fn marker_points(m: Marker, s: i32) -> Vec<(i32, i32)> {
+    let (s1, t) = (s + 1, 3);
+    match m {
+        Marker::Circle => (0..20)
+            .map(|k| {
+                let a = k as f64 * std::f64::consts::TAU / 20.0;
+                (
+                    (s as f64 * a.cos()).round() as i32,
+                    (s as f64 * a.sin()).round() as i32,
+                )
+            })
+            .collect(),
+        Marker::Square => vec![
+            (-s + 1, -s + 1),
+            (s - 1, -s + 1),
+            (s - 1, s - 1),
+            (-s + 1, s - 1),
+        ],
+        Marker::TriangleUp => vec![(0, -s1), (s1, s), (-s1, s)],
+        Marker::TriangleDown => vec![(0, s1), (s1, -s), (-s1, -s)],
+        Marker::Diamond => vec![(0, -s1), (s1, 0), (0, s1), (-s1, 0)],
+        Marker::Cross => vec![
+            (-s, -s + t),
+            (-s + t, -s),
+            (0, -t),
+            (s - t, -s),
+            (s, -s + t),
+            (t, 0),
+            (s, s - t),
+            (s - t, s),
+            (0, t),
+            (-s + t, s),
+            (-s, s - t),
+            (-t, 0),
+        ],
+    }
+}
+
+/// Height of the legend strip under the panels, px.
+const LEGEND_PX: u32 = 40;
+
 impl Figure for Tradeoff {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), ReportError> {
         let root = super::figures::titled(root, &self.title)?;
-        let panels = root.split_evenly((1, 2));
-        let n = self.points.len();
+        // the legend gets a strip of its own under the panels: it covers no marker
+        let (w, h) = root.dim_in_pixel();
+        let (plots, strip) = root.split_vertically(h.saturating_sub(LEGEND_PX));
+        let panels = plots.split_evenly((1, 2));
         let xr = log_range(self.points.iter().flat_map(|p| [p.tip[0], p.tip[2]]));
         type Get = fn(&TradeoffPoint) -> [f64; 3];
         let ys: [(&str, Get); 2] = [
@@ -157,8 +233,8 @@ impl Figure for Tradeoff {
                 .bold_line_style(RGBColor(205, 205, 205))
                 .draw()
                 .map_err(de)?;
-            for (i, p) in self.points.iter().enumerate() {
-                let col = ramp(i, n);
+            for p in &self.points {
+                let (col, m) = controller_style(&p.name);
                 let y = get(p);
                 let (xm, ym) = (p.tip[1], y[1]);
                 c.draw_series([
@@ -166,17 +242,32 @@ impl Figure for Tradeoff {
                     PathElement::new(vec![(xm, y[0]), (xm, y[2])], line(col, 2)),
                 ])
                 .map_err(de)?;
-                c.draw_series(std::iter::once(Circle::new((xm, ym), 6, col.filled())))
-                    .map_err(de)?
-                    .label(p.name.as_str())
-                    .legend(move |(x, y)| Circle::new((x + 8, y), 5, col.filled()));
+                c.draw_series(std::iter::once(
+                    EmptyElement::at((xm, ym)) + Polygon::new(marker_points(m, 6), col.filled()),
+                ))
+                .map_err(de)?;
             }
-            c.configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .label_font((FONT, TICK_PX))
-                .background_style(WHITE.mix(0.85))
-                .border_style(RGBColor(190, 190, 190))
-                .draw()
+        }
+        // the legend: one entry per controller, centred in the strip
+        let entry = 110i32;
+        let n = self.points.len() as i32;
+        let x0 = (w as i32 - n * entry) / 2;
+        let yc = LEGEND_PX as i32 / 2;
+        for (i, p) in self.points.iter().enumerate() {
+            let (col, m) = controller_style(&p.name);
+            let x = x0 + i as i32 * entry;
+            strip
+                .draw(
+                    &(EmptyElement::at((x + 8, yc))
+                        + Polygon::new(marker_points(m, 6), col.filled())),
+                )
+                .map_err(de)?;
+            strip
+                .draw(&Text::new(
+                    p.name.as_str(),
+                    (x + 22, yc - LABEL_PX as i32 / 2 + 1),
+                    (FONT, LABEL_PX),
+                ))
                 .map_err(de)?;
         }
         Ok(())
@@ -426,6 +517,19 @@ mod tests {
         // with jumps the tip axis is the settling time: none here, so no marker
         let recs = vec![record(1e-3, 1e-4, 10.0)];
         assert!(tradeoff_points(&[(ControllerKind::Pd, recs)], true).is_empty());
+    }
+
+    #[test]
+    fn every_controller_has_its_own_colour_and_marker() {
+        let styles: Vec<_> = ["mmi", "pd", "zv", "zvd", "lqr", "mpc"]
+            .iter()
+            .map(|n| controller_style(n))
+            .collect();
+        for (i, a) in styles.iter().enumerate() {
+            for b in &styles[i + 1..] {
+                assert!(a.0 != b.0 && a.1 != b.1, "{a:?} and {b:?} look alike");
+            }
+        }
     }
 
     #[test]

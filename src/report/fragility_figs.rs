@@ -1,18 +1,23 @@
 //! The fragility curve (issue 15): P(fail) against the uncertainty level on a log scale, the
 //! 95 % interval as a band and as whiskers; an upper bound (subset simulation that never reached
-//! the failure domain) drawn as a hollow marker at the bound.
+//! the failure domain) drawn as a hollow marker at the bound; an undecided level (no estimate:
+//! subset simulation whose chains stalled) as an orange cross at the top of its interval, left
+//! out of the line.
 use super::figures::{tick, titled};
 use super::plot::{de, ensure_font, line, Figure, FONT, LABEL_PX, STABLE, TICK_PX, UNSTABLE};
 use super::ReportError;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+/// The colour of an undecided level (the page's `.undecided`).
+const UNDECIDED: RGBColor = RGBColor(176, 111, 0);
+
 /// What [`fragility_curve`] draws.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FragilityCurve {
     /// Uncertainty levels (x).
     pub levels: Vec<f64>,
-    /// P(fail) per level.
+    /// P(fail) per level (NaN: undecided, only its interval is drawn).
     pub p: Vec<f64>,
     /// Its interval per level.
     pub ci: Vec<(f64, f64)>,
@@ -115,13 +120,39 @@ pub fn fragility_curve<DB: DrawingBackend>(
         .levels
         .iter()
         .zip(&f.p)
+        .filter(|(_, p)| !p.is_nan())
         .map(|(&x, &p)| (x, clamp(p)))
         .collect();
     c.draw_series(LineSeries::new(pts.clone(), line(STABLE, 2)))
         .map_err(de)?
         .label("P(fail)")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], line(STABLE, 2)));
-    for ((p, &ub), _) in pts.iter().zip(&f.upper_bound).zip(&f.levels) {
+    let undecided: Vec<(f64, f64)> = f
+        .levels
+        .iter()
+        .zip(&f.p)
+        .zip(&f.ci)
+        .filter(|((_, p), _)| p.is_nan())
+        .map(|((&x, _), iv)| (x, clamp(iv.1)))
+        .collect();
+    if !undecided.is_empty() {
+        c.draw_series(
+            undecided
+                .iter()
+                .map(|&p| Cross::new(p, 7, line(UNDECIDED, 3))),
+        )
+        .map_err(de)?
+        .label("undecided (interval: plain sampling)")
+        .legend(|(x, y)| Cross::new((x + 11, y), 6, line(UNDECIDED, 3)));
+    }
+    let decided: Vec<bool> = f
+        .upper_bound
+        .iter()
+        .zip(&f.p)
+        .filter(|(_, p)| !p.is_nan())
+        .map(|(&ub, _)| ub)
+        .collect();
+    for (p, &ub) in pts.iter().zip(&decided) {
         if ub {
             c.draw_series(std::iter::once(TriangleMarker::new(
                 *p,

@@ -732,7 +732,7 @@ impl Page {
     }
 
     /// The fragility curve's table and the margin.
-    pub fn fragility(&mut self, r: &crate::montecarlo::worst::FragilityReport) {
+    pub fn fragility(&mut self, r: &crate::montecarlo::fragility::FragilityReport) {
         if let Some(m) = &r.margin {
             self.verdicts.push(format!(
                 "<li>Theorem 1 margin ({} plant, {} reference): {}</li>",
@@ -742,13 +742,24 @@ impl Page {
             ));
         }
         let mut t = String::from("<table><tr><th>level</th><th>method</th><th>simulations</th><th>failures</th><th>P(fail)</th><th>95 % interval</th></tr>");
+        let mut notes = String::new();
         for l in &r.levels {
+            let p = match l.p_fail {
+                Some(p) => format!("{}{p:.3e}", if l.upper_bound { "&lt; " } else { "" }),
+                None => "<span class=\"undecided\">undecided</span>".to_string(),
+            };
             t += &format!(
-                "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}{:.3e}</td><td>{:.3e} .. {:.3e}</td></tr>",
-                l.level, l.method, l.runs, l.failures, if l.upper_bound { "&lt; " } else { "" }, l.p_fail, l.p_fail_ci.0, l.p_fail_ci.1
+                "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{p}</td><td>{:.3e} .. {:.3e}</td></tr>",
+                l.level, l.method, l.runs, l.failures, l.p_fail_ci.0, l.p_fail_ci.1
             );
+            if let Some(n) = &l.note {
+                notes += &format!("<li>level {}: {}</li>", l.level, esc(n));
+            }
         }
         t += "</table>";
+        if !notes.is_empty() {
+            t += &format!("<ul>{notes}</ul>");
+        }
         self.block(
             Some(Section::Worst),
             "fragility",

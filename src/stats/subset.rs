@@ -9,7 +9,13 @@
 //! the `n p0` samples below it seed Markov chains of length `1 / p0` (modified Metropolis: per
 //! component a unit-variance normal proposal accepted with the ratio of the standard normal
 //! densities, then the whole candidate accepted when its score is below `c_j`, else the chain
-//! stays). After `max_levels` thresholds above 0 it stops and reports the upper bound `p0^max`.
+//! stays). After `max_levels` thresholds above 0 it stops ([`SubsetStatus`]): with failures
+//! among the last level's samples it estimates `p0^max * (failures) / n`; without, it reports
+//! the upper bound `P < p0^max` only when the chains were still making progress, and
+//! *undecided* when they stalled (a threshold that did not fall, a level whose seeds were all
+//! one point or whose chains accepted no move, or thresholds that levelled off: at the last
+//! level's pace more than `max_levels` further levels to reach 0). Undecided gives no estimate;
+//! its interval is level 0's Clopper-Pearson interval (level 0 is plain sampling).
 //!
 //! Interval: the coefficient of variation `delta` of Au and Beck, `delta^2 = sum_j delta_j^2`
 //! with `delta_0^2 = (1 - P_0) / (n P_0)` and, for a conditional level of chains,
@@ -64,6 +70,24 @@ pub struct SubsetLevel {
     pub delta2: f64,
     /// The chain-correlation factor (0 for level 0).
     pub gamma: f64,
+    /// Distinct points among the seeds of the chains from this threshold (0 for the last
+    /// level, which seeds none).
+    pub distinct_seeds: usize,
+    /// Moves the chains from this threshold accepted.
+    pub moves: usize,
+}
+
+/// How a subset simulation ended.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SubsetStatus {
+    /// A threshold reached 0, or the last level's samples hold failures: `p` estimates P.
+    Estimate,
+    /// `max_levels` thresholds above 0, no failure seen, the chains still making progress:
+    /// `P < p` (`p = p0^max_levels`), the interval `[0, p exp(z s)]`.
+    Bound,
+    /// As [`SubsetStatus::Bound`] but the chains stalled (the reason): no estimate and no bound
+    /// from the chains; the interval is level 0's Clopper-Pearson interval.
+    Undecided(String),
 }
 
 /// The outcome of [`subset_simulation`].
@@ -81,14 +105,22 @@ pub struct SubsetResult {
     pub failures: usize,
     /// The levels.
     pub levels: Vec<SubsetLevel>,
-    /// No threshold reached 0 within `max_levels`: `p` is an upper bound, `P < p`.
+    /// No threshold reached 0 within `max_levels` and no failure seen, the chains making
+    /// progress: `p` is an upper bound, `P < p` ([`SubsetStatus::Bound`]).
     pub upper_bound: bool,
+    /// How it ended (`p` is NaN when undecided).
+    pub status: SubsetStatus,
+    /// Failures among level 0's `n` independent samples.
+    pub level0_failures: usize,
 }
 
 fn rng(seed: u64, level: u64, k: u64) -> Pcg64Mcg {
     let h = crate::stats::seeds::run_seed(seed, 0x5b5e_0000 + level, k);
     Pcg64Mcg::seed_from_u64(h)
 }
+
+/// A point of the standard normal space and its score.
+type Sample = (Vec<f64>, f64);
 
 fn key(v: f64) -> f64 {
     if v.is_nan() {
@@ -147,6 +179,7 @@ pub fn subset_simulation<G: Fn(&[f64]) -> f64 + Sync>(
         })
         .collect();
     let mut evaluations = n;
+    let level0_failures = samples.iter().filter(|s| s.1 <= 0.0).count();
     let mut chains_of_level: Option<Vec<Vec<usize>>> = None; // sample indices per chain
     let mut levels = Vec::new();
     let mut p_acc = 1.0;
@@ -178,6 +211,8 @@ pub fn subset_simulation<G: Fn(&[f64]) -> f64 + Sync>(
             p,
             delta2: d2,
             gamma: gm,
+            distinct_seeds: 0,
+            moves: 0,
         });
         (p_acc * p, delta2 + d2, k)
     };
@@ -191,7 +226,7 @@ pub fn subset_simulation<G: Fn(&[f64]) -> f64 + Sync>(
         };
         if c <= 0.0 {
             let (p, d2, k) = finish(&samples, &chains_of_level, 0.0, p_acc, delta2, &mut levels);
-            return result(p, d2, z_conf, evaluations, k, levels, false);
+            return result(p, d2, z_conf, evaluations, k, levels, level0_failures);
         }
         if level > opts.max_levels {
             break;
@@ -205,12 +240,23 @@ pub fn subset_simulation<G: Fn(&[f64]) -> f64 + Sync>(
         delta2 += d2;
         // chains from the nc seeds below c
         let seeds: Vec<(Vec<f64>, f64)> = order[..nc].iter().map(|&i| samples[i].clone()).collect();
-        let chains: Vec<Vec<(Vec<f64>, f64)>> = seeds
+        let mut distinct: Vec<&Vec<f64>> = seeds.iter().map(|s| &s.0).collect();
+        distinct.sort_by(|a, b| {
+            a.iter()
+                .zip(b.iter())
+                .map(|(x, y)| x.total_cmp(y))
+                .find(|o| o.is_ne())
+                .unwrap_or(std::cmp::Ordering::Equal)
+        });
+        distinct.dedup();
+        let distinct_seeds = distinct.len();
+        let chains: Vec<(Vec<Sample>, usize)> = seeds
             .into_par_iter()
             .enumerate()
             .map(|(ci, (z0, v0))| {
                 let mut r = rng(opts.seed, level as u64, ci as u64);
                 let mut chain = Vec::with_capacity(ns);
+                let mut moves = 0;
                 let (mut z, mut v) = (z0, v0);
                 chain.push((z.clone(), v));
                 for _ in 1..ns {
@@ -227,6 +273,7 @@ pub fn subset_simulation<G: Fn(&[f64]) -> f64 + Sync>(
                         if vc <= c {
                             z = cand;
                             v = vc;
+                            moves += 1;
                         }
                         chain.push((z.clone(), v));
                         // counted below by the evaluations of the candidates
@@ -234,12 +281,16 @@ pub fn subset_simulation<G: Fn(&[f64]) -> f64 + Sync>(
                         chain.push((z.clone(), v));
                     }
                 }
-                chain
+                (chain, moves)
             })
             .collect();
+        if let Some(last) = levels.last_mut() {
+            last.distinct_seeds = distinct_seeds;
+            last.moves = chains.iter().map(|c| c.1).sum();
+        }
         let mut next = Vec::with_capacity(n);
         let mut idx = Vec::with_capacity(chains.len());
-        for ch in chains {
+        for (ch, _) in chains {
             let mut ids = Vec::with_capacity(ch.len());
             for s in ch {
                 if next.len() < n {
@@ -255,17 +306,76 @@ pub fn subset_simulation<G: Fn(&[f64]) -> f64 + Sync>(
         samples = next;
         chains_of_level = Some(idx);
     }
-    // no threshold reached 0: report the bound
-    let p = p_acc;
-    SubsetResult {
-        p,
-        ci: (0.0, p),
-        cov: f64::NAN,
-        evaluations,
-        failures: samples.iter().filter(|s| s.1 <= 0.0).count(),
-        levels,
-        upper_bound: true,
+    // no threshold reached 0 within max_levels
+    let k = samples.iter().filter(|s| s.1 <= 0.0).count();
+    if k > 0 {
+        // failures among the last level's samples: the conditional estimate k / n
+        let (p, d2, k) = finish(&samples, &chains_of_level, 0.0, p_acc, delta2, &mut levels);
+        return result(p, d2, z_conf, evaluations, k, levels, level0_failures);
     }
+    let ci0 =
+        crate::stats::binomial::clopper_pearson(level0_failures as u64, n as u64, opts.confidence);
+    match stalled(&levels, opts.max_levels) {
+        Some(why) => SubsetResult {
+            p: f64::NAN,
+            ci: ci0,
+            cov: f64::NAN,
+            evaluations,
+            failures: 0,
+            levels,
+            upper_bound: false,
+            status: SubsetStatus::Undecided(why),
+            level0_failures,
+        },
+        None => {
+            let s = (1.0 + delta2).ln().sqrt();
+            SubsetResult {
+                p: p_acc,
+                ci: (0.0, (p_acc * (z_conf * s).exp()).min(1.0)),
+                cov: delta2.sqrt(),
+                evaluations,
+                failures: 0,
+                levels,
+                upper_bound: true,
+                status: SubsetStatus::Bound,
+                level0_failures,
+            }
+        }
+    }
+}
+
+/// Why the chains of a run that reached `max_levels` thresholds above 0 stalled, if they did:
+/// a threshold not below the one before, a level whose seeds were all one point or whose chains
+/// accepted no move, or thresholds that levelled off (at the last level's pace,
+/// `c_m / (c_{m-1} - c_m)`, more than `max_levels` further levels to reach 0).
+pub fn stalled(levels: &[SubsetLevel], max_levels: usize) -> Option<String> {
+    for (j, l) in levels.iter().enumerate() {
+        if j > 0 && l.threshold >= levels[j - 1].threshold {
+            return Some(format!(
+                "the threshold did not fall at level {} ({} after {})",
+                j + 1,
+                l.threshold,
+                levels[j - 1].threshold
+            ));
+        }
+        if l.distinct_seeds == 1 {
+            return Some(format!("the seeds of level {} were all one point", j + 1));
+        }
+        if l.moves == 0 {
+            return Some(format!("the chains of level {} accepted no move", j + 1));
+        }
+    }
+    if let [.., a, b] = levels {
+        let pace = b.threshold / (a.threshold - b.threshold);
+        if pace > max_levels as f64 {
+            return Some(format!(
+                "the thresholds levelled off: {} to {} at the last level, at that pace {:.0} more \
+                 levels to reach 0",
+                a.threshold, b.threshold, pace
+            ));
+        }
+    }
+    None
 }
 
 fn result(
@@ -275,7 +385,7 @@ fn result(
     evaluations: usize,
     failures: usize,
     levels: Vec<SubsetLevel>,
-    upper_bound: bool,
+    level0_failures: usize,
 ) -> SubsetResult {
     let ci = if p > 0.0 && delta2.is_finite() {
         let s = (1.0 + delta2).ln().sqrt();
@@ -290,7 +400,9 @@ fn result(
         evaluations,
         failures,
         levels,
-        upper_bound,
+        upper_bound: false,
+        status: SubsetStatus::Estimate,
+        level0_failures,
     }
 }
 
@@ -320,7 +432,8 @@ mod tests {
     }
 
     #[test]
-    fn an_unreachable_failure_is_an_upper_bound() {
+    fn a_constant_score_is_undecided_not_a_bound() {
+        // the threshold cannot fall: the estimator of P(g <= c) is broken by the ties
         let g = |_: &[f64]| 1.0 + 0.0;
         let r = subset_simulation(
             &g,
@@ -330,7 +443,61 @@ mod tests {
                 ..Default::default()
             },
         );
-        assert!(r.upper_bound);
-        assert!((r.p - 1e-8).abs() < 1e-20, "{}", r.p);
+        assert!(!r.upper_bound);
+        assert!(r.p.is_nan());
+        match &r.status {
+            SubsetStatus::Undecided(why) => assert!(why.contains("did not fall"), "{why}"),
+            s => panic!("{s:?}"),
+        }
+        // level 0's plain sampling: 0 of 100, Clopper-Pearson [0, 0.036]
+        assert_eq!(r.ci.0, 0.0);
+        assert!(
+            (r.ci.1 - (1.0 - 0.025f64.powf(0.01))).abs() < 1e-12,
+            "{:?}",
+            r.ci
+        );
+    }
+
+    #[test]
+    fn a_far_linear_failure_is_a_bound() {
+        // beta = 8 (P = 6e-16): the thresholds fall steadily and stop short of 0 after 8 levels
+        let g = |z: &[f64]| 8.0 - z[0];
+        let r = subset_simulation(
+            &g,
+            2,
+            &SubsetOptions {
+                n: 500,
+                ..Default::default()
+            },
+        );
+        assert_eq!(r.status, SubsetStatus::Bound, "{:?}", r.levels);
+        assert!(r.upper_bound && (r.p - 1e-8).abs() < 1e-20);
+        assert!(r.ci.0 == 0.0 && r.ci.1 > r.p, "{:?}", r.ci);
+    }
+
+    #[test]
+    fn a_decoy_margin_that_levels_off_is_undecided() {
+        // the failure (z0 > 5.5, P = 1.9e-8, above the 1e-8 a bound would claim) is a jump the
+        // score does not see coming; the score's smooth part levels off at 0.5
+        let g = |z: &[f64]| {
+            if z[0] > 5.5 {
+                -1.0
+            } else {
+                0.5 + 0.01 * (-z[1] * z[1]).exp()
+            }
+        };
+        let r = subset_simulation(
+            &g,
+            2,
+            &SubsetOptions {
+                n: 200,
+                ..Default::default()
+            },
+        );
+        assert!(!r.upper_bound);
+        match &r.status {
+            SubsetStatus::Undecided(_) => {}
+            s => panic!("{s:?} {:?}", r.levels),
+        }
     }
 }

@@ -101,14 +101,14 @@ fn fragility_task(args: &SlurmArgs, exp: &Experiment) -> anyhow::Result<Task> {
         e.seed = s;
     }
     // everything is checked now, not in the array tasks
-    let spec = super::worst::resolve_spec(
+    let spec = crate::montecarlo::fragility::resolve_spec(
         &e,
         &args.levels,
         fixed_runs(args.runs)?,
         args.method.as_deref().unwrap_or("auto"),
         args.margin_budget.unwrap_or(50),
-        args.plant,
-        args.reference,
+        args.target.plant,
+        args.target.reference,
     )?;
     if args.shards > spec.max_shards() {
         return Err(InputError(format!(
@@ -134,7 +134,7 @@ fn fragility_task(args: &SlurmArgs, exp: &Experiment) -> anyhow::Result<Task> {
             format!("--reference {}", reference_name(spec.reference)),
             format!("--seed {}", e.seed),
         ],
-        part_file: super::worst::part_file,
+        part_file: crate::montecarlo::fragility::part_file,
     })
 }
 
@@ -150,15 +150,15 @@ fn sensitivity_task(args: &SlurmArgs, exp: &Experiment) -> anyhow::Result<Task> 
         return Err(InputError(format!("{flag} does not belong to --command sensitivity")).into());
     }
     // everything is checked now, not in the array tasks
-    let spec = super::sensitivity::resolve_spec(
+    let spec = crate::montecarlo::sensitivity::resolve_spec(
         exp,
         args.samples,
-        Some(args.plant),
-        Some(args.reference),
+        Some(args.target.plant),
+        Some(args.target.reference),
         &args.outputs,
         args.seed,
     )?;
-    let sims = super::sensitivity::design(exp, &spec)?.simulations();
+    let sims = crate::montecarlo::sensitivity::design(exp, &spec)?.simulations();
     if args.shards > sims {
         return Err(InputError(format!(
             "--shards {}: more shards than the design's {sims} simulations",
@@ -176,7 +176,7 @@ fn sensitivity_task(args: &SlurmArgs, exp: &Experiment) -> anyhow::Result<Task> 
             format!("--outputs {}", quote(&spec.outputs.join(","))),
             format!("--seed {}", spec.seed),
         ],
-        part_file: super::sensitivity::part_file,
+        part_file: crate::montecarlo::sensitivity::part_file,
     })
 }
 
@@ -212,7 +212,7 @@ fn check_task(args: &SlurmArgs, exp: &Experiment) -> anyhow::Result<Task> {
     if args.command != SlurmCommand::Compare && !args.controllers.is_empty() {
         return Err(InputError("--controllers belongs to --command compare".into()).into());
     }
-    if args.reference == ReferenceKind::File {
+    if args.target.reference == ReferenceKind::File {
         return Err(
             InputError("mmi check runs the harmonic or the rectangular reference".into()).into(),
         );
@@ -226,8 +226,8 @@ fn check_task(args: &SlurmArgs, exp: &Experiment) -> anyhow::Result<Task> {
         args: vec![
             quote(&abs(&args.experiment)?.display().to_string()),
             format!("--runs {runs}"),
-            format!("--plant {}", args.plant.as_str()),
-            format!("--reference {}", reference_name(args.reference)),
+            format!("--plant {}", args.target.plant.as_str()),
+            format!("--reference {}", reference_name(args.target.reference)),
         ],
         part_file: |i, n| format!("part-{i}-of-{n}.json"),
     })
@@ -256,11 +256,12 @@ fn sweep_task(args: &SlurmArgs) -> anyhow::Result<Task> {
         sobol: args.sobol,
         runs: fixed_runs(args.runs)?,
         set: args.set.clone(),
-        plant: args.plant,
-        reference: args.reference,
-        shard: None,
-        out: args.out.clone(),
-        no_figures: true,
+        target: args.target,
+        output: crate::cli::OutputArgs {
+            shard: None,
+            out: args.out.clone(),
+            no_figures: true,
+        },
     };
     // the ranges, overrides and every point are checked now, not in the array tasks
     let prep = super::sweep::prepare(&sa)?;
@@ -285,8 +286,11 @@ fn sweep_task(args: &SlurmArgs) -> anyhow::Result<Task> {
     for s in &args.set {
         a.push(format!("--set {}", quote(s)));
     }
-    a.push(format!("--plant {}", args.plant.as_str()));
-    a.push(format!("--reference {}", reference_name(args.reference)));
+    a.push(format!("--plant {}", args.target.plant.as_str()));
+    a.push(format!(
+        "--reference {}",
+        reference_name(args.target.reference)
+    ));
     a.push("--no-figures".into());
     Ok(Task {
         command: "sweep",

@@ -420,6 +420,27 @@ fn push(items: &mut Vec<Uncertain>, name: String, nominal: f64, dist: Dist) {
     }
 }
 
+/// Check the uncertainty levels of a fragility curve: at least one, finite, positive,
+/// increasing, each one a level the uncertainty can be scaled to ([`Uncertainty::at_level`]).
+pub fn check_levels(levels: &[f64], u: &Uncertainty) -> Result<(), String> {
+    if levels.is_empty() {
+        return Err("at least one level is needed".into());
+    }
+    for (i, &l) in levels.iter().enumerate() {
+        if !(l.is_finite() && l > 0.0) {
+            return Err(format!("level {l}: levels must be finite and > 0"));
+        }
+        if i > 0 && l <= levels[i - 1] {
+            return Err(format!(
+                "levels must be increasing ({} then {l})",
+                levels[i - 1]
+            ));
+        }
+        u.at_level(l)?;
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
