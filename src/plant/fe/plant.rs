@@ -418,37 +418,30 @@ impl FePlant {
 
     #[inline(always)]
     fn advance_sample_impl(&mut self, u: f64, f_ext: f64) -> bool {
+        self.advance_sample_with(u, f_ext, true)
+    }
+
+    /// The composed sample step; `fixed` takes the fixed-width node loop where the node rows
+    /// fit one of the padded sizes (`false` keeps the general loop; both give the same bits).
+    #[inline(always)]
+    fn advance_sample_with(&mut self, u: f64, f_ext: f64, fixed: bool) -> bool {
         if !self.force_within_bound(u) {
             return false;
         }
-        let st = &self.sample;
-        let (n, d, m) = (self.n, self.d, self.substeps);
-        let iv = n + 1;
+        let d = self.d;
         // inputs of the composed step: [s, u, f_ext] for the node rows, then the node forces
         let xin = &mut self.sample_in;
         xin[..d].copy_from_slice(&self.s);
         xin[d] = u;
         xin[d + 1] = f_ext;
-        // cart position and velocity at the substep nodes, without the nonlinear force
+        let (st, p, s0, v0) = (&self.sample, &self.p, self.s[0], self.s[self.n + 1]);
         let rows = &mut self.sample_rows;
-        gemv(&st.node_cols, st.row_stride, &xin[..d + 2], rows);
-        // the nonlinear force at the nodes, each predicted with the force held from the
-        // previous node, as the substep path does; each node's force is pushed into the later
-        // nodes' rows as soon as it is known, so the serial chain is one evaluation per node
-        let nodes = &mut xin[d + 2..];
-        nodes[0] = nonlinear_force(&self.p, self.s[0], self.s[iv]);
-        for (r, c) in rows.iter_mut().zip(&st.first_il) {
-            *r += c * nodes[0];
-        }
-        for j in 1..=m {
-            let prev = nodes[j - 1];
-            let x = rows[2 * (j - 1)] + st.lag0[0] * prev;
-            let v = rows[2 * (j - 1) + 1] + st.lag0[1] * prev;
-            let nj = nonlinear_force(&self.p, x, v);
-            nodes[j] = nj;
-            for (r, c) in rows[2 * j..].iter_mut().zip(&st.lagged_il) {
-                *r += c * nj;
-            }
+        match st.row_stride {
+            8 if fixed => node_forces_fixed::<8>(st, p, xin, rows, d, s0, v0),
+            16 if fixed => node_forces_fixed::<16>(st, p, xin, rows, d, s0, v0),
+            24 if fixed => node_forces_fixed::<24>(st, p, xin, rows, d, s0, v0),
+            32 if fixed => node_forces_fixed::<32>(st, p, xin, rows, d, s0, v0),
+            _ => node_forces_general(st, p, xin, rows, d, s0, v0),
         }
         gemv(&st.final_cols, st.out_stride, xin, &mut self.sample_out);
         self.s.copy_from_slice(&self.sample_out[..d]);
@@ -473,6 +466,100 @@ impl FePlant {
 #[inline]
 fn nonlinear_force(p: &PhysicalParams, x: f64, xd: f64) -> f64 {
     -(p.k3 * x * x * x + p.c2 * xd * xd.abs() + p.c3 * x * x * xd) + p.disturbance(xd)
+}
+
+/// The nonlinear cart force at the `m` substep nodes of a sample into `xin[d + 2..]`, from the
+/// composed step's inputs `xin[..d + 2]` and the start's cart position `s0` and velocity `v0`:
+/// each node's force is predicted with the force held from the previous node, as the substep
+/// path does, and pushed into the later nodes' rows as soon as it is known, so the serial chain
+/// is one evaluation per node. The general form, for any row count.
+#[inline(always)]
+fn node_forces_general(
+    st: &SampleStep,
+    p: &PhysicalParams,
+    xin: &mut [f64],
+    rows: &mut [f64],
+    d: usize,
+    s0: f64,
+    v0: f64,
+) {
+    let m = st.first_il.len() / 2;
+    // cart position and velocity at the substep nodes, without the nonlinear force
+    gemv(&st.node_cols, st.row_stride, &xin[..d + 2], rows);
+    let nodes = &mut xin[d + 2..];
+    nodes[0] = nonlinear_force(p, s0, v0);
+    for (r, c) in rows.iter_mut().zip(&st.first_il) {
+        *r += c * nodes[0];
+    }
+    for j in 1..=m {
+        let prev = nodes[j - 1];
+        let x = rows[2 * (j - 1)] + st.lag0[0] * prev;
+        let v = rows[2 * (j - 1) + 1] + st.lag0[1] * prev;
+        let nj = nonlinear_force(p, x, v);
+        nodes[j] = nj;
+        for (r, c) in rows[2 * j..].iter_mut().zip(&st.lagged_il) {
+            *r += c * nj;
+        }
+    }
+}
+
+/// [`node_forces_general`] with the `P` padded node rows as a fixed-size array and each
+/// node's push into the later rows as one full-width update by the shifted coefficients of
+/// [`SampleStep::lagged_full`] (no loop remainders, no overlap checks): the rows a node's push
+/// reaches get the same IEEE operations in the same order, so the node forces are
+/// bit-identical; the rows before them (already read) and the padding get `0 * n`, and are
+/// never read.
+#[inline(always)]
+fn node_forces_fixed<const P: usize>(
+    st: &SampleStep,
+    p: &PhysicalParams,
+    xin: &mut [f64],
+    rows: &mut [f64],
+    d: usize,
+    s0: f64,
+    v0: f64,
+) {
+    let (inputs, nodes) = xin.split_at_mut(d + 2);
+    gemv_fixed::<P>(&st.node_cols, inputs, rows);
+    let Ok(rows) = <&mut [f64; P]>::try_from(&mut rows[..P]) else {
+        return;
+    };
+    let n0 = nonlinear_force(p, s0, v0);
+    nodes[0] = n0;
+    let Ok(first) = <&[f64; P]>::try_from(&st.first_full[..P]) else {
+        return;
+    };
+    axpy_fixed(rows, first, n0);
+    let mut prev = n0;
+    let m = nodes.len() - 1;
+    for (j, node) in nodes.iter_mut().enumerate().skip(1) {
+        let x = rows[2 * (j - 1)] + st.lag0[0] * prev;
+        let v = rows[2 * (j - 1) + 1] + st.lag0[1] * prev;
+        let nj = nonlinear_force(p, x, v);
+        *node = nj;
+        prev = nj;
+        if j < m {
+            let Ok(lag) = <&[f64; P]>::try_from(&st.lagged_full[(j - 1) * P..j * P]) else {
+                return;
+            };
+            axpy_fixed(rows, lag, nj);
+        }
+    }
+}
+
+/// `rows += c n`, four lanes at a time: each group of four is loaded whole before it is
+/// stored, so the update vectorizes even where the compiler cannot tell the two arrays apart.
+#[inline(always)]
+fn axpy_fixed<const P: usize>(rows: &mut [f64; P], c: &[f64; P], n: f64) {
+    for (r4, c4) in rows.chunks_exact_mut(4).zip(c.chunks_exact(4)) {
+        let (r, c) = ([r4[0], r4[1], r4[2], r4[3]], [c4[0], c4[1], c4[2], c4[3]]);
+        r4.copy_from_slice(&[
+            r[0] + c[0] * n,
+            r[1] + c[1] * n,
+            r[2] + c[2] * n,
+            r[3] + c[3] * n,
+        ]);
+    }
 }
 
 #[inline]
@@ -595,6 +682,12 @@ struct SampleStep {
     /// Coefficient of `n_k`, 1 <= k < j, at lag l = j - k,
     /// `[P^{l-1} (g_f - g_ramp) + P^l g_ramp]_r`, interleaved (entry 2(l-1)+r).
     lagged_il: Vec<f64>,
+    /// [`Self::first_il`] padded to [`Self::row_stride`] with zeros.
+    first_full: Vec<f64>,
+    /// Node `j`'s push into the later rows, `j = 1..m`, as full-width columns of
+    /// [`Self::row_stride`]: entry `i >= 2j` of column `j - 1` is `lagged_il[i - 2j]`, the rest
+    /// (rows already read, and the padding) zero.
+    lagged_full: Vec<f64>,
     /// `[g_ramp]_r`: the predictor holds `n_j = n_{j-1}`.
     lag0: [f64; 2],
     /// Actuator force at node j as `[F0, F0', u]` coefficients (the actuator is autonomous).
@@ -672,6 +765,14 @@ impl SampleStep {
         let force_rows = (1..=m)
             .map(|j| [pow[j][(i_f, i_f)], pow[j][(i_f, i_f + 1)], gam_u[j][i_f]])
             .collect();
+        let mut first_full = vec![0.0; row_stride];
+        first_full[..2 * m].copy_from_slice(&first_il);
+        let mut lagged_full = vec![0.0; row_stride * m];
+        for j in 1..=m {
+            for i in 2 * j..2 * m {
+                lagged_full[(j - 1) * row_stride + i] = lagged_il[i - 2 * j];
+            }
+        }
         Self {
             out_stride,
             final_cols,
@@ -679,6 +780,8 @@ impl SampleStep {
             node_cols,
             first_il,
             lagged_il,
+            first_full,
+            lagged_full,
             lag0: [g_ramp[cart_rows[0]], g_ramp[cart_rows[1]]],
             force_rows,
         }
@@ -775,6 +878,44 @@ mod tests {
                 composed > 2000 && composed < 4000,
                 "{composed} composed samples"
             );
+        }
+    }
+
+    /// The fixed-width node loop gives the general loop's bits, for each padded row count
+    /// (substeps 3, 8, 10, 16: 8, 16, 24 and 32 rows), composed samples only.
+    #[test]
+    fn the_fixed_width_node_loop_gives_the_general_loops_bits() {
+        let exp = crate::config::Experiment::load(std::path::Path::new("experiments/paper.toml"))
+            .unwrap();
+        let mut fe = exp.fe.clone();
+        fe.modes = 5;
+        let fmax = exp.plant.f_max;
+        for substeps in [3, 8, 10, 16] {
+            let plant =
+                FePlant::new(exp.plant.clone(), &fe, exp.sim.sample_period, substeps).unwrap();
+            assert_eq!(plant.sample.row_stride, padded(2 * substeps));
+            let (mut a, mut b) = (plant.clone(), plant);
+            let mut composed = 0;
+            for k in 0..3000 {
+                let u = 0.8 * fmax * (k as f64 * 0.004).sin() * (k as f64 * 0.0007).cos();
+                let f_ext = if k % 500 < 5 { 0.9 } else { 0.0 };
+                let took_a = a.advance_sample_with(u, f_ext, true);
+                let took_b = b.advance_sample_with(u, f_ext, false);
+                assert_eq!(took_a, took_b);
+                if !took_a {
+                    a.advance_substeps(u, f_ext);
+                    b.advance_substeps(u, f_ext);
+                }
+                composed += usize::from(took_a);
+                let bits = |p: &FePlant| p.s.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&a), bits(&b), "{substeps} substeps, sample {k}");
+                assert_eq!(
+                    a.sample_in.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                    b.sample_in.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+                );
+            }
+            assert!(composed > 2500, "{composed} composed samples");
+            assert!(a.s[0].abs() > 1e-6, "the cart moved");
         }
     }
 }
