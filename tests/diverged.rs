@@ -145,6 +145,18 @@ fn check_json_checks(c: &serde_json::Value) {
             );
         }
     }
+    // the note a reader sees names an unresolved region's reason, never a NaN area
+    let note = c["paper_criteria_note"].as_str().unwrap();
+    assert!(!note.contains("NaN"), "{note}");
+    let n_unresolved = ["output", "base", "actuator"]
+        .iter()
+        .filter(|m| c["modules"][**m]["hdr_resolved"] == false)
+        .count();
+    assert_eq!(
+        note.matches("areas not resolved").count(),
+        n_unresolved,
+        "{note}"
+    );
     let unresolved: Vec<String> = ["output", "base", "actuator"]
         .iter()
         .filter(|m| c["modules"][**m]["hdr_resolved"] == false)

@@ -567,7 +567,15 @@ pub fn finalize<'a>(
         crits
             .iter()
             .zip(theorem1::names())
-            .map(|(c, n)| format!("{n} S_e {:.2}, S_de {:.2}, areas II+IV / I+III {:.3e} / {:.3e}", c.spread_ratio_e, c.spread_ratio_rate, c.area_stable, c.area_unstable))
+            .map(|(c, n)| {
+                let areas = if c.area_stable.is_finite() && c.area_unstable.is_finite() {
+                    format!("areas II+IV / I+III {:.3e} / {:.3e}", c.area_stable, c.area_unstable)
+                } else {
+                    // an unresolved region has no areas: say why instead of printing NaN
+                    format!("areas not resolved ({})", c.hdr_reason.as_deref().unwrap_or("no region"))
+                };
+                format!("{n} S_e {:.2}, S_de {:.2}, {areas}", c.spread_ratio_e, c.spread_ratio_rate)
+            })
             .collect::<Vec<_>>()
             .join("; "),
         100.0 * conf_paper.agreement,
