@@ -1,9 +1,9 @@
 //! The command line (clap derive): flags parsed close to the text here, validated once into
 //! the library's types, each subcommand dispatched to the module that owns it. Errors become
 //! exit codes in [`main_entry`]: 2 for bad input (a file, a field, a flag), 1 for anything else.
-use crate::config::{ConfigError, ReferenceKind};
+pub use crate::commands::InputError;
+use crate::config::ReferenceKind;
 pub use crate::config::{ControllerKind, PlantKind};
-pub use crate::error::InputError;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -568,19 +568,9 @@ pub fn main_entry() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
-            if is_input_error(&e) {
-                ExitCode::from(2)
-            } else {
-                ExitCode::from(1)
-            }
+            ExitCode::from(crate::commands::exit_code(&e))
         }
     }
-}
-
-fn is_input_error(e: &anyhow::Error) -> bool {
-    e.chain().any(|c| {
-        c.downcast_ref::<ConfigError>().is_some() || c.downcast_ref::<InputError>().is_some()
-    })
 }
 
 /// Dispatch a parsed command line.

@@ -7,6 +7,55 @@ use std::path::{Path, PathBuf};
 
 pub mod out;
 
+/// Errors of the io layer: an output folder refused, a file operation that failed.
+#[derive(Debug, thiserror::Error)]
+pub enum IoError {
+    /// An output folder (`--out`) refused: a file, a folder holding what the tool did not
+    /// write, a marker that is not the tool's (bad input: exit code 2).
+    #[error("{0}")]
+    Refused(String),
+    /// A file or folder operation failed; `action` names it and the path ("writing PATH").
+    #[error("{action}")]
+    Fs {
+        /// What was being done, with the path.
+        action: String,
+        /// The cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A folder's marker lock held by another command for too long.
+    #[error("{} held for over 2 minutes", path.display())]
+    LockHeld {
+        /// The lock folder.
+        path: PathBuf,
+    },
+    /// A marker or JSON file could not be encoded.
+    #[error(transparent)]
+    Json(#[from] serde_json::Error),
+}
+
+impl crate::error::ExitStatus for IoError {
+    /// Bad input from the user (exit code 2): a refused output folder.
+    fn is_user_input(&self) -> bool {
+        matches!(self, IoError::Refused(_))
+    }
+}
+
+/// `.fs_context(|| "writing PATH")`: an [`std::io::Error`] named by what was being done.
+pub trait FsContext<T> {
+    /// Wrap the error as [`IoError::Fs`] with the action `f()` names.
+    fn fs_context(self, f: impl FnOnce() -> String) -> Result<T, IoError>;
+}
+
+impl<T> FsContext<T> for std::io::Result<T> {
+    fn fs_context(self, f: impl FnOnce() -> String) -> Result<T, IoError> {
+        self.map_err(|source| IoError::Fs {
+            action: f(),
+            source,
+        })
+    }
+}
+
 /// Write `bytes` to `path` atomically (temporary file in the same folder, then rename).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty());

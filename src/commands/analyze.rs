@@ -1,7 +1,7 @@
 //! `mmi analyze`: the paper's Theorem 1 criteria on a recorded log (CSV), written as
 //! `analyze.json` with the table on stdout.
 use crate::cli::AnalyzeArgs;
-use crate::error::InputError;
+use crate::commands::InputError;
 use crate::montecarlo::analyze::{analyze_table, module_json, read_table, table_text, ModuleSpec};
 
 /// `mmi analyze`.

@@ -2,9 +2,9 @@
 //! `check.json`, `runs.csv`, `timing.json` and the figures.
 use super::progress::Terminal;
 use crate::cli::{CheckArgs, RunsArg};
+use crate::commands::InputError;
 use crate::config::ControllerKind;
 use crate::config::Experiment;
-use crate::error::InputError;
 use crate::io::out::{OutDir, SharedDir};
 use crate::montecarlo::check::{finalize, run_part, table, write_runs_csv, CheckSpec, Part, Shard};
 use crate::sim::run::RunContext;

@@ -3,8 +3,8 @@
 //! its shard parts.
 use super::progress::Terminal;
 use crate::cli::{CompareArgs, MergeArgs};
+use crate::commands::InputError;
 use crate::config::{ControllerKind, ReferenceKind};
-use crate::error::InputError;
 use crate::montecarlo::check::{write_runs_csv, Shard};
 use crate::montecarlo::compare::*;
 use crate::montecarlo::parts::read_parts;

@@ -3,8 +3,8 @@
 //! `fragility.png/.svg`, or with `--shard i/n` as one shard's part; and the merge of the parts.
 use super::worst::prepare_out;
 use crate::cli::{FragilityArgs, MergeArgs};
+use crate::commands::InputError;
 use crate::config::Experiment;
-use crate::error::InputError;
 use crate::montecarlo::check::Shard;
 use crate::montecarlo::fragility::{
     assemble, fragility_table, merge_parts, part_file, resolve_spec, run_part, FragilityReport,

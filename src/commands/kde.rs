@@ -2,7 +2,7 @@
 //! density, write `x,density` or `x,y,density` atomically, optionally print the bandwidth as
 //! JSON. Every problem with the input is an [`InputError`] naming the file, column or row.
 use crate::cli::KdeArgs;
-use crate::error::InputError;
+use crate::commands::InputError;
 use crate::stats::bandwidth::BandwidthRule;
 use crate::stats::kde1::{kde1, GridSpec1, Kde1Options};
 use crate::stats::kde2::{kde2, GridSpec2, Kde2Options};

@@ -2,8 +2,8 @@
 //! joined into the one-machine result (a dispatch on the part's kind).
 use super::check::write_outputs;
 use crate::cli::MergeArgs;
+use crate::commands::InputError;
 use crate::config::Experiment;
-use crate::error::InputError;
 use crate::io::out::OutDir;
 use crate::montecarlo::check::Part;
 use crate::montecarlo::parts::*;

@@ -3,8 +3,8 @@
 //! and the merge of its shard parts.
 use super::progress::Terminal;
 use crate::cli::{MergeArgs, SensitivityArgs};
+use crate::commands::InputError;
 use crate::config::Experiment;
-use crate::error::InputError;
 use crate::montecarlo::check::{write_runs_csv, Shard};
 use crate::montecarlo::parts::read_parts;
 use crate::montecarlo::sensitivity::*;

@@ -7,8 +7,8 @@
 //! What differs between the commands is only the [`Task`]: the subcommand, its arguments and
 //! the name of a shard's part file. The scripts around it are the same for every command.
 use crate::cli::{SlurmArgs, SlurmCommand, SweepArgs};
+use crate::commands::InputError;
 use crate::config::{Experiment, ReferenceKind};
-use crate::error::InputError;
 use crate::io::out::SharedDir;
 use anyhow::Context as _;
 use std::path::{Path, PathBuf};

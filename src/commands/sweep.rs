@@ -2,8 +2,8 @@
 //! points of one shard), written as `sweep.csv`, `sweep.json`, `timing.json` and the figures;
 //! the command line's sweep flags turned into a [`SweepSpec`]; and the merge of sweep parts.
 use crate::cli::SweepArgs;
+use crate::commands::InputError;
 use crate::config::{Experiment, ReferenceKind};
-use crate::error::InputError;
 use crate::io::out::OutDir;
 use crate::montecarlo::check::Shard;
 use crate::montecarlo::sweep::*;
@@ -31,7 +31,7 @@ pub fn spec_from_args(
     let params = args
         .params
         .iter()
-        .map(|s| ParamSpec::parse(s, args.sobol.is_some()))
+        .map(|s| ParamSpec::parse(s, args.sobol.is_some()).map_err(|e| InputError(e.to_string())))
         .collect::<Result<Vec<_>, _>>()?;
     for (i, p) in params.iter().enumerate() {
         if params[..i].iter().any(|q| q.path == p.path) {

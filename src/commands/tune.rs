@@ -2,8 +2,8 @@
 //! [`crate::montecarlo::tune`]), written as `tune.json` and `best.toml`.
 use super::progress::Terminal;
 use crate::cli::{Exponents, TuneReference};
+use crate::commands::InputError;
 use crate::config::{ControllerKind, Experiment, ReferenceKind};
-use crate::error::InputError;
 use crate::montecarlo::tune::*;
 use anyhow::Context as _;
 

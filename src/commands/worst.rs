@@ -1,8 +1,8 @@
 //! `mmi worst`: the plant of the uncertainty box with the lowest robustness score (see
 //! [`crate::montecarlo::worst`]), written as `worst.json` and Figure 8 of that plant.
 use crate::cli::WorstArgs;
+use crate::commands::InputError;
 use crate::config::{Experiment, ReferenceKind};
-use crate::error::InputError;
 use crate::montecarlo::worst::{worst, worst_table, WorstReport, WorstSpec};
 use crate::sim::run::RunContext;
 use anyhow::Context as _;

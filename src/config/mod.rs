@@ -53,6 +53,18 @@ pub enum ConfigError {
         /// Why it is rejected.
         reason: String,
     },
+    /// A specification given on the command line or written in a section (`--param`
+    /// `PATH=START:STOP:N`, a dotted path into the experiment) that does not parse or does not
+    /// name a field; the message names the flag or path and why.
+    #[error("{0}")]
+    Spec(String),
+}
+
+impl crate::error::ExitStatus for ConfigError {
+    /// Always: the experiment file or a specification given on the command line is at fault.
+    fn is_user_input(&self) -> bool {
+        true
+    }
 }
 
 /// Simulation settings.

@@ -2,8 +2,8 @@
 //! Sobol points, the [`SweepSpec`] a sweep runs, and the dotted-path editing of an
 //! experiment's TOML value that makes a point ([`set_path`], [`get_path`]). These live with
 //! the configuration because the experiment file's `[[sweep]]` tables are validated with them.
+use super::ConfigError;
 use super::{PlantKind, ReferenceKind};
-use crate::error::InputError;
 use serde::{Deserialize, Serialize};
 
 /// One `--param` range.
@@ -21,13 +21,14 @@ pub struct ParamSpec {
 
 impl ParamSpec {
     /// Parse `NAME=START:STOP:N` (grid) or, with `sobol`, `NAME=START:STOP`.
-    pub fn parse(s: &str, sobol: bool) -> Result<Self, InputError> {
+    pub fn parse(s: &str, sobol: bool) -> Result<Self, ConfigError> {
         let form = if sobol {
             "NAME=START:STOP"
         } else {
             "NAME=START:STOP:N"
         };
-        let bad = |why: String| InputError(format!("--param {s:?}: {why} (expected {form})"));
+        let bad =
+            |why: String| ConfigError::Spec(format!("--param {s:?}: {why} (expected {form})"));
         let (name, range) = s.split_once('=').ok_or_else(|| bad("no `=`".into()))?;
         let name = name.trim();
         if name.is_empty() || name.split('.').any(|p| p.trim().is_empty()) {
@@ -41,7 +42,7 @@ impl ParamSpec {
                 parts.len()
             )));
         }
-        let num = |what: &str, t: &str| -> Result<f64, InputError> {
+        let num = |what: &str, t: &str| -> Result<f64, ConfigError> {
             match t.parse::<f64>() {
                 Ok(v) if v.is_finite() => Ok(v),
                 _ => Err(bad(format!("{what} {t:?} is not a finite number"))),
@@ -131,7 +132,7 @@ fn keys_of(t: &toml::Table) -> String {
 /// Set the field at dotted `path` of `root` from the text `value`, read according to the
 /// field's present type (float, integer, boolean or string). Errors name the path and, for an
 /// unknown name, the names that exist at that level.
-pub fn set_path(root: &mut toml::Value, path: &str, value: &str) -> Result<(), InputError> {
+pub fn set_path(root: &mut toml::Value, path: &str, value: &str) -> Result<(), ConfigError> {
     let segs: Vec<&str> = path.split('.').collect();
     let mut cur = root;
     for (i, seg) in segs.iter().enumerate() {
@@ -144,13 +145,13 @@ pub fn set_path(root: &mut toml::Value, path: &str, value: &str) -> Result<(), I
         let table = match cur {
             toml::Value::Table(t) => t,
             _ => {
-                return Err(InputError(format!(
+                return Err(ConfigError::Spec(format!(
                     "{path}: {here} is not a table, it has no field `{seg}`"
                 )))
             }
         };
         if !table.contains_key(*seg) {
-            return Err(InputError(format!(
+            return Err(ConfigError::Spec(format!(
                 "{path}: unknown field `{seg}` in {here} (fields: {})",
                 keys_of(table)
             )));
@@ -158,7 +159,7 @@ pub fn set_path(root: &mut toml::Value, path: &str, value: &str) -> Result<(), I
         cur = table.get_mut(*seg).expect("checked");
     }
     let bad = |kind: &str| {
-        InputError(format!(
+        ConfigError::Spec(format!(
             "{path}: {value:?} is not a valid {kind} for this field"
         ))
     };
@@ -178,7 +179,7 @@ pub fn set_path(root: &mut toml::Value, path: &str, value: &str) -> Result<(), I
         }
         toml::Value::String(_) => toml::Value::String(value.to_string()),
         _ => {
-            return Err(InputError(format!(
+            return Err(ConfigError::Spec(format!(
                 "{path}: is a table or an array, not a single value"
             )))
         }

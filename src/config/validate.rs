@@ -742,7 +742,7 @@ fn validate_sweeps(c: &Checker, raw: &RawExperiment) -> Result<Vec<SweepConfig>,
         for (j, text) in sw.params.iter().enumerate() {
             let field = f(&format!("params[{j}]"));
             let p = ParamSpec::parse(text, sw.sobol.is_some())
-                .map_err(|e| c.fail(&field, format!("{text:?}"), &e.0))?;
+                .map_err(|e| c.fail(&field, format!("{text:?}"), &e.to_string()))?;
             if params.iter().any(|q| q.path == p.path) {
                 return Err(c.fail(
                     &field,
@@ -777,7 +777,7 @@ fn validate_sweeps(c: &Checker, raw: &RawExperiment) -> Result<Vec<SweepConfig>,
                     // set_path names the unknown segment and the fields that exist there
                     let why = set_path(&mut full.clone(), &p.path, "0")
                         .err()
-                        .map_or_else(|| format!("`{}` is not a field", p.path), |e| e.0);
+                        .map_or_else(|| format!("`{}` is not a field", p.path), |e| e.to_string());
                     return Err(c.fail(&field, format!("{text:?}"), &why));
                 }
             }

@@ -21,7 +21,7 @@
 //! nominal model, the nominal nonlinear foundation force included) and `d_hat` a low-passed
 //! estimate of the force on the cart the model does not explain (the unknown disturbance
 //! `D0 - D3 x'^3` and the model errors), so that the constant `D0` leaves no offset.
-use super::{Controller, Measurement, Reference, Signals};
+use super::{Controller, ControllerError, Measurement, Reference, Signals};
 use crate::plant::PhysicalParams;
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
@@ -104,19 +104,19 @@ pub fn solve_dare(
     b: &DMatrix<f64>,
     q: &DMatrix<f64>,
     r: &DMatrix<f64>,
-) -> anyhow::Result<DMatrix<f64>> {
+) -> Result<DMatrix<f64>, ControllerError> {
     let n = a.nrows();
     if a.ncols() != n
         || b.nrows() != n
         || q.shape() != (n, n)
         || r.shape() != (b.ncols(), b.ncols())
     {
-        anyhow::bail!("Riccati equation: inconsistent matrix sizes");
+        bail_design!("Riccati equation: inconsistent matrix sizes");
     }
     let ri = r
         .clone()
         .try_inverse()
-        .ok_or_else(|| anyhow::anyhow!("Riccati equation: R is singular"))?;
+        .ok_or_else(|| ControllerError::Design("Riccati equation: R is singular".into()))?;
     let mut ak = a.clone();
     let mut gk = b * ri * b.transpose();
     let mut hk = q.clone();
@@ -125,12 +125,12 @@ pub fn solve_dare(
     for _ in 0..200 {
         let w = &id + &gk * &hk;
         let lu = w.lu();
-        let wi_a = lu
-            .solve(&ak)
-            .ok_or_else(|| anyhow::anyhow!("Riccati doubling: I + G H is singular"))?;
-        let wi_g = lu
-            .solve(&gk)
-            .ok_or_else(|| anyhow::anyhow!("Riccati doubling: I + G H is singular"))?;
+        let wi_a = lu.solve(&ak).ok_or_else(|| {
+            ControllerError::Design("Riccati doubling: I + G H is singular".into())
+        })?;
+        let wi_g = lu.solve(&gk).ok_or_else(|| {
+            ControllerError::Design("Riccati doubling: I + G H is singular".into())
+        })?;
         let h_next = &hk + ak.transpose() * &hk * &wi_a;
         let g_next = &gk + &ak * wi_g * ak.transpose();
         let a_next = &ak * wi_a;
@@ -148,14 +148,14 @@ pub fn solve_dare(
         }
     }
     if !converged {
-        anyhow::bail!(
+        bail_design!(
             "the discrete Riccati equation did not converge (is the model stabilizable and \
              the weighted state detectable? try other [controller.lqr] weights)"
         );
     }
     let res = dare_residual(a, b, q, r, &hk);
     if res.is_nan() || res >= 1e-8 {
-        anyhow::bail!("the discrete Riccati solution has a relative residual {res:e} (> 1e-8)");
+        bail_design!("the discrete Riccati solution has a relative residual {res:e} (> 1e-8)");
     }
     Ok(hk)
 }
@@ -166,11 +166,11 @@ pub fn lqr_gain(
     b: &DMatrix<f64>,
     r: &DMatrix<f64>,
     p: &DMatrix<f64>,
-) -> anyhow::Result<DMatrix<f64>> {
+) -> Result<DMatrix<f64>, ControllerError> {
     let s = r + b.transpose() * p * b;
     let si = s
         .try_inverse()
-        .ok_or_else(|| anyhow::anyhow!("LQR gain: R + B'PB is singular"))?;
+        .ok_or_else(|| ControllerError::Design("LQR gain: R + B'PB is singular".into()))?;
     Ok(si * b.transpose() * p * a)
 }
 
@@ -210,9 +210,9 @@ pub struct LqrController {
 
 impl LqrController {
     /// Design on the nominal model at sample period `t`.
-    pub fn new(w: &LqrParams, nominal: &PhysicalParams, t: f64) -> anyhow::Result<Self> {
+    pub fn new(w: &LqrParams, nominal: &PhysicalParams, t: f64) -> Result<Self, ControllerError> {
         if !(t.is_finite() && t > 0.0) {
-            anyhow::bail!("the sample period must be > 0 (got {t} s)");
+            bail_invalid!("the sample period must be > 0 (got {t} s)");
         }
         for (name, v) in [
             ("q_tip", w.q_tip),
@@ -224,11 +224,11 @@ impl LqrController {
             ("disturbance_tau", w.disturbance_tau),
         ] {
             if !(v.is_finite() && v >= 0.0) {
-                anyhow::bail!("controller.lqr.{name} must be finite and >= 0 (got {v})");
+                bail_invalid!("controller.lqr.{name} must be finite and >= 0 (got {v})");
             }
         }
         if !(w.r.is_finite() && w.r > 0.0) {
-            anyhow::bail!("controller.lqr.r must be finite and > 0 (got {})", w.r);
+            bail_invalid!("controller.lqr.r must be finite and > 0 (got {})", w.r);
         }
         let (a, b) = rigid_linear_model(nominal);
         let (ad, bd) = discretize(&a, &b, t);
@@ -261,7 +261,7 @@ impl LqrController {
             .map(|l| l.norm())
             .fold(0.0, f64::max);
         if rho.is_nan() || rho >= 1.0 {
-            anyhow::bail!("the LQR closed loop is not stable (spectral radius {rho})");
+            bail_design!("the LQR closed loop is not stable (spectral radius {rho})");
         }
         let mut gain = [0.0; 6];
         for (i, g) in gain.iter_mut().enumerate() {

@@ -5,6 +5,20 @@
 //! A controller runs at the sample period `T`: at sample k it reads the measurements and the
 //! reference (with one-step preview: the prescribed trajectory is known ahead) and returns the
 //! command `u(k)`, held by the plant over `[t_k, t_k + T)`.
+/// `return Err(ControllerError::Invalid(format!(...)))`.
+macro_rules! bail_invalid {
+    ($($t:tt)*) => {
+        return Err($crate::controller::ControllerError::Invalid(format!($($t)*)))
+    };
+}
+
+/// `return Err(ControllerError::Design(format!(...)))`.
+macro_rules! bail_design {
+    ($($t:tt)*) => {
+        return Err($crate::controller::ControllerError::Design(format!($($t)*)))
+    };
+}
+
 pub mod generalized;
 pub mod lqr;
 pub mod mmi;
@@ -15,6 +29,25 @@ pub mod shaper;
 
 pub use generalized::GParams;
 pub use reference::Reference;
+
+/// Errors designing a controller: a parameter outside its range, or a design (Riccati, QP
+/// set-up, shaper) that does not exist for the given weights and model. Not bad input in the
+/// sense of the exit code (config checked the file; as today: exit code 1).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ControllerError {
+    /// A parameter or the sample period outside its valid range; the message names it.
+    #[error("{0}")]
+    Invalid(String),
+    /// The design failed numerically (a singular matrix, no convergence, an unstable loop).
+    #[error("{0}")]
+    Design(String),
+}
+
+impl crate::error::ExitStatus for ControllerError {
+    fn is_user_input(&self) -> bool {
+        false
+    }
+}
 
 /// What the controller's sensors deliver at a sample.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]

@@ -36,9 +36,9 @@
 //!   error, non-finite data) never panics: the previous plan shifted by the samples since it
 //!   was made is applied, or, past its end, the unconstrained first move clipped at `u_max`;
 //!   [`MpcStats::qp_failures`] counts them.
+use super::ControllerError;
 use super::{Controller, Measurement, Reference, Signals};
 use crate::plant::PhysicalParams;
-use anyhow::{bail, Context as _};
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
@@ -380,18 +380,18 @@ const NZ: usize = 7;
 impl MpcController {
     /// Set up on the nominal model at sample period `t`: discretization, condensed prediction,
     /// Hessian and its inverse, constraint matrix.
-    pub fn new(p: &MpcParams, nominal: &PhysicalParams, t: f64) -> anyhow::Result<Self> {
+    pub fn new(p: &MpcParams, nominal: &PhysicalParams, t: f64) -> Result<Self, ControllerError> {
         if p.horizon == 0 || p.step == 0 {
-            bail!("controller.mpc: horizon and step must be >= 1");
+            bail_invalid!("controller.mpc: horizon and step must be >= 1");
         }
         if let Some(reason) = p.solver.unavailable_reason() {
-            bail!(
+            bail_invalid!(
                 "controller.mpc.solver = \"{}\": {reason}",
                 p.solver.as_str()
             );
         }
         if !(t.is_finite() && t > 0.0) {
-            bail!("controller.mpc: the sample period must be > 0, got {t}");
+            bail_invalid!("controller.mpc: the sample period must be > 0, got {t}");
         }
         let n = p.horizon;
         let (ac, bc, ec) = continuous_model(nominal);
@@ -433,10 +433,17 @@ impl MpcController {
         let p_inv = p_mat
             .clone()
             .cholesky()
-            .context("controller.mpc: the QP Hessian is not positive definite (weights too small)")?
+            .ok_or_else(|| {
+                ControllerError::Design(
+                    "controller.mpc: the QP Hessian is not positive definite (weights too small)"
+                        .into(),
+                )
+            })?
             .inverse();
         if !p_inv.iter().all(|v| v.is_finite()) {
-            bail!("controller.mpc: the QP Hessian is singular");
+            return Err(ControllerError::Design(
+                "controller.mpc: the QP Hessian is singular".into(),
+            ));
         }
         let qz = &gtq * &cbar * &pred.phi; // N x 7
         let qy = -gtq; // N x 3N

@@ -10,7 +10,7 @@
 //! The shaped reference is `r_s(t) = sum_i A_i y_d(t - t_i)`, evaluated at the exact delayed
 //! times (the reference is analytic); before `t = 0` the reference holds its `t = 0` value.
 use super::pd::{PdController, PdParams};
-use super::{Controller, Measurement, Reference, Signals};
+use super::{Controller, ControllerError, Measurement, Reference, Signals};
 use crate::plant::PhysicalParams;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
@@ -85,12 +85,16 @@ impl ShaperParams {
 
 /// The impulse sequence `(time s, amplitude)` of a ZV or ZVD shaper for the mode `omega`
 /// (rad/s, > 0) and `zeta` (in `[0, 1)`). The amplitudes sum to one.
-pub fn impulses(kind: ShaperKind, omega: f64, zeta: f64) -> anyhow::Result<Vec<(f64, f64)>> {
+pub fn impulses(
+    kind: ShaperKind,
+    omega: f64,
+    zeta: f64,
+) -> Result<Vec<(f64, f64)>, ControllerError> {
     if !(omega.is_finite() && omega > 0.0) {
-        anyhow::bail!("the shaped mode's frequency must be finite and > 0 (got {omega} rad/s)");
+        bail_invalid!("the shaped mode's frequency must be finite and > 0 (got {omega} rad/s)");
     }
     if !(zeta.is_finite() && (0.0..1.0).contains(&zeta)) {
-        anyhow::bail!("the shaped mode's damping ratio must lie in [0, 1) (got {zeta})");
+        bail_invalid!("the shaped mode's damping ratio must lie in [0, 1) (got {zeta})");
     }
     let root = (1.0 - zeta * zeta).sqrt();
     let k = (-zeta * PI / root).exp();
@@ -122,10 +126,10 @@ impl ShapedPd {
         pd: PdParams,
         nominal: &PhysicalParams,
         t: f64,
-    ) -> anyhow::Result<Self> {
+    ) -> Result<Self, ControllerError> {
         let (omega, zeta) = shaper.mode(nominal);
         if !(t.is_finite() && t > 0.0) {
-            anyhow::bail!("the sample period must be > 0 (got {t} s)");
+            bail_invalid!("the sample period must be > 0 (got {t} s)");
         }
         Ok(Self {
             kind,

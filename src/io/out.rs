@@ -21,7 +21,7 @@
 //!   Either way the previous output stays intact until the new one is complete.
 //!
 //!   ```no_run
-//!   # fn main() -> anyhow::Result<()> {
+//!   # fn main() -> Result<(), Box<dyn std::error::Error>> {
 //!   use mmi_workbench::io::out::OutDir;
 //!   let out = OutDir::prepare(std::path::Path::new("results"), "sensitivity")?;
 //!   mmi_workbench::io::write_json(&out.path().join("sensitivity.json"), &42)?;
@@ -39,7 +39,7 @@
 //!   folder is never replaced by an [`OutDir`] (it holds inputs of a merge).
 //!
 //!   ```no_run
-//!   # fn main() -> anyhow::Result<()> {
+//!   # fn main() -> Result<(), Box<dyn std::error::Error>> {
 //!   use mmi_workbench::io::out::SharedDir;
 //!   let dir = SharedDir::open(std::path::Path::new("parts"), "check", &["part-0-of-2.json"])?;
 //!   let path = dir.write_json("part-0-of-2.json", &42)?;
@@ -47,13 +47,15 @@
 //!   ```
 //!
 //! For either, `--out` naming a regular file is refused (exit 2). Refusals are
-//! [`InputError`]s (exit code 2).
-use crate::error::InputError;
-use anyhow::Context as _;
+//! [`IoError::Refused`] (exit code 2).
+use crate::io::{FsContext as _, IoError};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeSet;
 use std::fs;
 use std::path::{Path, PathBuf};
+
+/// The results of this module: an [`IoError`] on failure.
+type Result<T, E = IoError> = std::result::Result<T, E>;
 
 /// The marker's file name, in every output folder.
 pub const MARKER: &str = ".mmi-output";
@@ -90,7 +92,7 @@ impl Marker {
         }
     }
 
-    fn to_text(&self) -> anyhow::Result<String> {
+    fn to_text(&self) -> Result<String> {
         let mut s = serde_json::to_string_pretty(self)?;
         s.push('\n');
         Ok(s)
@@ -109,12 +111,12 @@ fn parse_marker(text: &str) -> Option<Marker> {
         .filter(|m| m.tool == TOOL)
 }
 
-fn refuse(msg: String) -> anyhow::Error {
-    InputError(msg).into()
+fn refuse(msg: String) -> IoError {
+    IoError::Refused(msg)
 }
 
 /// `--out` resolved: a symbolic link followed, `.` and `..` made a named folder.
-fn resolve(path: &Path) -> anyhow::Result<PathBuf> {
+fn resolve(path: &Path) -> Result<PathBuf> {
     if path.as_os_str().is_empty() {
         return Err(refuse("--out is empty: give a folder".into()));
     }
@@ -134,7 +136,7 @@ fn resolve(path: &Path) -> anyhow::Result<PathBuf> {
 }
 
 /// Refuse a regular file (or anything else that is not a folder) at `dir`.
-fn refuse_non_folder(dir: &Path) -> anyhow::Result<()> {
+fn refuse_non_folder(dir: &Path) -> Result<()> {
     match fs::metadata(dir) {
         Ok(m) if !m.is_dir() => Err(refuse(format!(
             "--out {} is a file, not a folder: this command writes a folder of files; give a \
@@ -184,13 +186,13 @@ fn walk(dir: &Path) -> std::io::Result<Vec<String>> {
 
 /// May the existing folder `dir` be replaced as a whole? `Ok` when it does not exist, is
 /// empty, or holds the tool's (unshared) marker and only files it lists.
-fn check_replaceable(dir: &Path) -> anyhow::Result<()> {
+fn check_replaceable(dir: &Path) -> Result<()> {
     refuse_non_folder(dir)?;
     if !dir.exists() {
         return Ok(());
     }
     let top: Vec<String> = fs::read_dir(dir)
-        .with_context(|| format!("reading {}", dir.display()))?
+        .fs_context(|| format!("reading {}", dir.display()))?
         .filter_map(|e| e.ok())
         .map(|e| {
             let mut n = e.file_name().to_string_lossy().into_owned();
@@ -223,7 +225,7 @@ fn check_replaceable(dir: &Path) -> anyhow::Result<()> {
     }
     let own: BTreeSet<&str> = marker.files.iter().map(|s| s.as_str()).collect();
     let foreign: Vec<String> = walk(dir)
-        .with_context(|| format!("reading {}", dir.display()))?
+        .fs_context(|| format!("reading {}", dir.display()))?
         .into_iter()
         .filter(|f| !own.contains(f.as_str()))
         .collect();
@@ -250,10 +252,10 @@ fn sibling(target: &Path, suffix: &str) -> PathBuf {
 /// What a killed command left beside `target`: put the previous folder back (or drop it when
 /// the new one is in place) and remove a marked staging folder. Unmarked ones are not ours:
 /// an old-aside one is left alone, a staging one refused (it is in the way).
-fn recover(target: &Path, staging: &Path, old: &Path) -> anyhow::Result<()> {
+fn recover(target: &Path, staging: &Path, old: &Path) -> Result<()> {
     if old.is_dir() && read_marker(old).is_some() {
         if !target.exists() {
-            fs::rename(old, target).with_context(|| {
+            fs::rename(old, target).fs_context(|| {
                 format!(
                     "restoring the previous output {} from {}",
                     target.display(),
@@ -261,13 +263,13 @@ fn recover(target: &Path, staging: &Path, old: &Path) -> anyhow::Result<()> {
                 )
             })?;
         } else {
-            fs::remove_dir_all(old).with_context(|| format!("removing {}", old.display()))?;
+            fs::remove_dir_all(old).fs_context(|| format!("removing {}", old.display()))?;
         }
     }
     if fs::symlink_metadata(staging).is_ok() {
         if staging.is_dir() && read_marker(staging).is_some() {
             fs::remove_dir_all(staging)
-                .with_context(|| format!("removing the stale {}", staging.display()))?;
+                .fs_context(|| format!("removing the stale {}", staging.display()))?;
         } else {
             return Err(refuse(format!(
                 "{} is in the way of the staging folder for --out {} and was not written by mmi; \
@@ -294,17 +296,17 @@ impl OutDir {
     /// Check `target` (see the module doc: refused when a file, or a folder with anything the
     /// tool did not write), clean what an interrupted command left beside it, and create the
     /// staging folder. `command` names the command in the marker (`"run"`, `"check"`, ...).
-    pub fn prepare(target: &Path, command: &str) -> anyhow::Result<Self> {
+    pub fn prepare(target: &Path, command: &str) -> Result<Self> {
         let target = resolve(target)?;
         refuse_non_folder(&target)?;
         if let Some(parent) = target.parent().filter(|p| !p.as_os_str().is_empty()) {
-            fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+            fs::create_dir_all(parent).fs_context(|| format!("creating {}", parent.display()))?;
         }
         let staging = sibling(&target, "mmi-partial");
         let old = sibling(&target, "mmi-old");
         recover(&target, &staging, &old)?;
         check_replaceable(&target)?;
-        fs::create_dir_all(&staging).with_context(|| format!("creating {}", staging.display()))?;
+        fs::create_dir_all(&staging).fs_context(|| format!("creating {}", staging.display()))?;
         let dir = OutDir {
             target,
             staging,
@@ -316,7 +318,7 @@ impl OutDir {
             &dir.staging.join(MARKER),
             &Marker::new(command, false, Vec::new()).to_text()?,
         )
-        .with_context(|| format!("writing {}", dir.staging.join(MARKER).display()))?;
+        .fs_context(|| format!("writing {}", dir.staging.join(MARKER).display()))?;
         Ok(dir)
     }
 
@@ -333,20 +335,20 @@ impl OutDir {
     /// Write the marker (listing every file under [`OutDir::path`]), then swap the staging
     /// folder into place: the previous output (re-checked: still only the tool's files) is
     /// renamed aside, the new one renamed in, the old one removed. Returns the target.
-    pub fn finish(mut self) -> anyhow::Result<PathBuf> {
+    pub fn finish(mut self) -> Result<PathBuf> {
         let files =
-            walk(&self.staging).with_context(|| format!("reading {}", self.staging.display()))?;
+            walk(&self.staging).fs_context(|| format!("reading {}", self.staging.display()))?;
         crate::io::write_atomic_str(
             &self.staging.join(MARKER),
             &Marker::new(&self.command, false, files).to_text()?,
         )
-        .with_context(|| format!("writing {}", self.staging.join(MARKER).display()))?;
+        .fs_context(|| format!("writing {}", self.staging.join(MARKER).display()))?;
         // someone may have put a file there while the command ran
         check_replaceable(&self.target)?;
         let old = sibling(&self.target, "mmi-old");
         let had_old = self.target.exists();
         if had_old {
-            fs::rename(&self.target, &old).with_context(|| {
+            fs::rename(&self.target, &old).fs_context(|| {
                 format!(
                     "moving the previous {} aside to {}",
                     self.target.display(),
@@ -358,16 +360,19 @@ impl OutDir {
             if had_old {
                 let _ = fs::rename(&old, &self.target);
             }
-            return Err(anyhow::Error::new(e).context(format!(
-                "renaming {} to {}",
-                self.staging.display(),
-                self.target.display()
-            )));
+            return Err(IoError::Fs {
+                action: format!(
+                    "renaming {} to {}",
+                    self.staging.display(),
+                    self.target.display()
+                ),
+                source: e,
+            });
         }
         self.finished = true;
         if had_old {
             fs::remove_dir_all(&old)
-                .with_context(|| format!("removing the previous output {}", old.display()))?;
+                .fs_context(|| format!("removing the previous output {}", old.display()))?;
         }
         Ok(self.target.clone())
     }
@@ -388,7 +393,7 @@ impl Drop for OutDir {
 struct MarkerLock(PathBuf);
 
 impl MarkerLock {
-    fn take(dir: &Path) -> anyhow::Result<Self> {
+    fn take(dir: &Path) -> Result<Self> {
         use std::time::{Duration, Instant};
         let p = dir.join(format!("{MARKER}.lock"));
         let t0 = Instant::now();
@@ -404,13 +409,16 @@ impl MarkerLock {
                     if stale {
                         let _ = fs::remove_dir(&p);
                     } else if t0.elapsed() > Duration::from_secs(120) {
-                        anyhow::bail!("{} held for over 2 minutes", p.display());
+                        return Err(IoError::LockHeld { path: p });
                     } else {
                         std::thread::sleep(Duration::from_millis(5));
                     }
                 }
                 Err(e) => {
-                    return Err(anyhow::Error::new(e).context(format!("creating {}", p.display())))
+                    return Err(IoError::Fs {
+                        action: format!("creating {}", p.display()),
+                        source: e,
+                    })
                 }
             }
         }
@@ -434,10 +442,10 @@ impl SharedDir {
     /// Create `dir` if needed and check up front that none of `names` (the files the command
     /// will write, relative to `dir`) is a file the tool did not write. `command` names the
     /// command in the marker when this creates it.
-    pub fn open(dir: &Path, command: &str, names: &[&str]) -> anyhow::Result<Self> {
+    pub fn open(dir: &Path, command: &str, names: &[&str]) -> Result<Self> {
         let dir = resolve(dir)?;
         refuse_non_folder(&dir)?;
-        fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        fs::create_dir_all(&dir).fs_context(|| format!("creating {}", dir.display()))?;
         let d = SharedDir {
             dir,
             command: command.into(),
@@ -454,7 +462,7 @@ impl SharedDir {
         &self.dir
     }
 
-    fn check_own(&self, marker: &Marker, name: &str) -> anyhow::Result<()> {
+    fn check_own(&self, marker: &Marker, name: &str) -> Result<()> {
         let p = self.dir.join(name);
         if fs::symlink_metadata(&p).is_ok() && !marker.files.iter().any(|f| f == name) {
             return Err(refuse(format!(
@@ -477,15 +485,18 @@ impl SharedDir {
     /// store what `f` leaves in it (atomically: a reader never sees half a marker).
     fn with_marker<T>(
         &self,
-        f: impl FnOnce(&mut Marker) -> anyhow::Result<T>,
-    ) -> anyhow::Result<T> {
+        f: impl FnOnce(&mut Marker) -> Result<T, IoError>,
+    ) -> Result<T, IoError> {
         let path = self.dir.join(MARKER);
         let _lock = MarkerLock::take(&self.dir)?;
         let text = match fs::read_to_string(&path) {
             Ok(t) => Some(t),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
             Err(e) => {
-                return Err(anyhow::Error::new(e).context(format!("reading {}", path.display())))
+                return Err(IoError::Fs {
+                    action: format!("reading {}", path.display()),
+                    source: e,
+                })
             }
         };
         let mut marker = match &text {
@@ -504,19 +515,19 @@ impl SharedDir {
         marker.files.dedup();
         if text.is_none() || marker != before {
             crate::io::write_atomic_str(&path, &marker.to_text()?)
-                .with_context(|| format!("writing {}", path.display()))?;
+                .fs_context(|| format!("writing {}", path.display()))?;
         }
         Ok(out)
     }
 
     /// Write `bytes` to `name` (relative to the folder) atomically and list it in the marker;
     /// refused when `name` exists and is not the tool's. Returns the file's path.
-    pub fn write(&self, name: &str, bytes: &[u8]) -> anyhow::Result<PathBuf> {
+    pub fn write(&self, name: &str, bytes: &[u8]) -> Result<PathBuf> {
         let path = self.dir.join(name);
         self.with_marker(|m| {
             self.check_own(m, name)?;
             crate::io::write_atomic(&path, bytes)
-                .with_context(|| format!("writing {}", path.display()))?;
+                .fs_context(|| format!("writing {}", path.display()))?;
             m.files.push(name.to_string());
             Ok(())
         })?;
@@ -524,12 +535,12 @@ impl SharedDir {
     }
 
     /// [`SharedDir::write`] of a string.
-    pub fn write_str(&self, name: &str, text: &str) -> anyhow::Result<PathBuf> {
+    pub fn write_str(&self, name: &str, text: &str) -> Result<PathBuf> {
         self.write(name, text.as_bytes())
     }
 
     /// [`SharedDir::write`] of pretty JSON with a final newline.
-    pub fn write_json<T: Serialize>(&self, name: &str, value: &T) -> anyhow::Result<PathBuf> {
+    pub fn write_json<T: Serialize>(&self, name: &str, value: &T) -> Result<PathBuf> {
         let mut s = serde_json::to_string_pretty(value)?;
         s.push('\n');
         self.write(name, s.as_bytes())
@@ -539,9 +550,10 @@ impl SharedDir {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::error::ExitStatus as _;
 
-    fn is_input_error(e: &anyhow::Error) -> bool {
-        e.chain().any(|c| c.downcast_ref::<InputError>().is_some())
+    fn is_input_error(e: &IoError) -> bool {
+        e.is_user_input()
     }
 
     fn hidden(dir: &Path) -> Vec<String> {

@@ -5,9 +5,8 @@
 //! error. The grid limits come from the bulk of the data (robust quantiles and bandwidths, times `--margin`),
 //! the samples are pooled into a [`ModuleAccum`] and judged by [`theorem1::criteria`].
 use crate::controller::generalized::LowPassDerivative;
-use crate::error::InputError;
+use crate::montecarlo::{McError, McResult, StepContext as _};
 use crate::stability::theorem1::{self, ModuleAccum, ModuleCriteria, ModuleLimits};
-use anyhow::Context as _;
 use serde::Serialize;
 use std::path::Path;
 
@@ -24,9 +23,9 @@ pub struct ModuleSpec {
 
 impl ModuleSpec {
     /// Parse `NAME=ERRCOL[,RATECOL]`.
-    pub fn parse(s: &str) -> Result<Self, InputError> {
+    pub fn parse(s: &str) -> Result<Self, McError> {
         let bad = |why: &str| {
-            InputError(format!(
+            McError::Input(format!(
                 "--module {s:?}: {why} (expected NAME=ERRCOL[,RATECOL])"
             ))
         };
@@ -53,23 +52,23 @@ pub struct Table {
 }
 
 /// Read a CSV with a header row (cells kept as text; columns are parsed on demand).
-pub fn read_table(path: &Path) -> Result<Table, InputError> {
+pub fn read_table(path: &Path) -> Result<Table, McError> {
     let file = std::fs::File::open(path)
-        .map_err(|e| InputError(format!("{}: cannot read: {e}", path.display())))?;
+        .map_err(|e| McError::Input(format!("{}: cannot read: {e}", path.display())))?;
     let mut r = csv::ReaderBuilder::new()
         .has_headers(true)
         .trim(csv::Trim::All)
         .from_reader(file);
     let header: Vec<String> = r
         .headers()
-        .map_err(|e| InputError(format!("{}: bad header: {e}", path.display())))?
+        .map_err(|e| McError::Input(format!("{}: bad header: {e}", path.display())))?
         .iter()
         .map(str::to_string)
         .collect();
     let mut rows = Vec::new();
     for (i, rec) in r.records().enumerate() {
-        let rec =
-            rec.map_err(|e| InputError(format!("{}: data row {}: {e}", path.display(), i + 1)))?;
+        let rec = rec
+            .map_err(|e| McError::Input(format!("{}: data row {}: {e}", path.display(), i + 1)))?;
         rows.push(rec.iter().map(str::to_string).collect());
     }
     Ok(Table { header, rows })
@@ -78,9 +77,9 @@ pub fn read_table(path: &Path) -> Result<Table, InputError> {
 impl Table {
     /// The values of column `name`; errors name the file, the column and the data row
     /// (numbered from 1, the header not counted).
-    pub fn column(&self, file: &Path, name: &str) -> Result<Vec<f64>, InputError> {
+    pub fn column(&self, file: &Path, name: &str) -> Result<Vec<f64>, McError> {
         let j = self.header.iter().position(|h| h == name).ok_or_else(|| {
-            InputError(format!(
+            McError::Input(format!(
                 "{}: no column `{name}` (columns: {})",
                 file.display(),
                 self.header.join(", ")
@@ -92,7 +91,7 @@ impl Table {
             .map(|(i, row)| {
                 let cell = row.get(j).map(String::as_str).unwrap_or("");
                 cell.parse::<f64>().map_err(|_| {
-                    InputError(format!(
+                    McError::Input(format!(
                         "{}: column `{name}`, data row {}: {cell:?} is not a number",
                         file.display(),
                         i + 1
@@ -187,48 +186,49 @@ pub fn analyze_table(
     tau: Option<f64>,
     margin: f64,
     t_start: Option<f64>,
-) -> anyhow::Result<(f64, Vec<ModuleResult>)> {
+) -> McResult<(f64, Vec<ModuleResult>)> {
     if table.rows.len() < 2 {
-        return Err(InputError(format!(
+        return Err(McError::Input(format!(
             "{}: {} data row(s), at least 2 needed",
             file.display(),
             table.rows.len()
-        ))
-        .into());
+        )));
     }
     let t = table.column(file, time)?;
     for k in 1..t.len() {
         if t[k].partial_cmp(&t[k - 1]) != Some(std::cmp::Ordering::Greater) {
-            return Err(InputError(format!(
+            return Err(McError::Input(format!(
                 "{}: column `{time}`, data row {}: time {} does not increase (previous {})",
                 file.display(),
                 k + 1,
                 t[k],
                 t[k - 1]
-            ))
-            .into());
+            )));
         }
     }
     let dt = (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64;
     let tau = tau.unwrap_or(dt);
     if !(tau.is_finite() && tau >= 0.0) {
-        return Err(InputError(format!("--tau {tau}: must be a finite number >= 0")).into());
+        return Err(McError::Input(format!(
+            "--tau {tau}: must be a finite number >= 0"
+        )));
     }
     if !(margin.is_finite() && margin >= 1.0) {
-        return Err(InputError(format!("--margin {margin}: must be a finite number >= 1")).into());
+        return Err(McError::Input(format!(
+            "--margin {margin}: must be a finite number >= 1"
+        )));
     }
     let first = match t_start {
         None => 0,
         Some(ts) if ts.is_finite() => t.partition_point(|&x| x < ts),
-        Some(ts) => return Err(InputError(format!("--t-start {ts}: must be finite")).into()),
+        Some(ts) => return Err(McError::Input(format!("--t-start {ts}: must be finite"))),
     };
     if t.len() - first < 2 {
-        return Err(InputError(format!(
+        return Err(McError::Input(format!(
             "{}: fewer than 2 samples at t >= {}",
             file.display(),
             t_start.unwrap_or(f64::NEG_INFINITY)
-        ))
-        .into());
+        )));
     }
     let mut out = Vec::new();
     for s in specs {
@@ -245,16 +245,15 @@ pub fn analyze_table(
             .filter(|(a, b)| a.is_finite() && b.is_finite())
             .count();
         if finite < 2 {
-            return Err(InputError(format!(
+            return Err(McError::Input(format!(
                 "{}: module {} ({}): {finite} finite (error, rate) pair(s), at least 2 needed",
                 file.display(),
                 s.name,
                 s.error
-            ))
-            .into());
+            )));
         }
         let (limits, samples, criteria) = analyze_pairs(e, &r, margin)
-            .with_context(|| format!("the criteria of module {}", s.name))?;
+            .with_step(|| format!("the criteria of module {}", s.name))?;
         out.push(ModuleResult {
             spec: s.clone(),
             limits,

@@ -10,10 +10,10 @@ pub use super::shard::Shard;
 pub use super::summary::*;
 use crate::config::ReferenceKind;
 use crate::config::{ControllerKind, PlantKind};
+use crate::montecarlo::{McError, McResult, StepContext as _};
 use crate::sim::run::RunContext;
 use crate::stability::theorem1::{self, ModuleCriteria, Pooled};
 use crate::stats::binomial::{self, Decision};
-use anyhow::Context as _;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -77,7 +77,7 @@ pub const PILOT_DRAWS: usize = 16;
 /// The grid of the pooled statistics, from a deterministic pilot every shard computes alike:
 /// the plain runs of the nominal plant and of the first draws by index, their bulk's robust
 /// quantiles and bandwidths ([`theorem1::ModuleLimits::robust`]).
-pub fn pilot(ctx: &RunContext, spec: &CheckSpec) -> anyhow::Result<[theorem1::ModuleLimits; 3]> {
+pub fn pilot(ctx: &RunContext, spec: &CheckSpec) -> McResult<[theorem1::ModuleLimits; 3]> {
     let e = &ctx.exp;
     let reference = e.reference(spec.reference)?;
     let setup = ctx.setup(reference.clone(), Vec::new(), e.seed);
@@ -92,7 +92,7 @@ pub fn pilot(ctx: &RunContext, spec: &CheckSpec) -> anyhow::Result<[theorem1::Mo
     let extra: Vec<_> = (0..spec.runs.min(PILOT_DRAWS))
         .into_par_iter()
         .map(|i| batch.plain(i))
-        .collect::<anyhow::Result<_>>()?;
+        .collect::<McResult<_>>()?;
     let mut traces = vec![&nominal];
     traces.extend(extra.iter().filter(|t| !t.stop.diverged()));
     let ck = &e.check;
@@ -112,7 +112,7 @@ pub fn run_part(
     spec: &CheckSpec,
     shard: Shard,
     progress: &dyn Progress,
-) -> anyhow::Result<Part> {
+) -> McResult<Part> {
     let limits = pilot(ctx, spec)?;
     run_indices(
         ctx,
@@ -139,7 +139,7 @@ pub fn run_auto(
     ctx: &RunContext,
     spec: &CheckSpec,
     progress: &dyn Progress,
-) -> anyhow::Result<(Vec<Part>, Sequential)> {
+) -> McResult<(Vec<Part>, Sequential)> {
     let ck = &ctx.exp.check;
     let max = spec.runs;
     let looks_planned = max.div_ceil(AUTO_BATCH).max(1);
@@ -183,7 +183,7 @@ fn run_indices(
     range: std::ops::Range<usize>,
     with_theorem2: bool,
     progress: &dyn Progress,
-) -> anyhow::Result<Part> {
+) -> McResult<Part> {
     let t0 = std::time::Instant::now();
     let e = &ctx.exp;
     let reference = e.reference(spec.reference)?;
@@ -199,19 +199,19 @@ fn run_indices(
     // them in a `rayon::join`, its thread steals a share of the runs while waiting inside its
     // own parallel loops, so that its serial remainder ran after the runs with the other
     // core idle: 10,000 FE runs took 60.8 s that way, 54.3 s this way.)
-    let robust_task = || -> anyhow::Result<Option<crate::stability::RobustReport>> {
+    let robust_task = || -> McResult<Option<crate::stability::RobustReport>> {
         if with_theorem2 && ck.theorem2 {
-            Ok(Some(theorem2(ctx, spec).context("Theorem 2")?))
+            Ok(Some(theorem2(ctx, spec).step("Theorem 2")?))
         } else {
             Ok(None)
         }
     };
-    let runs_task = || -> Vec<anyhow::Result<RunRecord>> {
+    let runs_task = || -> Vec<McResult<RunRecord>> {
         let bar = progress.bar(range.len() as u64, "runs");
         let records = range
             .clone()
             .into_par_iter()
-            .map(|i| -> anyhow::Result<RunRecord> {
+            .map(|i| -> McResult<RunRecord> {
                 let o = batch.run(i)?;
                 let taken = spare.lock().ok().and_then(|mut s| s.pop());
                 let mut pool = taken.unwrap_or_else(|| empty.clone());
@@ -243,11 +243,11 @@ fn run_indices(
     };
     let robust = robust?;
     let results = runs_task();
-    let records = results.into_iter().collect::<anyhow::Result<Vec<_>>>()?;
+    let records = results.into_iter().collect::<McResult<Vec<_>>>()?;
     let mut pooled = empty;
     let spare = spare
         .into_inner()
-        .map_err(|_| anyhow::anyhow!("a Monte Carlo thread panicked"))?;
+        .map_err(|_| McError::Failed("a Monte Carlo thread panicked".into()))?;
     for p in &spare {
         pooled.merge(p)?;
     }
@@ -449,7 +449,7 @@ pub fn apply_sequential(r: &mut CheckResult, seq: Sequential) {
 pub fn finalize<'a>(
     ctx: &RunContext,
     parts: &'a [Part],
-) -> anyhow::Result<(
+) -> McResult<(
     CheckResult,
     std::borrow::Cow<'a, [RunRecord]>,
     Vec<ModuleCriteria>,
@@ -458,9 +458,7 @@ pub fn finalize<'a>(
     let spec = parts[0].spec;
     let mut pooled = parts[0].pooled.clone();
     for p in &parts[1..] {
-        pooled
-            .merge(&p.pooled)
-            .context("merging pooled statistics")?;
+        pooled.merge(&p.pooled).step("merging pooled statistics")?;
     }
     let records: std::borrow::Cow<'a, [RunRecord]> = match parts {
         [p] if p.records.is_sorted_by_key(|r| r.index) => std::borrow::Cow::Borrowed(&p.records),
@@ -487,7 +485,7 @@ pub fn finalize<'a>(
     let mut crits = Vec::new();
     for (m, name) in theorem1::names().iter().enumerate() {
         let c = theorem1::criteria(&pooled.modules[m], 0.95)
-            .with_context(|| format!("the paper's criteria for the {name} module"))?;
+            .with_step(|| format!("the paper's criteria for the {name} module"))?;
         let decay_pass_fraction = frac(&|r| r.decay_pass[m]);
         let dp = proportion(count(&|r| r.decay_pass[m]), n as u64, ck.pass_level, conf);
         modules.insert(
@@ -603,12 +601,12 @@ pub fn finalize<'a>(
     } else if let Some(r) = parts.iter().find_map(|p| p.robust.as_ref()) {
         Some(r.clone())
     } else {
-        Some(theorem2(ctx, &spec).context("Theorem 2")?)
+        Some(theorem2(ctx, &spec).step("Theorem 2")?)
     };
     let level_b_failing_draws = if ck.theorem2 {
         Some(
             level_b_failing(ctx, &spec, &records)
-                .context("Theorem 2, level B on the failing draws")?,
+                .step("Theorem 2, level B on the failing draws")?,
         )
     } else {
         None
@@ -675,7 +673,7 @@ pub fn finalize<'a>(
 
 /// The uncertainty box of Theorem 2: the supports of the experiment's physical-parameter
 /// distributions (unbounded ones at +/- 3 sd).
-pub fn param_box(e: &crate::config::Experiment) -> anyhow::Result<crate::stability::ParamBox> {
+pub fn param_box(e: &crate::config::Experiment) -> McResult<crate::stability::ParamBox> {
     let (mut names, mut nominal, mut lo, mut hi) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for it in &e.uncertainty.items {
         if let Some(n) = it.name.strip_prefix("plant.") {
@@ -691,10 +689,7 @@ pub fn param_box(e: &crate::config::Experiment) -> anyhow::Result<crate::stabili
 
 /// Theorem 2 at both levels, on the rigid design model (level B replays the first
 /// `check.robust_draws` draws on it).
-pub fn theorem2(
-    ctx: &RunContext,
-    spec: &CheckSpec,
-) -> anyhow::Result<crate::stability::RobustReport> {
+pub fn theorem2(ctx: &RunContext, spec: &CheckSpec) -> McResult<crate::stability::RobustReport> {
     let e = &ctx.exp;
     let pbox = param_box(e)?;
     let reference = e.reference(spec.reference)?;
@@ -720,7 +715,7 @@ pub fn level_b_failing(
     ctx: &RunContext,
     spec: &CheckSpec,
     records: &[RunRecord],
-) -> anyhow::Result<LevelBFailing> {
+) -> McResult<LevelBFailing> {
     let t0 = std::time::Instant::now();
     let e = &ctx.exp;
     let reference = e.reference(spec.reference)?;

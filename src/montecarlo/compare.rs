@@ -18,11 +18,10 @@ use super::runner::{judged_modules, Batch, RunRecord};
 use crate::config::ReferenceKind;
 use crate::config::{ControllerKind, PlantKind};
 use crate::controller::{Controller, Measurement, Reference, Signals};
-use crate::error::InputError;
+use crate::montecarlo::{McError, McResult, StepContext as _};
 use crate::sim::run::RunContext;
 use crate::sim::{simulate, Trace};
 use crate::stats::binomial::Decision;
-use anyhow::Context as _;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -297,7 +296,7 @@ pub fn nominal_and_step_time(
     controller: ControllerKind,
     reference: &Reference,
     reps: usize,
-) -> anyhow::Result<(Trace, f64)> {
+) -> McResult<(Trace, f64)> {
     let e = &ctx.exp;
     let setup = ctx.setup(reference.clone(), Vec::new(), e.seed);
     let mut p = ctx.plant(plant, &e.plant)?;
@@ -328,7 +327,7 @@ pub fn run_compare_part(
     spec: &CompareSpec,
     shard: Shard,
     progress: &dyn Progress,
-) -> anyhow::Result<ComparePart> {
+) -> McResult<ComparePart> {
     let e = &ctx.exp;
     let reference = e.reference(spec.reference)?;
     let range = shard.range(spec.runs);
@@ -346,8 +345,8 @@ pub fn run_compare_part(
                 bar.inc(1);
                 r
             })
-            .collect::<anyhow::Result<_>>()
-            .with_context(|| format!("running {}", kind.as_str()))?;
+            .collect::<McResult<_>>()
+            .with_step(|| format!("running {}", kind.as_str()))?;
         let wall_s = t0.elapsed().as_secs_f64();
         let (_, step_time_ns) = nominal_and_step_time(ctx, spec.plant, kind, &reference, 5)?;
         timing.insert(
@@ -395,11 +394,11 @@ pub fn records_by_controller(parts: &[ComparePart]) -> Vec<(ControllerKind, Vec<
 }
 
 /// `compare.json` of a complete set of parts.
-pub fn summarize(ctx: &RunContext, parts: &[ComparePart]) -> anyhow::Result<CompareResult> {
+pub fn summarize(ctx: &RunContext, parts: &[ComparePart]) -> McResult<CompareResult> {
     let e = &ctx.exp;
     let p0 = parts
         .first()
-        .ok_or_else(|| InputError("no parts given".into()))?;
+        .ok_or_else(|| McError::Input("no parts given".into()))?;
     let reference = e.reference(p0.spec.reference)?;
     let has_jumps = !reference.jumps(e.sim.duration).is_empty();
     let controllers = records_by_controller(parts)

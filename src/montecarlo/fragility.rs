@@ -14,7 +14,7 @@ use super::uncertainty::Uncertainty;
 use super::worst::{context_at, worst, WorstSpec, SEARCH_NUISANCE};
 use crate::config::uncertainty::check_levels;
 use crate::config::{ControllerKind, Experiment, PlantKind, ReferenceKind};
-use crate::error::InputError;
+use crate::montecarlo::{McError, McResult};
 use crate::sim::run::RunContext;
 use crate::stats::subset::{subset_simulation, SubsetOptions, SubsetStatus};
 use rayon::prelude::*;
@@ -53,12 +53,12 @@ impl Method {
     }
 
     /// Parse `mc`, `subset`, `auto`.
-    pub fn parse(s: &str) -> Result<Self, InputError> {
+    pub fn parse(s: &str) -> Result<Self, McError> {
         match s {
             "mc" => Ok(Method::Mc),
             "subset" => Ok(Method::Subset),
             "auto" => Ok(Method::Auto),
-            o => Err(InputError(format!(
+            o => Err(McError::Input(format!(
                 "--method {o:?}: one of mc, subset, auto"
             ))),
         }
@@ -151,14 +151,14 @@ fn mc_level(
     c: &RunContext,
     spec: &FragilitySpec,
     range: std::ops::Range<usize>,
-) -> anyhow::Result<Vec<usize>> {
+) -> McResult<Vec<usize>> {
     let reference = c.exp.reference(spec.reference)?;
     let batch = Batch::new(c, spec.plant, ControllerKind::Mmi, reference, spec.runs);
     let fails: Vec<bool> = range
         .clone()
         .into_par_iter()
         .map(|i| batch.run(i).map(|o| o.record.robustness <= 0.0))
-        .collect::<anyhow::Result<_>>()?;
+        .collect::<McResult<_>>()?;
     Ok(range
         .zip(fails)
         .filter(|(_, f)| *f)
@@ -180,10 +180,11 @@ fn subset_level(
     c: &RunContext,
     spec: &FragilitySpec,
     seed: u64,
-) -> anyhow::Result<crate::stats::subset::SubsetResult> {
+) -> McResult<crate::stats::subset::SubsetResult> {
     let reference = c.exp.reference(spec.reference)?;
     let batch = Batch::new(c, spec.plant, ControllerKind::Mmi, reference, spec.runs);
-    let phi = statrs::distribution::Normal::new(0.0, 1.0)?;
+    let phi =
+        statrs::distribution::Normal::new(0.0, 1.0).map_err(|e| McError::Failed(e.to_string()))?;
     let e = &c.exp;
     let d = e.uncertainty.dim();
     let judged = super::runner::judged_modules(ControllerKind::Mmi);
@@ -263,10 +264,10 @@ impl FragilitySpec {
     }
 
     /// Check the spec against an uncertainty (levels, runs): an input error naming the flag.
-    pub fn check(&self, u: &Uncertainty) -> Result<(), InputError> {
-        check_levels(&self.levels, u).map_err(|w| InputError(format!("--levels: {w}")))?;
+    pub fn check(&self, u: &Uncertainty) -> Result<(), McError> {
+        check_levels(&self.levels, u).map_err(|w| McError::Input(format!("--levels: {w}")))?;
         if self.runs == 0 {
-            return Err(InputError("--runs must be at least 1".into()));
+            return Err(McError::Input("--runs must be at least 1".into()));
         }
         Ok(())
     }
@@ -340,7 +341,7 @@ fn whole_level(
     spec: &FragilitySpec,
     level: f64,
     quiet: bool,
-) -> anyhow::Result<FragilityLevel> {
+) -> McResult<FragilityLevel> {
     let c = context_at(ctx, level)?;
     let mut mc = None;
     if spec.method == Method::Auto {
@@ -418,7 +419,7 @@ pub fn run_part(
     spec: &FragilitySpec,
     shard: Shard,
     quiet: bool,
-) -> anyhow::Result<Part> {
+) -> McResult<Part> {
     spec.check(&ctx.exp.uncertainty)?;
     let t0 = std::time::Instant::now();
     let range = shard.range(spec.mc_simulations());
@@ -478,10 +479,10 @@ pub fn run_part(
 /// Join the parts of one split (in shard order, checked by the caller) into the report: each
 /// plain Monte Carlo level's runs covered exactly once by the blocks, each whole unit present
 /// exactly once.
-pub fn assemble(parts: &[Part]) -> Result<FragilityReport, InputError> {
+pub fn assemble(parts: &[Part]) -> Result<FragilityReport, McError> {
     let p0 = parts
         .first()
-        .ok_or_else(|| InputError("no parts given".into()))?;
+        .ok_or_else(|| McError::Input("no parts given".into()))?;
     let spec = &p0.spec;
     let mut levels = Vec::with_capacity(spec.levels.len());
     for (li, &level) in spec.levels.iter().enumerate() {
@@ -491,7 +492,7 @@ pub fn assemble(parts: &[Part]) -> Result<FragilityReport, InputError> {
             let mut k = 0;
             for b in parts.iter().flat_map(|p| &p.mc).filter(|b| b.level == li) {
                 if b.start != next || b.end < b.start || b.end > spec.runs {
-                    return Err(InputError(format!(
+                    return Err(McError::Input(format!(
                         "level {level}: the parts' runs {}..{} do not continue at run {next}",
                         b.start, b.end
                     )));
@@ -500,7 +501,7 @@ pub fn assemble(parts: &[Part]) -> Result<FragilityReport, InputError> {
                 k += b.failing.len();
             }
             if next != spec.runs {
-                return Err(InputError(format!(
+                return Err(McError::Input(format!(
                     "level {level}: the parts hold runs 0..{next}, not all {} runs",
                     spec.runs
                 )));
@@ -515,10 +516,14 @@ pub fn assemble(parts: &[Part]) -> Result<FragilityReport, InputError> {
             match (found.next(), found.next()) {
                 (Some(l), None) => levels.push(l.clone()),
                 (None, _) => {
-                    return Err(InputError(format!("level {level}: in none of the parts")));
+                    return Err(McError::Input(format!(
+                        "level {level}: in none of the parts"
+                    )));
                 }
                 (Some(_), Some(_)) => {
-                    return Err(InputError(format!("level {level}: in more than one part")));
+                    return Err(McError::Input(format!(
+                        "level {level}: in more than one part"
+                    )));
                 }
             }
         }
@@ -528,7 +533,7 @@ pub fn assemble(parts: &[Part]) -> Result<FragilityReport, InputError> {
         (false, 0) => None,
         (true, 1) => Some(margins[0].clone()),
         (_, n) => {
-            return Err(InputError(format!(
+            return Err(McError::Input(format!(
                 "the parts hold {n} margins, not {}",
                 usize::from(spec.margin_budget > 0)
             )));
@@ -545,18 +550,14 @@ pub fn assemble(parts: &[Part]) -> Result<FragilityReport, InputError> {
 
 /// The fragility curve and the margin: [`run_part`] of [`Shard::ALL`], [`assemble`]d (the same
 /// code as a sharded run and its merge).
-pub fn fragility(
-    ctx: &RunContext,
-    spec: &FragilitySpec,
-    quiet: bool,
-) -> anyhow::Result<FragilityReport> {
+pub fn fragility(ctx: &RunContext, spec: &FragilitySpec, quiet: bool) -> McResult<FragilityReport> {
     let part = run_part(ctx, spec, Shard::ALL, quiet)?;
-    Ok(assemble(&[part])?)
+    assemble(&[part])
 }
 
 /// The merge of `mmi fragility --shard` parts (file name, text): same experiment (hash), seed
 /// and spec, every shard of one split once; the report exactly as one machine computes it.
-pub fn merge_parts(texts: &[(String, String)]) -> Result<FragilityReport, InputError> {
+pub fn merge_parts(texts: &[(String, String)]) -> Result<FragilityReport, McError> {
     let parts: Vec<Part> = super::parts::read_parts(texts)?
         .into_iter()
         .map(|(_, p)| p)
@@ -567,9 +568,9 @@ pub fn merge_parts(texts: &[(String, String)]) -> Result<FragilityReport, InputE
 /// The margin: the search (stopping at its first failure) at each level in turn until one
 /// fails, then [`MARGIN_STEPS`] bisection steps between the last level without a failure (or 0,
 /// the nominal plant) and the first with one.
-pub fn margin(ctx: &RunContext, spec: &FragilitySpec, quiet: bool) -> anyhow::Result<Margin> {
+pub fn margin(ctx: &RunContext, spec: &FragilitySpec, quiet: bool) -> McResult<Margin> {
     let mut tried = Vec::new();
-    let found = |level: f64, tried: &mut Vec<(f64, bool)>| -> anyhow::Result<bool> {
+    let found = |level: f64, tried: &mut Vec<(f64, bool)>| -> McResult<bool> {
         if !quiet {
             eprintln!(
                 "margin: search at level {level}, budget {} ...",
@@ -671,10 +672,10 @@ pub fn resolve_spec(
     margin_budget: usize,
     plant: PlantKind,
     reference: ReferenceKind,
-) -> Result<FragilitySpec, InputError> {
+) -> Result<FragilitySpec, McError> {
     let method = Method::parse(method)?;
     if reference == ReferenceKind::File {
-        return Err(InputError(
+        return Err(McError::Input(
             "mmi fragility runs the harmonic or the rectangular reference".into(),
         ));
     }

@@ -4,6 +4,7 @@
 pub mod analyze;
 pub mod check;
 pub mod compare;
+pub mod error;
 pub mod fragility;
 pub mod incremental;
 pub mod parts;
@@ -22,3 +23,5 @@ pub mod tune;
 pub use crate::config::uncertainty;
 pub mod validation;
 pub mod worst;
+
+pub use error::{McError, McResult, StepContext};

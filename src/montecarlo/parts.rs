@@ -3,8 +3,8 @@
 //! duplicate, none missing), the expansion of folders into their parts, and the experiment a
 //! part came from.
 use crate::config::Experiment;
-use crate::error::InputError;
 use crate::montecarlo::check::Shard;
+use crate::montecarlo::{McError, McResult};
 use std::path::Path;
 
 /// The kinds of partial result `mmi merge` combines, told apart by the `format` field every
@@ -63,7 +63,7 @@ impl PartKind {
 }
 
 /// The kind of one part's JSON text (`name` for the messages).
-pub fn part_kind(name: &str, text: &str) -> Result<PartKind, InputError> {
+pub fn part_kind(name: &str, text: &str) -> Result<PartKind, McError> {
     #[derive(serde::Deserialize)]
     struct Tag {
         format: Option<String>,
@@ -76,14 +76,14 @@ pub fn part_kind(name: &str, text: &str) -> Result<PartKind, InputError> {
             .join(", ")
     };
     let tag: Tag = serde_json::from_str(text)
-        .map_err(|e| InputError(format!("{name}: not a partial result: {e}")))?;
+        .map_err(|e| McError::Input(format!("{name}: not a partial result: {e}")))?;
     let Some(f) = tag.format else {
-        return Err(InputError(format!(
+        return Err(McError::Input(format!(
             "{name}: not a partial result (no `format` field; parts are written by --shard i/n)"
         )));
     };
     PartKind::of(&f).ok_or_else(|| {
-        InputError(format!(
+        McError::Input(format!(
             "{name}: unknown part format {f:?} (known: {})",
             known()
         ))
@@ -135,15 +135,13 @@ pub(crate) use part_fields;
 /// carry `P::FORMAT`, all must come from one experiment (hash) and one batch
 /// ([`ShardPart::identity`]), and together make exactly one split `0/n .. n-1/n`
 /// ([`shard_order`]). Every refusal names the file. Returns the parts in shard order.
-pub fn read_parts<P: ShardPart>(
-    texts: &[(String, String)],
-) -> Result<Vec<(String, P)>, InputError> {
+pub fn read_parts<P: ShardPart>(texts: &[(String, String)]) -> Result<Vec<(String, P)>, McError> {
     let mut parts: Vec<(String, P)> = Vec::with_capacity(texts.len());
     for (name, text) in texts {
         let p: P = serde_json::from_str(text)
-            .map_err(|e| InputError(format!("{name}: not a {} part: {e}", P::WHAT)))?;
+            .map_err(|e| McError::Input(format!("{name}: not a {} part: {e}", P::WHAT)))?;
         if p.format() != P::FORMAT {
-            return Err(InputError(format!(
+            return Err(McError::Input(format!(
                 "{name}: not a {} part (format {:?}, expected {:?})",
                 P::WHAT,
                 p.format(),
@@ -152,7 +150,7 @@ pub fn read_parts<P: ShardPart>(
         }
         if let Some((name0, p0)) = parts.first() {
             if p.hash() != p0.hash() {
-                return Err(InputError(format!(
+                return Err(McError::Input(format!(
                     "{name}: from a different experiment (hash {} of {:?}) than {name0} (hash {} of {:?})",
                     short(p.hash()),
                     p.experiment(),
@@ -162,7 +160,7 @@ pub fn read_parts<P: ShardPart>(
             }
             let (a, b) = (p0.identity(), p.identity());
             if let Some(((field, x), (_, y))) = a.iter().zip(&b).find(|(x, y)| x != y) {
-                return Err(InputError(format!(
+                return Err(McError::Input(format!(
                     "{name}: a different {} than {name0} ({field} {y} vs {x})",
                     P::BATCH
                 )));
@@ -183,21 +181,21 @@ fn short(h: &str) -> &str {
 /// The order (by shard index) of parts that must form exactly one split `0/n .. n-1/n`:
 /// refuses a part of another split, a duplicated and a missing shard, naming them. For any
 /// kind of part.
-pub fn shard_order(parts: &[(String, Shard)]) -> Result<Vec<usize>, InputError> {
+pub fn shard_order(parts: &[(String, Shard)]) -> Result<Vec<usize>, McError> {
     let Some((name0, s0)) = parts.first() else {
-        return Err(InputError("no parts given".into()));
+        return Err(McError::Input("no parts given".into()));
     };
     let n = s0.count;
     let mut seen: Vec<Option<usize>> = vec![None; n];
     for (k, (name, s)) in parts.iter().enumerate() {
         if s.count != n || s.index >= n {
-            return Err(InputError(format!(
+            return Err(McError::Input(format!(
                 "{name}: shard {}/{} does not belong to the split into {n} of {name0}",
                 s.index, s.count
             )));
         }
         if let Some(prev) = seen[s.index] {
-            return Err(InputError(format!(
+            return Err(McError::Input(format!(
                 "shard {}/{n} given twice: {} and {name}",
                 s.index, parts[prev].0
             )));
@@ -211,7 +209,7 @@ pub fn shard_order(parts: &[(String, Shard)]) -> Result<Vec<usize>, InputError> 
         .map(|(i, _)| format!("{i}/{n}"))
         .collect();
     if !missing.is_empty() {
-        return Err(InputError(format!(
+        return Err(McError::Input(format!(
             "missing shard(s) {}",
             missing.join(", ")
         )));
@@ -242,7 +240,7 @@ pub fn is_part_name(name: &str) -> bool {
 /// The part files of `mmi merge`'s arguments: a file as given, a folder (what `--shard` runs
 /// wrote into) as the parts in it (by [`is_part_name`], sorted by name; anything else in the
 /// folder is ignored). A folder without parts is refused, naming it.
-pub fn expand_parts(args: &[std::path::PathBuf]) -> Result<Vec<std::path::PathBuf>, InputError> {
+pub fn expand_parts(args: &[std::path::PathBuf]) -> Result<Vec<std::path::PathBuf>, McError> {
     let mut out = Vec::new();
     for p in args {
         if !p.is_dir() {
@@ -250,7 +248,7 @@ pub fn expand_parts(args: &[std::path::PathBuf]) -> Result<Vec<std::path::PathBu
             continue;
         }
         let entries = std::fs::read_dir(p)
-            .map_err(|e| InputError(format!("{}: cannot read the folder: {e}", p.display())))?;
+            .map_err(|e| McError::Input(format!("{}: cannot read the folder: {e}", p.display())))?;
         let mut found: Vec<std::path::PathBuf> = entries
             .filter_map(|e| e.ok())
             .filter(|e| e.file_type().is_ok_and(|t| t.is_file()))
@@ -258,7 +256,7 @@ pub fn expand_parts(args: &[std::path::PathBuf]) -> Result<Vec<std::path::PathBu
             .map(|e| e.path())
             .collect();
         if found.is_empty() {
-            return Err(InputError(format!(
+            return Err(McError::Input(format!(
                 "{}: a folder without parts (part-i-of-n.json, sweep-part-i-of-n.json, \
                  compare-part-i-of-n.json, sensitivity-part-i-of-n.json or \
                  fragility-part-i-of-n.json, written by --shard i/n)",
@@ -277,7 +275,7 @@ pub fn find_experiment(
     part_path: &Path,
     experiment: &str,
     hash: &str,
-) -> anyhow::Result<std::path::PathBuf> {
+) -> McResult<std::path::PathBuf> {
     let dir = part_path.parent().unwrap_or(Path::new("."));
     let candidates = [
         dir.join("experiment.toml"),
@@ -290,13 +288,12 @@ pub fn find_experiment(
             }
         }
     }
-    Err(InputError(format!(
+    Err(McError::Input(format!(
         "cannot find the experiment of {} (hash {}): put it as experiment.toml beside the parts or as experiments/{}.toml",
         part_path.display(),
         &hash[..12.min(hash.len())],
         experiment
-    ))
-    .into())
+    )))
 }
 
 #[cfg(test)]
@@ -323,22 +320,26 @@ mod tests {
     fn a_duplicated_shard_is_refused_by_name() {
         let e = shard_order(&parts(&[(0, 2), (1, 2), (1, 2)])).unwrap_err();
         assert!(
-            e.0.contains("given twice") && e.0.contains("part-1-of-2"),
+            e.to_string().contains("given twice") && e.to_string().contains("part-1-of-2"),
             "{}",
-            e.0
+            e.to_string()
         );
     }
 
     #[test]
     fn a_missing_shard_is_named() {
         let e = shard_order(&parts(&[(0, 3), (2, 3)])).unwrap_err();
-        assert!(e.0.contains("missing shard(s) 1/3"), "{}", e.0);
+        assert!(
+            e.to_string().contains("missing shard(s) 1/3"),
+            "{}",
+            e.to_string()
+        );
     }
 
     #[test]
     fn a_foreign_split_is_refused() {
         let e = shard_order(&parts(&[(0, 2), (1, 3)])).unwrap_err();
-        assert!(e.0.contains("part-1-of-3"), "{}", e.0);
+        assert!(e.to_string().contains("part-1-of-3"), "{}", e.to_string());
         assert!(
             shard_order(&parts(&[(0, 2), (2, 2)])).is_err(),
             "index beyond the count"

@@ -7,6 +7,7 @@ use super::sampling::{run_rng, run_seed, stream, Sampler};
 use crate::config::{ControllerKind, PlantKind};
 use crate::config::{Experiment, GroundTruth};
 use crate::controller::Reference;
+use crate::montecarlo::McResult;
 use crate::plant::{InitialConditions, PhysicalParams};
 use crate::sim::metrics::Metrics;
 use crate::sim::run::RunContext;
@@ -323,7 +324,7 @@ impl<'a> Batch<'a> {
     }
 
     /// Simulate run `i` (plain and pulsed) and reduce it.
-    pub fn run(&self, i: usize) -> anyhow::Result<RunOutput> {
+    pub fn run(&self, i: usize) -> McResult<RunOutput> {
         let d = draw(&self.ctx.exp, &self.sampler, &self.reference, i);
         self.run_draw(d, i)
     }
@@ -331,7 +332,7 @@ impl<'a> Batch<'a> {
     /// Only the plain run of run `i` (no pulses, no reductions): the trace of [`Batch::run`]'s
     /// `plain`, bit for bit (the pulsed run of [`crate::sim::simulate_pair`] continues from a
     /// copy and never touches the plain one), at about half the cost. The pilot's runs.
-    pub fn plain(&self, i: usize) -> anyhow::Result<Trace> {
+    pub fn plain(&self, i: usize) -> McResult<Trace> {
         let d = draw(&self.ctx.exp, &self.sampler, &self.reference, i);
         let mut setup = self.ctx.setup(d.reference.clone(), Vec::new(), d.seed);
         setup.stations.clear();
@@ -343,14 +344,14 @@ impl<'a> Batch<'a> {
 
     /// Simulate the plant at unit-cube point `u` with the sensor noise and pulse times of run
     /// `i` (plain and pulsed) and reduce it: [`Batch::run`] at the sampler's point of run `i`.
-    pub fn run_at(&self, u: &[f64], i: usize) -> anyhow::Result<RunOutput> {
+    pub fn run_at(&self, u: &[f64], i: usize) -> McResult<RunOutput> {
         let d = draw_at(&self.ctx.exp, u, &self.reference, i);
         self.run_draw(d, i)
     }
 
     /// Simulate a given draw (plain and pulsed) and reduce it; the pulse times are those of
     /// run `pulses_of` (the record's index is the draw's).
-    pub fn run_draw(&self, d: Draw, pulses_of: usize) -> anyhow::Result<RunOutput> {
+    pub fn run_draw(&self, d: Draw, pulses_of: usize) -> McResult<RunOutput> {
         let e = &self.ctx.exp;
         let mut rng = run_rng(e.seed, stream::PULSES, pulses_of as u64);
         let pulses = pulse_schedule(&e.check, e.sim.duration, &mut rng);
@@ -358,11 +359,7 @@ impl<'a> Batch<'a> {
     }
 
     /// Simulate a given draw (plain and pulsed) with the given pulses and reduce it.
-    pub fn run_draw_pulses(
-        &self,
-        d: Draw,
-        pulses: &[crate::sim::Pulse],
-    ) -> anyhow::Result<RunOutput> {
+    pub fn run_draw_pulses(&self, d: Draw, pulses: &[crate::sim::Pulse]) -> McResult<RunOutput> {
         let e = &self.ctx.exp;
         let i = d.index;
         let ck = &e.check;

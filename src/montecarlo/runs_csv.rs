@@ -2,22 +2,22 @@
 //! [`RUNS_CSV_COLUMNS`]), written by check, compare and sensitivity alike.
 use super::runner::RunRecord;
 pub use crate::config::sensitivity::RUNS_CSV_COLUMNS;
+use crate::io::FsContext as _;
+use crate::montecarlo::{McError, McResult};
 use crate::sim::run::RunContext;
-use anyhow::Context as _;
 use std::path::Path;
 
 /// Write `runs.csv`, row by row through a buffered file beside it, renamed into place at the
 /// end (the table is never held in memory whole).
-pub fn write_runs_csv(path: &Path, ctx: &RunContext, records: &[RunRecord]) -> anyhow::Result<()> {
+pub fn write_runs_csv(path: &Path, ctx: &RunContext, records: &[RunRecord]) -> McResult<()> {
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty());
     if let Some(d) = dir {
-        std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
+        std::fs::create_dir_all(d).fs_context(|| format!("creating {}", d.display()))?;
     }
     let mut tmp_name = path.file_name().unwrap_or_default().to_os_string();
     tmp_name.push(".tmp");
     let tmp = path.with_file_name(tmp_name);
-    let file =
-        std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+    let file = std::fs::File::create(&tmp).fs_context(|| format!("creating {}", tmp.display()))?;
     let mut w = csv::Writer::from_writer(std::io::BufWriter::new(file));
     let mut head: Vec<String> = vec!["index".into(), "seed".into()];
     head.extend(ctx.exp.uncertainty.items.iter().map(|i| i.name.clone()));
@@ -57,12 +57,12 @@ pub fn write_runs_csv(path: &Path, ctx: &RunContext, records: &[RunRecord]) -> a
     }
     let buf = w
         .into_inner()
-        .map_err(|e| anyhow::anyhow!("{}: {e}", tmp.display()))?;
+        .map_err(|e| McError::Failed(format!("{}: {e}", tmp.display())))?;
     let file = buf
         .into_inner()
-        .map_err(|e| anyhow::anyhow!("{}: {e}", tmp.display()))?;
+        .map_err(|e| McError::Failed(format!("{}: {e}", tmp.display())))?;
     file.sync_all()
-        .with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))?;
+        .fs_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).fs_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }

@@ -19,7 +19,7 @@ use super::sobol_indices::{Design, Estimate, ParamIndices, BOOTSTRAP_RESAMPLES};
 pub use crate::config::sensitivity::{check_outputs, validate_options, DEFAULT_SAMPLES};
 use crate::config::{ControllerKind, PlantKind};
 use crate::config::{Experiment, ReferenceKind};
-use crate::error::InputError;
+use crate::montecarlo::{McError, McResult};
 use crate::sim::run::RunContext;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -200,23 +200,23 @@ pub fn resolve_spec(
     reference: Option<ReferenceKind>,
     outputs: &[String],
     seed: Option<u64>,
-) -> Result<SensitivitySpec, InputError> {
+) -> Result<SensitivitySpec, McError> {
     let sec = exp.sensitivity.clone().unwrap_or_default();
     let params = param_names(exp);
     if params.is_empty() {
-        return Err(InputError(format!(
+        return Err(McError::Input(format!(
             "{}: the experiment has no uncertain parameter ([uncertainty] is empty or all fixed): there is nothing to be sensitive to",
             exp.path.display()
         )));
     }
     let samples = samples.or(sec.samples).unwrap_or(DEFAULT_SAMPLES);
     super::sobol_indices::check_samples(samples)
-        .map_err(|r| InputError(format!("--samples {r}")))?;
+        .map_err(|r| McError::Input(format!("--samples {r}")))?;
     let reference = reference
         .or(sec.reference)
         .unwrap_or(ReferenceKind::Harmonic);
     if reference == ReferenceKind::File {
-        return Err(InputError(
+        return Err(McError::Input(
             "--reference: the sensitivity runs the harmonic or the rectangular reference".into(),
         ));
     }
@@ -227,8 +227,8 @@ pub fn resolve_spec(
     } else {
         default_outputs()
     };
-    check_outputs(&outputs, &params).map_err(|r| InputError(format!("--outputs: {r}")))?;
-    Design::new(samples, params.len(), 0).map_err(InputError)?;
+    check_outputs(&outputs, &params).map_err(|r| McError::Input(format!("--outputs: {r}")))?;
+    Design::new(samples, params.len(), 0).map_err(McError::Input)?;
     Ok(SensitivitySpec {
         plant: plant.or(sec.plant).unwrap_or(PlantKind::Fe),
         reference,
@@ -249,8 +249,8 @@ pub fn param_names(exp: &Experiment) -> Vec<String> {
 }
 
 /// The design of a spec.
-pub fn design(exp: &Experiment, spec: &SensitivitySpec) -> Result<Design, InputError> {
-    Design::new(spec.samples, exp.uncertainty.dim(), spec.seed).map_err(InputError)
+pub fn design(exp: &Experiment, spec: &SensitivitySpec) -> Result<Design, McError> {
+    Design::new(spec.samples, exp.uncertainty.dim(), spec.seed).map_err(McError::Input)
 }
 
 /// A partial result: one shard's simulations.
@@ -288,7 +288,7 @@ pub fn run_part(
     spec: &SensitivitySpec,
     shard: Shard,
     progress: &dyn Progress,
-) -> anyhow::Result<Part> {
+) -> McResult<Part> {
     let t0 = std::time::Instant::now();
     let e = &ctx.exp;
     let design = design(e, spec)?;
@@ -307,14 +307,14 @@ pub fn run_part(
     let bar = progress.bar(range.len() as u64, "simulations");
     let records = range
         .into_par_iter()
-        .map(|k| -> anyhow::Result<RunRecord> {
+        .map(|k| -> McResult<RunRecord> {
             let mut d = draw_at(e, &design.point(k), &batch.reference, k);
             d.seed = noise;
             let o = batch.run_draw(d, 0)?;
             bar.inc(1);
             Ok(o.record)
         })
-        .collect::<anyhow::Result<Vec<_>>>();
+        .collect::<McResult<Vec<_>>>();
     bar.finish();
     Ok(Part {
         format: PART_FORMAT.into(),
@@ -415,10 +415,7 @@ pub fn failing(r: &RunRecord) -> bool {
 }
 
 /// Join parts (any shard split, in shard order) and estimate.
-pub fn finalize(
-    exp: &Experiment,
-    parts: &[Part],
-) -> anyhow::Result<(SensitivityResult, Vec<RunRecord>)> {
+pub fn finalize(exp: &Experiment, parts: &[Part]) -> McResult<(SensitivityResult, Vec<RunRecord>)> {
     let spec = &parts[0].spec;
     let design = design(exp, spec)?;
     let mut records: Vec<RunRecord> = Vec::with_capacity(design.simulations());
@@ -429,17 +426,16 @@ pub fn finalize(
     if records.len() != design.simulations()
         || records.iter().enumerate().any(|(k, r)| r.index != k)
     {
-        return Err(InputError(format!(
+        return Err(McError::Input(format!(
             "the parts hold {} simulations, not the design's {} points once each",
             records.len(),
             design.simulations()
-        ))
-        .into());
+        )));
     }
     let params = param_names(exp);
     let mut outputs = BTreeMap::new();
     for name in &spec.outputs {
-        let src = source(name, &params).map_err(InputError)?;
+        let src = source(name, &params).map_err(McError::Input)?;
         let y: Vec<f64> = records.iter().map(|r| value(src, r)).collect();
         let est = super::sobol_indices::estimate(&y, &design, spec.seed);
         outputs.insert(name.clone(), OutputResult::of(est, &params));

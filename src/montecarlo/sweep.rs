@@ -10,21 +10,20 @@ use super::check::{finalize, run_part, spread, CheckSpec, Shard};
 pub use crate::config::sweep_spec::{get_path, points, set_path, ParamSpec, SweepSpec};
 use crate::config::ControllerKind;
 use crate::config::Experiment;
-use crate::error::InputError;
+use crate::montecarlo::{McError, McResult, StepContext as _};
 use crate::sim::run::RunContext;
 use crate::stats::binomial::Decision;
-use anyhow::Context as _;
 use serde::{Deserialize, Deserializer, Serialize};
 
 /// The experiment as a complete TOML value (every field present, defaults included), so that a
 /// path can name a field the file leaves at its default.
-pub fn full_value(exp: &Experiment) -> anyhow::Result<toml::Value> {
-    toml::Value::try_from(exp.to_raw()).context("serializing the experiment")
+pub fn full_value(exp: &Experiment) -> McResult<toml::Value> {
+    toml::Value::try_from(exp.to_raw()).step("serializing the experiment")
 }
 
 /// Validate an edited value as an experiment (anchored at `exp`'s path).
-pub fn revalidate(value: &toml::Value, exp: &Experiment) -> anyhow::Result<Experiment> {
-    let text = toml::to_string(value).context("serializing the edited experiment")?;
+pub fn revalidate(value: &toml::Value, exp: &Experiment) -> McResult<Experiment> {
+    let text = toml::to_string(value).step("serializing the edited experiment")?;
     Ok(Experiment::from_str(&text, &exp.path)?)
 }
 
@@ -117,12 +116,12 @@ pub fn run_point(
     spec: &SweepSpec,
     point: usize,
     values: &[f64],
-) -> anyhow::Result<PointResult> {
+) -> McResult<PointResult> {
     let mut v = base.clone();
     for (p, x) in spec.params.iter().zip(values) {
         set_path(&mut v, &p.path, &format!("{x:?}"))?;
     }
-    let mut e = revalidate(&v, exp).with_context(|| {
+    let mut e = revalidate(&v, exp).with_step(|| {
         format!(
             "sweep point {point} ({})",
             spec.params
@@ -178,7 +177,7 @@ fn cell(x: f64) -> String {
 
 /// `sweep.csv` text: the parameter columns, then [`METRIC_COLUMNS`]; empty cells for metrics
 /// no run had (e.g. settling under a harmonic reference).
-pub fn csv_text(params: &[ParamSpec], rows: &[PointResult]) -> anyhow::Result<String> {
+pub fn csv_text(params: &[ParamSpec], rows: &[PointResult]) -> McResult<String> {
     let mut w = csv::Writer::from_writer(Vec::new());
     let mut head: Vec<&str> = params.iter().map(|p| p.path.as_str()).collect();
     head.extend(METRIC_COLUMNS);
@@ -209,7 +208,8 @@ pub fn csv_text(params: &[ParamSpec], rows: &[PointResult]) -> anyhow::Result<St
         ]);
         w.write_record(&row)?;
     }
-    Ok(String::from_utf8(w.into_inner()?)?)
+    let bytes = w.into_inner().map_err(|e| McError::Failed(e.to_string()))?;
+    String::from_utf8(bytes).map_err(|e| McError::Failed(e.to_string()))
 }
 
 /// Format tag of a sweep's partial result (`sweep-part-i-of-n.json`).
@@ -300,12 +300,10 @@ pub type ShardTiming = (Shard, f64, usize);
 /// The merge of sweep parts (`(file name, text)` pairs, every one tagged [`PART_FORMAT`]):
 /// refuses parts of another experiment or sweep and a missing or duplicated shard, naming
 /// them; returns the merged result (exactly the one-machine sweep's) and the shards' timing.
-pub fn merge_parts(
-    texts: &[(String, String)],
-) -> Result<(SweepResult, Vec<ShardTiming>), InputError> {
+pub fn merge_parts(texts: &[(String, String)]) -> Result<(SweepResult, Vec<ShardTiming>), McError> {
     let parts: Vec<(String, SweepPart)> = super::parts::read_parts(texts)?;
     let Some((_, p0)) = parts.first() else {
-        return Err(InputError("no parts given".into()));
+        return Err(McError::Input("no parts given".into()));
     };
     let mut results = Vec::with_capacity(p0.sweep.points);
     let mut timing = Vec::new();
@@ -313,7 +311,7 @@ pub fn merge_parts(
         let want = p.sweep.shard.range(p.sweep.points);
         let got: Vec<usize> = p.sweep.results.iter().map(|r| r.point).collect();
         if got != want.clone().collect::<Vec<_>>() {
-            return Err(InputError(format!(
+            return Err(McError::Input(format!(
                 "{name}: holds points {got:?}, but shard {}/{} covers {want:?}",
                 p.sweep.shard.index, p.sweep.shard.count
             )));
@@ -429,7 +427,7 @@ mod tests {
         assert_eq!(v["n"].as_integer(), Some(4));
         assert!(set_path(&mut v, "n", "4.5").is_err());
         assert!(set_path(&mut v, "t.b", "1.0").is_err());
-        let e = set_path(&mut v, "t.z", "1").unwrap_err().0;
+        let e = set_path(&mut v, "t.z", "1").unwrap_err().to_string();
         assert!(e.contains("unknown field `z`") && e.contains("y"), "{e}");
         assert!(set_path(&mut v, "x.y", "1").is_err());
         assert!(set_path(&mut v, "t", "1").is_err());

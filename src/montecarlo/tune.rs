@@ -27,8 +27,8 @@ use crate::config::{ControllerConfig, Experiment, ReferenceKind};
 use crate::config::{ControllerKind, PlantKind};
 use crate::controller::shaper::ShapedParams;
 use crate::controller::GParams;
+use crate::montecarlo::{McResult, StepContext as _};
 use crate::sim::run::{Baselines, RunContext};
-use anyhow::Context as _;
 use rand::Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -527,7 +527,7 @@ impl Scorer {
         references: &[ReferenceKind],
         draws: usize,
         seed: u64,
-    ) -> anyhow::Result<Self> {
+    ) -> McResult<Self> {
         let ctx = RunContext::new(exp, false)?;
         let dim = exp.uncertainty.dim();
         let mut cases = Vec::new();
@@ -568,7 +568,7 @@ impl Scorer {
                        initial: &crate::plant::InitialConditions,
                        r: &crate::controller::Reference,
                        seed: u64|
-             -> anyhow::Result<(f64, bool)> {
+             -> McResult<(f64, bool)> {
                 let setup = ctx.setup(r.clone(), Vec::new(), seed);
                 let mut p = ctx.plant(PlantKind::Fe, params)?;
                 p.reset(initial);
@@ -664,12 +664,12 @@ pub fn tune(
     exp: &Experiment,
     spec: &TuneSpec,
     progress: &dyn Progress,
-) -> anyhow::Result<(TuneResult, ControllerConfig)> {
+) -> McResult<(TuneResult, ControllerConfig)> {
     let kind = spec.controller;
     let space = space(kind, spec.exponents && kind == ControllerKind::Mmi);
     let names: Vec<&str> = space.iter().map(|p| p.name).collect();
     let scorer = Scorer::new(exp, kind, &spec.references, spec.draws, spec.seed)
-        .context("setting up the tuning")?;
+        .step("setting up the tuning")?;
     let v0 = read(&exp.controller, kind, &names, &exp.plant);
     let x0: Vec<f64> = space.iter().zip(&v0).map(|(p, &v)| p.unit(v)).collect();
     let values_at = |i: usize, x: &[f64]| -> Vec<f64> {

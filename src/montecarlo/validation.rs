@@ -7,12 +7,13 @@
 use crate::config::{CheckOptions, Experiment};
 use crate::config::{ControllerKind, PlantKind};
 use crate::controller::Reference;
+use crate::io::FsContext as _;
 use crate::montecarlo::incremental::{decay, pulse_schedule};
 use crate::montecarlo::runner::{Batch, RunRecord};
+use crate::montecarlo::{McError, McResult};
 use crate::sim::run::RunContext;
 use crate::sim::{Pulse, Sample, StopReason, Trace};
 use crate::stability::theorem1::{self, ModuleAccum, ModuleCriteria, ModuleLimits, Pooled};
-use anyhow::Context as _;
 use rand::{Rng, SeedableRng};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -287,7 +288,7 @@ fn limits_of(traces: &[&Trace], from: f64) -> [ModuleLimits; 3] {
 /// Run a known case: `runs` random initial conditions (uniform in the square of the system's
 /// amplitude and velocity scale), each plain and kicked; 3a on the pooled plain samples, 3b per
 /// run.
-pub fn run_known_case(case: &KnownCase) -> anyhow::Result<CaseVerdict> {
+pub fn run_known_case(case: &KnownCase) -> McResult<CaseVerdict> {
     let sys = case.system;
     let n = (case.duration() / case.sample_period).round() as usize;
     let ck = case.check_options();
@@ -375,17 +376,25 @@ pub struct Source {
 
 /// The four sources of SPEC 3d's mixed set, from the experiment files in `dir`: paper.toml as
 /// is, paper.toml with +/-30 %, prototype.toml, paper.toml with exponents 0.6.
-pub fn mixed_sources(dir: &Path) -> anyhow::Result<Vec<Source>> {
+pub fn mixed_sources(dir: &Path) -> McResult<Vec<Source>> {
     let paper_path = dir.join("paper.toml");
     let proto_path = dir.join("prototype.toml");
     let paper = std::fs::read_to_string(&paper_path)
-        .with_context(|| format!("reading {}", paper_path.display()))?;
+        .fs_context(|| format!("reading {}", paper_path.display()))?;
     let proto = std::fs::read_to_string(&proto_path)
-        .with_context(|| format!("reading {}", proto_path.display()))?;
+        .fs_context(|| format!("reading {}", proto_path.display()))?;
     let wide = with_uncertainty_pct(&paper, 30.0);
-    anyhow::ensure!(wide != paper, "paper.toml has no `pct = 10` to widen");
+    if wide == paper {
+        return Err(McError::Failed(
+            "paper.toml has no `pct = 10` to widen".into(),
+        ));
+    }
     let exp06 = with_exponents(&paper, 0.6);
-    anyhow::ensure!(exp06 != paper, "paper.toml has no `gam = 1.0` to edit");
+    if exp06 == paper {
+        return Err(McError::Failed(
+            "paper.toml has no `gam = 1.0` to edit".into(),
+        ));
+    }
     [
         ("paper +/-10 %", paper, &paper_path),
         ("paper +/-30 %", wide, &paper_path),
@@ -398,7 +407,7 @@ pub fn mixed_sources(dir: &Path) -> anyhow::Result<Vec<Source>> {
 }
 
 /// A source from experiment text (`path` names it in errors).
-pub fn source_from(label: &str, text: &str, path: &Path) -> anyhow::Result<Source> {
+pub fn source_from(label: &str, text: &str, path: &Path) -> McResult<Source> {
     let exp = Experiment::from_str(text, path)?;
     Ok(Source {
         label: label.into(),
@@ -411,7 +420,7 @@ pub fn run_source(
     src: &Source,
     plant: PlantKind,
     runs: usize,
-) -> anyhow::Result<(Vec<RunRecord>, Vec<Trace>)> {
+) -> McResult<(Vec<RunRecord>, Vec<Trace>)> {
     let reference = src
         .ctx
         .exp
@@ -420,13 +429,13 @@ pub fn run_source(
     let out: Vec<_> = (0..runs)
         .into_par_iter()
         .map(|i| batch.run(i).map(|o| (o.record, o.plain)))
-        .collect::<anyhow::Result<_>>()?;
+        .collect::<McResult<_>>()?;
     Ok(out.into_iter().unzip())
 }
 
 /// The MMI loop as a validation case: 3a pooled over the runs' plain traces (the experiment's
 /// window), 3b and 3c per run.
-pub fn mmi_case(src: &Source, plant: PlantKind, runs: usize) -> anyhow::Result<CaseVerdict> {
+pub fn mmi_case(src: &Source, plant: PlantKind, runs: usize) -> McResult<CaseVerdict> {
     let (records, traces) = run_source(src, plant, runs)?;
     case_from_runs(src, plant, &records, &traces)
 }
@@ -437,7 +446,7 @@ pub fn case_from_runs(
     plant: PlantKind,
     records: &[RunRecord],
     traces: &[Trace],
-) -> anyhow::Result<CaseVerdict> {
+) -> McResult<CaseVerdict> {
     let e = &src.ctx.exp;
     let ck = &e.check;
     let reference: Reference = e.reference(crate::config::ReferenceKind::Harmonic)?;

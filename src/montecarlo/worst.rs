@@ -9,7 +9,7 @@ use super::runner::{Batch, RunOutput};
 use super::sampling::{mix64, Sampler};
 use super::uncertainty::Uncertainty;
 use crate::config::{ControllerKind, PlantKind, ReferenceKind};
-use crate::error::InputError;
+use crate::montecarlo::{McError, McResult};
 use crate::sim::run::RunContext;
 use crate::stability::falsify::{falsify, FalsifyOptions};
 use rayon::prelude::*;
@@ -23,12 +23,12 @@ pub const SEARCH_NUISANCE: usize = 0;
 
 /// A context at an uncertainty level: the shared context with its experiment's uncertainty
 /// scaled (input error when the level is refused).
-pub fn context_at(ctx: &RunContext, level: f64) -> anyhow::Result<RunContext> {
+pub fn context_at(ctx: &RunContext, level: f64) -> McResult<RunContext> {
     let u = ctx
         .exp
         .uncertainty
         .at_level(level)
-        .map_err(|why| InputError(format!("{}: {why}", ctx.exp.path.display())))?;
+        .map_err(|why| McError::Input(format!("{}: {why}", ctx.exp.path.display())))?;
     let mut c = ctx.clone();
     c.exp.uncertainty = u;
     Ok(c)
@@ -36,7 +36,7 @@ pub fn context_at(ctx: &RunContext, level: f64) -> anyhow::Result<RunContext> {
 
 /// rho of one simulation; a plant that cannot be built scores NaN (never a failure, never the
 /// worst), a diverged one -10.
-pub(crate) fn rho_of(r: anyhow::Result<RunOutput>) -> f64 {
+pub(crate) fn rho_of(r: McResult<RunOutput>) -> f64 {
     match r {
         Ok(o) => o.record.robustness,
         Err(_) => f64::NAN,
@@ -142,9 +142,9 @@ pub fn worst(
     ctx: &RunContext,
     spec: &WorstSpec,
     quiet: bool,
-) -> anyhow::Result<(WorstReport, Option<crate::sim::Trace>)> {
+) -> McResult<(WorstReport, Option<crate::sim::Trace>)> {
     if spec.budget == 0 {
-        return Err(InputError("--budget must be at least 1".into()).into());
+        return Err(McError::Input("--budget must be at least 1".into()));
     }
     let c = context_at(ctx, spec.level)?;
     let e = &c.exp;

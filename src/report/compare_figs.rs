@@ -284,7 +284,7 @@ pub fn compare_figures(
     nominal: &[(ControllerKind, Trace)],
     records: &[(ControllerKind, Vec<RunRecord>)],
     u_max: f64,
-) -> anyhow::Result<Vec<String>> {
+) -> Result<Vec<String>, ReportError> {
     let mut stems = Vec::new();
     let summaries: Vec<(&str, &ControllerSummary)> = order
         .iter()

@@ -64,13 +64,20 @@ pub enum ReportError {
     Json(#[from] serde_json::Error),
 }
 
+impl crate::error::ExitStatus for ReportError {
+    /// Never: the figures draw numbers the layers below produced (as today: exit code 1).
+    fn is_user_input(&self) -> bool {
+        false
+    }
+}
+
 /// The figures of a check: the paper's Figure 3 (histograms and class KDEs of every module's
 /// error and rate) and Figure 9 (2-D KDE with its 95 % highest-density region and quadrant
 /// areas), all three modules in one figure each, PNG and SVG.
 pub fn check_figures(
     out: &std::path::Path,
     crits: &[crate::stability::theorem1::ModuleCriteria],
-) -> anyhow::Result<Vec<String>> {
+) -> Result<Vec<String>, ReportError> {
     use stability_figs::{Fig3All, Fig9All};
     // a figure without data (an empty class in a short window) is skipped and named, not fatal
     let mut skipped = Vec::new();

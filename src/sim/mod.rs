@@ -6,6 +6,43 @@ pub mod metrics;
 pub mod run;
 pub mod signal;
 
+/// Errors building what a run needs from an experiment: the FE beam, its mode count, the gauge
+/// calibration, the baselines' designs. Each names the step (`building the FE beam`,
+/// `designing the LQR`, ...) and chains the cause.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// A step on the finite-element beam failed.
+    #[error("{step}")]
+    Fe {
+        /// The step (`building the FE beam`, `choosing the FE mode count`, ...).
+        step: &'static str,
+        /// The cause.
+        #[source]
+        source: crate::plant::fe::FeError,
+    },
+    /// A baseline controller could not be designed.
+    #[error("{step}")]
+    Controller {
+        /// The step (`designing the LQR`, `setting up the MPC`, ...).
+        step: &'static str,
+        /// The cause.
+        #[source]
+        source: crate::controller::ControllerError,
+    },
+    /// The FE plant of a run could not be set up.
+    #[error(transparent)]
+    Plant(#[from] crate::plant::fe::FeError),
+}
+
+impl crate::error::ExitStatus for SimError {
+    fn is_user_input(&self) -> bool {
+        match self {
+            SimError::Fe { source, .. } | SimError::Plant(source) => source.is_user_input(),
+            SimError::Controller { source, .. } => source.is_user_input(),
+        }
+    }
+}
+
 use crate::config::{SensorOptions, TipSource};
 use crate::controller::{Controller, Measurement, Reference};
 use crate::plant::Plant;

@@ -11,8 +11,8 @@ use crate::plant::fe::{calibrate_gauges_with, FeModel, FePlant, GaugeCalibration
 use crate::plant::rigid::RigidPlant;
 use crate::plant::{PhysicalParams, Plant};
 use crate::sim::metrics::{self, Metrics};
+use crate::sim::SimError;
 use crate::sim::{simulate, Pulse, SimSetup, Trace};
-use anyhow::Context as _;
 
 /// Stations recorded along the beam by default (m from the clamp, as fractions of the length).
 pub const STATION_FRACTIONS: [f64; 5] = [0.2, 0.4, 0.6, 0.8, 1.0];
@@ -52,7 +52,7 @@ pub struct Baselines {
 
 impl Baselines {
     /// Design every baseline on the experiment's nominal plant.
-    pub fn design(exp: &Experiment) -> anyhow::Result<Self> {
+    pub fn design(exp: &Experiment) -> Result<Self, SimError> {
         let (c, p, t) = (&exp.controller, &exp.plant, exp.sim.sample_period);
         // `[controller.zv]` / `[controller.zvd]` replace `pd` and `shaper` for that shaper
         let shaped = |own: Option<crate::controller::shaper::ShapedParams>| {
@@ -61,12 +61,26 @@ impl Baselines {
         let (zv_shaper, zv_pd) = shaped(c.zv);
         let (zvd_shaper, zvd_pd) = shaped(c.zvd);
         Ok(Self {
-            zv: ShapedPd::new(ShaperKind::Zv, &zv_shaper, zv_pd, p, t)
-                .context("designing the ZV shaper")?,
-            zvd: ShapedPd::new(ShaperKind::Zvd, &zvd_shaper, zvd_pd, p, t)
-                .context("designing the ZVD shaper")?,
-            lqr: LqrController::new(&c.lqr, p, t).context("designing the LQR")?,
-            mpc: MpcController::new(&c.mpc, p, t).context("setting up the MPC")?,
+            zv: ShapedPd::new(ShaperKind::Zv, &zv_shaper, zv_pd, p, t).map_err(|source| {
+                SimError::Controller {
+                    step: "designing the ZV shaper",
+                    source,
+                }
+            })?,
+            zvd: ShapedPd::new(ShaperKind::Zvd, &zvd_shaper, zvd_pd, p, t).map_err(|source| {
+                SimError::Controller {
+                    step: "designing the ZVD shaper",
+                    source,
+                }
+            })?,
+            lqr: LqrController::new(&c.lqr, p, t).map_err(|source| SimError::Controller {
+                step: "designing the LQR",
+                source,
+            })?,
+            mpc: MpcController::new(&c.mpc, p, t).map_err(|source| SimError::Controller {
+                step: "setting up the MPC",
+                source,
+            })?,
         })
     }
 }
@@ -74,8 +88,11 @@ impl Baselines {
 impl RunContext {
     /// Build the context; `calibrate` forces the gauge calibration even when the controller is
     /// fed the true tip deflection.
-    pub fn new(exp: &Experiment, calibrate: bool) -> anyhow::Result<Self> {
-        let fe_model = FeModel::build(&exp.plant, &exp.fe).context("building the FE beam")?;
+    pub fn new(exp: &Experiment, calibrate: bool) -> Result<Self, SimError> {
+        let fe_model = FeModel::build(&exp.plant, &exp.fe).map_err(|source| SimError::Fe {
+            step: "building the FE beam",
+            source,
+        })?;
         let modes = if exp.fe.modes == 0 {
             crate::plant::fe::choose_modes(
                 &fe_model,
@@ -83,7 +100,10 @@ impl RunContext {
                 exp.sim.sample_period,
                 exp.sim.substeps,
             )
-            .context("choosing the FE mode count")?
+            .map_err(|source| SimError::Fe {
+                step: "choosing the FE mode count",
+                source,
+            })?
             .chosen
         } else {
             exp.fe.modes
@@ -98,7 +118,10 @@ impl RunContext {
                     exp.sim.substeps,
                     exp.seed,
                 )
-                .context("calibrating the strain gauges")?,
+                .map_err(|source| SimError::Fe {
+                    step: "calibrating the strain gauges",
+                    source,
+                })?,
             )
         } else {
             None
@@ -120,7 +143,7 @@ impl RunContext {
         &self,
         kind: PlantKind,
         actual: &PhysicalParams,
-    ) -> anyhow::Result<Box<dyn Plant>> {
+    ) -> Result<Box<dyn Plant>, SimError> {
         let e = &self.exp;
         let mut plant: Box<dyn Plant> = match kind {
             PlantKind::Rigid => Box::new(RigidPlant::new(
@@ -136,7 +159,10 @@ impl RunContext {
                     // the kept modes only, by subspace iteration started from the nominal
                     // beam's modes (a few iterations instead of the dense eigenproblem)
                     built = FeModel::build_lowest_near(actual, &e.fe, self.modes, &self.fe_model)
-                        .context("building the FE beam of a draw")?;
+                        .map_err(|source| SimError::Fe {
+                        step: "building the FE beam of a draw",
+                        source,
+                    })?;
                     &built
                 };
                 Box::new(FePlant::from_model(
@@ -200,7 +226,7 @@ impl RunContext {
         controller: ControllerKind,
         actual: &PhysicalParams,
         setup: &SimSetup,
-    ) -> anyhow::Result<(Trace, Metrics)> {
+    ) -> Result<(Trace, Metrics), SimError> {
         let mut p = self.plant(plant, actual)?;
         let mut c = self.controller(controller);
         let trace = simulate(p.as_mut(), c.as_mut(), setup);

@@ -149,3 +149,10 @@ pub enum StatsError {
     #[error("no weight inside the grid")]
     Empty,
 }
+
+impl crate::error::ExitStatus for StatsError {
+    /// Never: the statistics see only numbers the layers above checked.
+    fn is_user_input(&self) -> bool {
+        false
+    }
+}

@@ -97,6 +97,13 @@ pub enum FeError {
     },
 }
 
+impl crate::error::ExitStatus for FeError {
+    /// Never: the experiment's values were checked by config (as today: exit code 1).
+    fn is_user_input(&self) -> bool {
+        false
+    }
+}
+
 /// The model and mode count `fe` asks for: the lowest modes by subspace iteration (enough for
 /// the automatic count to converge, the full dense solution if it needs more), and
 /// `fe.modes`, or the count chosen by [`choose_modes`] when `fe.modes == 0`.

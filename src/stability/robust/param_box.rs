@@ -89,6 +89,13 @@ pub enum RobustError {
     },
 }
 
+impl crate::error::ExitStatus for RobustError {
+    /// Never (as today: exit code 1).
+    fn is_user_input(&self) -> bool {
+        false
+    }
+}
+
 /// The uncertainty box `P`: per uncertain physical parameter its nominal value and bounds.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ParamBox {
