@@ -193,3 +193,56 @@ fn the_import_scanner_sees_paths_and_groups() {
         .collect();
     assert_eq!(got, want);
 }
+
+/// Where `anyhow` may be named (docs/architecture.md, "Errors"): the command layer only.
+const ANYHOW_ALLOWED: &[&str] = &["src/commands/", "src/cli.rs", "src/main.rs"];
+
+/// The lines of `text` whose code (comments left out, test modules included) names `anyhow`.
+fn anyhow_lines(text: &str) -> Vec<usize> {
+    text.lines()
+        .enumerate()
+        .filter(|(_, line)| {
+            let code = line.trim_start();
+            !code.starts_with("//") && code.split("//").next().unwrap_or("").contains("anyhow")
+        })
+        .map(|(i, _)| i + 1)
+        .collect()
+}
+
+#[test]
+fn anyhow_only_in_the_command_layer() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut files = Vec::new();
+    rust_files(&root.join("src"), &mut files);
+    let mut broken = Vec::new();
+    let mut allowed_seen = 0;
+    for f in files {
+        let rel = f
+            .strip_prefix(root)
+            .unwrap()
+            .to_string_lossy()
+            .replace('\\', "/");
+        let lines = anyhow_lines(&std::fs::read_to_string(&f).unwrap());
+        if ANYHOW_ALLOWED.iter().any(|a| rel.starts_with(a)) {
+            allowed_seen += lines.len();
+        } else if !lines.is_empty() {
+            broken.push(format!("{rel}: lines {lines:?}"));
+        }
+    }
+    assert!(
+        broken.is_empty(),
+        "`anyhow` outside the command layer (return the layer's typed error instead):\n{}",
+        broken.join("\n")
+    );
+    // the scan reads the files it should: the command layer does use anyhow
+    assert!(
+        allowed_seen > 0,
+        "no `anyhow` found even in the command layer"
+    );
+}
+
+#[test]
+fn the_anyhow_scanner_skips_comments_only() {
+    let t = "//! anyhow in a doc\nuse anyhow::Context;\nlet x = 1; // anyhow here\n#[cfg(test)]\nfn f() -> anyhow::Result<()> {}\n";
+    assert_eq!(anyhow_lines(t), vec![2, 5]);
+}

@@ -11,6 +11,7 @@ mod config;
 mod controller;
 mod determinism;
 mod diverged;
+mod exit_codes;
 mod fe;
 mod fe_cli;
 mod kde_cli;
