@@ -109,12 +109,9 @@ pub struct WorstArgs {
     /// Simulations of the search (and of the Monte Carlo yardstick).
     #[arg(long, default_value_t = 200)]
     pub budget: usize,
-    /// The plant: `rigid` or `fe`.
-    #[arg(long, value_enum, default_value_t = PlantKind::Fe)]
-    pub plant: PlantKind,
-    /// The reference: `harmonic` or `rectangular`.
-    #[arg(long, value_enum, default_value_t = ReferenceKind::Harmonic)]
-    pub reference: ReferenceKind,
+    /// The plant and the reference.
+    #[command(flatten)]
+    pub target: TargetArgs,
     /// Uncertainty level: a scale factor on the experiment's uncertainty (1: as configured).
     #[arg(long, default_value_t = 1.0)]
     pub level: f64,
@@ -202,12 +199,9 @@ pub struct FragilityArgs {
     /// Budget of each search of the margin's bisection (0: no margin).
     #[arg(long, default_value_t = 50)]
     pub margin_budget: usize,
-    /// The plant: `rigid` or `fe`.
-    #[arg(long, value_enum, default_value_t = PlantKind::Fe)]
-    pub plant: PlantKind,
-    /// The reference: `harmonic` or `rectangular`.
-    #[arg(long, value_enum, default_value_t = ReferenceKind::Harmonic)]
-    pub reference: ReferenceKind,
+    /// The plant and the reference.
+    #[command(flatten)]
+    pub target: TargetArgs,
     /// Master seed (default: the experiment's).
     #[arg(long)]
     pub seed: Option<u64>,
@@ -224,7 +218,8 @@ pub struct FragilityArgs {
     pub no_figures: bool,
 }
 
-/// The plant and the reference of a batch (`mmi check`, `compare`, `sweep`, `slurm`).
+/// The plant and the reference of a batch (`mmi check`, `compare`, `sweep`, `slurm`, `worst`,
+/// `fragility`).
 #[derive(Clone, Copy, Debug, Args)]
 pub struct TargetArgs {
     /// The plant: `rigid` or `fe`.

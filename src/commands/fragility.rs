@@ -57,8 +57,8 @@ pub fn run_fragility(args: &FragilityArgs, quiet: bool) -> anyhow::Result<()> {
         args.runs,
         &args.method,
         args.margin_budget,
-        args.plant,
-        args.reference,
+        args.target.plant,
+        args.target.reference,
     )?;
     let shard = match &args.shard {
         Some(s) => Shard::parse(s).map_err(InputError)?,

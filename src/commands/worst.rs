@@ -56,7 +56,7 @@ pub fn run_worst(args: &WorstArgs, quiet: bool) -> anyhow::Result<()> {
     if args.budget == 0 {
         return Err(InputError("--budget must be at least 1".into()).into());
     }
-    if args.reference == ReferenceKind::File {
+    if args.target.reference == ReferenceKind::File {
         return Err(
             InputError("mmi worst runs the harmonic or the rectangular reference".into()).into(),
         );
@@ -69,8 +69,8 @@ pub fn run_worst(args: &WorstArgs, quiet: bool) -> anyhow::Result<()> {
     let ctx = RunContext::new(&exp, false)?;
     let spec = WorstSpec {
         budget: args.budget,
-        plant: args.plant,
-        reference: args.reference,
+        plant: args.target.plant,
+        reference: args.target.reference,
         level: args.level,
         stop_at_failure: false,
     };
