@@ -1,9 +1,9 @@
 //! The command line (clap derive): flags parsed close to the text here, validated once into
 //! the library's types, each subcommand dispatched to the module that owns it. Errors become
 //! exit codes in [`main_entry`]: 2 for bad input (a file, a field, a flag), 1 for anything else.
-use crate::config::{ConfigError, ReferenceKind};
+pub use crate::commands::InputError;
+use crate::config::ReferenceKind;
 pub use crate::config::{ControllerKind, PlantKind};
-pub use crate::error::InputError;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -109,12 +109,9 @@ pub struct WorstArgs {
     /// Simulations of the search (and of the Monte Carlo yardstick).
     #[arg(long, default_value_t = 200)]
     pub budget: usize,
-    /// The plant: `rigid` or `fe`.
-    #[arg(long, value_enum, default_value_t = PlantKind::Fe)]
-    pub plant: PlantKind,
-    /// The reference: `harmonic` or `rectangular`.
-    #[arg(long, value_enum, default_value_t = ReferenceKind::Harmonic)]
-    pub reference: ReferenceKind,
+    /// The plant and the reference.
+    #[command(flatten)]
+    pub target: TargetArgs,
     /// Uncertainty level: a scale factor on the experiment's uncertainty (1: as configured).
     #[arg(long, default_value_t = 1.0)]
     pub level: f64,
@@ -202,12 +199,9 @@ pub struct FragilityArgs {
     /// Budget of each search of the margin's bisection (0: no margin).
     #[arg(long, default_value_t = 50)]
     pub margin_budget: usize,
-    /// The plant: `rigid` or `fe`.
-    #[arg(long, value_enum, default_value_t = PlantKind::Fe)]
-    pub plant: PlantKind,
-    /// The reference: `harmonic` or `rectangular`.
-    #[arg(long, value_enum, default_value_t = ReferenceKind::Harmonic)]
-    pub reference: ReferenceKind,
+    /// The plant and the reference.
+    #[command(flatten)]
+    pub target: TargetArgs,
     /// Master seed (default: the experiment's).
     #[arg(long)]
     pub seed: Option<u64>,
@@ -224,7 +218,8 @@ pub struct FragilityArgs {
     pub no_figures: bool,
 }
 
-/// The plant and the reference of a batch (`mmi check`, `compare`, `sweep`, `slurm`).
+/// The plant and the reference of a batch (`mmi check`, `compare`, `sweep`, `slurm`, `worst`,
+/// `fragility`).
 #[derive(Clone, Copy, Debug, Args)]
 pub struct TargetArgs {
     /// The plant: `rigid` or `fe`.
@@ -568,19 +563,9 @@ pub fn main_entry() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
-            if is_input_error(&e) {
-                ExitCode::from(2)
-            } else {
-                ExitCode::from(1)
-            }
+            ExitCode::from(crate::commands::exit_code(&e))
         }
     }
-}
-
-fn is_input_error(e: &anyhow::Error) -> bool {
-    e.chain().any(|c| {
-        c.downcast_ref::<ConfigError>().is_some() || c.downcast_ref::<InputError>().is_some()
-    })
 }
 
 /// Dispatch a parsed command line.

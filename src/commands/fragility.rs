@@ -3,8 +3,8 @@
 //! `fragility.png/.svg`, or with `--shard i/n` as one shard's part; and the merge of the parts.
 use super::worst::prepare_out;
 use crate::cli::{FragilityArgs, MergeArgs};
+use crate::commands::InputError;
 use crate::config::Experiment;
-use crate::error::InputError;
 use crate::montecarlo::check::Shard;
 use crate::montecarlo::fragility::{
     assemble, fragility_table, merge_parts, part_file, resolve_spec, run_part, FragilityReport,
@@ -57,8 +57,8 @@ pub fn run_fragility(args: &FragilityArgs, quiet: bool) -> anyhow::Result<()> {
         args.runs,
         &args.method,
         args.margin_budget,
-        args.plant,
-        args.reference,
+        args.target.plant,
+        args.target.reference,
     )?;
     let shard = match &args.shard {
         Some(s) => Shard::parse(s).map_err(InputError)?,
