@@ -583,21 +583,11 @@ pub fn finalize<'a>(
         .filter(|r| r.stop != "horizon")
         .map(|r| (r.index, r.seed))
         .collect();
-    let spread = |v: &mut dyn Iterator<Item = f64>| spread_at(v, conf);
-    let saturation = serde_json::json!({
-        "saturated_fraction": spread(&mut records.iter().map(|r| r.saturated_fraction)),
-        "chatter_hz": spread(&mut records.iter().filter_map(|r| r.chatter_hz)),
-        "chatter_amplitude_n": spread(&mut records.iter().filter_map(|r| r.chatter_amplitude_n)),
-        "sustained_runs": records.iter().filter(|r| !r.saturation_pass).count(),
-        "threshold": ck.saturation_max,
-    });
-    let tracking = serde_json::json!({
-        "tip_rms_error_m": spread(&mut records.iter().filter_map(|r| r.tip_rms_error_m)),
-        "residual_vibration_m": spread(&mut records.iter().filter_map(|r| r.residual_vibration_m)),
-        "settling_time_s": spread(&mut records.iter().filter_map(|r| r.settling_time_s)),
-        "overshoot_fraction": spread(&mut records.iter().filter_map(|r| r.overshoot_fraction)),
-        "peak_command_n": spread(&mut records.iter().filter_map(|r| r.peak_command_n)),
-    });
+    let metrics = MetricSummary::of(&records, Counted::Finite, conf, &[]);
+    let mut saturation = serde_json::to_value(metrics.select(&Metric::SATURATION))?;
+    saturation["sustained_runs"] = records.iter().filter(|r| !r.saturation_pass).count().into();
+    saturation["threshold"] = ck.saturation_max.into();
+    let tracking = serde_json::to_value(metrics.select(&Metric::TRACKING))?;
     let robust = if !ck.theorem2 {
         None
     } else if let Some(r) = parts.iter().find_map(|p| p.robust.as_ref()) {

@@ -15,6 +15,7 @@
 use super::check::{proportion, Shard};
 use super::progress::Progress;
 use super::runner::{judged_modules, Batch, RunRecord};
+use super::summary::{Counted, Metric, MetricSummary};
 use crate::config::ReferenceKind;
 use crate::config::{ControllerKind, PlantKind};
 use crate::controller::{Controller, Measurement, Reference, Signals};
@@ -93,7 +94,9 @@ impl super::parts::ShardPart for ComparePart {
     }
 }
 
-/// One controller's summary in `compare.json`.
+/// One controller's summary in `compare.json`. The metric fields, `quantile_ci` and
+/// `missing` are read from the controller's [`MetricSummary`] (rule [`Counted::NotNan`]),
+/// under `compare.json`'s names: `<metric>` the median, `<metric>_p95` the 95th percentile.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ControllerSummary {
     /// Median over draws of the harmonic tip RMS error, m (null for a reference without one).
@@ -201,28 +204,38 @@ pub fn summarize_controller(
     confidence: f64,
     has_jumps: bool,
 ) -> ControllerSummary {
-    use crate::stats::quantile::quantile_ci;
-    let mut missing = BTreeMap::new();
-    let mut cis = BTreeMap::new();
-    let mut stat = |name: &str, get: &dyn Fn(&RunRecord) -> Option<f64>| {
-        let v: Vec<f64> = records.iter().filter_map(get).collect();
-        missing.insert(name.to_string(), records.len() - v.len());
-        cis.insert(
-            name.to_string(),
-            QuantileCi {
-                median_ci: quantile_ci(&v, 0.5, confidence),
-                p95_ci: quantile_ci(&v, 0.95, confidence),
-            },
-        );
-        (quantile(&v, 0.5), quantile(&v, 0.95))
+    let left_out: &[Metric] = if has_jumps {
+        &[Metric::TipRmsError]
+    } else {
+        &[]
     };
-    let tip = stat("tip_rms_error_m", &|r| {
-        r.tip_rms_error_m.filter(|_| !has_jumps)
-    });
-    let res = stat("residual_vibration_m", &|r| r.residual_vibration_m);
-    let set = stat("settling_time_s", &|r| r.settling_time_s);
-    let ovs = stat("overshoot_fraction", &|r| r.overshoot_fraction);
-    let sat = stat("saturated_fraction", &|r| Some(r.saturated_fraction));
+    let m = MetricSummary::of(records, Counted::NotNan, confidence, left_out);
+    let stat = |k: Metric| {
+        let sp = m.spread(k);
+        (sp.median_opt(), sp.p95_opt())
+    };
+    let tip = stat(Metric::TipRmsError);
+    let res = stat(Metric::ResidualVibration);
+    let set = stat(Metric::SettlingTime);
+    let ovs = stat(Metric::Overshoot);
+    let sat = stat(Metric::SaturatedFraction);
+    let missing = Metric::COMPARED
+        .iter()
+        .map(|&k| (k.key().to_string(), m.get(k).missing))
+        .collect();
+    let cis = Metric::COMPARED
+        .iter()
+        .map(|&k| {
+            let sp = m.spread(k);
+            (
+                k.key().to_string(),
+                QuantileCi {
+                    median_ci: sp.median_ci,
+                    p95_ci: sp.p95_ci,
+                },
+            )
+        })
+        .collect();
     let n = records.len().max(1) as f64;
     let passing = records.iter().filter(|r| r.theorem1).count();
     let pass = passing as f64 / n;

@@ -2,6 +2,12 @@
 //! Clopper-Pearson interval and decision, the spread of a metric (median and p95 with their
 //! order-statistic intervals), and the confusion of a criterion against a truth with the terms
 //! the two share (an agreement on a shared term is partly true by construction).
+//!
+//! The tracking metrics of a batch are one list, [`Metric`], summarized once into a
+//! [`MetricSummary`] (a [`Spread`] and a missing count per metric). `check.json`'s `tracking`
+//! and `saturation`, `compare.json`'s per-controller medians, 95th percentiles, `quantile_ci`
+//! and `missing`, and `sweep.csv`'s medians are read from it, each under its file's keys; which
+//! values count is one of two named rules, [`Counted`].
 use super::runner::RunRecord;
 use crate::stats::binomial::{self, Decision};
 use serde::{Deserialize, Serialize};
@@ -162,6 +168,18 @@ pub struct Spread {
     pub p95_ci: [Option<f64>; 2],
 }
 
+impl Spread {
+    /// The median, `None` when no value counted.
+    pub fn median_opt(&self) -> Option<f64> {
+        (self.n > 0).then_some(self.median)
+    }
+
+    /// The 95th percentile, `None` when no value counted.
+    pub fn p95_opt(&self) -> Option<f64> {
+        (self.n > 0).then_some(self.p95)
+    }
+}
+
 /// Summary of finite values, intervals at 95 % confidence.
 pub fn spread(values: impl IntoIterator<Item = f64>) -> Spread {
     spread_at(values, 0.95)
@@ -169,8 +187,37 @@ pub fn spread(values: impl IntoIterator<Item = f64>) -> Spread {
 
 /// Summary of finite values, intervals at `confidence`.
 pub fn spread_at(values: impl IntoIterator<Item = f64>, confidence: f64) -> Spread {
+    spread_counted(values, confidence, Counted::Finite)
+}
+
+/// Which values of a metric a summary counts: today's two rules, kept apart by name (the
+/// statistics issue is the one that unifies them). They differ only on an infinite value.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Counted {
+    /// Finite values only: `check.json` (`tracking`, `saturation`) and `sweep.csv`.
+    Finite,
+    /// Every value but NaN (an infinite one counts), the rule of
+    /// [`crate::stats::quantile::quantile`]: `compare.json`.
+    NotNan,
+}
+
+impl Counted {
+    fn counts(self, x: f64) -> bool {
+        match self {
+            Counted::Finite => x.is_finite(),
+            Counted::NotNan => !x.is_nan(),
+        }
+    }
+}
+
+/// Summary of the values `rule` counts, intervals at `confidence`.
+pub fn spread_counted(
+    values: impl IntoIterator<Item = f64>,
+    confidence: f64,
+    rule: Counted,
+) -> Spread {
     use crate::stats::quantile::{quantile_ci_sorted, quantile_sorted};
-    let mut v: Vec<f64> = values.into_iter().filter(|x| x.is_finite()).collect();
+    let mut v: Vec<f64> = values.into_iter().filter(|&x| rule.counts(x)).collect();
     if v.is_empty() {
         return Spread {
             min: f64::NAN,
@@ -191,5 +238,150 @@ pub fn spread_at(values: impl IntoIterator<Item = f64>, confidence: f64) -> Spre
         n: v.len(),
         median_ci: quantile_ci_sorted(&v, 0.5, confidence),
         p95_ci: quantile_ci_sorted(&v, 0.95, confidence),
+    }
+}
+
+/// A per-run tracking metric the batch summaries report: the one list of them, each with its
+/// one name (the key of `check.json`'s `tracking` and `saturation`, of `compare.json`'s
+/// `quantile_ci` and `missing`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Metric {
+    /// RMS tip error after `t_start` ([`RunRecord::tip_rms_error_m`]).
+    TipRmsError,
+    /// Residual vibration ([`RunRecord::residual_vibration_m`]).
+    ResidualVibration,
+    /// Worst settling time ([`RunRecord::settling_time_s`]).
+    SettlingTime,
+    /// Worst overshoot ([`RunRecord::overshoot_fraction`]).
+    Overshoot,
+    /// Saturated fraction after the start-up ([`RunRecord::saturated_fraction`]).
+    SaturatedFraction,
+    /// Peak command ([`RunRecord::peak_command_n`]).
+    PeakCommand,
+    /// Dominant chatter frequency ([`RunRecord::chatter_hz`]).
+    ChatterHz,
+    /// Chatter amplitude ([`RunRecord::chatter_amplitude_n`]).
+    ChatterAmplitude,
+}
+
+impl Metric {
+    /// Every metric, in [`MetricSummary`]'s order.
+    pub const ALL: [Metric; 8] = [
+        Metric::TipRmsError,
+        Metric::ResidualVibration,
+        Metric::SettlingTime,
+        Metric::Overshoot,
+        Metric::SaturatedFraction,
+        Metric::PeakCommand,
+        Metric::ChatterHz,
+        Metric::ChatterAmplitude,
+    ];
+    /// `check.json`'s `tracking` metrics.
+    pub const TRACKING: [Metric; 5] = [
+        Metric::TipRmsError,
+        Metric::ResidualVibration,
+        Metric::SettlingTime,
+        Metric::Overshoot,
+        Metric::PeakCommand,
+    ];
+    /// `check.json`'s `saturation` metrics.
+    pub const SATURATION: [Metric; 3] = [
+        Metric::SaturatedFraction,
+        Metric::ChatterHz,
+        Metric::ChatterAmplitude,
+    ];
+    /// The metrics of `compare.json` (and of `sweep.csv`'s medians).
+    pub const COMPARED: [Metric; 5] = [
+        Metric::TipRmsError,
+        Metric::ResidualVibration,
+        Metric::SettlingTime,
+        Metric::Overshoot,
+        Metric::SaturatedFraction,
+    ];
+
+    /// The metric's name: its [`RunRecord`] field.
+    pub fn key(self) -> &'static str {
+        match self {
+            Metric::TipRmsError => "tip_rms_error_m",
+            Metric::ResidualVibration => "residual_vibration_m",
+            Metric::SettlingTime => "settling_time_s",
+            Metric::Overshoot => "overshoot_fraction",
+            Metric::SaturatedFraction => "saturated_fraction",
+            Metric::PeakCommand => "peak_command_n",
+            Metric::ChatterHz => "chatter_hz",
+            Metric::ChatterAmplitude => "chatter_amplitude_n",
+        }
+    }
+
+    /// The metric's value in run `r` (`None`: the run does not have it).
+    pub fn of(self, r: &RunRecord) -> Option<f64> {
+        match self {
+            Metric::TipRmsError => r.tip_rms_error_m,
+            Metric::ResidualVibration => r.residual_vibration_m,
+            Metric::SettlingTime => r.settling_time_s,
+            Metric::Overshoot => r.overshoot_fraction,
+            Metric::SaturatedFraction => Some(r.saturated_fraction),
+            Metric::PeakCommand => r.peak_command_n,
+            Metric::ChatterHz => r.chatter_hz,
+            Metric::ChatterAmplitude => r.chatter_amplitude_n,
+        }
+    }
+}
+
+/// One metric over a batch: the spread of the values counted and the runs without a value.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct MetricStat {
+    /// The spread of the values counted (see [`Counted`]).
+    pub spread: Spread,
+    /// Runs without the metric (`None` in the record, e.g. settling never reached).
+    pub missing: usize,
+}
+
+/// The summary of every [`Metric`] over a batch's runs, shared by `mmi check`, `mmi sweep`
+/// and `mmi compare`. It serializes as `{metric key: spread}` ([`MetricSummary::select`]
+/// for a subset, as `check.json` writes them).
+#[derive(Clone, Debug, PartialEq)]
+pub struct MetricSummary {
+    stats: [MetricStat; 8],
+}
+
+impl MetricSummary {
+    /// Summarize `records` under `rule`, intervals at `confidence`; the metrics of
+    /// `left_out` are treated as missing in every run (compare's tip RMS error under a
+    /// reference with jumps).
+    pub fn of(records: &[RunRecord], rule: Counted, confidence: f64, left_out: &[Metric]) -> Self {
+        let stats = Metric::ALL.map(|m| {
+            let v: Vec<f64> = if left_out.contains(&m) {
+                Vec::new()
+            } else {
+                records.iter().filter_map(|r| m.of(r)).collect()
+            };
+            MetricStat {
+                missing: records.len() - v.len(),
+                spread: spread_counted(v, confidence, rule),
+            }
+        });
+        Self { stats }
+    }
+
+    /// The summary of metric `m`.
+    pub fn get(&self, m: Metric) -> &MetricStat {
+        &self.stats[m as usize]
+    }
+
+    /// The spread of metric `m`.
+    pub fn spread(&self, m: Metric) -> &Spread {
+        &self.get(m).spread
+    }
+
+    /// `{key: spread}` of the metrics `ms` (serializes in key order).
+    pub fn select(&self, ms: &[Metric]) -> std::collections::BTreeMap<&'static str, Spread> {
+        ms.iter().map(|&m| (m.key(), *self.spread(m))).collect()
+    }
+}
+
+impl Serialize for MetricSummary {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        self.select(&Metric::ALL).serialize(s)
     }
 }

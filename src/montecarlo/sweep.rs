@@ -6,7 +6,8 @@
 //! inside, and the numbers do not depend on the thread count (the check batch does not).
 //! Writes `sweep.csv` (one row per point, the parameter values first), `sweep.json` and the
 //! figures of `crate::report::sweep_figs`.
-use super::check::{finalize, run_part, spread, CheckSpec, Shard};
+use super::check::{finalize, run_part, CheckSpec, Shard};
+use super::summary::{Counted, Metric, MetricSummary};
 pub use crate::config::sweep_spec::{get_path, points, set_path, ParamSpec, SweepSpec};
 use crate::config::ControllerKind;
 use crate::config::Experiment;
@@ -34,7 +35,8 @@ fn num_or_null<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
     Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
-/// The numbers of one sweep point.
+/// The numbers of one sweep point. The metric fields are read from the point's
+/// [`MetricSummary`] (rule [`Counted::Finite`], as `check.json`), under `sweep.csv`'s names.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PointResult {
     /// Point index (order of the grid or of the Sobol sequence).
@@ -144,7 +146,8 @@ pub fn run_point(
     };
     let parts = [run_part(&ctx, &cs, Shard::ALL, &super::progress::Silent)?];
     let (r, records, _) = finalize(&ctx, &parts)?;
-    let tip = spread(records.iter().filter_map(|r| r.tip_rms_error_m));
+    let m = MetricSummary::of(&records, Counted::Finite, e.check.confidence, &[]);
+    let median = |k: Metric| m.spread(k).median;
     Ok(PointResult {
         point,
         values: values.to_vec(),
@@ -154,12 +157,12 @@ pub fn run_point(
         theorem1_pass_fraction: r.theorem1_pass_fraction,
         paper_criteria: r.paper_criteria,
         ground_truth_fraction: r.ground_truth_fraction,
-        tip_rms_median_m: tip.median,
-        tip_rms_p95_m: tip.p95,
-        residual_median_m: spread(records.iter().filter_map(|r| r.residual_vibration_m)).median,
-        settling_median_s: spread(records.iter().filter_map(|r| r.settling_time_s)).median,
-        overshoot_median: spread(records.iter().filter_map(|r| r.overshoot_fraction)).median,
-        saturated_fraction_median: spread(records.iter().map(|r| r.saturated_fraction)).median,
+        tip_rms_median_m: median(Metric::TipRmsError),
+        tip_rms_p95_m: m.spread(Metric::TipRmsError).p95,
+        residual_median_m: median(Metric::ResidualVibration),
+        settling_median_s: median(Metric::SettlingTime),
+        overshoot_median: median(Metric::Overshoot),
+        saturated_fraction_median: median(Metric::SaturatedFraction),
         theorem1_decision: r.theorem1_decision,
         theorem1_pass_ci: r.theorem1_pass_ci,
         theorem1_pass_bound: r.theorem1_pass_bound,
