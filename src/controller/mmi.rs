@@ -237,71 +237,18 @@ impl MmiController {
     /// level B's finite differences do with their second step. The controller's state is
     /// left partly advanced and must not be stepped on.
     pub fn sliding_variables(&mut self, k: usize, m: &Measurement, r: &Reference) -> (f64, f64) {
-        // the expressions of `step`, in its order, up to s_x and s_F
-        let t_s = self.t;
-        let tk = k as f64 * t_s;
-        let par = &self.par;
-        let nom = self.nom;
-        let y = m.x + m.w;
-        let yd = m.xd + m.wd;
-        if k == 0 {
-            for s in self.stages[..self.n_inline]
-                .iter_mut()
-                .chain(self.more_stages.iter_mut())
-            {
-                *s = Imitative::at(y);
-            }
-            self.out = Imitative::at(y);
-            self.force = Imitative::at(m.f);
-        }
-        let ramp = if par.feedforward_ramp > 0.0 {
-            let s = (tk / par.feedforward_ramp).min(1.0);
-            s * s * (3.0 - 2.0 * s)
-        } else {
-            1.0
-        };
-        let (v_ref, yd_ref, ydd_ref) = r.value_and_smooth_derivatives_memo(tk, t_s, &mut self.memo);
-        self.last_ref = (tk, v_ref);
-        let (rate_ff, acc_ff) = (ramp * yd_ref, ramp * ydd_ref);
-        // the output filter's input is the last stage's value before its advance
-        let last = self
-            .more_stages
-            .last()
-            .or(self.stages[..self.n_inline].last());
-        let v = last.map_or(v_ref, |st| st.z);
-        let (y_f, y_f_rate) = (self.out.z, self.out.zd);
-        let e_f = y_f - v;
-        let ed_f = y_f_rate - rate_ff;
-        let y_f_acc = acc_ff
-            - par
-                .output_filter
-                .eval_predictive(e_f, ed_f, self.out.a_prev - acc_ff);
-        let e_y = y - y_f;
-        let r_y = yd - y_f_rate;
-        let a_star = y_f_acc - par.tip_law.eval_predictive(e_y, r_y, 0.0);
-        let delta = nom.invert(nom.m_e * a_star - nom.c_e * (m.xd - yd));
-        let x_d = y + delta;
-        let x_d_rate = self.xd_rate.update(x_d);
-        let s_x = (m.xd - x_d_rate) + par.base.slope * (m.x - x_d);
-        let (f_f, f_f_rate) = (self.force.z, self.force.zd);
-        let s_f = (m.fd - f_f_rate) + par.actuator.slope * (m.f - f_f);
-        (s_x, s_f)
-    }
-}
-
-impl Controller for MmiController {
-    fn name(&self) -> &'static str {
-        "mmi"
-    }
-    fn box_clone(&self) -> Option<Box<dyn Controller>> {
-        Some(Box::new(self.clone()))
+        let f = self.front::<false>(k, m, r);
+        (f.s_x, f.s_f)
     }
 
-    fn reset(&mut self) {
-        *self = Self::new(self.par.clone(), &self.nominal.clone(), self.t);
-    }
-
-    fn step(&mut self, k: usize, m: &Measurement, r: &Reference) -> f64 {
+    /// The front of [`Controller::step`] at sample `k`: the filters' start at `k = 0`, the
+    /// tip reference through the pre-filter stages and the output filter, the tip law and its
+    /// inversion into the base trajectory and its rate estimate, and the sliding variables
+    /// `s_x`, `s_F`. With `ADVANCE` the pre-filter stages and the output filter advance (the
+    /// step); without, they are only read ([`MmiController::sliding_variables`]): the same
+    /// expressions either way, so the two give the same bits.
+    #[inline(always)]
+    fn front<const ADVANCE: bool>(&mut self, k: usize, m: &Measurement, r: &Reference) -> Front {
         let t_s = self.t;
         let tk = k as f64 * t_s;
         let par = &self.par;
@@ -337,17 +284,27 @@ impl Controller for MmiController {
         // raw reference rate and acceleration (with the previous stage's rate and acceleration
         // instead, the cascade has zeros and overshoots 10-18 %, and the output filter with
         // full feed-forward of its input would imitate it exactly and filter nothing).
-        let mut v = v_ref;
-        for st in self.stages[..self.n_inline]
-            .iter_mut()
-            .chain(self.more_stages.iter_mut())
-        {
-            let e = st.z - v;
-            let ed = st.zd - rate_ff;
-            let a = acc_ff - par.prefilter.eval_predictive(e, ed, st.a_prev - acc_ff);
-            v = st.z;
-            st.advance(a, t_s);
-        }
+        // The output filter's input is the last stage's value before its advance.
+        let v = if ADVANCE {
+            let mut v = v_ref;
+            for st in self.stages[..self.n_inline]
+                .iter_mut()
+                .chain(self.more_stages.iter_mut())
+            {
+                let e = st.z - v;
+                let ed = st.zd - rate_ff;
+                let a = acc_ff - par.prefilter.eval_predictive(e, ed, st.a_prev - acc_ff);
+                v = st.z;
+                st.advance(a, t_s);
+            }
+            v
+        } else {
+            let last = self
+                .more_stages
+                .last()
+                .or(self.stages[..self.n_inline].last());
+            last.map_or(v_ref, |st| st.z)
+        };
         let (y_f, y_f_rate) = (self.out.z, self.out.zd);
         let e_f = y_f - v;
         let ed_f = y_f_rate - rate_ff;
@@ -355,7 +312,9 @@ impl Controller for MmiController {
             - par
                 .output_filter
                 .eval_predictive(e_f, ed_f, self.out.a_prev - acc_ff);
-        self.out.advance(y_f_acc, t_s);
+        if ADVANCE {
+            self.out.advance(y_f_acc, t_s);
+        }
 
         // 2. tip law and the inversion of the output dynamics into the base trajectory
         let e_y = y - y_f;
@@ -364,6 +323,68 @@ impl Controller for MmiController {
         let delta = nom.invert(nom.m_e * a_star - nom.c_e * (m.xd - yd));
         let x_d = y + delta;
         let x_d_rate = self.xd_rate.update(x_d);
+        let s_x = (m.xd - x_d_rate) + par.base.slope * (m.x - x_d);
+        // the force filter's values before its advance (step 4 of the step)
+        let (f_f, f_f_rate) = (self.force.z, self.force.zd);
+        let s_f = (m.fd - f_f_rate) + par.actuator.slope * (m.f - f_f);
+        Front {
+            y,
+            yd,
+            y_f,
+            y_f_rate,
+            x_d,
+            x_d_rate,
+            f_f,
+            f_f_rate,
+            s_x,
+            s_f,
+        }
+    }
+}
+
+/// What [`MmiController::front`] computes and the rest of the step reads.
+#[derive(Clone, Copy, Debug)]
+struct Front {
+    y: f64,
+    yd: f64,
+    y_f: f64,
+    y_f_rate: f64,
+    x_d: f64,
+    x_d_rate: f64,
+    f_f: f64,
+    f_f_rate: f64,
+    s_x: f64,
+    s_f: f64,
+}
+
+impl Controller for MmiController {
+    fn name(&self) -> &'static str {
+        "mmi"
+    }
+    fn box_clone(&self) -> Option<Box<dyn Controller>> {
+        Some(Box::new(self.clone()))
+    }
+
+    fn reset(&mut self) {
+        *self = Self::new(self.par.clone(), &self.nominal.clone(), self.t);
+    }
+
+    fn step(&mut self, k: usize, m: &Measurement, r: &Reference) -> f64 {
+        let Front {
+            y,
+            yd,
+            y_f,
+            y_f_rate,
+            x_d,
+            x_d_rate,
+            f_f,
+            f_f_rate,
+            s_x,
+            s_f,
+        } = self.front::<true>(k, m, r);
+        let t_s = self.t;
+        let par = &self.par;
+        let nom = self.nom;
         let x_d_acc = self.xd_acc.update(x_d_rate);
 
         // 3. base discrete sliding mode (P8-P13)
@@ -378,7 +399,6 @@ impl Controller for MmiController {
             fd: m.fd,
             fdd: 0.0,
         });
-        let s_x = (m.xd - x_d_rate) + par.base.slope * (m.x - x_d);
         let x_next = ab2(m.x, m.xd, prev.xd, t_s);
         let x_d_next = ab2(x_d, x_d_rate, prev.x_d_rate, t_s);
         let x_d_rate_next = ab2(x_d_rate, x_d_acc, prev.x_d_acc, t_s);
@@ -398,7 +418,6 @@ impl Controller for MmiController {
                 Feedforward::Full => (r, a),
             }
         };
-        let (f_f, f_f_rate) = (self.force.z, self.force.zd);
         let ef = f_f - f_d;
         let edf = f_f_rate - f_d_rate;
         let f_f_acc = f_d_acc
@@ -415,7 +434,6 @@ impl Controller for MmiController {
         let (f_f_next, f_f_rate_next) = (self.force.z, self.force.zd);
 
         // 5. actuator discrete sliding mode (P16-P17)
-        let s_f = (m.fd - f_f_rate) + par.actuator.slope * (m.f - f_f);
         let wa2 = nom.wa * nom.wa;
         let f_next = ab2(m.f, m.fd, prev.fd, t_s);
         let fdd_free = -wa2 * m.f - 2.0 * nom.za * nom.wa * m.fd;
