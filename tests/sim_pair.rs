@@ -8,7 +8,7 @@ use mmi_workbench::montecarlo::runner::{draw, Batch};
 use mmi_workbench::montecarlo::sampling::{run_rng, stream};
 use mmi_workbench::plant::{InitialConditions, Plant, PlantOutputs};
 use mmi_workbench::sim::run::RunContext;
-use mmi_workbench::sim::{first_pulse_sample, simulate, simulate_pair, Trace};
+use mmi_workbench::sim::{first_pulse_sample, simulate, simulate_pair, Stepper, Trace};
 
 fn exp() -> Experiment {
     Experiment::load(std::path::Path::new("tests/data/small.toml")).unwrap()
@@ -123,5 +123,49 @@ fn batch_plain_is_the_plain_run_of_batch_run() {
             assert_eq!(bits(&full), bits(&plain), "{kind:?} run {i}");
             assert_eq!(full.stop, plain.stop);
         }
+    }
+}
+
+/// `sim::Stepper` (the loop stepped without a record, as Theorem 2's level B replays it) is
+/// `simulate`'s loop: with sensor noise and the pulses on, the plant it advances passes through
+/// the recorded states bit for bit, and the commands are the recorded ones.
+#[test]
+fn stepper_is_the_loop_of_simulate() {
+    let mut e = exp();
+    e.sensors.noise.x = 1e-5;
+    e.sensors.noise.f = 1e-2;
+    let ctx = RunContext::new(&e, false).unwrap();
+    let reference = e.reference(ReferenceKind::Harmonic).unwrap();
+    let pulses = pulse_schedule(
+        &e.check,
+        e.sim.duration,
+        &mut run_rng(e.seed, stream::PULSES, 0),
+    );
+    assert!(!pulses.is_empty());
+    let setup = ctx.setup(reference, pulses, 7);
+    let fresh = || {
+        let mut p = ctx.plant(PlantKind::Rigid, &e.plant).unwrap();
+        p.reset(&e.sim.initial);
+        p
+    };
+    let trace = simulate(
+        fresh().as_mut(),
+        ctx.controller(ControllerKind::Mmi).as_mut(),
+        &setup,
+    );
+    assert_eq!(trace.samples.len(), setup.n_samples);
+    let mut p = fresh();
+    let mut c = ctx.controller(ControllerKind::Mmi);
+    c.reset();
+    let mut stepper = Stepper::new(&setup);
+    for (k, s) in trace.samples.iter().enumerate() {
+        let o = p.outputs();
+        assert_eq!(
+            (o.x.to_bits(), o.f.to_bits()),
+            (s.x.to_bits(), s.f.to_bits()),
+            "sample {k}"
+        );
+        let u = stepper.step(k, p.as_mut(), c.as_mut(), &setup);
+        assert_eq!(u.to_bits(), s.u.to_bits(), "sample {k}");
     }
 }

@@ -8,7 +8,7 @@ pub mod signal;
 
 use crate::config::{SensorOptions, TipSource};
 use crate::controller::{Controller, Measurement, Reference};
-use crate::plant::Plant;
+use crate::plant::{Plant, PlantOutputs};
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::Serialize;
@@ -220,10 +220,7 @@ impl LoopState {
         P: Plant + ?Sized,
         C: Controller + ?Sized,
     {
-        let t_s = setup.sample_period;
-        let noise = setup.sensors.noise;
-        let quant = setup.sensors.quantization;
-        let t = k as f64 * t_s;
+        let t = k as f64 * setup.sample_period;
         let o = plant.outputs();
         let w_true = o.tip_deflection();
         if !o.is_finite()
@@ -235,6 +232,54 @@ impl LoopState {
                 state: [o.x, o.xd, o.y, o.yd, o.f, o.fd],
             });
         }
+        let (meas, w_gauge) = self.measure(t, &o, setup);
+        let u = controller.step(k, &meas, &setup.reference);
+        let sig = controller.signals();
+        let f_ext = pulse_force(setup, t);
+        if !self.st_buf.is_empty() {
+            plant.deflection_at(&setup.stations, &mut self.st_buf);
+            out.stations_w.extend_from_slice(&self.st_buf);
+        }
+        out.samples.push(Sample {
+            t,
+            // the controller's own y_d(t) when it computed it (same bits), else computed here
+            y_d: controller
+                .reference_value(t)
+                .unwrap_or_else(|| setup.reference.value(t)),
+            y_f: sig.y_f,
+            y_f_rate: sig.y_f_rate,
+            x_d: sig.x_d,
+            x_d_rate: sig.x_d_rate,
+            f_d: sig.f_d,
+            f_f: sig.f_f,
+            f_f_rate: sig.f_f_rate,
+            y: o.y,
+            yd: o.yd,
+            x: o.x,
+            xd: o.xd,
+            f: o.f,
+            fd: o.fd,
+            u,
+            u_raw: sig.u_raw,
+            w: w_true,
+            w_meas: meas.w,
+            w_gauge,
+            strain: o.gauges,
+            s_x: sig.s_x,
+            s_f: sig.s_f,
+            f_ext,
+        });
+        plant.advance(u, f_ext);
+        Ok(())
+    }
+
+    /// What the controller is given at time `t` with the plant's outputs `o`: the tip from
+    /// its source, sensor noise and quantization; and the strain-gauge estimate of the tip
+    /// (NaN without gauges).
+    fn measure(&mut self, t: f64, o: &PlantOutputs, setup: &SimSetup) -> (Measurement, f64) {
+        let noise = setup.sensors.noise;
+        let quant = setup.sensors.quantization;
+        let w_true = o.tip_deflection();
         let w_gauge = setup
             .gauge_coeffs
             .map_or(f64::NAN, |a| a[0] + a[1] * o.gauges[0] + a[2] * o.gauges[1]);
@@ -280,50 +325,70 @@ impl LoopState {
         meas.wd = quantize(meas.wd, quant.wd);
         meas.f = quantize(meas.f, quant.f);
         meas.fd = quantize(meas.fd, quant.fd);
+        (meas, w_gauge)
+    }
 
+    /// Sample `k` without recording and without the divergence test: measure as [`simulate`]
+    /// does, command, advance the plant under the command and the pulses; returns the
+    /// command.
+    fn step_unrecorded<P, C>(
+        &mut self,
+        k: usize,
+        plant: &mut P,
+        controller: &mut C,
+        setup: &SimSetup,
+    ) -> f64
+    where
+        P: Plant + ?Sized,
+        C: Controller + ?Sized,
+    {
+        let t = k as f64 * setup.sample_period;
+        let (meas, _) = self.measure(t, &plant.outputs(), setup);
         let u = controller.step(k, &meas, &setup.reference);
-        let sig = controller.signals();
-        let f_ext: f64 = setup
-            .pulses
-            .iter()
-            .filter(|p| t >= p.t - 1e-12 && t < p.t + p.duration - 1e-12)
-            .map(|p| p.force)
-            .sum();
-        if !self.st_buf.is_empty() {
-            plant.deflection_at(&setup.stations, &mut self.st_buf);
-            out.stations_w.extend_from_slice(&self.st_buf);
+        plant.advance(u, pulse_force(setup, t));
+        u
+    }
+}
+
+/// The external force of `setup`'s pulses at time `t`, N.
+pub fn pulse_force(setup: &SimSetup, t: f64) -> f64 {
+    setup
+        .pulses
+        .iter()
+        .filter(|p| t >= p.t - 1e-12 && t < p.t + p.duration - 1e-12)
+        .map(|p| p.force)
+        .sum()
+}
+
+/// The closed loop of a setup stepped sample by sample without a record: the loop of
+/// [`simulate`] (its measurement, command and advance), for a replay that inspects the plant
+/// and the controller between samples (Theorem 2's level B). The caller decides when to stop.
+#[derive(Clone)]
+pub struct Stepper {
+    ls: LoopState,
+}
+
+impl Stepper {
+    /// The loop of `setup` at its start (sensor noise seeded from `setup.noise_seed`).
+    pub fn new(setup: &SimSetup) -> Self {
+        Self {
+            ls: LoopState::new(setup),
         }
-        out.samples.push(Sample {
-            t,
-            // the controller's own y_d(t) when it computed it (same bits), else computed here
-            y_d: controller
-                .reference_value(t)
-                .unwrap_or_else(|| setup.reference.value(t)),
-            y_f: sig.y_f,
-            y_f_rate: sig.y_f_rate,
-            x_d: sig.x_d,
-            x_d_rate: sig.x_d_rate,
-            f_d: sig.f_d,
-            f_f: sig.f_f,
-            f_f_rate: sig.f_f_rate,
-            y: o.y,
-            yd: o.yd,
-            x: o.x,
-            xd: o.xd,
-            f: o.f,
-            fd: o.fd,
-            u,
-            u_raw: sig.u_raw,
-            w: w_true,
-            w_meas: meas.w,
-            w_gauge,
-            strain: o.gauges,
-            s_x: sig.s_x,
-            s_f: sig.s_f,
-            f_ext,
-        });
-        plant.advance(u, f_ext);
-        Ok(())
+    }
+
+    /// Sample `k` of `setup`'s loop: measure, command, advance; returns the command.
+    pub fn step<P, C>(
+        &mut self,
+        k: usize,
+        plant: &mut P,
+        controller: &mut C,
+        setup: &SimSetup,
+    ) -> f64
+    where
+        P: Plant + ?Sized,
+        C: Controller + ?Sized,
+    {
+        self.ls.step_unrecorded(k, plant, controller, setup)
     }
 }
 

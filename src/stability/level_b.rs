@@ -13,7 +13,7 @@ use crate::controller::mmi::MmiController;
 use crate::controller::{Controller, Measurement, Reference};
 use crate::plant::rigid::RigidPlant;
 use crate::plant::{PhysicalParams, Plant};
-use crate::sim::{SimSetup, Trace};
+use crate::sim::{SimSetup, Stepper, Trace};
 use serde::{Deserialize, Serialize};
 
 /// Finite-difference steps and how the plant is rebuilt for other parameters.
@@ -243,29 +243,24 @@ fn replay<V: FnMut(usize, &RigidPlant, &MmiController) -> Result<(), RobustError
     let mut pl = plant.clone();
     let mut c = controller.clone();
     c.reset();
+    let mut sim = Stepper::new(setup);
     for k in 0..n {
         let t = k as f64 * t_s;
-        let m = measure(&pl, t);
         if let Some(tr) = trace {
+            let o = pl.outputs();
             let rec = &tr.samples[k];
             let tol = 1e-9 * (1.0 + rec.x.abs() + rec.xd.abs());
-            if (rec.x - m.x).abs() > tol || (rec.xd - m.xd).abs() > tol {
+            if (rec.x - o.x).abs() > tol || (rec.xd - o.xd).abs() > tol {
                 return Err(RobustError::ReplayMismatch {
                     t,
                     recorded: rec.xd,
-                    replayed: m.xd,
+                    replayed: o.xd,
                 });
             }
         }
         visit(k, &pl, &c)?;
-        let u = c.step(k, &m, &setup.reference);
-        let f_ext: f64 = setup
-            .pulses
-            .iter()
-            .filter(|p| t >= p.t - 1e-12 && t < p.t + p.duration - 1e-12)
-            .map(|p| p.force)
-            .sum();
-        pl.advance(u, f_ext);
+        // the sim's own sample (exact sensors: check_setup refused any other)
+        sim.step(k, &mut pl, &mut c, setup);
         if !pl.outputs().is_finite() {
             return Ok(k + 1);
         }
