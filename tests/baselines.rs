@@ -3,7 +3,7 @@
 //! the shaped PD and the LQR on the nominal rigid plant of paper.toml against the linear theory
 //! and the project's ground-truth bounds.
 use mmi_workbench::cli::{ControllerKind, PlantKind};
-use mmi_workbench::config::{Experiment, ReferenceKind};
+use mmi_workbench::config::ReferenceKind;
 use mmi_workbench::controller::lqr::{
     dare_residual, discretize, lqr_gain, rigid_linear_model, solve_dare, LqrController,
 };
@@ -15,7 +15,6 @@ use mmi_workbench::sim::run::RunContext;
 use mmi_workbench::sim::Trace;
 use nalgebra::DMatrix;
 use std::f64::consts::PI;
-use std::path::Path;
 use std::sync::OnceLock;
 
 /// paper.toml with the PD family pinned to the soft, overdamped hand-tuned loop these tests'
@@ -26,7 +25,7 @@ use std::sync::OnceLock;
 fn ctx() -> &'static RunContext {
     static CTX: OnceLock<RunContext> = OnceLock::new();
     CTX.get_or_init(|| {
-        let mut exp = Experiment::load(Path::new("experiments/paper.toml")).unwrap();
+        let mut exp = crate::util::paper();
         exp.controller.pd = PdParams {
             kp: 400.0,
             kd: 120.0,

@@ -1,17 +1,16 @@
 //! The closed loop on paper.toml, nominal plants, against the core issue's bounds: the FE plant
 //! adds the modes the design ignores.
 use mmi_workbench::cli::{ControllerKind, PlantKind};
-use mmi_workbench::config::{Experiment, ReferenceKind};
+use mmi_workbench::config::ReferenceKind;
 use mmi_workbench::sim::metrics::Metrics;
 use mmi_workbench::sim::run::RunContext;
 use mmi_workbench::sim::Trace;
-use std::path::Path;
 use std::sync::OnceLock;
 
 fn ctx() -> &'static RunContext {
     static CTX: OnceLock<RunContext> = OnceLock::new();
     CTX.get_or_init(|| {
-        let exp = Experiment::load(Path::new("experiments/paper.toml")).unwrap();
+        let exp = crate::util::paper();
         RunContext::new(&exp, false).unwrap()
     })
 }

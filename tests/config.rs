@@ -44,7 +44,7 @@ fn expect_invalid_in(mut v: toml::Value, path: &str, new: toml::Value, field: &s
 
 #[test]
 fn paper_toml_is_valid() {
-    let e = Experiment::load(Path::new("experiments/paper.toml")).unwrap();
+    let e = crate::util::paper();
     assert_eq!(e.name, "paper");
     assert_eq!(e.n_samples(), 10_000);
     assert!(
@@ -888,6 +888,6 @@ rule!(
 
 #[test]
 fn confidence_defaults_to_95_percent() {
-    let e = Experiment::load(Path::new("experiments/paper.toml")).unwrap();
+    let e = crate::util::paper();
     assert_eq!(e.check.confidence, 0.95);
 }

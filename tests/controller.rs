@@ -1,5 +1,6 @@
 //! The controller's building blocks against their analytic properties, and the MMI loop on the
 //! rigid design model against the bounds the prototype reached.
+use crate::util::prototype as paper;
 use mmi_workbench::config::{Experiment, ReferenceKind};
 use mmi_workbench::controller::generalized::{ab2, spow, LowPassDerivative};
 use mmi_workbench::controller::mmi::MmiController;
@@ -9,7 +10,6 @@ use mmi_workbench::plant::rigid::RigidPlant;
 use mmi_workbench::plant::Plant;
 use mmi_workbench::sim::{simulate, SimSetup, Trace};
 use proptest::prelude::*;
-use std::path::Path;
 
 fn g(lam: f64, gam: f64, mu: f64, nu: f64) -> GParams {
     GParams {
@@ -123,11 +123,9 @@ fn ab2_increment_is_the_formula() {
     assert_eq!(ab2(1.0, 2.0, 4.0, 0.5), 1.0 + 0.5 * (3.0 - 2.0));
 }
 
-/// The SPEC's nominal-optimal prototype set: on the rigid plant it must reproduce the Python
-/// prototype's published numbers (0.031 mm harmonic RMS, 0.39 s settling, 0 % overshoot).
-fn paper() -> Experiment {
-    Experiment::load(Path::new("experiments/prototype.toml")).unwrap()
-}
+// `paper()` here is the SPEC's nominal-optimal prototype set (experiments/prototype.toml): on
+// the rigid plant it must reproduce the Python prototype's published numbers (0.031 mm
+// harmonic RMS, 0.39 s settling, 0 % overshoot).
 
 fn run_rigid(exp: &Experiment, kind: ReferenceKind, c: &mut dyn Controller) -> Trace {
     let mut plant = RigidPlant::new(exp.plant.clone(), exp.sim.sample_period, exp.sim.substeps);

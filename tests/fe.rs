@@ -2,7 +2,7 @@
 //! frequency equation, the static tip-load shape and its curvature, energy conservation,
 //! convergence in the step, the modal model with all modes against the full FE model
 //! integrated directly, the actuator against the rigid plant's, and the gauge estimate (P21).
-use mmi_workbench::config::Experiment;
+use crate::util::paper;
 use mmi_workbench::plant::fe::{
     calibrate_gauges_with, choose_modes, exact_frequencies_hz, FeError, FeModel, FeOptions, FePlant,
 };
@@ -10,14 +10,6 @@ use mmi_workbench::plant::rigid::RigidPlant;
 use mmi_workbench::plant::{InitialConditions, PhysicalParams, Plant};
 use nalgebra::{DMatrix, DVector};
 use std::f64::consts::PI;
-
-fn paper() -> Experiment {
-    Experiment::load(std::path::Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/experiments/paper.toml"
-    )))
-    .unwrap()
-}
 
 fn opts(elements: usize, modes: usize) -> FeOptions {
     FeOptions {

@@ -4,7 +4,7 @@
 //! active, against its KKT conditions (and OSQP's solution with `--features osqp`), and the
 //! fallback of a failed QP.
 use mmi_workbench::cli::PlantKind;
-use mmi_workbench::config::{Experiment, ReferenceKind};
+use mmi_workbench::config::ReferenceKind;
 use mmi_workbench::controller::mpc::{MpcController, MpcEstimator, MpcParams, MpcStats, QpSolver};
 use mmi_workbench::controller::{Controller, Measurement, Reference};
 use mmi_workbench::plant::rigid::RigidPlant;
@@ -13,13 +13,12 @@ use mmi_workbench::sim::metrics::{self, Metrics};
 use mmi_workbench::sim::run::RunContext;
 use mmi_workbench::sim::{simulate, Trace};
 use nalgebra::{DMatrix, DVector};
-use std::path::Path;
 use std::sync::OnceLock;
 
 fn ctx() -> &'static RunContext {
     static CTX: OnceLock<RunContext> = OnceLock::new();
     CTX.get_or_init(|| {
-        let exp = Experiment::load(Path::new("experiments/paper.toml")).unwrap();
+        let exp = crate::util::paper();
         RunContext::new(&exp, false).unwrap()
     })
 }

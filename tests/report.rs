@@ -1,6 +1,7 @@
 //! The report layer on synthetic runs: metrics of a known trace through `compute`, every
 //! figure rendered into an SVG string and checked for its labels and elements, PNG + SVG files
 //! written and decoded, and the one-call run report.
+use crate::util::svg::{count, curves, texts};
 use mmi_workbench::config::MetricOptions;
 use mmi_workbench::controller::Reference;
 use mmi_workbench::report::figures::{
@@ -83,44 +84,6 @@ fn rectangular() -> Reference {
         amplitude: 0.7,
         omega: 4.398,
     }
-}
-
-/// Text elements of an SVG (`>label<` of each `<text ...>label</text>`).
-fn texts(svg: &str) -> Vec<String> {
-    let mut out = Vec::new();
-    let mut rest = svg;
-    while let Some(i) = rest.find("<text") {
-        rest = &rest[i..];
-        let Some(a) = rest.find('>') else { break };
-        let Some(b) = rest.find("</text>") else { break };
-        let raw = rest[a + 1..b].trim();
-        out.push(
-            raw.replace("&lt;", "<")
-                .replace("&gt;", ">")
-                .replace("&quot;", "\"")
-                .replace("&amp;", "&"),
-        );
-        rest = &rest[b..];
-    }
-    out
-}
-
-fn count(svg: &str, tag: &str) -> usize {
-    svg.matches(&format!("<{tag}")).count()
-}
-
-/// Polylines with at least `min_points` points: the data curves (grid lines and legend samples
-/// have two).
-fn curves(svg: &str, min_points: usize) -> usize {
-    svg.split("<polyline")
-        .skip(1)
-        .filter(|el| {
-            el.split("points=\"")
-                .nth(1)
-                .and_then(|p| p.split('"').next())
-                .is_some_and(|p| p.split_whitespace().count() >= min_points)
-        })
-        .count()
 }
 
 fn assert_labels(svg: &str, labels: &[&str]) {

@@ -9,7 +9,6 @@ use mmi_workbench::plant::Plant;
 use mmi_workbench::report::run::{write_run, RunReport};
 use mmi_workbench::sim::metrics::compute;
 use mmi_workbench::sim::{simulate, SimSetup, Trace};
-use std::path::Path;
 
 /// Cart PD towards the prescribed tip position, saturated.
 struct CartPd {
@@ -46,7 +45,7 @@ impl Controller for CartPd {
 }
 
 fn run(kind: ReferenceKind) -> (Experiment, Reference, Trace) {
-    let exp = Experiment::load(Path::new("experiments/paper.toml")).unwrap();
+    let exp = crate::util::paper();
     let reference = exp.reference(kind).unwrap();
     let mut plant = RigidPlant::new(exp.plant.clone(), exp.sim.sample_period, exp.sim.substeps);
     plant.reset(&exp.sim.initial);

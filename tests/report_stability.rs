@@ -3,6 +3,7 @@
 //! ellipse of area `pi chi2_95 sqrt(det)`, which the marching-squares contour must enclose),
 //! small sweep grids, bars and responses. Every figure is rendered into an SVG string and
 //! checked for its labels and elements; PNG + SVG files are written and decoded.
+use crate::util::svg::{count, curves, texts};
 use mmi_workbench::report::plot::{render_svg, save_both, Figure, STABLE, UNSTABLE};
 use mmi_workbench::report::stability_figs::{
     contour, polygon_area, BarGroup, BarValue, CompareBars, Fig3All, Fig3Module, Fig9All,
@@ -21,28 +22,6 @@ fn hex(c: RGBColor) -> String {
     format!("#{:02X}{:02X}{:02X}", c.0, c.1, c.2)
 }
 
-/// Text elements of an SVG (`>label<` of each `<text ...>label</text>`).
-fn texts(svg: &str) -> Vec<String> {
-    let mut out = Vec::new();
-    let mut rest = svg;
-    while let Some(i) = rest.find("<text") {
-        rest = &rest[i..];
-        let Some(a) = rest.find('>') else { break };
-        let Some(b) = rest.find("</text>") else { break };
-        let raw = rest[a + 1..b].trim();
-        out.push(
-            raw.replace("&lt;", "<")
-                .replace("&gt;", ">")
-                .replace("&quot;", "\"")
-                .replace("&apos;", "'")
-                .replace("&#39;", "'")
-                .replace("&amp;", "&"),
-        );
-        rest = &rest[b..];
-    }
-    out
-}
-
 /// The opening tag of the text element showing `label`.
 fn text_tag<'a>(svg: &'a str, label: &str) -> Option<&'a str> {
     svg.split("<text").skip(1).find_map(|el| {
@@ -51,23 +30,6 @@ fn text_tag<'a>(svg: &'a str, label: &str) -> Option<&'a str> {
         let body = body.trim().replace("&apos;", "'").replace("&#39;", "'");
         (body == label).then_some(tag)
     })
-}
-
-fn count(svg: &str, tag: &str) -> usize {
-    svg.matches(&format!("<{tag}")).count()
-}
-
-/// Polylines with at least `min_points` points (grid lines and legend samples have two).
-fn curves(svg: &str, min_points: usize) -> usize {
-    svg.split("<polyline")
-        .skip(1)
-        .filter(|el| {
-            el.split("points=\"")
-                .nth(1)
-                .and_then(|p| p.split('"').next())
-                .is_some_and(|p| p.split_whitespace().count() >= min_points)
-        })
-        .count()
 }
 
 /// Rectangles filled with `c`.

@@ -2,6 +2,7 @@
 //! case and never below sampling, the margin against the closed forms of docs/theorem2.md, the
 //! level-A closed forms against finite differences of the implemented maps, the level-A split
 //! reproducing recorded traces, and level B on the rigid design plant.
+use crate::util::prototype as paper;
 use mmi_workbench::config::{Experiment, ReferenceKind};
 use mmi_workbench::controller::mmi::{MmiController, MmiParams};
 use mmi_workbench::plant::rigid::RigidPlant;
@@ -13,7 +14,6 @@ use mmi_workbench::stability::robust::{self, Module, RobustOptions, Runs};
 use mmi_workbench::stability::search::{self, SearchOptions};
 use mmi_workbench::stability::{ParamBox, RobustError};
 use rand::{Rng, SeedableRng};
-use std::path::Path;
 
 const UNCERTAIN: [&str; 14] = [
     "cart_mass",
@@ -31,14 +31,6 @@ const UNCERTAIN: [&str; 14] = [
     "act_zeta",
     "act_omega",
 ];
-
-fn paper() -> Experiment {
-    Experiment::load(Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/experiments/prototype.toml"
-    )))
-    .expect("prototype.toml loads")
-}
 
 fn setup(exp: &Experiment, duration: f64) -> SimSetup {
     SimSetup {

@@ -1,18 +1,15 @@
 //! `sim::simulate_pair` (the Monte Carlo's plain and pulsed runs sharing their prefix) against
 //! two independent `sim::simulate` calls from the start: the same samples, bit for bit, on
 //! both plants, and through the fallback for a plant that cannot be copied.
+use crate::util::small as exp;
 use mmi_workbench::cli::{ControllerKind, PlantKind};
-use mmi_workbench::config::{Experiment, ReferenceKind};
+use mmi_workbench::config::ReferenceKind;
 use mmi_workbench::montecarlo::incremental::pulse_schedule;
 use mmi_workbench::montecarlo::runner::{draw, Batch};
 use mmi_workbench::montecarlo::sampling::{run_rng, stream};
 use mmi_workbench::plant::{InitialConditions, Plant, PlantOutputs};
 use mmi_workbench::sim::run::RunContext;
 use mmi_workbench::sim::{first_pulse_sample, simulate, simulate_pair, Stepper, Trace};
-
-fn exp() -> Experiment {
-    Experiment::load(std::path::Path::new("tests/data/small.toml")).unwrap()
-}
 
 /// Every sample field, printed (Debug prints the shortest round-trip form, so equal strings
 /// are equal bits; NaN compares equal to NaN here, as the gauge field needs).

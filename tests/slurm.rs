@@ -4,13 +4,18 @@
 //! The same for a sweep (`sweep.csv`, `sweep.json`), whose `--param` / `--set` values reach
 //! every task verbatim however many quotes and `$(..)` they hold; and for a comparison of
 //! controllers (`compare.json`) and for a fragility curve (`fragility.json`).
-use crate::util::mmi;
+use crate::util::{assert_ok, assert_same_files, mmi};
 use std::path::Path;
 use std::process::Command;
 
-fn bash(script: &Path, task: Option<usize>) {
+/// Run `script` with bash as Slurm would (task `task` sees its SLURM_ARRAY_TASK_ID), from
+/// folder `dir` (the test's own by default); it must succeed.
+fn bash_in(script: &Path, task: Option<usize>, dir: Option<&Path>) {
     let mut c = Command::new("bash");
     c.arg(script);
+    if let Some(d) = dir {
+        c.current_dir(d);
+    }
     if let Some(t) = task {
         c.env("SLURM_ARRAY_TASK_ID", t.to_string());
     }
@@ -21,6 +26,28 @@ fn bash(script: &Path, task: Option<usize>) {
         script.display(),
         String::from_utf8_lossy(&o.stderr)
     );
+}
+
+fn bash(script: &Path, task: Option<usize>) {
+    bash_in(script, task, None);
+}
+
+/// Each `(extra flags, message)` of `bad` given to `mmi slurm` on the small experiment is an
+/// input error (exit 2) whose message holds `message`, and writes no job.
+fn assert_refused(dir: &Path, bad: &[(&[&str], &str)]) {
+    for &(extra, want) in bad {
+        let o = mmi()
+            .args(["--quiet", "slurm", "tests/data/small.toml"])
+            .args(extra)
+            .arg("--out")
+            .arg(dir.join("x"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(err.contains(want), "{extra:?}: {err}");
+        assert!(!dir.join("x/array.sbatch").exists());
+    }
 }
 
 #[test]
@@ -47,7 +74,7 @@ fn job_array_then_merge_equals_one_machine() {
         .arg(&job)
         .output()
         .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_ok(&o);
     let array = std::fs::read_to_string(job.join("array.sbatch")).unwrap();
     assert!(array.contains("#SBATCH --array=0-3\n"), "{array}");
     assert!(
@@ -91,14 +118,13 @@ fn job_array_then_merge_equals_one_machine() {
         .arg(&whole)
         .output()
         .unwrap();
-    assert!(o.status.success());
-    for f in ["check.json", "runs.csv"] {
-        assert_eq!(
-            std::fs::read(whole.join(f)).unwrap(),
-            std::fs::read(job.join("result").join(f)).unwrap(),
-            "{f} of the job array differs from one machine"
-        );
-    }
+    assert_ok(&o);
+    assert_same_files(
+        &whole,
+        &job.join("result"),
+        &["check.json", "runs.csv"],
+        "the job array",
+    );
 
     // a missing shard is refused, by name
     std::fs::remove_file(job.join("parts/part-1-of-4.json")).unwrap();
@@ -141,7 +167,7 @@ fn sweep_job_array_then_merge_equals_one_machine() {
     a.extend(grid);
     a.push("--out");
     let o = mmi().args(&a).arg(&job).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_ok(&o);
     let array = std::fs::read_to_string(job.join("array.sbatch")).unwrap();
     assert!(array.contains("#SBATCH --array=0-2\n"), "{array}");
     assert!(
@@ -168,15 +194,7 @@ fn sweep_job_array_then_merge_equals_one_machine() {
     }
 
     // every task, then the merge, run by bash from an empty folder as Slurm would
-    let run_in = |script: &Path, task: Option<usize>| {
-        let mut c = Command::new("bash");
-        c.arg(script).current_dir(t.path());
-        if let Some(k) = task {
-            c.env("SLURM_ARRAY_TASK_ID", k.to_string());
-        }
-        let o = c.output().unwrap();
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    };
+    let run_in = |script: &Path, task: Option<usize>| bash_in(script, task, Some(t.path()));
     for task in 0..3 {
         run_in(&job.join("array.sbatch"), Some(task));
     }
@@ -202,14 +220,13 @@ fn sweep_job_array_then_merge_equals_one_machine() {
     a.extend(grid);
     a.push("--out");
     let o = mmi().args(&a).arg(&whole).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    for f in ["sweep.csv", "sweep.json"] {
-        assert_eq!(
-            std::fs::read(whole.join(f)).unwrap(),
-            std::fs::read(job.join("result").join(f)).unwrap(),
-            "{f} of the job array differs from one machine"
-        );
-    }
+    assert_ok(&o);
+    assert_same_files(
+        &whole,
+        &job.join("result"),
+        &["sweep.csv", "sweep.json"],
+        "the job array",
+    );
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(job.join("result/sweep.json")).unwrap())
             .unwrap();
@@ -244,7 +261,7 @@ fn compare_job_array_then_merge_equals_one_machine() {
         .arg(&job)
         .output()
         .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_ok(&o);
     let array = std::fs::read_to_string(job.join("array.sbatch")).unwrap();
     assert!(array.contains("#SBATCH --array=0-2\n"), "{array}");
     assert!(array.contains(" compare "), "{array}");
@@ -275,14 +292,13 @@ fn compare_job_array_then_merge_equals_one_machine() {
         .arg(&whole)
         .output()
         .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    for f in ["compare.json", "runs-mmi.csv", "runs-pd.csv"] {
-        assert_eq!(
-            std::fs::read(whole.join(f)).unwrap(),
-            std::fs::read(job.join("result").join(f)).unwrap(),
-            "{f} of the job array differs from one machine"
-        );
-    }
+    assert_ok(&o);
+    assert_same_files(
+        &whole,
+        &job.join("result"),
+        &["compare.json", "runs-mmi.csv", "runs-pd.csv"],
+        "the job array",
+    );
 }
 
 #[test]
@@ -319,7 +335,7 @@ fn fragility_job_array_then_merge_equals_one_machine() {
         .arg(&job)
         .output()
         .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_ok(&o);
     let array = std::fs::read_to_string(job.join("array.sbatch")).unwrap();
     assert!(array.contains("#SBATCH --array=0-2\n"), "{array}");
     assert!(array.contains(" fragility "), "{array}");
@@ -342,11 +358,12 @@ fn fragility_job_array_then_merge_equals_one_machine() {
         .arg(&whole)
         .output()
         .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert_eq!(
-        std::fs::read(whole.join("fragility.json")).unwrap(),
-        std::fs::read(job.join("result/fragility.json")).unwrap(),
-        "fragility.json of the job array differs from one machine"
+    assert_ok(&o);
+    assert_same_files(
+        &whole,
+        &job.join("result"),
+        &["fragility.json"],
+        "the job array",
     );
     // the fragility flags belong to --command fragility, its bad input is refused now
     let bad: [(&[&str], &str); 5] = [
@@ -389,19 +406,7 @@ fn fragility_job_array_then_merge_equals_one_machine() {
             "more shards than the fragility's 2 work units",
         ),
     ];
-    for (extra, want) in bad {
-        let o = mmi()
-            .args(["--quiet", "slurm", "tests/data/small.toml"])
-            .args(extra)
-            .arg("--out")
-            .arg(t.path().join("x"))
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
-        assert!(err.contains(want), "{extra:?}: {err}");
-        assert!(!t.path().join("x/array.sbatch").exists());
-    }
+    assert_refused(t.path(), &bad);
 }
 
 #[test]
@@ -477,17 +482,5 @@ fn unsupported_commands_are_input_errors() {
             "unknown field `durration`",
         ),
     ];
-    for (extra, want) in bad {
-        let o = mmi()
-            .args(["--quiet", "slurm", "tests/data/small.toml"])
-            .args(extra)
-            .arg("--out")
-            .arg(t.path().join("x"))
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
-        assert!(err.contains(want), "{extra:?}: {err}");
-        assert!(!t.path().join("x/array.sbatch").exists());
-    }
+    assert_refused(t.path(), &bad);
 }

@@ -229,31 +229,15 @@ mod tests {
 
     fn record() -> RunRecord {
         RunRecord {
-            index: 0,
-            seed: 0,
-            values: vec![],
-            stop: "horizon".into(),
-            diverged_at_s: None,
             tip_rms_error_m: Some(0.5e-3),
             tip_max_error_m: Some(1e-3),
             residual_vibration_m: Some(0.05e-3),
             settling_time_s: Some(0.3),
             overshoot_fraction: Some(0.01),
             peak_command_n: Some(10.0),
-            saturated_fraction: 0.0,
-            chatter_hz: None,
-            chatter_amplitude_n: None,
             decay_ratio_max: [0.01, 0.02, 0.5],
             decay_pass: [true, true, false],
-            saturation_pass: true,
-            paper_module_pass: [true; 3],
-            paper_pass: true,
-            theorem1: true,
-            ground_truth: true,
-            tracking_truth: true,
-            decay_undecided: [false; 3],
-            undecided_reason: None,
-            robustness: 0.0,
+            ..RunRecord::fixture()
         }
     }
 

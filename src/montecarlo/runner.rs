@@ -148,6 +148,41 @@ pub struct RunRecord {
     pub robustness: f64,
 }
 
+#[cfg(test)]
+impl RunRecord {
+    /// A unit-test fixture: run 0 of seed 0, every verdict passing, no metric but the
+    /// saturated fraction 0 and decay ratios 0; tests set what they need with `..fixture()`.
+    pub(crate) fn fixture() -> Self {
+        RunRecord {
+            index: 0,
+            seed: 0,
+            values: vec![],
+            stop: "horizon".into(),
+            diverged_at_s: None,
+            tip_rms_error_m: None,
+            tip_max_error_m: None,
+            residual_vibration_m: None,
+            settling_time_s: None,
+            overshoot_fraction: None,
+            peak_command_n: None,
+            saturated_fraction: 0.0,
+            chatter_hz: None,
+            chatter_amplitude_n: None,
+            decay_ratio_max: [0.0; 3],
+            decay_pass: [true; 3],
+            saturation_pass: true,
+            paper_module_pass: [true; 3],
+            paper_pass: true,
+            theorem1: true,
+            ground_truth: true,
+            tracking_truth: true,
+            decay_undecided: [false; 3],
+            undecided_reason: None,
+            robustness: 0.0,
+        }
+    }
+}
+
 /// Serde for `[f64; 3]` that keeps non-finite values: finite ones as numbers, the others as
 /// the strings `"inf"`, `"-inf"`, `"nan"` (JSON has no infinity; serde_json would write
 /// `null` and refuse to read it back).

@@ -467,31 +467,10 @@ mod tests {
 
     fn record(tip: f64, resid: f64, peak: f64) -> RunRecord {
         RunRecord {
-            index: 0,
-            seed: 0,
-            values: vec![],
-            stop: "horizon".into(),
-            diverged_at_s: None,
             tip_rms_error_m: Some(tip),
-            tip_max_error_m: None,
             residual_vibration_m: Some(resid),
-            settling_time_s: None,
-            overshoot_fraction: None,
             peak_command_n: Some(peak),
-            saturated_fraction: 0.0,
-            chatter_hz: None,
-            chatter_amplitude_n: None,
-            decay_ratio_max: [0.0; 3],
-            decay_pass: [true; 3],
-            saturation_pass: true,
-            paper_module_pass: [true; 3],
-            paper_pass: true,
-            theorem1: true,
-            ground_truth: true,
-            tracking_truth: true,
-            decay_undecided: [false; 3],
-            undecided_reason: None,
-            robustness: 0.0,
+            ..RunRecord::fixture()
         }
     }
 
