@@ -385,3 +385,65 @@ impl Serialize for MetricSummary {
         self.select(&Metric::ALL).serialize(s)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_two_rules_differ_on_an_infinite_value_only() {
+        let v = [3.0, f64::NAN, 1.0, f64::INFINITY, 2.0];
+        let fin = spread_counted(v, 0.95, Counted::Finite);
+        let not_nan = spread_counted(v, 0.95, Counted::NotNan);
+        assert_eq!((fin.n, fin.median, fin.max), (3, 2.0, 3.0));
+        assert_eq!(
+            (not_nan.n, not_nan.median, not_nan.max),
+            (4, 2.5, f64::INFINITY)
+        );
+        assert_eq!(fin, spread_at(v, 0.95));
+        // the NotNan rule is stats::quantile's
+        let q = crate::stats::quantile::quantile(&v, 0.95).unwrap();
+        assert_eq!(not_nan.p95.to_bits(), q.to_bits());
+        let empty = spread_counted([f64::NAN], 0.95, Counted::NotNan);
+        assert_eq!((empty.median_opt(), empty.p95_opt()), (None, None));
+        assert_eq!(not_nan.median_opt(), Some(2.5));
+    }
+
+    #[test]
+    fn metric_summary_reads_each_field_and_counts_the_missing() {
+        let recs: Vec<RunRecord> = (1..=4)
+            .map(|i| RunRecord {
+                tip_rms_error_m: Some(i as f64),
+                settling_time_s: (i % 2 == 0).then_some(10.0 * i as f64),
+                saturated_fraction: 0.1 * i as f64,
+                chatter_hz: Some(100.0 + i as f64),
+                ..RunRecord::fixture()
+            })
+            .collect();
+        let m = MetricSummary::of(&recs, Counted::Finite, 0.95, &[]);
+        assert_eq!(m.spread(Metric::TipRmsError).median, 2.5);
+        assert_eq!(m.get(Metric::SettlingTime).missing, 2);
+        assert_eq!(m.spread(Metric::SettlingTime).median, 30.0);
+        assert_eq!(m.spread(Metric::SaturatedFraction).max, 0.1 * 4.0);
+        assert_eq!(m.spread(Metric::ChatterHz).min, 101.0);
+        assert_eq!(m.get(Metric::PeakCommand).missing, 4);
+        assert_eq!(m.spread(Metric::PeakCommand).n, 0);
+        // a metric left out is missing in every run
+        let l = MetricSummary::of(&recs, Counted::NotNan, 0.95, &[Metric::TipRmsError]);
+        assert_eq!(l.get(Metric::TipRmsError).missing, 4);
+        assert_eq!(l.spread(Metric::TipRmsError).median_opt(), None);
+        // every key once, and the subsets within the list
+        let keys: std::collections::BTreeSet<_> = Metric::ALL.iter().map(|m| m.key()).collect();
+        assert_eq!(keys.len(), Metric::ALL.len());
+        for k in Metric::TRACKING
+            .iter()
+            .chain(&Metric::SATURATION)
+            .chain(&Metric::COMPARED)
+        {
+            assert!(Metric::ALL.contains(k));
+        }
+        let v = serde_json::to_value(&m).unwrap();
+        assert_eq!(v["tip_rms_error_m"]["median"], 2.5);
+        assert_eq!(v.as_object().unwrap().len(), 8);
+    }
+}
