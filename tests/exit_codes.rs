@@ -105,3 +105,15 @@ fn the_outermost_typed_error_decides_through_its_chain() {
     // an error no layer typed
     assert_eq!(exit_code(&anyhow::anyhow!("something else")), 1);
 }
+
+#[test]
+fn a_missing_experiment_exits_2_and_says_its_cause_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("missing.toml");
+    let o = mmi_output(&["modes", file.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("missing.toml: cannot read"), "{err}");
+    // the cause is in the message, not repeated by the printed chain of sources
+    assert_eq!(err.matches("(os error 2)").count(), 1, "{err}");
+}

@@ -22,12 +22,12 @@ use uncertainty::{RawUncertainty, Uncertainty};
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
     /// The file could not be read.
-    #[error("{file}: cannot read: {source}")]
+    #[error("{file}: cannot read: {cause}")]
     Io {
         /// The file.
         file: PathBuf,
-        /// The cause.
-        source: std::io::Error,
+        /// The cause (in the message, so not also a `source`: the printed chain would repeat it).
+        cause: std::io::Error,
     },
     /// The file is not valid TOML or does not have the expected shape.
     #[error("{file}:{line}:{column}: {message}")]
@@ -631,9 +631,9 @@ pub struct Experiment {
 impl Experiment {
     /// Read and validate an experiment file.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+        let text = std::fs::read_to_string(path).map_err(|cause| ConfigError::Io {
             file: path.to_path_buf(),
-            source,
+            cause,
         })?;
         Self::from_str(&text, path)
     }

@@ -28,12 +28,12 @@ pub enum ReportError {
     #[error("drawing failed: {0}")]
     Draw(String),
     /// A file could not be written.
-    #[error("cannot write {path}: {source}")]
+    #[error("cannot write {path}: {cause}")]
     Io {
         /// The file.
         path: PathBuf,
-        /// The cause.
-        source: std::io::Error,
+        /// The cause (in the message, so not also a `source`: the printed chain would repeat it).
+        cause: std::io::Error,
     },
     /// The input holds nothing to draw (empty trace, no finite values, no stations ...).
     #[error("nothing to plot in {figure}: {reason}")]

@@ -131,7 +131,7 @@ pub fn save_both<F: Figure>(
     ensure_font()?;
     let io = |path: &Path| {
         let path = path.to_path_buf();
-        move |source| ReportError::Io { path, source }
+        move |cause| ReportError::Io { path, cause }
     };
     std::fs::create_dir_all(dir).map_err(io(dir))?;
     let svg_path = dir.join(format!("{stem}.svg"));

@@ -51,9 +51,9 @@ pub fn write_run(dir: &Path, r: &RunReport<'_>) -> Result<RunFiles, ReportError>
         ..Default::default()
     };
     super::timeseries::write_timeseries_csv(&files.timeseries, r.trace)?;
-    crate::io::write_json(&files.metrics, r.metrics).map_err(|source| ReportError::Io {
+    crate::io::write_json(&files.metrics, r.metrics).map_err(|cause| ReportError::Io {
         path: files.metrics.clone(),
-        source,
+        cause,
     })?;
     let title = |what: &str| {
         if r.title.is_empty() {

@@ -65,9 +65,9 @@ pub fn write_timeseries<W: Write>(out: W, trace: &Trace) -> Result<(), ReportErr
 pub fn write_timeseries_csv(path: &Path, trace: &Trace) -> Result<(), ReportError> {
     let mut buf = Vec::with_capacity(trace.samples.len() * COLUMNS.len() * 12);
     write_timeseries(&mut buf, trace)?;
-    crate::io::write_atomic(path, &buf).map_err(|source| ReportError::Io {
+    crate::io::write_atomic(path, &buf).map_err(|cause| ReportError::Io {
         path: path.to_path_buf(),
-        source,
+        cause,
     })
 }
 
