@@ -728,6 +728,58 @@ fn margin_bisection_reaches_its_relative_tolerance() {
 }
 
 #[test]
+fn margin_from_a_failing_nominal_is_zero_without_a_search() {
+    let rel_tol = 1e-3;
+    // a condition failing at every scaling, the nominal included: the plain bisection halves
+    // towards 0 through dozens of verdicts and ends at 0; the nominal check ends there at once
+    let mut plain_calls = 0usize;
+    let plain = search::bisect_margin(
+        |_| {
+            plain_calls += 1;
+            Ok(false)
+        },
+        8.0,
+        rel_tol,
+    )
+    .unwrap();
+    assert!(
+        plain_calls > 40,
+        "the plain bisection took {plain_calls} verdicts"
+    );
+    let mut calls = 0usize;
+    let m = search::bisect_margin_from_nominal(
+        false,
+        |_| {
+            calls += 1;
+            Ok(false)
+        },
+        8.0,
+        rel_tol,
+    )
+    .unwrap();
+    assert_eq!(calls, 0, "no box verdict when the nominal fails");
+    assert_eq!(
+        (m.factor, m.capped, m.evaluations),
+        (plain.factor, false, 0)
+    );
+    assert_eq!(m.factor, 0.0);
+    // a nominal that holds: exactly the plain bisection, factor and count
+    for t in [0.0123, 0.43, 3.0] {
+        let a = search::bisect_margin(|f| Ok(f <= t), 2.5, rel_tol).unwrap();
+        let b = search::bisect_margin_from_nominal(true, |f| Ok(f <= t), 2.5, rel_tol).unwrap();
+        assert_eq!(
+            (a.factor.to_bits(), a.capped, a.evaluations),
+            (b.factor.to_bits(), b.capped, b.evaluations),
+            "t {t}"
+        );
+    }
+    assert!(matches!(
+        search::bisect_margin_from_nominal(false, |_| Ok(true), 0.0, rel_tol),
+        Err(RobustError::BadFactor { .. })
+    ));
+}
+
+#[test]
 fn verdict_and_bound_edges() {
     assert!(robust::verdict(-0.99, 0.99));
     assert!(!robust::verdict(-1.0, 0.5));

@@ -333,6 +333,31 @@ pub struct Margin {
     pub evaluations: usize,
 }
 
+/// [`bisect_margin`] after the verdict at the nominal point (the box scaled by 0):
+/// `nominal_holds` false means the condition already fails at the nominal point, which every
+/// box about it holds, so no box can pass and the margin is 0 without a search (`evaluations`
+/// 0: it counts box verdicts, each a full search). Otherwise exactly [`bisect_margin`]. (Without
+/// the check, a loop failing at its nominal plant cost ~50 full searches: the bisection halves
+/// towards 0 until its relative tolerance is met at `1e-12`.)
+pub fn bisect_margin_from_nominal<V: FnMut(f64) -> Result<bool, RobustError>>(
+    nominal_holds: bool,
+    verdict: V,
+    max_factor: f64,
+    rel_tol: f64,
+) -> Result<Margin, RobustError> {
+    if !(max_factor.is_finite() && max_factor > 0.0) {
+        return Err(RobustError::BadFactor { factor: max_factor });
+    }
+    if !nominal_holds {
+        return Ok(Margin {
+            factor: 0.0,
+            capped: false,
+            evaluations: 0,
+        });
+    }
+    bisect_margin(verdict, max_factor, rel_tol)
+}
+
 /// Bisection on the box scaling `factor in [0, max_factor]` of a verdict assumed monotone in
 /// the scaling (a bigger box holds every smaller one). `verdict(factor)` says whether the
 /// condition holds for the box scaled by `factor`.

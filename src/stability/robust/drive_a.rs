@@ -50,7 +50,8 @@ fn alpha_a(
     }
 }
 
-/// Level-A margin of a module: bisection on the box scaling.
+/// Level-A margin of a module: bisection on the box scaling (0 without a search when the
+/// verdict fails at the nominal point).
 pub fn level_a_margin(
     module: Module,
     pbox: &ParamBox,
@@ -60,7 +61,9 @@ pub fn level_a_margin(
     opts: &RobustOptions,
 ) -> Result<Margin, RobustError> {
     let cap = opts.margin_max.min(0.999 * pbox.sign_preserving_limit());
-    search::bisect_margin(
+    let nominal = |take_max| alpha_a(module, pbox, p0, d, base, &pbox.nominal, take_max);
+    search::bisect_margin_from_nominal(
+        verdict(nominal(false), nominal(true)),
         |factor| {
             let b = pbox.scaled(factor)?;
             let inf = search::minimize(

@@ -206,8 +206,13 @@ pub fn level_b(
     let margins = if opts.level_b_margin {
         let cap = opts.margin_max.min(0.999 * pbox.sign_preserving_limit());
         let mut m = Vec::new();
+        let p_nom = pbox.apply(p0, &pbox.nominal);
         for module in [Module::Base, Module::Actuator] {
-            m.push(search::bisect_margin(
+            // a module failing at the nominal plant fails for every box about it
+            let nominal =
+                |take_max| alpha_b_extreme(module, &p_nom, &snaps, runs.setup, &lb, take_max);
+            m.push(search::bisect_margin_from_nominal(
+                verdict(nominal(false), nominal(true)),
                 |f| {
                     let (i, s) = bound_for(module, &pbox.scaled(f)?)?;
                     Ok(verdict(i.value, s.value))
