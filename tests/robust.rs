@@ -151,6 +151,71 @@ fn search_is_deterministic() {
     assert_eq!(a, b);
 }
 
+// The searches that stop at a level: below the level, exactly the full search's result; at or
+// above it, `None` (and the full search does reach it), with fewer calls; and the box verdict
+// built on them equals the verdict of the full inf and sup searches, either side first.
+#[test]
+fn stopped_searches_decide_as_the_full_ones() {
+    use std::cell::Cell;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let f = |x: &[f64]| (x[0] * 5.0).sin() + x[1] * x[2];
+    let lo = [0.0, -1.0, -1.0];
+    let hi = [1.0, 1.0, 1.0];
+    let opts = quick();
+    let full_max = search::maximize(&f, &lo, &hi, &opts).unwrap();
+    let full_min = search::minimize(&f, &lo, &hi, &opts).unwrap();
+    assert_eq!(
+        search::maximize_below(&f, &lo, &hi, &opts, full_max.value + 1e-9).unwrap(),
+        Some(full_max.clone())
+    );
+    assert_eq!(
+        search::minimize_above(&f, &lo, &hi, &opts, full_min.value - 1e-9).unwrap(),
+        Some(full_min.clone())
+    );
+    let calls = AtomicUsize::new(0);
+    let counted = |x: &[f64]| {
+        calls.fetch_add(1, Ordering::Relaxed);
+        f(x)
+    };
+    assert_eq!(
+        search::maximize_below(&counted, &lo, &hi, &opts, 0.5 * full_max.value).unwrap(),
+        None
+    );
+    let stopped = calls.load(Ordering::Relaxed);
+    assert!(
+        stopped < full_max.evaluations / 2,
+        "{stopped} calls of {}",
+        full_max.evaluations
+    );
+    assert_eq!(
+        search::minimize_above(&f, &lo, &hi, &opts, full_min.value).unwrap(),
+        None,
+        "a tie at the level is reached"
+    );
+    // the box verdict: f scaled so that its range crosses -1 or 1 or neither
+    for (scale, shift) in [(0.3, 0.0), (0.6, 0.5), (0.6, -0.5), (2.0, 0.0), (0.45, 0.2)] {
+        let g = |x: &[f64]| scale * f(x) + shift;
+        let want = {
+            let i = search::minimize(&g, &lo, &hi, &opts).unwrap();
+            let s = search::maximize(&g, &lo, &hi, &opts).unwrap();
+            robust::verdict(i.value, s.value)
+        };
+        for first in [false, true] {
+            let side = Cell::new(first);
+            let got = search::box_verdict(&g, &g, &lo, &hi, &opts, &side).unwrap();
+            assert_eq!(got, want, "scale {scale} shift {shift} sup first {first}");
+        }
+    }
+    // the side that failed is searched first next time
+    let side = Cell::new(false);
+    let up = |x: &[f64]| 0.6 * f(x) + 0.5;
+    assert!(!search::box_verdict(&up, &up, &lo, &hi, &opts, &side).unwrap());
+    assert!(side.get(), "the sup failed: searched first next");
+    let down = |x: &[f64]| 0.6 * f(x) - 0.5;
+    assert!(!search::box_verdict(&down, &down, &lo, &hi, &opts, &side).unwrap());
+    assert!(!side.get(), "the inf failed: searched first next");
+}
+
 // The evaluations a search reports are the calls it made, also when the random samples are not
 // a whole number of the sampler's chunks (300 = 256 + 44) and vertices are enumerated.
 #[test]
@@ -725,6 +790,70 @@ fn margin_bisection_reaches_its_relative_tolerance() {
         search::bisect_margin(|_| Ok(true), 0.0, rel_tol),
         Err(RobustError::BadFactor { .. })
     ));
+}
+
+/// The closed form (A3) of `level_a::base_alpha` as it was written before `BaseAlpha` moved
+/// its parameter-only part out of the state loop: the reference for the bits.
+fn base_alpha_reference(p: &PhysicalParams, p0: &PhysicalParams, d: &Design, z: &BaseState) -> f64 {
+    let dxd = |q: &PhysicalParams, x: f64, xd: f64, with_dist: bool| {
+        let found = q.c1 + 2.0 * q.c2 * xd.abs() + q.c3 * (x * x - q.x_v * q.x_v);
+        let dist = if with_dist {
+            -3.0 * q.d3 * xd * xd
+        } else {
+            0.0
+        };
+        -q.c_e() - found + dist
+    };
+    let (l, t) = (d.slope, d.t);
+    let m_b = p.m_b();
+    let mu = p0.m_b() / m_b;
+    let xd = z.x_d_rate + z.s - d.slope * z.e;
+    let dg = dxd(p, z.x, xd, true) - dxd(p0, z.x, xd, false);
+    1.0 - (1.0 - d.proximity) * mu + 1.5 * l * t * (1.0 - mu) + 1.5 * t * dg / m_b
+}
+
+#[test]
+fn base_alpha_prepared_gives_the_closed_forms_bits() {
+    let exp = paper();
+    let p0 = exp.plant.clone();
+    let d = Design::base(&exp.controller.mmi, exp.sim.sample_period);
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(23);
+    let mut q = p0.clone();
+    q.x_v = 0.013; // x_v is not among the uncertain parameters: give it a value of its own
+    for (i, base) in [p0.clone(), q].into_iter().enumerate() {
+        for _ in 0..50 {
+            let mut e = exp.clone();
+            e.plant = base.clone();
+            let p = draw(&e, 0.3, &mut rng);
+            let alpha = level_a::BaseAlpha::new(&p, &p0, &d);
+            for _ in 0..40 {
+                let z = BaseState {
+                    s: rng.random_range(-0.5..0.5),
+                    e: rng.random_range(-0.05..0.05),
+                    x: rng.random_range(-0.2..0.2),
+                    x_d_rate: rng.random_range(-1.0..1.0),
+                    ..BaseState::default()
+                };
+                let want = base_alpha_reference(&p, &p0, &d, &z);
+                assert_eq!(alpha.at(&z).to_bits(), want.to_bits(), "case {i}, {z:?}");
+                assert_eq!(
+                    level_a::base_alpha(&p, &p0, &d, &z).to_bits(),
+                    want.to_bits()
+                );
+            }
+        }
+    }
+    // the terms that depend on the state are exercised: alpha is not constant over states
+    let z = |xd: f64| BaseState {
+        x_d_rate: xd,
+        x: 0.1,
+        ..BaseState::default()
+    };
+    let (a, b) = (
+        base_alpha_reference(&p0, &p0, &d, &z(0.5)),
+        base_alpha_reference(&p0, &p0, &d, &z(-0.2)),
+    );
+    assert_ne!(a, b, "the disturbance's D3 term makes alpha depend on x'");
 }
 
 #[test]

@@ -185,18 +185,6 @@ fn base_forces(p: &PhysicalParams, x: f64, xd: f64, y: f64, yd: f64, with_dist: 
     beam - p.foundation_force(x, xd) + dist
 }
 
-/// `d/dx'` of [`base_forces`].
-#[inline]
-fn base_forces_dxd(p: &PhysicalParams, x: f64, xd: f64, with_dist: bool) -> f64 {
-    let found = p.c1 + 2.0 * p.c2 * xd.abs() + p.c3 * (x * x - p.x_v * p.x_v);
-    let dist = if with_dist {
-        -3.0 * p.d3 * xd * xd
-    } else {
-        0.0
-    };
-    -p.c_e() - found + dist
-}
-
 /// Cart velocity of a base state with `s(k) = s`.
 #[inline]
 fn base_velocity(d: &Design, z: &BaseState, s: f64) -> f64 {
@@ -230,12 +218,57 @@ pub fn base_map(p: &PhysicalParams, p0: &PhysicalParams, d: &Design, z: &BaseSta
 /// the velocity derivative of the non-actuator base forces (true with the disturbance, nominal
 /// without).
 pub fn base_alpha(p: &PhysicalParams, p0: &PhysicalParams, d: &Design, z: &BaseState) -> f64 {
-    let (l, t) = (d.slope, d.t);
-    let m_b = p.m_b();
-    let mu = p0.m_b() / m_b;
-    let xd = base_velocity(d, z, z.s);
-    let dg = base_forces_dxd(p, z.x, xd, true) - base_forces_dxd(p0, z.x, xd, false);
-    1.0 - (1.0 - d.proximity) * mu + 1.5 * l * t * (1.0 - mu) + 1.5 * t * dg / m_b
+    BaseAlpha::new(p, p0, d).at(z)
+}
+
+/// [`base_alpha`] with everything that depends only on the parameters computed once, for the
+/// extreme over many states at one box point (level A's searches evaluate it ~10^7 times a
+/// search): `at` does the same IEEE operations in the same order as the closed form, so the
+/// values are bit-identical (`base_alpha_prepared_gives_the_closed_forms_bits`); what moves out of
+/// the state loop is `m_b`, `mu`, the two `c_e` (a square root and powers each) and the
+/// constant head of the sum.
+#[derive(Clone, Copy, Debug)]
+pub struct BaseAlpha {
+    d: Design,
+    /// `1 - (1 - rho) mu + 1.5 L T (1 - mu)`.
+    head: f64,
+    m_b: f64,
+    /// `(c_e, c1, 2 c2, c3, x_v^2, -3 D3)` of the true plant and of the nominal one.
+    true_terms: [f64; 6],
+    nominal_terms: [f64; 6],
+}
+
+impl BaseAlpha {
+    /// The parameter-only part of [`base_alpha`] for the true plant `p`.
+    pub fn new(p: &PhysicalParams, p0: &PhysicalParams, d: &Design) -> Self {
+        let (l, t) = (d.slope, d.t);
+        let m_b = p.m_b();
+        let mu = p0.m_b() / m_b;
+        let terms =
+            |q: &PhysicalParams| [q.c_e(), q.c1, 2.0 * q.c2, q.c3, q.x_v * q.x_v, -3.0 * q.d3];
+        Self {
+            d: *d,
+            head: 1.0 - (1.0 - d.proximity) * mu + 1.5 * l * t * (1.0 - mu),
+            m_b,
+            true_terms: terms(p),
+            nominal_terms: terms(p0),
+        }
+    }
+
+    /// `alpha` at state `z`.
+    #[inline]
+    pub fn at(&self, z: &BaseState) -> f64 {
+        let xd = base_velocity(&self.d, z, z.s);
+        // `d/dx'` of [`base_forces`] (true plant with the disturbance, nominal without):
+        // `-c_e - (c1 + 2 c2 |x'| + c3 (x^2 - x_v^2)) - 3 D3 x'^2`
+        let g = |c: &[f64; 6], with_dist: bool| {
+            let found = c[1] + c[2] * xd.abs() + c[3] * (z.x * z.x - c[4]);
+            let dist = if with_dist { c[5] * xd * xd } else { 0.0 };
+            -c[0] - found + dist
+        };
+        let dg = g(&self.true_terms, true) - g(&self.nominal_terms, false);
+        self.head + 1.5 * self.d.t * dg / self.m_b
+    }
 }
 
 /// The SPEC's base form for an ideal actuator and a forward-Euler step, velocity-independent

@@ -312,14 +312,106 @@ pub fn minimize<F: Fn(&[f64]) -> f64 + Sync>(
     hi: &[f64],
     opts: &SearchOptions,
 ) -> Result<SearchResult, RobustError> {
-    let r = maximize(&|x: &[f64]| -f(x), lo, hi, opts)?;
-    Ok(SearchResult {
+    Ok(negated(maximize(&|x: &[f64]| -f(x), lo, hi, opts)?))
+}
+
+/// A maximization of `-f` read as the minimization of `f`.
+fn negated(r: SearchResult) -> SearchResult {
+    SearchResult {
         value: -r.value,
         search_value: -r.search_value,
         vertex_value: r.vertex_value.map(|v| -v),
         sampling_value: -r.sampling_value,
         ..r
-    })
+    }
+}
+
+/// [`maximize`] for a verdict that asks only whether the sup stays below `level`: `None` as
+/// soon as one evaluation reaches `level` (a non-finite value never does; [`maximize`]'s value
+/// would then be at least `level`), otherwise `Some` of exactly [`maximize`]'s result, bit for
+/// bit (no evaluation reached the level, so every one was [`maximize`]'s own). Once a point
+/// reaches the level every later evaluation, on every thread, returns at once without calling
+/// `f`, which rayon's loops cannot break out of: the answer (`None`) does not depend on which
+/// point was first.
+pub fn maximize_below<F: Fn(&[f64]) -> f64 + Sync>(
+    f: &F,
+    lo: &[f64],
+    hi: &[f64],
+    opts: &SearchOptions,
+    level: f64,
+) -> Result<Option<SearchResult>, RobustError> {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let reached = AtomicBool::new(false);
+    let g = |x: &[f64]| -> f64 {
+        if reached.load(Ordering::Relaxed) {
+            return f64::NEG_INFINITY;
+        }
+        let v = f(x);
+        if score(v) >= level {
+            reached.store(true, Ordering::Relaxed);
+        }
+        v
+    };
+    let r = maximize(&g, lo, hi, opts);
+    if reached.load(Ordering::Relaxed) {
+        return Ok(None);
+    }
+    r.map(Some)
+}
+
+/// [`minimize`] for a verdict that asks only whether the inf stays above `level`: `None` as soon
+/// as one evaluation is at or below `level`, otherwise `Some` of exactly [`minimize`]'s result
+/// (see [`maximize_below`]).
+pub fn minimize_above<F: Fn(&[f64]) -> f64 + Sync>(
+    f: &F,
+    lo: &[f64],
+    hi: &[f64],
+    opts: &SearchOptions,
+    level: f64,
+) -> Result<Option<SearchResult>, RobustError> {
+    Ok(maximize_below(&|x: &[f64]| -f(x), lo, hi, opts, -level)?.map(negated))
+}
+
+/// Theorem 2's verdict for a box, `-1 < inf f_inf`, `sup f_sup < 1` (and `inf <= sup`), with
+/// each search stopped as soon as it decides a failure, and the second search skipped when the
+/// first one fails: the same verdict as [`minimize`] and [`maximize`] over the box followed by
+/// [`crate::stability::robust::verdict`]. `sup_first` says which side to search first and is
+/// set to the side that failed (a bisection's failures tend to come from one side, so its next
+/// step searches that side first); deterministic, as it depends only on earlier verdicts.
+pub fn box_verdict<F, G>(
+    f_inf: &F,
+    f_sup: &G,
+    lo: &[f64],
+    hi: &[f64],
+    opts: &SearchOptions,
+    sup_first: &std::cell::Cell<bool>,
+) -> Result<bool, RobustError>
+where
+    F: Fn(&[f64]) -> f64 + Sync,
+    G: Fn(&[f64]) -> f64 + Sync,
+{
+    let inf = |_: ()| minimize_above(f_inf, lo, hi, opts, -1.0);
+    let sup = |_: ()| maximize_below(f_sup, lo, hi, opts, 1.0);
+    let (a, b) = if sup_first.get() {
+        let Some(s) = sup(())? else {
+            return Ok(false);
+        };
+        let Some(i) = inf(())? else {
+            sup_first.set(false);
+            return Ok(false);
+        };
+        (i, s)
+    } else {
+        let Some(i) = inf(())? else {
+            return Ok(false);
+        };
+        let Some(s) = sup(())? else {
+            sup_first.set(true);
+            return Ok(false);
+        };
+        (i, s)
+    };
+    Ok(super::robust::verdict(a.value, b.value))
 }
 
 /// The robustness margin: the largest box scaling for which a verdict holds.

@@ -42,10 +42,10 @@ fn alpha_a(
         f64::INFINITY
     };
     match module {
-        Module::Base => base
-            .iter()
-            .map(|z| level_a::base_alpha(&p, p0, d, z))
-            .fold(init, pick),
+        Module::Base => {
+            let alpha = level_a::BaseAlpha::new(&p, p0, d);
+            base.iter().map(|z| alpha.at(z)).fold(init, pick)
+        }
         Module::Actuator => level_a::actuator_alpha(&p, p0, d),
     }
 }
@@ -62,23 +62,19 @@ pub fn level_a_margin(
 ) -> Result<Margin, RobustError> {
     let cap = opts.margin_max.min(0.999 * pbox.sign_preserving_limit());
     let nominal = |take_max| alpha_a(module, pbox, p0, d, base, &pbox.nominal, take_max);
+    let sup_first = std::cell::Cell::new(false);
     search::bisect_margin_from_nominal(
         verdict(nominal(false), nominal(true)),
         |factor| {
             let b = pbox.scaled(factor)?;
-            let inf = search::minimize(
+            search::box_verdict(
                 &|x: &[f64]| alpha_a(module, &b, p0, d, base, x, false),
-                &b.lo,
-                &b.hi,
-                &opts.search,
-            )?;
-            let sup = search::maximize(
                 &|x: &[f64]| alpha_a(module, &b, p0, d, base, x, true),
                 &b.lo,
                 &b.hi,
                 &opts.search,
-            )?;
-            Ok(verdict(inf.value, sup.value))
+                &sup_first,
+            )
         },
         cap,
         opts.margin_tol,

@@ -208,14 +208,26 @@ pub fn level_b(
         let mut m = Vec::new();
         let p_nom = pbox.apply(p0, &pbox.nominal);
         for module in [Module::Base, Module::Actuator] {
+            let sup_first = std::cell::Cell::new(false);
             // a module failing at the nominal plant fails for every box about it
             let nominal =
                 |take_max| alpha_b_extreme(module, &p_nom, &snaps, runs.setup, &lb, take_max);
             m.push(search::bisect_margin_from_nominal(
                 verdict(nominal(false), nominal(true)),
                 |f| {
-                    let (i, s) = bound_for(module, &pbox.scaled(f)?)?;
-                    Ok(verdict(i.value, s.value))
+                    let b = pbox.scaled(f)?;
+                    search::box_verdict(
+                        &|x: &[f64]| {
+                            alpha_b_extreme(module, &b.apply(p0, x), &snaps, runs.setup, &lb, false)
+                        },
+                        &|x: &[f64]| {
+                            alpha_b_extreme(module, &b.apply(p0, x), &snaps, runs.setup, &lb, true)
+                        },
+                        &b.lo,
+                        &b.hi,
+                        &opts.search_b,
+                        &sup_first,
+                    )
                 },
                 cap,
                 opts.margin_tol.max(1e-2),
