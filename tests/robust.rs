@@ -812,6 +812,88 @@ fn base_alpha_reference(p: &PhysicalParams, p0: &PhysicalParams, d: &Design, z: 
     1.0 - (1.0 - d.proximity) * mu + 1.5 * l * t * (1.0 - mu) + 1.5 * t * dg / m_b
 }
 
+/// `level_a::base_map` as it was written before `BaseMap` moved `k_e`, `c_e` and `m_b` out of
+/// the state loop: the reference for the bits.
+fn base_map_reference(
+    p: &PhysicalParams,
+    p0: &PhysicalParams,
+    d: &Design,
+    z: &BaseState,
+    s: f64,
+) -> f64 {
+    let forces = |q: &PhysicalParams, x: f64, xd: f64, y: f64, yd: f64, with_dist: bool| {
+        let dd = y - x;
+        let beam = q.k_e() * dd + q.c_e() * (yd - xd) + q.k_e3 * dd * dd * dd;
+        let dist = if with_dist { q.disturbance(xd) } else { 0.0 };
+        beam - q.foundation_force(x, xd) + dist
+    };
+    let ab2 = |z: f64, f: f64, f_prev: f64, t: f64| z + t * (1.5 * f - 0.5 * f_prev);
+    let (l, t) = (d.slope, d.t);
+    let (m_b0, m_b) = (p0.m_b(), p.m_b());
+    let xd = z.x_d_rate + s - d.slope * z.e;
+    let rest0 = forces(p0, z.x, xd, z.y, z.yd, false) / m_b0;
+    let ax_prev0 = (forces(p0, z.x_prev, z.xd_prev, z.y_prev, z.yd_prev, false) + z.f_prev) / m_b0;
+    let e_next = z.e + t * (1.5 * (xd - z.x_d_rate) - 0.5 * (z.xd_prev - z.x_d_rate_prev));
+    let x_d_rate_next = ab2(z.x_d_rate, z.x_d_acc, z.x_d_acc_prev, t);
+    let a = xd + t * (1.5 * rest0 - 0.5 * ax_prev0) - x_d_rate_next + l * e_next;
+    let f_d = (d.proximity * s - a) / (1.5 * t / m_b0);
+    let acc = (f_d + z.input_dev + forces(p, z.x, xd, z.y, z.yd, true)) / m_b;
+    let acc_prev = (z.f_prev + forces(p, z.x_prev, z.xd_prev, z.y_prev, z.yd_prev, true)) / m_b;
+    let xd_next = ab2(xd, acc, acc_prev, t);
+    xd_next - x_d_rate_next + l * e_next + z.ref_rem + z.hold_rem
+}
+
+#[test]
+fn base_map_prepared_gives_the_closed_forms_bits() {
+    let exp = paper();
+    let p0 = exp.plant.clone();
+    let d = Design::base(&exp.controller.mmi, exp.sim.sample_period);
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(29);
+    let mut u = |a: f64| rng.random_range(-a..a);
+    for _ in 0..50 {
+        let mut p = p0.clone();
+        for n in UNCERTAIN {
+            *p.get_mut(n).unwrap() *= 1.0 + u(0.3);
+        }
+        let map = level_a::BaseMap::new(&p, &p0, &d);
+        for _ in 0..40 {
+            let z = BaseState {
+                s: u(0.5),
+                e: u(0.05),
+                x: u(0.2),
+                y: u(0.2),
+                yd: u(1.0),
+                x_prev: u(0.2),
+                xd_prev: u(1.0),
+                y_prev: u(0.2),
+                yd_prev: u(1.0),
+                f_prev: u(50.0),
+                x_d_rate: u(1.0),
+                x_d_acc: u(5.0),
+                x_d_rate_prev: u(1.0),
+                x_d_acc_prev: u(5.0),
+                ref_rem: u(1e-3),
+                input_dev: u(5.0),
+                hold_rem: u(1e-3),
+            };
+            let s = u(0.5);
+            let want = base_map_reference(&p, &p0, &d, &z, s);
+            assert_eq!(map.map(&z, s).to_bits(), want.to_bits(), "{z:?}");
+            assert_eq!(
+                level_a::base_map(&p, &p0, &d, &z, s).to_bits(),
+                want.to_bits()
+            );
+            let beta = base_map_reference(&p, &p0, &d, &z, z.s)
+                - base_alpha_reference(&p, &p0, &d, &z) * z.s;
+            assert_eq!(map.beta(&z).to_bits(), beta.to_bits());
+            assert_eq!(
+                level_a::base_beta(&p, &p0, &d, &z).to_bits(),
+                beta.to_bits()
+            );
+        }
+    }
+}
+
 #[test]
 fn base_alpha_prepared_gives_the_closed_forms_bits() {
     let exp = paper();

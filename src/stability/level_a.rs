@@ -179,8 +179,24 @@ coords!(
 /// when `with_disturbance` (the controller's model has none).
 #[inline]
 fn base_forces(p: &PhysicalParams, x: f64, xd: f64, y: f64, yd: f64, with_dist: bool) -> f64 {
+    base_forces_k(p, p.k_e(), p.c_e(), x, xd, y, yd, with_dist)
+}
+
+/// [`base_forces`] with `p`'s `k_e` and `c_e` given (computed once per parameter set).
+#[inline]
+#[allow(clippy::too_many_arguments)]
+fn base_forces_k(
+    p: &PhysicalParams,
+    k_e: f64,
+    c_e: f64,
+    x: f64,
+    xd: f64,
+    y: f64,
+    yd: f64,
+    with_dist: bool,
+) -> f64 {
     let d = y - x;
-    let beam = p.k_e() * d + p.c_e() * (yd - xd) + p.k_e3 * d * d * d;
+    let beam = k_e * d + c_e * (yd - xd) + p.k_e3 * d * d * d;
     let dist = if with_dist { p.disturbance(xd) } else { 0.0 };
     beam - p.foundation_force(x, xd) + dist
 }
@@ -195,22 +211,68 @@ fn base_velocity(d: &Design, z: &BaseState, s: f64) -> f64 {
 /// `p0`) plus the held input deviation, applied to the AB2 map of the true base `p`, plus the
 /// explicit remainders.
 pub fn base_map(p: &PhysicalParams, p0: &PhysicalParams, d: &Design, z: &BaseState, s: f64) -> f64 {
-    let (l, t) = (d.slope, d.t);
-    let (m_b0, m_b) = (p0.m_b(), p.m_b());
-    let xd = base_velocity(d, z, s);
-    let rest0 = base_forces(p0, z.x, xd, z.y, z.yd, false) / m_b0;
-    let ax_prev0 =
-        (base_forces(p0, z.x_prev, z.xd_prev, z.y_prev, z.yd_prev, false) + z.f_prev) / m_b0;
-    // x(k+1) - x^_d(k+1), both predicted by AB2
-    let e_next = z.e + t * (1.5 * (xd - z.x_d_rate) - 0.5 * (z.xd_prev - z.x_d_rate_prev));
-    let x_d_rate_next = ab2(z.x_d_rate, z.x_d_acc, z.x_d_acc_prev, t);
-    let a = xd + t * (1.5 * rest0 - 0.5 * ax_prev0) - x_d_rate_next + l * e_next;
-    let f_d = (d.proximity * s - a) / (1.5 * t / m_b0);
-    let acc = (f_d + z.input_dev + base_forces(p, z.x, xd, z.y, z.yd, true)) / m_b;
-    let acc_prev =
-        (z.f_prev + base_forces(p, z.x_prev, z.xd_prev, z.y_prev, z.yd_prev, true)) / m_b;
-    let xd_next = ab2(xd, acc, acc_prev, t);
-    xd_next - x_d_rate_next + l * e_next + z.ref_rem + z.hold_rem
+    BaseMap::new(p, p0, d).map(z, s)
+}
+
+/// [`base_map`] and [`base_beta`] with the parameter-only part (`m_b`, `k_e`, `c_e` of both
+/// plants: square roots and powers) computed once per parameter set instead of at every
+/// state, for level A's beta searches; the same IEEE operations in the same order, so the
+/// values are bit-identical (`base_map_prepared_gives_the_closed_forms_bits`).
+#[derive(Clone, Copy, Debug)]
+pub struct BaseMap<'a> {
+    p: &'a PhysicalParams,
+    p0: &'a PhysicalParams,
+    d: Design,
+    /// `(k_e, c_e, m_b)` of the true plant and of the nominal one.
+    true_terms: [f64; 3],
+    nominal_terms: [f64; 3],
+    alpha: BaseAlpha,
+}
+
+impl<'a> BaseMap<'a> {
+    /// The parameter-only part for the true plant `p` and the controller's nominal `p0`.
+    pub fn new(p: &'a PhysicalParams, p0: &'a PhysicalParams, d: &Design) -> Self {
+        Self {
+            p,
+            p0,
+            d: *d,
+            true_terms: [p.k_e(), p.c_e(), p.m_b()],
+            nominal_terms: [p0.k_e(), p0.c_e(), p0.m_b()],
+            alpha: BaseAlpha::new(p, p0, d),
+        }
+    }
+
+    /// `s(k+1)` from state `z` with `s(k) = s` ([`base_map`]).
+    #[inline]
+    pub fn map(&self, z: &BaseState, s: f64) -> f64 {
+        let (p, p0, d) = (self.p, self.p0, &self.d);
+        let (l, t) = (d.slope, d.t);
+        let [k_e, c_e, m_b] = self.true_terms;
+        let [k_e0, c_e0, m_b0] = self.nominal_terms;
+        let xd = base_velocity(d, z, s);
+        let rest0 = base_forces_k(p0, k_e0, c_e0, z.x, xd, z.y, z.yd, false) / m_b0;
+        let ax_prev0 = (base_forces_k(
+            p0, k_e0, c_e0, z.x_prev, z.xd_prev, z.y_prev, z.yd_prev, false,
+        ) + z.f_prev)
+            / m_b0;
+        // x(k+1) - x^_d(k+1), both predicted by AB2
+        let e_next = z.e + t * (1.5 * (xd - z.x_d_rate) - 0.5 * (z.xd_prev - z.x_d_rate_prev));
+        let x_d_rate_next = ab2(z.x_d_rate, z.x_d_acc, z.x_d_acc_prev, t);
+        let a = xd + t * (1.5 * rest0 - 0.5 * ax_prev0) - x_d_rate_next + l * e_next;
+        let f_d = (d.proximity * s - a) / (1.5 * t / m_b0);
+        let acc = (f_d + z.input_dev + base_forces_k(p, k_e, c_e, z.x, xd, z.y, z.yd, true)) / m_b;
+        let acc_prev = (z.f_prev
+            + base_forces_k(p, k_e, c_e, z.x_prev, z.xd_prev, z.y_prev, z.yd_prev, true))
+            / m_b;
+        let xd_next = ab2(xd, acc, acc_prev, t);
+        xd_next - x_d_rate_next + l * e_next + z.ref_rem + z.hold_rem
+    }
+
+    /// `beta = s(k+1) - alpha s(k)` at state `z` ([`base_beta`]).
+    #[inline]
+    pub fn beta(&self, z: &BaseState) -> f64 {
+        self.map(z, z.s) - self.alpha.at(z) * z.s
+    }
 }
 
 /// Closed form of the base's `alpha = d s(k+1) / d s(k)` at level A (docs/theorem2.md, (A3)):
@@ -279,7 +341,7 @@ pub fn base_alpha_euler(p: &PhysicalParams, p0: &PhysicalParams, rho: f64) -> f6
 
 /// `beta = s(k+1) - alpha s(k)` of the base at level A.
 pub fn base_beta(p: &PhysicalParams, p0: &PhysicalParams, d: &Design, z: &BaseState) -> f64 {
-    base_map(p, p0, d, z, z.s) - base_alpha(p, p0, d, z) * z.s
+    BaseMap::new(p, p0, d).beta(z)
 }
 
 /// The actuator module's one-step map `s(k+1)` at level A: the controller's `u_raw` (nominal

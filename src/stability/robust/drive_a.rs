@@ -214,10 +214,10 @@ pub fn level_a(
         );
         let beta_at = |p: &PhysicalParams| -> f64 {
             match module {
-                Module::Base => zb
-                    .iter()
-                    .map(|z| level_a::base_beta(p, p0, &d, z).abs())
-                    .fold(0.0, f64::max),
+                Module::Base => {
+                    let map = level_a::BaseMap::new(p, p0, &d);
+                    zb.iter().map(|z| map.beta(z).abs()).fold(0.0, f64::max)
+                }
                 Module::Actuator => za
                     .iter()
                     .map(|z| level_a::actuator_beta(p, p0, &d, z).abs())
