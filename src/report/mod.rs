@@ -79,23 +79,30 @@ pub fn check_figures(
     crits: &[crate::stability::theorem1::ModuleCriteria],
 ) -> Result<Vec<String>, ReportError> {
     use stability_figs::{Fig3All, Fig9All};
-    // a figure without data (an empty class in a short window) is skipped and named, not fatal
-    let mut skipped = Vec::new();
-    match Fig3All::from_criteria(crits, "Figure 3: stable (blue) and unstable (red) samples") {
-        Ok(fig3) => {
-            plot::save_both(out, "fig3_kde", (1500, 1500), &fig3)?;
-        }
-        Err(e) => skipped.push(format!("fig3_kde: {e}")),
-    }
-    match Fig9All::from_criteria(
-        crits,
-        "Figure 9: 2-D KDE and its 95 % highest-density region",
-    ) {
-        Ok(fig9) => {
-            plot::save_both(out, "fig9_kde2d", (1800, 640), &fig9)?;
-        }
-        Err(e) => skipped.push(format!("fig9_kde2d: {e}")),
-    }
+    // a figure without data (an empty class in a short window) is skipped and named, not fatal;
+    // the two figures are drawn and encoded side by side (the PNG encoding at the best deflate
+    // level is most of their cost, serial inside each)
+    let (fig3, fig9) = rayon::join(
+        || -> Result<Option<String>, ReportError> {
+            match Fig3All::from_criteria(
+                crits,
+                "Figure 3: stable (blue) and unstable (red) samples",
+            ) {
+                Ok(fig3) => plot::save_both(out, "fig3_kde", (1500, 1500), &fig3).map(|_| None),
+                Err(e) => Ok(Some(format!("fig3_kde: {e}"))),
+            }
+        },
+        || -> Result<Option<String>, ReportError> {
+            match Fig9All::from_criteria(
+                crits,
+                "Figure 9: 2-D KDE and its 95 % highest-density region",
+            ) {
+                Ok(fig9) => plot::save_both(out, "fig9_kde2d", (1800, 640), &fig9).map(|_| None),
+                Err(e) => Ok(Some(format!("fig9_kde2d: {e}"))),
+            }
+        },
+    );
+    let skipped: Vec<String> = [fig3?, fig9?].into_iter().flatten().collect();
     for s in &skipped {
         eprintln!("warning: figure skipped: {s}");
     }
