@@ -271,12 +271,7 @@ impl MmiController {
         // 1. tip reference: pre-filter stages and the output filter (P4-P5)
         // smoothstep blend: the feed-forward enters with zero slope, so no filter stage is
         // kicked at start (a linear ramp kicks every stage's rate term at once)
-        let ramp = if par.feedforward_ramp > 0.0 {
-            let s = (tk / par.feedforward_ramp).min(1.0);
-            s * s * (3.0 - 2.0 * s)
-        } else {
-            1.0
-        };
+        let ramp = feedforward_blend(tk, par.feedforward_ramp);
         let (v_ref, yd_ref, ydd_ref) = r.value_and_smooth_derivatives_memo(tk, t_s, &mut self.memo);
         self.last_ref = (tk, v_ref);
         let (rate_ff, acc_ff) = (ramp * yd_ref, ramp * ydd_ref);
@@ -339,6 +334,20 @@ impl MmiController {
             s_x,
             s_f,
         }
+    }
+}
+
+/// The smoothstep blend of the reference feed-forward at time `tk` over `ramp` seconds:
+/// `s^2 (3 - 2 s)`, `s = min(tk / ramp, 1)`; 1 without a ramp. From `tk >= ramp` on it is 1
+/// without the division: `tk / ramp >= 1` there (the division is monotone and `ramp / ramp` is
+/// 1), so `s = 1` and `1 * 1 * (3 - 2) = 1` exactly, the bits of the formula.
+#[inline]
+fn feedforward_blend(tk: f64, ramp: f64) -> f64 {
+    if ramp > 0.0 && tk < ramp {
+        let s = (tk / ramp).min(1.0);
+        s * s * (3.0 - 2.0 * s)
+    } else {
+        1.0
     }
 }
 
@@ -472,11 +481,50 @@ impl Controller for MmiController {
     fn reference_value(&self, t: f64) -> Option<f64> {
         (self.last_ref.0.to_bits() == t.to_bits()).then_some(self.last_ref.1)
     }
+
+    fn as_any_mut(&mut self) -> Option<&mut dyn std::any::Any> {
+        Some(self)
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The blend with its shortcut past the ramp gives the formula's bits at every sample
+    /// time of a 10 s run at 1 ms and at the times next to the ramp's end, for several ramps.
+    #[test]
+    fn the_blends_shortcut_gives_the_formulas_bits() {
+        let formula = |tk: f64, ramp: f64| {
+            if ramp > 0.0 {
+                let s = (tk / ramp).min(1.0);
+                s * s * (3.0 - 2.0 * s)
+            } else {
+                1.0
+            }
+        };
+        let mut short = 0;
+        for ramp in [0.0, -1.0, 1e-3, 0.2, 0.2 + 1e-17, 0.1234567, 3.0, f64::NAN] {
+            let mut times: Vec<f64> = (0..10_000).map(|k| k as f64 * 1e-3).collect();
+            let mut r = ramp;
+            for _ in 0..4 {
+                r = f64::from_bits(r.to_bits().wrapping_sub(1));
+            }
+            for _ in 0..9 {
+                times.push(r);
+                r = f64::from_bits(r.to_bits() + 1);
+            }
+            for tk in times {
+                assert_eq!(
+                    feedforward_blend(tk, ramp).to_bits(),
+                    formula(tk, ramp).to_bits(),
+                    "tk {tk:e}, ramp {ramp:e}"
+                );
+                short += usize::from(ramp > 0.0 && tk >= ramp);
+            }
+        }
+        assert!(short > 10_000, "{short}");
+    }
     use crate::controller::Measurement;
     use crate::plant::rigid::RigidPlant;
     use crate::plant::Plant;

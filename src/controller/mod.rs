@@ -70,6 +70,7 @@ pub struct Measurement {
 
 impl Measurement {
     /// The plant's true signals at time `t`, without noise, quantization or the gauge estimate.
+    #[inline]
     pub fn exact(t: f64, o: &crate::plant::PlantOutputs) -> Self {
         Self {
             t,
@@ -150,6 +151,11 @@ pub trait Controller: Send {
     /// it at exactly this `t` (the same bits as `reference.value(t)`): the loop records it
     /// instead of evaluating the reference again. `None` (the default) when not known.
     fn reference_value(&self, _t: f64) -> Option<f64> {
+        None
+    }
+    /// The controller as [`std::any::Any`] (see [`crate::plant::Plant::as_any_mut`]). `None`
+    /// (the default): the loop calls the controller through the trait.
+    fn as_any_mut(&mut self) -> Option<&mut dyn std::any::Any> {
         None
     }
 }

@@ -197,7 +197,9 @@ impl Reference {
         };
         let v = g(t);
         let tp = t + dt;
-        let yp = g(tp);
+        // `t + dt` is new at every sample of a loop (the memo holds the previous sample's
+        // times): computed without a look-up, the same value as a hit would give
+        let yp = amplitude * (omega * tp).sin();
         let y0 = v;
         // before the start the trajectory is at rest at its initial value
         let tm = if t - dt < 0.0 { 0.0 } else { t - dt };

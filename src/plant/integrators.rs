@@ -11,6 +11,20 @@ pub fn rk4_step<const N: usize>(
     dt: f64,
 ) {
     let k1 = f(t, y);
+    rk4_step_with_k1(f, t, y, dt, k1);
+}
+
+/// [`rk4_step`] with its first stage `k1 = f(t, y)` already known (a plant that evaluated
+/// `f` at the state and input of the step's start reuses it): the same operations as
+/// [`rk4_step`] from there, so the same bits when `k1` has them.
+#[inline]
+pub fn rk4_step_with_k1<const N: usize>(
+    f: &mut impl FnMut(f64, &[f64; N]) -> [f64; N],
+    t: f64,
+    y: &mut [f64; N],
+    dt: f64,
+    k1: [f64; N],
+) {
     let mut tmp = [0.0; N];
     for i in 0..N {
         tmp[i] = y[i] + 0.5 * dt * k1[i];

@@ -37,14 +37,17 @@ pub struct PlantOutputs {
 
 impl PlantOutputs {
     /// Tip deflection relative to the cart, `y - x`, m.
+    #[inline]
     pub fn tip_deflection(&self) -> f64 {
         self.y - self.x
     }
     /// Rate of the tip deflection, m/s.
+    #[inline]
     pub fn tip_deflection_rate(&self) -> f64 {
         self.yd - self.xd
     }
     /// Are all outputs finite?
+    #[inline]
     pub fn is_finite(&self) -> bool {
         [self.x, self.xd, self.y, self.yd, self.f, self.fd]
             .iter()
@@ -88,6 +91,12 @@ pub trait Plant: Send {
     /// state at the first pulse). `None` (the default) when the plant cannot be copied; the
     /// callers then simulate from the start.
     fn box_clone(&self) -> Option<Box<dyn Plant>> {
+        None
+    }
+    /// The plant as [`std::any::Any`], for the closed loop's statically dispatched path of a
+    /// plant and controller pair it knows (see [`crate::sim::simulate`]). `None` (the
+    /// default): the loop calls the plant through the trait.
+    fn as_any_mut(&mut self) -> Option<&mut dyn std::any::Any> {
         None
     }
 }

@@ -2,7 +2,7 @@
 //! saturated), base on the nonlinear foundation with the disturbance the controller does not
 //! know, and the beam's first mode as an equivalent spring and Rayleigh mass at the tip.
 use super::{InitialConditions, PhysicalParams, Plant, PlantOutputs};
-use crate::plant::integrators::rk4_step;
+use crate::plant::integrators::rk4_step_with_k1;
 
 /// The rigid plant. State `[x, x', y, y', F, F']`.
 #[derive(Clone, Debug)]
@@ -18,6 +18,10 @@ pub struct RigidPlant {
     s: [f64; 6],
     xdd: f64,
     u_applied: f64,
+    /// `(x'', y'')` at the state `s` under the cart force whose bits are kept with them, as
+    /// the last [`Plant::advance`] left it: the next advance's first RK4 stage when its cart
+    /// force has the same bits (`None` after `reset` and `set_state`).
+    mech_at_s: Option<(u64, f64, f64)>,
 }
 
 impl RigidPlant {
@@ -34,6 +38,7 @@ impl RigidPlant {
             s: [0.0; 6],
             xdd: 0.0,
             u_applied: 0.0,
+            mech_at_s: None,
         }
     }
 
@@ -45,21 +50,34 @@ impl RigidPlant {
     /// Put the plant in the state `[x, x', y, y', F, F']` (closed-loop finite differences).
     pub fn set_state(&mut self, s: [f64; 6]) {
         self.s = s;
+        self.mech_at_s = None;
     }
 
     /// The state derivative with the command `u_sat` (already saturated) and cart force `f_ext`.
     #[inline]
     fn rhs(&self, s: &[f64; 6], u_sat: f64, f_ext: f64) -> [f64; 6] {
-        let [x, xd, y, yd, f, fd] = *s;
+        let (xdd, ydd) = self.mech(s, f_ext);
+        [s[1], xdd, s[3], ydd, s[5], self.actuator(s, u_sat)]
+    }
+
+    /// The mechanical part of [`Self::rhs`], `(x'', y'')`: it does not depend on the command.
+    #[inline]
+    fn mech(&self, s: &[f64; 6], f_ext: f64) -> (f64, f64) {
+        let [x, xd, y, yd, f, _] = *s;
         let d = y - x;
         let dd = yd - xd;
         let beam = self.k_e * d + self.c_e * dd + self.p.k_e3 * d * d * d;
         let xdd =
             (f + f_ext - self.p.foundation_force(x, xd) + self.p.disturbance(xd) + beam) / self.m_b;
         let ydd = -beam / self.m_e;
+        (xdd, ydd)
+    }
+
+    /// The actuator part of [`Self::rhs`], `F''`.
+    #[inline]
+    fn actuator(&self, s: &[f64; 6], u_sat: f64) -> f64 {
         let wa = self.p.act_omega;
-        let fdd = wa * wa * (u_sat - f) - 2.0 * self.p.act_zeta * wa * fd;
-        [xd, xdd, yd, ydd, fd, fdd]
+        wa * wa * (u_sat - s[4]) - 2.0 * self.p.act_zeta * wa * s[5]
     }
 }
 
@@ -70,11 +88,15 @@ impl Plant for RigidPlant {
     fn box_clone(&self) -> Option<Box<dyn Plant>> {
         Some(Box::new(self.clone()))
     }
+    fn as_any_mut(&mut self) -> Option<&mut dyn std::any::Any> {
+        Some(self)
+    }
 
     fn reset(&mut self, ic: &InitialConditions) {
         self.s = [ic.x0, ic.v0, ic.x0 + ic.w0, ic.v0, 0.0, 0.0];
         self.xdd = 0.0;
         self.u_applied = 0.0;
+        self.mech_at_s = None;
     }
 
     fn advance(&mut self, u: f64, f_ext: f64) {
@@ -82,9 +104,24 @@ impl Plant for RigidPlant {
         self.u_applied = u_sat;
         let dt = self.sample_period / self.substeps as f64;
         let fmax = self.p.f_max;
+        // the first stage's mechanical part is the last advance's x'' (and y'') when the cart
+        // force is the same: the same expressions at the same state, so the same bits
+        let mut cached = self
+            .mech_at_s
+            .filter(|&(bits, _, _)| bits == f_ext.to_bits());
         for _ in 0..self.substeps {
             let mut s = self.s;
-            rk4_step(&mut |_t, st| self.rhs(st, u_sat, f_ext), 0.0, &mut s, dt);
+            let k1 = match cached.take() {
+                Some((_, xdd, ydd)) => [s[1], xdd, s[3], ydd, s[5], self.actuator(&s, u_sat)],
+                None => self.rhs(&s, u_sat, f_ext),
+            };
+            rk4_step_with_k1(
+                &mut |_t, st| self.rhs(st, u_sat, f_ext),
+                0.0,
+                &mut s,
+                dt,
+                k1,
+            );
             // hard stop of the actuator output: F held at the bound, F' := 0
             if s[4].abs() > fmax {
                 s[4] = s[4].clamp(-fmax, fmax);
@@ -92,7 +129,9 @@ impl Plant for RigidPlant {
             }
             self.s = s;
         }
-        self.xdd = self.rhs(&self.s, u_sat, f_ext)[1];
+        let (xdd, ydd) = self.mech(&self.s, f_ext);
+        self.xdd = xdd;
+        self.mech_at_s = Some((f_ext.to_bits(), xdd, ydd));
     }
 
     fn outputs(&self) -> PlantOutputs {
@@ -123,5 +162,104 @@ impl Plant for RigidPlant {
     fn beam_energy(&self) -> f64 {
         let d = self.s[2] - self.s[0];
         0.5 * self.m_e * self.s[3] * self.s[3] + 0.5 * self.k_e * d * d
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::controller::mmi::MmiController;
+    use crate::controller::{Controller, Measurement};
+    use crate::plant::integrators::rk4_step;
+
+    /// The right-hand side as it was written before the mechanical and actuator parts were
+    /// split (the reference for [`the_first_stage_reuse_gives_the_plain_rk4s_bits`]).
+    fn rhs_reference(p: &RigidPlant, s: &[f64; 6], u_sat: f64, f_ext: f64) -> [f64; 6] {
+        let [x, xd, y, yd, f, fd] = *s;
+        let d = y - x;
+        let dd = yd - xd;
+        let beam = p.k_e * d + p.c_e * dd + p.p.k_e3 * d * d * d;
+        let xdd = (f + f_ext - p.p.foundation_force(x, xd) + p.p.disturbance(xd) + beam) / p.m_b;
+        let ydd = -beam / p.m_e;
+        let wa = p.p.act_omega;
+        let fdd = wa * wa * (u_sat - f) - 2.0 * p.p.act_zeta * wa * fd;
+        [xd, xdd, yd, ydd, fd, fdd]
+    }
+
+    /// `advance` as it was before the first stage was reused: plain RK4 substeps, then
+    /// `x''` evaluated afresh.
+    fn advance_reference(p: &mut RigidPlant, u: f64, f_ext: f64) {
+        let u_sat = u.clamp(-p.p.u_max, p.p.u_max);
+        p.u_applied = u_sat;
+        let dt = p.sample_period / p.substeps as f64;
+        let fmax = p.p.f_max;
+        let q = p.clone();
+        for _ in 0..p.substeps {
+            let mut s = p.s;
+            rk4_step(
+                &mut |_t, st| rhs_reference(&q, st, u_sat, f_ext),
+                0.0,
+                &mut s,
+                dt,
+            );
+            if s[4].abs() > fmax {
+                s[4] = s[4].clamp(-fmax, fmax);
+                s[5] = 0.0;
+            }
+            p.s = s;
+        }
+        p.xdd = rhs_reference(&q, &p.s, u_sat, f_ext)[1];
+    }
+
+    /// The plant reusing the last advance's `x''`, `y''` as the next first RK4 stage gives the
+    /// plain RK4's bits (state, `x''`, applied command) at every sample of a closed loop: with
+    /// 1, 2 and 3 substeps, a cart force switched on and off (no reuse across a change),
+    /// `set_state` jumps, and a force bound low enough that the hard stop acts.
+    #[test]
+    fn the_first_stage_reuse_gives_the_plain_rk4s_bits() {
+        let exp = crate::config::Experiment::load(std::path::Path::new("experiments/paper.toml"))
+            .unwrap();
+        let t = exp.sim.sample_period;
+        let r = exp
+            .reference(crate::config::ReferenceKind::Harmonic)
+            .unwrap();
+        let (mut clamped, mut compared) = (0, 0);
+        for (substeps, f_max) in [(1, exp.plant.f_max), (2, exp.plant.f_max), (3, 40.0)] {
+            let mut par = exp.plant.clone();
+            par.f_max = f_max;
+            let mut a = RigidPlant::new(par.clone(), t, substeps);
+            a.reset(&exp.sim.initial);
+            let mut b = a.clone();
+            let mut c = MmiController::new(exp.controller.mmi.clone(), &exp.plant, t);
+            for k in 0..3000 {
+                if k % 700 == 699 {
+                    let mut s = a.state();
+                    s[1] += 0.01;
+                    s[4] *= 0.5;
+                    a.set_state(s);
+                    b.set_state(s);
+                }
+                let m = Measurement::exact(k as f64 * t, &a.outputs());
+                let u = c.step(k, &m, &r);
+                let f_ext = if (k / 150) % 3 == 1 { 25.0 } else { 0.0 };
+                a.advance(u, f_ext);
+                advance_reference(&mut b, u, f_ext);
+                let (oa, ob) = (a.outputs(), b.outputs());
+                let values =
+                    |o: &PlantOutputs| [o.x, o.xd, o.xdd, o.y, o.yd, o.f, o.fd, o.u_applied];
+                if !oa.is_finite() || !ob.is_finite() {
+                    // diverged (a loop stops here): NaN payloads carry no meaning, so only
+                    // where the values are NaN is compared
+                    assert_eq!(values(&oa).map(f64::is_nan), values(&ob).map(f64::is_nan));
+                    break;
+                }
+                let bits = |o: &PlantOutputs| values(o).map(f64::to_bits);
+                assert_eq!(bits(&oa), bits(&ob), "{substeps} substeps, sample {k}");
+                compared += 1;
+                clamped += usize::from(oa.f.abs() == f_max);
+            }
+        }
+        assert!(clamped > 10, "the hard stop acted {clamped} times");
+        assert!(compared > 8000, "{compared} samples compared");
     }
 }

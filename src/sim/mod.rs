@@ -226,11 +226,28 @@ fn quantize(v: f64, q: f64) -> f64 {
 
 /// The loop's own state between samples (sensor-noise generator, gauge-rate estimator), so a
 /// run can be copied at a sample and continued (see [`simulate_pair`]).
+/// A loop state belongs to the setup it was made from (its sensor options are read once).
 #[derive(Clone)]
 struct LoopState {
     rng: rand_pcg::Pcg64Mcg,
     w_rate_est: crate::controller::generalized::LowPassDerivative,
     st_buf: Vec<f64>,
+    /// The setup's sensors are exact: the true tip, no noise, no quantization, so the
+    /// measurement is the plant's outputs as they are (see [`exact_sensors`]).
+    exact: bool,
+}
+
+/// Whether `sensors` pass the plant's outputs through unchanged: the true tip, no standard
+/// deviation and no quantization step above zero (what [`LoopState::measure_general`] tests
+/// signal by signal before it adds noise or rounds).
+fn exact_sensors(sensors: &SensorOptions) -> bool {
+    let (n, q) = (&sensors.noise, &sensors.quantization);
+    sensors.tip == TipSource::True
+        && ![
+            n.x, n.xd, n.w, n.wd, n.f, n.fd, q.x, q.xd, q.w, q.wd, q.f, q.fd,
+        ]
+        .iter()
+        .any(|&s| s > 0.0)
 }
 
 impl LoopState {
@@ -240,6 +257,7 @@ impl LoopState {
             rng: rand_pcg::Pcg64Mcg::seed_from_u64(setup.noise_seed),
             w_rate_est: crate::controller::generalized::LowPassDerivative::new(t_s, t_s),
             st_buf: vec![0.0; setup.stations.len()],
+            exact: exact_sensors(&setup.sensors),
         }
     }
 
@@ -312,8 +330,28 @@ impl LoopState {
 
     /// What the controller is given at time `t` with the plant's outputs `o`: the tip from
     /// its source, sensor noise and quantization; and the strain-gauge estimate of the tip
-    /// (NaN without gauges).
+    /// (NaN without gauges). With exact sensors the outputs as they are, which is what
+    /// [`Self::measure_general`] gives then, bit for bit (no noise drawn, `quantize` with a
+    /// step not above zero returns its value).
+    #[inline]
     fn measure(&mut self, t: f64, o: &PlantOutputs, setup: &SimSetup) -> (Measurement, f64) {
+        if !self.exact {
+            return self.measure_general(t, o, setup);
+        }
+        let w_gauge = setup
+            .gauge_coeffs
+            .map_or(f64::NAN, |a| a[0] + a[1] * o.gauges[0] + a[2] * o.gauges[1]);
+        (Measurement::exact(t, o), w_gauge)
+    }
+
+    /// [`Self::measure`] for any sensors: the tip from its source, then noise and
+    /// quantization signal by signal.
+    fn measure_general(
+        &mut self,
+        t: f64,
+        o: &PlantOutputs,
+        setup: &SimSetup,
+    ) -> (Measurement, f64) {
         let noise = setup.sensors.noise;
         let quant = setup.sensors.quantization;
         let w_true = o.tip_deflection();
@@ -476,6 +514,39 @@ where
     StopReason::Horizon
 }
 
+/// [`run_samples`] with the rigid plant and the MMI controller called directly when the plant
+/// and the controller are those two (behind `dyn` or not, found by
+/// [`Plant::as_any_mut`], [`Controller::as_any_mut`]): the same loop, monomorphized, so the
+/// same operations and bits, with the calls of the sample inlined (Theorem 2 and the
+/// `closed_loop_rigid_10s` bench run this pair). Any other pair goes through the traits.
+fn run_samples_dispatch<P, C>(
+    from: usize,
+    ls: &mut LoopState,
+    plant: &mut P,
+    controller: &mut C,
+    setup: &SimSetup,
+    out: &mut Recording,
+) -> StopReason
+where
+    P: Plant + ?Sized,
+    C: Controller + ?Sized,
+{
+    use crate::controller::mmi::MmiController;
+    use crate::plant::rigid::RigidPlant;
+    let rigid = plant
+        .as_any_mut()
+        .and_then(|p| p.downcast_mut::<RigidPlant>());
+    if let Some(p) = rigid {
+        let mmi = controller
+            .as_any_mut()
+            .and_then(|c| c.downcast_mut::<MmiController>());
+        if let Some(c) = mmi {
+            return run_samples(from, ls, p, c, setup, out);
+        }
+    }
+    run_samples(from, ls, plant, controller, setup, out)
+}
+
 /// Run one closed loop.
 pub fn simulate<P, C>(plant: &mut P, controller: &mut C, setup: &SimSetup) -> Trace
 where
@@ -485,7 +556,7 @@ where
     let mut ls = LoopState::new(setup);
     let mut out = Recording::new(setup);
     controller.reset();
-    let stop = run_samples(0, &mut ls, plant, controller, setup, &mut out);
+    let stop = run_samples_dispatch(0, &mut ls, plant, controller, setup, &mut out);
     out.into_trace(setup, stop)
 }
 
@@ -543,7 +614,7 @@ where
     }
     let copies = plant.box_clone().zip(controller.box_clone());
     let Some((mut p2, mut c2)) = copies else {
-        let stop = run_samples(kc, &mut ls, plant, controller, &plain_setup, &mut out);
+        let stop = run_samples_dispatch(kc, &mut ls, plant, controller, &plain_setup, &mut out);
         let plain = out.into_trace(&plain_setup, stop);
         reset_plant(plant);
         let pulsed = simulate(plant, controller, &pulsed_setup);
@@ -553,9 +624,9 @@ where
     let mut out2 = Recording::new(&pulsed_setup);
     out2.samples.extend_from_slice(&out.samples);
     out2.stations_w.extend_from_slice(&out.stations_w);
-    let stop = run_samples(kc, &mut ls, plant, controller, &plain_setup, &mut out);
+    let stop = run_samples_dispatch(kc, &mut ls, plant, controller, &plain_setup, &mut out);
     let plain = out.into_trace(&plain_setup, stop);
-    let stop2 = run_samples(
+    let stop2 = run_samples_dispatch(
         kc,
         &mut ls2,
         p2.as_mut(),
@@ -564,4 +635,158 @@ where
         &mut out2,
     );
     (plain, out2.into_trace(&pulsed_setup, stop2))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::SignalSensor;
+
+    /// The statically dispatched loop of the rigid plant and the MMI controller records the
+    /// bits of the loop through the traits, at every sample and field, with a cart pulse.
+    #[test]
+    fn the_static_rigid_mmi_loop_gives_the_dyn_loops_bits() {
+        use crate::controller::mmi::MmiController;
+        use crate::plant::rigid::RigidPlant;
+        /// A controller that hides the MMI controller's type from the dispatch.
+        struct Hidden(MmiController);
+        impl Controller for Hidden {
+            fn name(&self) -> &'static str {
+                "hidden"
+            }
+            fn reset(&mut self) {
+                self.0.reset()
+            }
+            fn step(&mut self, k: usize, m: &Measurement, r: &Reference) -> f64 {
+                self.0.step(k, m, r)
+            }
+            fn signals(&self) -> crate::controller::Signals {
+                self.0.signals()
+            }
+            fn reference_value(&self, t: f64) -> Option<f64> {
+                self.0.reference_value(t)
+            }
+        }
+        let exp = crate::config::Experiment::load(std::path::Path::new("experiments/paper.toml"))
+            .unwrap();
+        let t = exp.sim.sample_period;
+        let mut setup = setup_with(SensorOptions::default(), None);
+        setup.n_samples = 3000;
+        setup.stations = vec![0.5, 1.0];
+        setup.pulses = vec![Pulse {
+            t: 1.0,
+            duration: 0.05,
+            force: 30.0,
+        }];
+        let mut p = RigidPlant::new(exp.plant.clone(), t, exp.sim.rigid_substeps.unwrap());
+        p.reset(&exp.sim.initial);
+        let mut q = p.clone();
+        let mmi = MmiController::new(exp.controller.mmi.clone(), &exp.plant, t);
+        let mut hidden = Hidden(mmi.clone());
+        let mut c: Box<dyn Controller> = Box::new(mmi);
+        let fast = simulate(&mut p as &mut dyn Plant, c.as_mut(), &setup);
+        let slow = simulate(
+            &mut q as &mut dyn Plant,
+            &mut hidden as &mut dyn Controller,
+            &setup,
+        );
+        assert_eq!(fast.samples.len(), 3000);
+        assert_eq!(fast.samples.len(), slow.samples.len());
+        for (k, (a, b)) in fast.samples.iter().zip(&slow.samples).enumerate() {
+            let bits = |s: &Sample| serde_json::to_value(s).unwrap().to_string();
+            assert_eq!(
+                (a.u.to_bits(), a.s_x.to_bits(), a.f_ext.to_bits()),
+                (b.u.to_bits(), b.s_x.to_bits(), b.f_ext.to_bits()),
+                "sample {k}"
+            );
+            assert_eq!(bits(a), bits(b), "sample {k}");
+        }
+        let w = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(w(&fast.stations_w), w(&slow.stations_w));
+        assert!(fast.samples.iter().any(|s| s.f_ext != 0.0));
+    }
+
+    fn setup_with(sensors: SensorOptions, gauge_coeffs: Option<[f64; 3]>) -> SimSetup {
+        SimSetup {
+            sample_period: 1e-3,
+            n_samples: 10,
+            reference: Reference::Harmonic {
+                amplitude: 0.7,
+                omega: 4.398,
+            },
+            sensors,
+            gauge_coeffs,
+            stations: vec![],
+            pulses: vec![],
+            divergence_bound: 1e3,
+            noise_seed: 7,
+        }
+    }
+
+    /// The fast path of `measure` for exact sensors gives the general path's bits (and draws
+    /// no noise), for standard deviations and steps that are zero, negative or NaN, with and
+    /// without a gauge calibration; a positive one, or the gauge tip, takes the general path.
+    #[test]
+    fn exact_sensors_measure_the_general_paths_bits() {
+        let s = |v: f64| SignalSensor {
+            x: v,
+            xd: 0.0,
+            w: v,
+            wd: 0.5 * v,
+            f: 0.0,
+            fd: v,
+        };
+        let mut exact = 0;
+        for (noise, quant) in [
+            (0.0, 0.0),
+            (-1.0, 0.0),
+            (0.0, f64::NAN),
+            (f64::NAN, -2.0),
+            (1e-3, 0.0),
+            (0.0, 1e-4),
+        ] {
+            for tip in [TipSource::True, TipSource::Gauges] {
+                for coeffs in [None, Some([0.1, 2.0, -3.0])] {
+                    let sensors = SensorOptions {
+                        tip,
+                        noise: s(noise),
+                        quantization: s(quant),
+                    };
+                    let setup = setup_with(sensors, coeffs);
+                    let mut fast = LoopState::new(&setup);
+                    let mut general = fast.clone();
+                    let expect = tip == TipSource::True && !(noise > 0.0) && !(quant > 0.0);
+                    assert_eq!(fast.exact, expect, "{noise} {quant} {tip:?}");
+                    exact += usize::from(fast.exact);
+                    for k in 0..50 {
+                        let v = (k as f64 * 0.37).sin();
+                        let o = PlantOutputs {
+                            x: v,
+                            xd: -2.0 * v,
+                            xdd: 3.0,
+                            y: v + 1e-3 * v * v,
+                            yd: 0.5 - v,
+                            f: 100.0 * v,
+                            fd: -7.0 * v,
+                            u_applied: 1.0,
+                            gauges: [1e-4 * v, -2e-4 * v],
+                        };
+                        let t = k as f64 * 1e-3;
+                        let (a, ga) = fast.measure(t, &o, &setup);
+                        let (b, gb) = general.measure_general(t, &o, &setup);
+                        let bits = |m: &Measurement, g: f64| {
+                            [m.t, m.x, m.xd, m.w, m.wd, m.f, m.fd, g].map(f64::to_bits)
+                        };
+                        assert_eq!(bits(&a, ga), bits(&b, gb), "{noise} {quant} {tip:?} {k}");
+                    }
+                    // the same noise stream afterwards: neither path drew more than the other
+                    assert_eq!(
+                        rand::RngCore::next_u64(&mut fast.rng),
+                        rand::RngCore::next_u64(&mut general.rng)
+                    );
+                }
+            }
+        }
+        assert_eq!(exact, 8);
+    }
 }
