@@ -755,7 +755,8 @@ mod tests {
                     let setup = setup_with(sensors, coeffs);
                     let mut fast = LoopState::new(&setup);
                     let mut general = fast.clone();
-                    let expect = tip == TipSource::True && !(noise > 0.0) && !(quant > 0.0);
+                    let positive = |v: f64| v > 0.0;
+                    let expect = tip == TipSource::True && !positive(noise) && !positive(quant);
                     assert_eq!(fast.exact, expect, "{noise} {quant} {tip:?}");
                     exact += usize::from(fast.exact);
                     for k in 0..50 {
