@@ -517,8 +517,9 @@ where
 /// [`run_samples`] with the rigid plant and the MMI controller called directly when the plant
 /// and the controller are those two (behind `dyn` or not, found by
 /// [`Plant::as_any_mut`], [`Controller::as_any_mut`]): the same loop, monomorphized, so the
-/// same operations and bits, with the calls of the sample inlined (Theorem 2 and the
-/// `closed_loop_rigid_10s` bench run this pair). Any other pair goes through the traits.
+/// same operations and bits, with the calls of the sample inlined (the rigid Monte Carlo runs
+/// and the `closed_loop_rigid_10s` bench run this pair; Theorem 2's `Stepper` does not come
+/// here). Any other pair goes through the traits.
 fn run_samples_dispatch<P, C>(
     from: usize,
     ls: &mut LoopState,
