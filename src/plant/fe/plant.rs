@@ -63,6 +63,11 @@ pub struct FePlant {
     u_applied: f64,
     f_ext: f64,
     xdd: f64,
+    /// Per mode `[tip, gauge 0, gauge 1, G, omega^2, 2 zeta omega]`: the coefficients of the
+    /// outputs' and `x''`'s sums over the modes, read in one pass ([`Self::refresh`]).
+    modal_coeffs: Vec<[f64; 6]>,
+    /// The outputs at the current state, computed once after each change of the state.
+    out: PlantOutputs,
     /// The widest vector instructions of this CPU, for the composed sample step.
     simd: Simd,
 }
@@ -248,6 +253,18 @@ impl FePlant {
             }
         }
         let static_q = model.static_modal[..n].to_vec();
+        let modal_coeffs = (0..n)
+            .map(|i| {
+                [
+                    tip[i],
+                    gauge_rows[0][i],
+                    gauge_rows[1][i],
+                    g[i],
+                    omega[i] * omega[i],
+                    two_zeta_omega[i],
+                ]
+            })
+            .collect();
         let mut plant = Self {
             p,
             n,
@@ -279,6 +296,8 @@ impl FePlant {
             u_applied: 0.0,
             f_ext: 0.0,
             xdd: 0.0,
+            modal_coeffs,
+            out: PlantOutputs::default(),
             simd: Simd::detect(),
         };
         plant.reset(&InitialConditions::default());
@@ -327,7 +346,7 @@ impl FePlant {
         self.u_applied = u_sat;
         self.f_ext = f_ext;
         self.advance_substeps(u_sat, f_ext);
-        self.xdd = self.compute_xdd();
+        self.refresh();
     }
 
     fn advance_substeps(&mut self, u_sat: f64, f_ext: f64) {
@@ -448,6 +467,41 @@ impl FePlant {
         true
     }
 
+    /// `x''` and the outputs at the current state in one pass over the modes, kept for
+    /// [`Plant::outputs`]: the same sums, each a chain in mode order as in
+    /// [`Self::compute_xdd`], [`Self::tip_deflection`] and [`Self::gauge_strains`] (the dot
+    /// products start from `-0.0` as `Iterator::sum` does, `x''`'s sum from `0.0`), so the
+    /// bits are theirs (`the_fused_outputs_give_the_separate_sums_bits`).
+    fn refresh(&mut self) {
+        let n = self.n;
+        let s = &self.s;
+        let (x, xd, f, fd) = (s[0], s[n + 1], s[2 * n + 2], s[2 * n + 3]);
+        let (q, qd) = (&s[1..=n], &s[n + 2..2 * n + 2]);
+        let (mut w, mut wd, mut g0, mut g1, mut h) = (-0.0, -0.0, -0.0, -0.0, 0.0);
+        for ((c, &qi), &qdi) in self.modal_coeffs.iter().zip(q).zip(qd) {
+            w += c[0] * qi;
+            wd += c[0] * qdi;
+            g0 += c[1] * qi;
+            g1 += c[2] * qi;
+            h += c[3] * (c[4] * qi + c[5] * qdi);
+        }
+        let force = f + self.f_ext - self.p.foundation_force(x, xd) + self.p.disturbance(xd);
+        self.xdd = (force + h) / self.m_eff;
+        self.out = PlantOutputs {
+            x,
+            xd,
+            xdd: self.xdd,
+            y: x + w,
+            yd: xd + wd,
+            f,
+            fd,
+            u_applied: self.u_applied,
+            gauges: [g0, g1],
+        };
+    }
+
+    /// `x''` at the current state: the reference of [`Self::refresh`]'s sum.
+    #[cfg_attr(not(test), allow(dead_code))]
     fn compute_xdd(&self) -> f64 {
         let n = self.n;
         let (x, xd, f) = (self.s[0], self.s[n + 1], self.s[2 * n + 2]);
@@ -588,7 +642,7 @@ impl Plant for FePlant {
         }
         self.u_applied = 0.0;
         self.f_ext = 0.0;
-        self.xdd = self.compute_xdd();
+        self.refresh();
     }
 
     fn advance(&mut self, u: f64, f_ext: f64) {
@@ -598,26 +652,11 @@ impl Plant for FePlant {
         if !self.advance_sample(u_sat, f_ext) {
             self.advance_substeps(u_sat, f_ext);
         }
-        self.xdd = self.compute_xdd();
+        self.refresh();
     }
 
     fn outputs(&self) -> PlantOutputs {
-        let n = self.n;
-        let x = self.s[0];
-        let xd = self.s[n + 1];
-        let w = self.tip_deflection();
-        let wd = dot(&self.tip, &self.s[n + 2..2 * n + 2]);
-        PlantOutputs {
-            x,
-            xd,
-            xdd: self.xdd,
-            y: x + w,
-            yd: xd + wd,
-            f: self.s[2 * n + 2],
-            fd: self.s[2 * n + 3],
-            u_applied: self.u_applied,
-            gauges: self.gauge_strains(),
-        }
+        self.out
     }
 
     fn deflection_at(&self, s: &[f64], out: &mut [f64]) {
@@ -833,6 +872,88 @@ fn gemv_fixed<const P: usize>(cols: &[f64], x: &[f64], out: &mut [f64]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// [`Plant::outputs`] from the separate sums, the reference of [`FePlant::refresh`] (the code
+    /// it replaced), with `x''` from [`FePlant::compute_xdd`].
+    fn outputs_separately(p: &FePlant) -> PlantOutputs {
+        let n = p.n;
+        let x = p.s[0];
+        let xd = p.s[n + 1];
+        let w = p.tip_deflection();
+        let wd = dot(&p.tip, &p.s[n + 2..2 * n + 2]);
+        PlantOutputs {
+            x,
+            xd,
+            xdd: p.compute_xdd(),
+            y: x + w,
+            yd: xd + wd,
+            f: p.s[2 * n + 2],
+            fd: p.s[2 * n + 3],
+            u_applied: p.u_applied,
+            gauges: p.gauge_strains(),
+        }
+    }
+
+    fn output_bits(o: &PlantOutputs) -> [u64; 10] {
+        [
+            o.x,
+            o.xd,
+            o.xdd,
+            o.y,
+            o.yd,
+            o.f,
+            o.fd,
+            o.u_applied,
+            o.gauges[0],
+            o.gauges[1],
+        ]
+        .map(f64::to_bits)
+    }
+
+    /// The one-pass outputs and `x''` ([`FePlant::refresh`]) give the bits of the separate dot
+    /// products and sum they replaced: at rest (signed zeros), from a deflected start, through
+    /// composed and substep samples, and on the substep reference path.
+    #[test]
+    fn the_fused_outputs_give_the_separate_sums_bits() {
+        let exp = crate::config::Experiment::load(std::path::Path::new("experiments/paper.toml"))
+            .unwrap();
+        let mut fe = exp.fe.clone();
+        fe.modes = 5;
+        let mut plant = FePlant::new(exp.plant.clone(), &fe, exp.sim.sample_period, 10).unwrap();
+        let fmax = exp.plant.f_max;
+        for ic in [
+            InitialConditions::default(),
+            InitialConditions {
+                x0: 1e-3,
+                v0: -0.02,
+                w0: 2e-3,
+            },
+        ] {
+            plant.reset(&ic);
+            assert_eq!(
+                output_bits(&plant.outputs()),
+                output_bits(&outputs_separately(&plant))
+            );
+            for k in 0..3000 {
+                let u = 1.2 * fmax * (k as f64 * 0.004).sin() * (k as f64 * 0.0007).cos();
+                let f_ext = if k % 500 < 5 { 0.9 } else { 0.0 };
+                if k % 7 == 3 {
+                    plant.advance_substepwise(u, f_ext);
+                } else {
+                    plant.advance(u, f_ext);
+                }
+                assert_eq!(
+                    output_bits(&plant.outputs()),
+                    output_bits(&outputs_separately(&plant)),
+                    "sample {k}"
+                );
+            }
+            assert!(
+                plant.outputs().tip_deflection().abs() > 1e-9,
+                "the beam moved"
+            );
+        }
+    }
 
     /// The compiled copies this CPU can run besides the baseline.
     fn wider() -> Vec<Simd> {
