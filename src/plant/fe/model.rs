@@ -152,7 +152,7 @@ impl FeModel {
                     omega[c] = lam[c].sqrt();
                     let mut phi = x.column(c).into_owned();
                     // exact mass normalization (Ritz vectors are, up to round-off)
-                    let nrm = phi.dot(&(m * &phi)).sqrt();
+                    let nrm = phi.dot(&band_matvec(m, 3, phi.as_slice())).sqrt();
                     phi /= nrm;
                     orient(&mut phi);
                     shapes.set_column(c, &phi);
@@ -189,7 +189,7 @@ impl FeModel {
                 what: "stiffness matrix",
             })?
             .solve(load.as_slice());
-        let mu = &m_ff * DVector::from_vec(u_static);
+        let mu = band_matvec(&m_ff, 3, &u_static);
         let static_modal = (0..nm).map(|i| shapes.column(i).dot(&mu)).collect();
         Ok(Self {
             p: p.clone(),
@@ -287,49 +287,32 @@ struct Assembly {
 }
 
 impl Assembly {
+    /// Assemble the beam of `p`. The full matrices are only ever touched on their band
+    /// (half-bandwidth 3): they are allocated zeroed (no per-element fill), `M r` is the band's
+    /// sum in the column order of the dense product it replaced, and the free blocks are
+    /// copied column by column, so the bits are those of [`Self::new_dense`]
+    /// (`the_banded_assembly_gives_the_dense_assemblys_bits`).
     fn new(p: &PhysicalParams, fe: &FeOptions) -> Result<Self, FeError> {
         check_params(p, fe)?;
         let ne = fe.elements;
         let le = p.length / ne as f64;
-        let ei = p.ei();
-        let rho_a = p.mass_per_length();
         let nfull = 2 * (ne + 1);
-        let mut m = DMatrix::<f64>::zeros(nfull, nfull);
-        let mut k = DMatrix::<f64>::zeros(nfull, nfull);
-        let (l, l2, l3) = (le, le * le, le * le * le);
-        let ke = [
-            [12.0, 6.0 * l, -12.0, 6.0 * l],
-            [6.0 * l, 4.0 * l2, -6.0 * l, 2.0 * l2],
-            [-12.0, -6.0 * l, 12.0, -6.0 * l],
-            [6.0 * l, 2.0 * l2, -6.0 * l, 4.0 * l2],
-        ];
-        let me = [
-            [156.0, 22.0 * l, 54.0, -13.0 * l],
-            [22.0 * l, 4.0 * l2, 13.0 * l, -3.0 * l2],
-            [54.0, 13.0 * l, 156.0, -22.0 * l],
-            [-13.0 * l, -3.0 * l2, -22.0 * l, 4.0 * l2],
-        ];
-        let (kf, mf) = (ei / l3, rho_a * l / 420.0);
-        for e in 0..ne {
-            let o = 2 * e;
-            for i in 0..4 {
-                for j in 0..4 {
-                    k[(o + i, o + j)] += kf * ke[i][j];
-                    m[(o + i, o + j)] += mf * me[i][j];
-                }
-            }
-        }
-        // tip load as a point mass on the last translation dof; rotary inertia neglected
-        m[(nfull - 2, nfull - 2)] += p.tip_mass;
-
+        let mut m = DMatrix::from_vec(nfull, nfull, vec![0.0; nfull * nfull]);
+        let mut k = DMatrix::from_vec(nfull, nfull, vec![0.0; nfull * nfull]);
+        assemble(p, le, ne, &mut m, &mut k);
         let r = DVector::from_fn(nfull, |i, _| if i % 2 == 0 { 1.0 } else { 0.0 });
-        let mr = &m * &r;
+        let mr = band_matvec(&m, 3, r.as_slice());
         let m_beam_tip = r.dot(&mr);
         let nf = nfull - 2;
-        let m_ff = m.view((2, 2), (nf, nf)).into_owned();
-        let k_ff = k.view((2, 2), (nf, nf)).into_owned();
+        let free = |a: &DMatrix<f64>| {
+            let mut out = vec![0.0; nf * nf];
+            for (c, col) in out.chunks_exact_mut(nf).enumerate() {
+                col.copy_from_slice(&a.as_slice()[(c + 2) * nfull + 2..(c + 3) * nfull]);
+            }
+            DMatrix::from_vec(nf, nf, out)
+        };
+        let (m_ff, k_ff) = (free(&m), free(&k));
         let b = mr.rows(2, nf).into_owned();
-
         Ok(Self {
             le,
             m_ff,
@@ -338,6 +321,83 @@ impl Assembly {
             m_beam_tip,
         })
     }
+
+    /// The dense assembly [`Self::new`] replaced (dense zero matrices, dense `M r`, the free
+    /// blocks as views copied out): the reference of its bits.
+    #[cfg(test)]
+    fn new_dense(p: &PhysicalParams, fe: &FeOptions) -> Result<Self, FeError> {
+        check_params(p, fe)?;
+        let ne = fe.elements;
+        let le = p.length / ne as f64;
+        let nfull = 2 * (ne + 1);
+        let mut m = DMatrix::<f64>::zeros(nfull, nfull);
+        let mut k = DMatrix::<f64>::zeros(nfull, nfull);
+        assemble(p, le, ne, &mut m, &mut k);
+        let r = DVector::from_fn(nfull, |i, _| if i % 2 == 0 { 1.0 } else { 0.0 });
+        let mr = &m * &r;
+        let m_beam_tip = r.dot(&mr);
+        let nf = nfull - 2;
+        let m_ff = m.view((2, 2), (nf, nf)).into_owned();
+        let k_ff = k.view((2, 2), (nf, nf)).into_owned();
+        let b = mr.rows(2, nf).into_owned();
+        Ok(Self {
+            le,
+            m_ff,
+            k_ff,
+            b,
+            m_beam_tip,
+        })
+    }
+}
+
+/// Add the Hermite-cubic elements' consistent mass and stiffness, and the tip mass, into the
+/// zeroed full matrices `m`, `k` (`2 (ne + 1)` square).
+fn assemble(p: &PhysicalParams, le: f64, ne: usize, m: &mut DMatrix<f64>, k: &mut DMatrix<f64>) {
+    let nfull = 2 * (ne + 1);
+    let ei = p.ei();
+    let rho_a = p.mass_per_length();
+    let (l, l2, l3) = (le, le * le, le * le * le);
+    let ke = [
+        [12.0, 6.0 * l, -12.0, 6.0 * l],
+        [6.0 * l, 4.0 * l2, -6.0 * l, 2.0 * l2],
+        [-12.0, -6.0 * l, 12.0, -6.0 * l],
+        [6.0 * l, 2.0 * l2, -6.0 * l, 4.0 * l2],
+    ];
+    let me = [
+        [156.0, 22.0 * l, 54.0, -13.0 * l],
+        [22.0 * l, 4.0 * l2, 13.0 * l, -3.0 * l2],
+        [54.0, 13.0 * l, 156.0, -22.0 * l],
+        [-13.0 * l, -3.0 * l2, -22.0 * l, 4.0 * l2],
+    ];
+    let (kf, mf) = (ei / l3, rho_a * l / 420.0);
+    for e in 0..ne {
+        let o = 2 * e;
+        for i in 0..4 {
+            for j in 0..4 {
+                k[(o + i, o + j)] += kf * ke[i][j];
+                m[(o + i, o + j)] += mf * me[i][j];
+            }
+        }
+    }
+    // tip load as a point mass on the last translation dof; rotary inertia neglected
+    m[(nfull - 2, nfull - 2)] += p.tip_mass;
+}
+
+/// `a x` for a band matrix `a` (half-bandwidth `bw`) stored dense, each row's sum over its
+/// band in ascending column order from `0.0`: the terms and the order of the dense product
+/// `a * x` (a column-by-column update), less its exact zeros, so the same bits wherever a
+/// row's band holds a nonzero term.
+fn band_matvec(a: &DMatrix<f64>, bw: usize, x: &[f64]) -> DVector<f64> {
+    let n = a.nrows();
+    let data = a.as_slice();
+    DVector::from_fn(n, |i, _| {
+        let (j0, j1) = (i.saturating_sub(bw), (i + bw + 1).min(n));
+        let mut y = 0.0;
+        for (j, xj) in x.iter().enumerate().take(j1).skip(j0) {
+            y += data[j * n + i] * xj;
+        }
+        y
+    })
 }
 
 /// Flip a mode so that its tip translation is positive (or, where that vanishes, the tip slope).
@@ -540,4 +600,54 @@ pub fn exact_frequencies_hz(p: &PhysicalParams, count: usize) -> Vec<f64> {
         f0 = f1;
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn bits(a: &[f64]) -> Vec<u64> {
+        a.iter().map(|v| v.to_bits()).collect()
+    }
+
+    /// The banded assembly and products give the dense code's bits: the matrices, `M r`, the
+    /// beam mass, and `M x` of mode-like vectors, for the paper's beam and a perturbed one.
+    #[test]
+    fn the_banded_assembly_gives_the_dense_assemblys_bits() {
+        let exp = crate::config::Experiment::load(std::path::Path::new("experiments/paper.toml"))
+            .unwrap();
+        let mut p2 = exp.plant.clone();
+        p2.tip_mass *= 1.37;
+        p2.length *= 0.93;
+        for (p, elements) in [(&exp.plant, exp.fe.elements), (&p2, 83)] {
+            let mut fe = exp.fe.clone();
+            fe.elements = elements;
+            let (a, d) = (
+                Assembly::new(p, &fe).unwrap(),
+                Assembly::new_dense(p, &fe).unwrap(),
+            );
+            assert_eq!(bits(a.m_ff.as_slice()), bits(d.m_ff.as_slice()));
+            assert_eq!(bits(a.k_ff.as_slice()), bits(d.k_ff.as_slice()));
+            assert_eq!(bits(a.b.as_slice()), bits(d.b.as_slice()));
+            assert_eq!(a.m_beam_tip.to_bits(), d.m_beam_tip.to_bits());
+            assert_eq!(a.le.to_bits(), d.le.to_bits());
+            let model = FeModel::build_lowest(p, &fe, 5).unwrap();
+            let static_u = BandedCholesky::new(&d.k_ff, 3).unwrap().solve(&{
+                let mut v = vec![0.0; d.k_ff.nrows()];
+                let n = v.len();
+                v[n - 2] = 1.0;
+                v
+            });
+            let mut vectors: Vec<DVector<f64>> =
+                model.shapes.column_iter().map(|c| c.into_owned()).collect();
+            vectors.push(DVector::from_vec(static_u));
+            for x in &vectors {
+                let dense = &d.m_ff * x;
+                assert_eq!(
+                    bits(band_matvec(&d.m_ff, 3, x.as_slice()).as_slice()),
+                    bits(dense.as_slice())
+                );
+            }
+        }
+    }
 }
