@@ -226,10 +226,17 @@ pub(crate) const AR_FIT: usize = 2048;
 /// Burg's AR coefficients `a[0] = 1, a[1..=order]` of `x` (zero mean assumed):
 /// `x[n] ~ -sum a[k] x[n - k]`. Burg's recursion keeps every reflection coefficient within
 /// [-1, 1], so the model is stable and its extrapolation cannot blow up.
+///
+/// The backward errors are double-buffered: stage `m` writes `b_new[i] = b[i - 1] + k f[i]`
+/// into a second buffer (the rows below `m + 1`, stale there, are never read again), so the
+/// update is one forward pass over three distinct slices, which vectorizes, instead of an
+/// in-place pass in reverse; each entry gets the same operations, so the bits are those of
+/// the in-place recursion (`burg_double_buffered_gives_the_in_place_bits`).
 pub(crate) fn burg(x: &[f64], order: usize) -> Vec<f64> {
     let n = x.len();
     let mut f = x.to_vec();
     let mut b = x.to_vec();
+    let mut b_new = x.to_vec();
     let mut a = vec![1.0];
     let mut old = Vec::with_capacity(order + 1);
     for m in 0..order.min(n.saturating_sub(1)) {
@@ -238,11 +245,13 @@ pub(crate) fn burg(x: &[f64], order: usize) -> Vec<f64> {
             break;
         }
         let k = -2.0 * num / den;
-        for i in ((m + 1)..n).rev() {
-            let (fi, bi) = (f[i], b[i - 1]);
-            f[i] = fi + k * bi;
-            b[i] = bi + k * fi;
+        let (fu, bp, bn) = (&mut f[m + 1..n], &b[m..n - 1], &mut b_new[m + 1..n]);
+        for ((fi, &bi), bo) in fu.iter_mut().zip(bp).zip(bn.iter_mut()) {
+            let f0 = *fi;
+            *fi = f0 + k * bi;
+            *bo = bi + k * f0;
         }
+        std::mem::swap(&mut b, &mut b_new);
         a.push(0.0);
         old.clear();
         old.extend_from_slice(&a);
@@ -303,5 +312,63 @@ pub(crate) fn pad_for(fc: f64, fs: f64) -> usize {
         p.min(1e7) as usize
     } else {
         0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Burg's recursion as it was, the backward errors updated in place in reverse: the
+    /// reference of [`burg`]'s bits.
+    fn burg_in_place(x: &[f64], order: usize) -> Vec<f64> {
+        let n = x.len();
+        let mut f = x.to_vec();
+        let mut b = x.to_vec();
+        let mut a = vec![1.0];
+        let mut old = Vec::with_capacity(order + 1);
+        for m in 0..order.min(n.saturating_sub(1)) {
+            let (num, den) = burg_sums(&f[m + 1..], &b[m..n - 1]);
+            if den.is_nan() || den <= 0.0 {
+                break;
+            }
+            let k = -2.0 * num / den;
+            for i in ((m + 1)..n).rev() {
+                let (fi, bi) = (f[i], b[i - 1]);
+                f[i] = fi + k * bi;
+                b[i] = bi + k * fi;
+            }
+            a.push(0.0);
+            old.clear();
+            old.extend_from_slice(&a);
+            for j in 1..=m + 1 {
+                a[j] = old[j] + k * old[m + 1 - j];
+            }
+        }
+        a
+    }
+
+    #[test]
+    fn burg_double_buffered_gives_the_in_place_bits() {
+        use rand::Rng;
+        let mut r = rand_pcg::Pcg64Mcg::new(5);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        for n in [0usize, 1, 2, 3, 5, 16, 17, 40, 333, 2048] {
+            let noise: Vec<f64> = (0..n).map(|_| r.random::<f64>() - 0.5).collect();
+            let sines: Vec<f64> = (0..n)
+                .map(|k| (k as f64 * 0.05).sin() + 0.3 * (k as f64 * 0.71 + 1.0).sin())
+                .collect();
+            for x in [&noise, &sines] {
+                for order in [1, 4, AR_ORDER] {
+                    let (a, a0) = (burg(x, order), burg_in_place(x, order));
+                    assert_eq!(bits(&a), bits(&a0), "n {n}, order {order}");
+                }
+            }
+        }
+        let zeros = vec![0.0; 100];
+        assert_eq!(
+            bits(&burg(&zeros, AR_ORDER)),
+            bits(&burg_in_place(&zeros, AR_ORDER))
+        );
     }
 }
