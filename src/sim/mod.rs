@@ -515,7 +515,7 @@ where
 }
 
 /// [`run_samples`] with the rigid plant and the MMI controller called directly when the plant
-/// and the controller are those two (behind `dyn` or not, found by
+/// and the controller are those two, or the FE plant with MMI (behind `dyn` or not, found by
 /// [`Plant::as_any_mut`], [`Controller::as_any_mut`]): the same loop, monomorphized, so the
 /// same operations and bits, with the calls of the sample inlined (the rigid Monte Carlo runs
 /// and the `closed_loop_rigid_10s` bench run this pair; Theorem 2's `Stepper` does not come
@@ -533,16 +533,28 @@ where
     C: Controller + ?Sized,
 {
     use crate::controller::mmi::MmiController;
+    use crate::plant::fe::FePlant;
     use crate::plant::rigid::RigidPlant;
-    let rigid = plant
+    let mmi = controller
         .as_any_mut()
-        .and_then(|p| p.downcast_mut::<RigidPlant>());
-    if let Some(p) = rigid {
+        .is_some_and(|c| c.is::<MmiController>());
+    if mmi {
         let mmi = controller
             .as_any_mut()
             .and_then(|c| c.downcast_mut::<MmiController>());
-        if let Some(c) = mmi {
-            return run_samples(from, ls, p, c, setup, out);
+        let plant = plant.as_any_mut();
+        match (plant, mmi) {
+            (Some(p), Some(c)) if p.is::<RigidPlant>() => {
+                if let Some(p) = p.downcast_mut::<RigidPlant>() {
+                    return run_samples(from, ls, p, c, setup, out);
+                }
+            }
+            (Some(p), Some(c)) => {
+                if let Some(p) = p.downcast_mut::<FePlant>() {
+                    return run_samples(from, ls, p, c, setup, out);
+                }
+            }
+            _ => {}
         }
     }
     run_samples(from, ls, plant, controller, setup, out)
@@ -643,12 +655,13 @@ mod tests {
     use super::*;
     use crate::config::SignalSensor;
 
-    /// The statically dispatched loop of the rigid plant and the MMI controller records the
-    /// bits of the loop through the traits, at every sample and field, with a cart pulse.
+    /// The statically dispatched loops of the MMI controller with the rigid and with the FE
+    /// plant record the bits of the loop through the traits, at every sample and field, with a
+    /// cart pulse.
     #[test]
-    fn the_static_rigid_mmi_loop_gives_the_dyn_loops_bits() {
+    fn the_static_mmi_loops_give_the_dyn_loops_bits() {
+        use crate::cli::PlantKind;
         use crate::controller::mmi::MmiController;
-        use crate::plant::rigid::RigidPlant;
         /// A controller that hides the MMI controller's type from the dispatch.
         struct Hidden(MmiController);
         impl Controller for Hidden {
@@ -670,6 +683,7 @@ mod tests {
         }
         let exp = crate::config::Experiment::load(std::path::Path::new("experiments/paper.toml"))
             .unwrap();
+        let ctx = crate::sim::run::RunContext::new(&exp, false).unwrap();
         let t = exp.sim.sample_period;
         let mut setup = setup_with(SensorOptions::default(), None);
         setup.n_samples = 3000;
@@ -679,32 +693,31 @@ mod tests {
             duration: 0.05,
             force: 30.0,
         }];
-        let mut p = RigidPlant::new(exp.plant.clone(), t, exp.sim.rigid_substeps.unwrap());
-        p.reset(&exp.sim.initial);
-        let mut q = p.clone();
-        let mmi = MmiController::new(exp.controller.mmi.clone(), &exp.plant, t);
-        let mut hidden = Hidden(mmi.clone());
-        let mut c: Box<dyn Controller> = Box::new(mmi);
-        let fast = simulate(&mut p as &mut dyn Plant, c.as_mut(), &setup);
-        let slow = simulate(
-            &mut q as &mut dyn Plant,
-            &mut hidden as &mut dyn Controller,
-            &setup,
-        );
-        assert_eq!(fast.samples.len(), 3000);
-        assert_eq!(fast.samples.len(), slow.samples.len());
-        for (k, (a, b)) in fast.samples.iter().zip(&slow.samples).enumerate() {
-            let bits = |s: &Sample| serde_json::to_value(s).unwrap().to_string();
-            assert_eq!(
-                (a.u.to_bits(), a.s_x.to_bits(), a.f_ext.to_bits()),
-                (b.u.to_bits(), b.s_x.to_bits(), b.f_ext.to_bits()),
-                "sample {k}"
-            );
-            assert_eq!(bits(a), bits(b), "sample {k}");
+        for kind in [PlantKind::Rigid, PlantKind::Fe] {
+            let mut p = ctx.plant(kind, &exp.plant).unwrap();
+            p.reset(&exp.sim.initial);
+            let mut q = p.box_clone().unwrap();
+            assert!(p.as_any_mut().is_some(), "{kind:?} takes the static loop");
+            let mmi = MmiController::new(exp.controller.mmi.clone(), &exp.plant, t);
+            let mut hidden = Hidden(mmi.clone());
+            let mut c: Box<dyn Controller> = Box::new(mmi);
+            let fast = simulate(p.as_mut(), c.as_mut(), &setup);
+            let slow = simulate(q.as_mut(), &mut hidden as &mut dyn Controller, &setup);
+            assert_eq!(fast.samples.len(), 3000, "{kind:?}");
+            assert_eq!(fast.samples.len(), slow.samples.len());
+            for (k, (a, b)) in fast.samples.iter().zip(&slow.samples).enumerate() {
+                let bits = |s: &Sample| serde_json::to_value(s).unwrap().to_string();
+                assert_eq!(
+                    (a.u.to_bits(), a.s_x.to_bits(), a.f_ext.to_bits()),
+                    (b.u.to_bits(), b.s_x.to_bits(), b.f_ext.to_bits()),
+                    "{kind:?} sample {k}"
+                );
+                assert_eq!(bits(a), bits(b), "{kind:?} sample {k}");
+            }
+            let w = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(w(&fast.stations_w), w(&slow.stations_w));
+            assert!(fast.samples.iter().any(|s| s.f_ext != 0.0));
         }
-        let w = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-        assert_eq!(w(&fast.stations_w), w(&slow.stations_w));
-        assert!(fast.samples.iter().any(|s| s.f_ext != 0.0));
     }
 
     fn setup_with(sensors: SensorOptions, gauge_coeffs: Option<[f64; 3]>) -> SimSetup {

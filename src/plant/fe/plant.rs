@@ -628,6 +628,9 @@ impl Plant for FePlant {
     fn box_clone(&self) -> Option<Box<dyn Plant>> {
         Some(Box::new(self.clone()))
     }
+    fn as_any_mut(&mut self) -> Option<&mut dyn std::any::Any> {
+        Some(self)
+    }
 
     fn reset(&mut self, ic: &InitialConditions) {
         let n = self.n;
