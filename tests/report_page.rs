@@ -395,6 +395,19 @@ fn theorem2_tables_on_the_page() {
         assert_eq!(not_computed, !margin_b, "level-B margin {margin_b}");
         let b_rows = html.matches("<tr><td>B</td>").count();
         assert_eq!(b_rows, if margin_b { 2 } else { 1 });
+        // a margin found without a box search (the nominal plant fails) says so, and only it
+        let m = &r.robust.as_ref().unwrap()["margin"];
+        let zero = ["level_a", "level_b"]
+            .iter()
+            .flat_map(|l| ["base", "actuator"].map(|module| &m[l][module]))
+            .filter(|v| v["evaluations"].as_u64() == Some(0))
+            .count();
+        assert_eq!(
+            html.matches("fails at the nominal plant, so for every box")
+                .count(),
+            zero,
+            "level-B margin {margin_b}"
+        );
     }
 }
 

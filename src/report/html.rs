@@ -387,10 +387,15 @@ impl Page {
         }
         t += "</table><p>The verdict of each row is &minus;1 &lt; inf &alpha; &le; sup &alpha; &lt; 1 over the uncertainty box; r_ult = sup |&beta;| / (1 &minus; sup |&alpha;|) in the units of the module's sliding variable (base: m/s, actuator: N/s).</p>";
         // margins
-        t += "<h4>Robustness margin</h4><p>The largest scaling of the uncertainty box (1 = the box of the experiment, 2 = twice its half-widths about the nominal values) for which the module's verdict still holds.</p><table><tr><th>level</th><th>module</th><th>box scaling</th><th>verdict evaluations</th></tr>";
+        t += "<h4>Robustness margin</h4><p>The largest scaling of the uncertainty box (1 = the box of the experiment, 2 = twice its half-widths about the nominal values) for which the module's verdict still holds.</p><table><tr><th>level</th><th>module</th><th>box scaling</th><th>box searches</th></tr>";
         let margin = |m: &Margin| {
             if m.capped {
                 format!("&ge; {:.3} (held at the largest scaling tried)", m.factor)
+            } else if m.evaluations == 0 {
+                format!(
+                    "{:.3} (the verdict fails at the nominal plant, so for every box about it)",
+                    m.factor
+                )
             } else {
                 format!("{:.3}", m.factor)
             }
