@@ -250,6 +250,14 @@ fn exact_sensors(sensors: &SensorOptions) -> bool {
         .any(|&s| s > 0.0)
 }
 
+/// The strain-gauge estimate of the tip from `o`'s gauges (NaN without a calibration).
+#[inline]
+fn gauge_estimate(setup: &SimSetup, o: &PlantOutputs) -> f64 {
+    setup
+        .gauge_coeffs
+        .map_or(f64::NAN, |a| a[0] + a[1] * o.gauges[0] + a[2] * o.gauges[1])
+}
+
 impl LoopState {
     fn new(setup: &SimSetup) -> Self {
         let t_s = setup.sample_period;
@@ -338,10 +346,7 @@ impl LoopState {
         if !self.exact {
             return self.measure_general(t, o, setup);
         }
-        let w_gauge = setup
-            .gauge_coeffs
-            .map_or(f64::NAN, |a| a[0] + a[1] * o.gauges[0] + a[2] * o.gauges[1]);
-        (Measurement::exact(t, o), w_gauge)
+        (Measurement::exact(t, o), gauge_estimate(setup, o))
     }
 
     /// [`Self::measure`] for any sensors: the tip from its source, then noise and
@@ -355,9 +360,7 @@ impl LoopState {
         let noise = setup.sensors.noise;
         let quant = setup.sensors.quantization;
         let w_true = o.tip_deflection();
-        let w_gauge = setup
-            .gauge_coeffs
-            .map_or(f64::NAN, |a| a[0] + a[1] * o.gauges[0] + a[2] * o.gauges[1]);
+        let w_gauge = gauge_estimate(setup, o);
         let (w_src, wd_src) = match setup.sensors.tip {
             TipSource::True => (w_true, o.tip_deflection_rate()),
             TipSource::Gauges => {
@@ -535,26 +538,14 @@ where
     use crate::controller::mmi::MmiController;
     use crate::plant::fe::FePlant;
     use crate::plant::rigid::RigidPlant;
-    let mmi = controller
-        .as_any_mut()
-        .is_some_and(|c| c.is::<MmiController>());
-    if mmi {
-        let mmi = controller
-            .as_any_mut()
-            .and_then(|c| c.downcast_mut::<MmiController>());
-        let plant = plant.as_any_mut();
-        match (plant, mmi) {
-            (Some(p), Some(c)) if p.is::<RigidPlant>() => {
-                if let Some(p) = p.downcast_mut::<RigidPlant>() {
-                    return run_samples(from, ls, p, c, setup, out);
-                }
+    if let (Some(p), Some(c)) = (plant.as_any_mut(), controller.as_any_mut()) {
+        if let Some(c) = c.downcast_mut::<MmiController>() {
+            if let Some(p) = p.downcast_mut::<RigidPlant>() {
+                return run_samples(from, ls, p, c, setup, out);
             }
-            (Some(p), Some(c)) => {
-                if let Some(p) = p.downcast_mut::<FePlant>() {
-                    return run_samples(from, ls, p, c, setup, out);
-                }
+            if let Some(p) = p.downcast_mut::<FePlant>() {
+                return run_samples(from, ls, p, c, setup, out);
             }
-            _ => {}
         }
     }
     run_samples(from, ls, plant, controller, setup, out)

@@ -390,28 +390,24 @@ where
     F: Fn(&[f64]) -> f64 + Sync,
     G: Fn(&[f64]) -> f64 + Sync,
 {
-    let inf = |_: ()| minimize_above(f_inf, lo, hi, opts, -1.0);
-    let sup = |_: ()| maximize_below(f_sup, lo, hi, opts, 1.0);
-    let (a, b) = if sup_first.get() {
-        let Some(s) = sup(())? else {
-            return Ok(false);
-        };
-        let Some(i) = inf(())? else {
-            sup_first.set(false);
-            return Ok(false);
-        };
-        (i, s)
-    } else {
-        let Some(i) = inf(())? else {
-            return Ok(false);
-        };
-        let Some(s) = sup(())? else {
-            sup_first.set(true);
-            return Ok(false);
-        };
-        (i, s)
+    // one side's search, stopped where it fails the verdict: the sup's when `sup` is true
+    let side = |sup: bool| {
+        if sup {
+            maximize_below(f_sup, lo, hi, opts, 1.0)
+        } else {
+            minimize_above(f_inf, lo, hi, opts, -1.0)
+        }
     };
-    Ok(super::robust::verdict(a.value, b.value))
+    let first = sup_first.get();
+    let Some(a) = side(first)? else {
+        return Ok(false);
+    };
+    let Some(b) = side(!first)? else {
+        sup_first.set(!first);
+        return Ok(false);
+    };
+    let (inf, sup) = if first { (b, a) } else { (a, b) };
+    Ok(super::robust::verdict(inf.value, sup.value))
 }
 
 /// The robustness margin: the largest box scaling for which a verdict holds.

@@ -2,6 +2,20 @@
 //! (snapshots), and on each draw's own states ([`level_b_on_draws`]).
 use super::*;
 
+/// The objective of level B's inf (`take_max` false) or sup search of a module over box `b`:
+/// [`alpha_b_extreme`] at the plant of box point `x`.
+fn alpha_b_objective<'a>(
+    module: Module,
+    b: &'a ParamBox,
+    p0: &'a PhysicalParams,
+    snaps: &'a [Snapshot],
+    setup: &'a SimSetup,
+    lb: &'a LevelBOptions,
+    take_max: bool,
+) -> impl Fn(&[f64]) -> f64 + Sync + 'a {
+    move |x: &[f64]| alpha_b_extreme(module, &b.apply(p0, x), snaps, setup, lb, take_max)
+}
+
 /// Level-B extreme of a module over the snapshots at box point `x`.
 fn alpha_b_extreme(
     module: Module,
@@ -140,23 +154,14 @@ pub fn level_b(
             .reduce(f64::max)
     };
 
-    let bound_for = |module: Module,
-                     b: &ParamBox|
-     -> Result<(SearchResult, SearchResult), RobustError> {
-        let inf = search::minimize(
-            &|x: &[f64]| alpha_b_extreme(module, &b.apply(p0, x), &snaps, runs.setup, &lb, false),
-            &b.lo,
-            &b.hi,
-            &opts.search_b,
-        )?;
-        let sup = search::maximize(
-            &|x: &[f64]| alpha_b_extreme(module, &b.apply(p0, x), &snaps, runs.setup, &lb, true),
-            &b.lo,
-            &b.hi,
-            &opts.search_b,
-        )?;
-        Ok((inf, sup))
-    };
+    let bound_for =
+        |module: Module, b: &ParamBox| -> Result<(SearchResult, SearchResult), RobustError> {
+            let objective =
+                |take_max| alpha_b_objective(module, b, p0, &snaps, runs.setup, &lb, take_max);
+            let inf = search::minimize(&objective(false), &b.lo, &b.hi, &opts.search_b)?;
+            let sup = search::maximize(&objective(true), &b.lo, &b.hi, &opts.search_b)?;
+            Ok((inf, sup))
+        };
     let mut out = Vec::new();
     for module in [Module::Base, Module::Actuator] {
         let (inf, sup) = bound_for(module, pbox)?;
@@ -206,28 +211,23 @@ pub fn level_b(
     let margins = if opts.level_b_margin {
         let cap = opts.margin_max.min(0.999 * pbox.sign_preserving_limit());
         let mut m = Vec::new();
-        let p_nom = pbox.apply(p0, &pbox.nominal);
         for module in [Module::Base, Module::Actuator] {
             let sup_first = std::cell::Cell::new(false);
             // a module failing at the nominal plant fails for every box about it
-            let nominal =
-                |take_max| alpha_b_extreme(module, &p_nom, &snaps, runs.setup, &lb, take_max);
+            let nominal = |take_max| {
+                alpha_b_objective(module, pbox, p0, &snaps, runs.setup, &lb, take_max)(
+                    &pbox.nominal,
+                )
+            };
             m.push(search::bisect_margin_from_nominal(
                 verdict(nominal(false), nominal(true)),
                 |f| {
                     let b = pbox.scaled(f)?;
-                    search::box_verdict(
-                        &|x: &[f64]| {
-                            alpha_b_extreme(module, &b.apply(p0, x), &snaps, runs.setup, &lb, false)
-                        },
-                        &|x: &[f64]| {
-                            alpha_b_extreme(module, &b.apply(p0, x), &snaps, runs.setup, &lb, true)
-                        },
-                        &b.lo,
-                        &b.hi,
-                        &opts.search_b,
-                        &sup_first,
-                    )
+                    let (inf, sup) = (
+                        alpha_b_objective(module, &b, p0, &snaps, runs.setup, &lb, false),
+                        alpha_b_objective(module, &b, p0, &snaps, runs.setup, &lb, true),
+                    );
+                    search::box_verdict(&inf, &sup, &b.lo, &b.hi, &opts.search_b, &sup_first)
                 },
                 cap,
                 opts.margin_tol.max(1e-2),
