@@ -34,6 +34,7 @@ mod snapshot;
 mod stats;
 mod sweep;
 mod sweep_merge;
+mod tip_track;
 mod tune;
 mod validation;
 mod worst;

@@ -60,6 +60,7 @@ use super::generalized::{ab2, LowPassDerivative};
 use super::reference::ReferenceMemo;
 use super::{Controller, Measurement, Reference, Signals};
 use crate::plant::PhysicalParams;
+use std::sync::{Arc, Mutex};
 
 /// An imitative second-order component (value and rate), integrated by AB2 (P3):
 /// `z'' = a`, with `a` supplied each sample by the module's generalized-error law.
@@ -188,6 +189,10 @@ pub struct MmiController {
     memo: ReferenceMemo,
     /// `(t, y_d(t))` of the last step, for [`Controller::reference_value`].
     last_ref: (f64, f64),
+    /// Where this controller finds (or records) the tip reference of its runs, if anywhere.
+    tips: Option<Arc<TipTracks>>,
+    /// The track this run replays step 1 from (chosen at sample 0).
+    replay: Option<Arc<TipTrack>>,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -198,6 +203,145 @@ struct Prev {
     x_d_acc: f64,
     fd: f64,
     fdd: f64,
+}
+
+/// Step 1's results at one sample: `y_d`, and the output filter's `y_f`, `y_f'` and `y_f''`.
+#[derive(Clone, Copy, Debug)]
+struct TipRow {
+    v_ref: f64,
+    y_f: f64,
+    y_f_rate: f64,
+    y_f_acc: f64,
+}
+
+/// The state step 1 carries between samples.
+#[derive(Clone, Debug)]
+struct TipFilters {
+    stages: [Imitative; INLINE_STAGES],
+    more_stages: Vec<Imitative>,
+    out: Imitative,
+    memo: ReferenceMemo,
+}
+
+/// What step 1's rows depend on: the tip at sample 0, the sample period, the pre-filter and
+/// output-filter parameters, the feed-forward ramp and the reference, each to the bit.
+#[derive(Clone, Debug)]
+struct TipKey {
+    y0: u64,
+    t: u64,
+    stages: usize,
+    gains: [u64; 11],
+    reference: Reference,
+}
+
+impl TipKey {
+    fn of(c: &MmiController, y0: f64, r: &Reference) -> Self {
+        let g = |p: &super::GParams| [p.lam, p.gam, p.mu, p.nu, p.h];
+        let (a, b) = (g(&c.par.prefilter), g(&c.par.output_filter));
+        let mut gains = [0u64; 11];
+        for (slot, v) in gains
+            .iter_mut()
+            .zip(a.iter().chain(&b).chain([&c.par.feedforward_ramp]))
+        {
+            *slot = v.to_bits();
+        }
+        Self {
+            y0: y0.to_bits(),
+            t: c.t.to_bits(),
+            stages: c.par.prefilter_stages,
+            gains,
+            reference: r.clone(),
+        }
+    }
+
+    fn same(&self, o: &TipKey) -> bool {
+        self.y0 == o.y0
+            && self.t == o.t
+            && self.stages == o.stages
+            && self.gains == o.gains
+            && self.reference.same_bits(&o.reference)
+    }
+}
+
+/// Step 1 of MMI's step (the tip reference through the pre-filter stages and the output
+/// filter) recorded over a run: it reads nothing of the loop, only its key ([`TipKey`]), so a
+/// run with the same key may replay the rows instead of computing them, bit for bit (the same
+/// code computed them from the same state). Past the last row the filters continue from
+/// their recorded end state.
+#[derive(Debug)]
+pub struct TipTrack {
+    key: TipKey,
+    rows: Vec<TipRow>,
+    end: TipFilters,
+}
+
+impl TipTrack {
+    /// Record `samples` rows of `c`'s step 1 from the tip position `y0` with the reference `r`.
+    fn record(c: &MmiController, y0: f64, r: &Reference, samples: usize) -> Self {
+        let mut fresh = MmiController::new(c.par.clone(), &c.nominal, c.t);
+        fresh.start_tip_filters(y0);
+        let rows = (0..samples)
+            .map(|k| fresh.tip_reference::<true>(k, r))
+            .collect();
+        Self {
+            key: TipKey::of(c, y0, r),
+            rows,
+            end: fresh.tip_filters(),
+        }
+    }
+}
+
+/// The tip-reference tracks of a Monte Carlo batch, shared by its runs and threads: one per
+/// key met, recorded by the first run that needs it (the most recent few are kept). Which
+/// thread records a track does not matter: every recording of a key has the same bits.
+#[derive(Debug)]
+pub struct TipTracks {
+    samples: usize,
+    tracks: Mutex<Vec<Arc<TipTrack>>>,
+}
+
+impl TipTracks {
+    /// Tracks of `samples` rows (the runs' sample count; a longer run computes on past them).
+    pub fn new(samples: usize) -> Self {
+        Self {
+            samples,
+            tracks: Mutex::new(Vec::new()),
+        }
+    }
+
+    /// Tracks held now.
+    pub fn len(&self) -> usize {
+        self.tracks.lock().unwrap_or_else(|e| e.into_inner()).len()
+    }
+
+    /// No track recorded yet.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Tracks kept at most (a batch whose draws change the reference or the start records
+    /// one per run, each replayed by that run's pulsed continuation).
+    const KEPT: usize = 8;
+
+    /// The track of `c`'s step 1 from the tip `y0` with the reference `r`, recorded if new.
+    fn find_or_record(&self, c: &MmiController, y0: f64, r: &Reference) -> Arc<TipTrack> {
+        let key = TipKey::of(c, y0, r);
+        let found = |tracks: &[Arc<TipTrack>]| tracks.iter().find(|t| t.key.same(&key)).cloned();
+        // a poisoned lock only means another run panicked: the tracks are still whole
+        if let Some(t) = found(&self.tracks.lock().unwrap_or_else(|e| e.into_inner())) {
+            return t;
+        }
+        let track = Arc::new(TipTrack::record(c, y0, r, self.samples));
+        let mut tracks = self.tracks.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(t) = found(&tracks) {
+            return t;
+        }
+        if tracks.len() >= Self::KEPT {
+            tracks.remove(0);
+        }
+        tracks.push(Arc::clone(&track));
+        track
+    }
 }
 
 impl MmiController {
@@ -223,7 +367,21 @@ impl MmiController {
             sig: Signals::default(),
             memo: ReferenceMemo::default(),
             last_ref: (f64::NAN, f64::NAN),
+            tips: None,
+            replay: None,
         }
+    }
+
+    /// Find the tip reference of every later run in `tips` (recording it there at the first
+    /// run that needs it) instead of computing it: for the many runs of a Monte Carlo batch,
+    /// which share the reference and the start, so the same rows (see [`TipTracks`]).
+    pub fn set_tip_tracks(&mut self, tips: Arc<TipTracks>) {
+        self.tips = Some(tips);
+    }
+
+    /// Whether the current run replays a recorded tip reference (chosen at sample 0).
+    pub fn replays_tip_track(&self) -> bool {
+        self.replay.is_some()
     }
 
     /// The parameter set.
@@ -241,39 +399,48 @@ impl MmiController {
         (f.s_x, f.s_f)
     }
 
-    /// The front of [`Controller::step`] at sample `k`: the filters' start at `k = 0`, the
-    /// tip reference through the pre-filter stages and the output filter, the tip law and its
-    /// inversion into the base trajectory and its rate estimate, and the sliding variables
-    /// `s_x`, `s_F`. With `ADVANCE` the pre-filter stages and the output filter advance (the
-    /// step); without, they are only read ([`MmiController::sliding_variables`]): the same
-    /// expressions either way, so the two give the same bits.
+    /// The pre-filter stages and the output filter at rest at the tip position `y` (sample 0).
+    fn start_tip_filters(&mut self, y: f64) {
+        for s in self.stages[..self.n_inline]
+            .iter_mut()
+            .chain(self.more_stages.iter_mut())
+        {
+            *s = Imitative::at(y);
+        }
+        self.out = Imitative::at(y);
+    }
+
+    /// The state of the pre-filter stages, the output filter and the reference memo.
+    fn tip_filters(&self) -> TipFilters {
+        TipFilters {
+            stages: self.stages,
+            more_stages: self.more_stages.clone(),
+            out: self.out,
+            memo: self.memo,
+        }
+    }
+
+    /// Put the pre-filter stages, the output filter and the reference memo in state `f`.
+    fn restore_tip_filters(&mut self, f: &TipFilters) {
+        self.stages = f.stages;
+        self.more_stages.clone_from(&f.more_stages);
+        self.out = f.out;
+        self.memo = f.memo;
+    }
+
+    /// Step 1 of the step at sample `k`: the reference, its feed-forward blend, the pre-filter
+    /// stages and the output filter (advanced with `ADVANCE`, only read without). It reads
+    /// nothing of the loop: the same rows for every run from the same start, reference and
+    /// parameters (what [`TipTrack`] records).
     #[inline(always)]
-    fn front<const ADVANCE: bool>(&mut self, k: usize, m: &Measurement, r: &Reference) -> Front {
+    fn tip_reference<const ADVANCE: bool>(&mut self, k: usize, r: &Reference) -> TipRow {
         let t_s = self.t;
         let tk = k as f64 * t_s;
         let par = &self.par;
-        let nom = self.nom;
-        let y = m.x + m.w;
-        let yd = m.xd + m.wd;
-
-        if k == 0 {
-            // filters start at rest at the measured tip position
-            for s in self.stages[..self.n_inline]
-                .iter_mut()
-                .chain(self.more_stages.iter_mut())
-            {
-                *s = Imitative::at(y);
-            }
-            self.out = Imitative::at(y);
-            self.force = Imitative::at(m.f);
-        }
-
-        // 1. tip reference: pre-filter stages and the output filter (P4-P5)
         // smoothstep blend: the feed-forward enters with zero slope, so no filter stage is
         // kicked at start (a linear ramp kicks every stage's rate term at once)
         let ramp = feedforward_blend(tk, par.feedforward_ramp);
         let (v_ref, yd_ref, ydd_ref) = r.value_and_smooth_derivatives_memo(tk, t_s, &mut self.memo);
-        self.last_ref = (tk, v_ref);
         let (rate_ff, acc_ff) = (ramp * yd_ref, ramp * ydd_ref);
         // Every stage, the output filter included, takes the previous stage's value and the
         // raw reference rate and acceleration (with the previous stage's rate and acceleration
@@ -310,6 +477,58 @@ impl MmiController {
         if ADVANCE {
             self.out.advance(y_f_acc, t_s);
         }
+        TipRow {
+            v_ref,
+            y_f,
+            y_f_rate,
+            y_f_acc,
+        }
+    }
+
+    /// The front of [`Controller::step`] at sample `k`: the filters' start at `k = 0`, the
+    /// tip reference through the pre-filter stages and the output filter, the tip law and its
+    /// inversion into the base trajectory and its rate estimate, and the sliding variables
+    /// `s_x`, `s_F`. With `ADVANCE` the pre-filter stages and the output filter advance (the
+    /// step); without, they are only read ([`MmiController::sliding_variables`]): the same
+    /// expressions either way, so the two give the same bits.
+    #[inline(always)]
+    fn front<const ADVANCE: bool>(&mut self, k: usize, m: &Measurement, r: &Reference) -> Front {
+        let t_s = self.t;
+        let tk = k as f64 * t_s;
+        let nom = self.nom;
+        let y = m.x + m.w;
+        let yd = m.xd + m.wd;
+
+        if k == 0 {
+            // filters start at rest at the measured tip position
+            self.start_tip_filters(y);
+            self.force = Imitative::at(m.f);
+            if let Some(tips) = self.tips.clone() {
+                self.replay = Some(tips.find_or_record(self, y, r));
+            }
+        }
+
+        // 1. tip reference: pre-filter stages and the output filter (P4-P5), replayed from a
+        // recorded track when one was found for this run at sample 0
+        let row = match self.replay.as_ref().map(|tr| tr.rows.get(k).copied()) {
+            Some(Some(row)) => row,
+            Some(None) => {
+                // past the track's end: its filters' state there, computed on from here
+                if let Some(tr) = self.replay.take() {
+                    self.restore_tip_filters(&tr.end);
+                }
+                self.tip_reference::<ADVANCE>(k, r)
+            }
+            None => self.tip_reference::<ADVANCE>(k, r),
+        };
+        let TipRow {
+            v_ref,
+            y_f,
+            y_f_rate,
+            y_f_acc,
+        } = row;
+        self.last_ref = (tk, v_ref);
+        let par = &self.par;
 
         // 2. tip law and the inversion of the output dynamics into the base trajectory
         let e_y = y - y_f;
@@ -375,7 +594,9 @@ impl Controller for MmiController {
     }
 
     fn reset(&mut self) {
+        let tips = self.tips.take();
         *self = Self::new(self.par.clone(), &self.nominal.clone(), self.t);
+        self.tips = tips;
     }
 
     fn step(&mut self, k: usize, m: &Measurement, r: &Reference) -> f64 {

@@ -33,6 +33,32 @@ pub enum Reference {
 }
 
 impl Reference {
+    /// The same reference to the bit: the same kind and every number with the same bits
+    /// (`==` would take `-0.0` for `0.0`). What a recorded trajectory of it may stand for.
+    pub fn same_bits(&self, other: &Reference) -> bool {
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<u64>>();
+        match (self, other) {
+            (
+                Reference::Harmonic { amplitude, omega },
+                Reference::Harmonic {
+                    amplitude: a2,
+                    omega: o2,
+                },
+            )
+            | (
+                Reference::Rectangular { amplitude, omega },
+                Reference::Rectangular {
+                    amplitude: a2,
+                    omega: o2,
+                },
+            ) => amplitude.to_bits() == a2.to_bits() && omega.to_bits() == o2.to_bits(),
+            (Reference::Table { t, y }, Reference::Table { t: t2, y: y2 }) => {
+                bits(t) == bits(t2) && bits(y) == bits(y2)
+            }
+            _ => false,
+        }
+    }
+
     /// Short name (`harmonic`, `rectangular`, `table`).
     pub fn name(&self) -> &'static str {
         match self {

@@ -6,6 +6,7 @@ use super::incremental::{decay, pulse_schedule, ModuleDecay};
 use super::sampling::{run_rng, run_seed, stream, Sampler};
 use crate::config::{ControllerKind, PlantKind};
 use crate::config::{Experiment, GroundTruth};
+use crate::controller::mmi::{MmiController, TipTracks};
 use crate::controller::Reference;
 use crate::montecarlo::McResult;
 use crate::plant::{InitialConditions, PhysicalParams};
@@ -13,6 +14,7 @@ use crate::sim::metrics::Metrics;
 use crate::sim::run::RunContext;
 use crate::sim::Trace;
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// One draw of the uncertain quantities.
 #[derive(Clone, Debug, PartialEq)]
@@ -323,6 +325,8 @@ pub struct Batch<'a> {
     pub runs: usize,
     /// The sampler.
     pub sampler: Sampler,
+    /// The MMI tip-reference tracks its runs share (see [`TipTracks`]).
+    pub tips: Arc<TipTracks>,
 }
 
 /// The two traces and the reductions of one run, for callers that need the samples (the
@@ -355,7 +359,21 @@ impl<'a> Batch<'a> {
             controller,
             reference,
             runs,
+            tips: Arc::new(TipTracks::new(e.n_samples())),
         }
+    }
+
+    /// The controller of a run: the batch's kind, sharing the batch's tip-reference tracks
+    /// if it is MMI (bit-identical to computing them, cheaper from the second run on).
+    fn run_controller(&self) -> Box<dyn crate::controller::Controller> {
+        let mut c = self.ctx.controller(self.controller);
+        if let Some(mmi) = c
+            .as_any_mut()
+            .and_then(|a| a.downcast_mut::<MmiController>())
+        {
+            mmi.set_tip_tracks(Arc::clone(&self.tips));
+        }
+        c
     }
 
     /// Simulate run `i` (plain and pulsed) and reduce it.
@@ -373,7 +391,7 @@ impl<'a> Batch<'a> {
         setup.stations.clear();
         let mut p = self.ctx.plant(self.plant, &d.params)?;
         p.reset(&d.initial);
-        let mut c = self.ctx.controller(self.controller);
+        let mut c = self.run_controller();
         Ok(crate::sim::simulate(p.as_mut(), c.as_mut(), &setup))
     }
 
@@ -404,7 +422,7 @@ impl<'a> Batch<'a> {
         // run's state at the first pulse (bit-identical to simulating it from the start)
         let mut p = self.ctx.plant(self.plant, &d.params)?;
         p.reset(&d.initial);
-        let mut c = self.ctx.controller(self.controller);
+        let mut c = self.run_controller();
         let initial = d.initial;
         let (plain, pulsed) =
             crate::sim::simulate_pair(p.as_mut(), c.as_mut(), &plain_setup, pulses, &|p| {
