@@ -9,6 +9,7 @@ mod closed_loop;
 mod compare;
 mod config;
 mod controller;
+mod criteria_one_pass;
 mod determinism;
 mod diverged;
 mod exit_codes;

@@ -17,13 +17,13 @@ use std::sync::Arc;
 
 /// Every sample field, printed (Debug prints the shortest round-trip form: equal strings are
 /// equal bits).
-fn bits(t: &Trace) -> Vec<String> {
+pub(crate) fn bits(t: &Trace) -> Vec<String> {
     t.samples.iter().map(|s| format!("{s:?}")).collect()
 }
 
 /// Run `i`'s plain and pulsed traces, with the controller sharing `tips` when given; and
 /// whether the plain run's controller ended replaying a track.
-fn pair(
+pub(crate) fn pair(
     e: &Experiment,
     ctx: &RunContext,
     batch: &Batch,

@@ -786,10 +786,13 @@ pub fn run_criteria(
     t_start: f64,
 ) -> [bool; 3] {
     let mask = window_mask(tr, window, reference, settle, t_start);
-    std::array::from_fn(|m| {
-        let (mut es, mut eu, mut rs, mut ru) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-        for (s, _) in tr.samples.iter().zip(&mask).filter(|(_, &inside)| inside) {
-            let (e, r) = s.module_errors()[m];
+    let inside = mask.iter().filter(|&&m| m).count();
+    // per module the |e| and |e'| of the stable (e e' < 0) and unstable (e e' > 0) samples,
+    // all three modules in one pass, each vector allocated once
+    let mut split: [[Vec<f64>; 4]; 3] =
+        std::array::from_fn(|_| std::array::from_fn(|_| Vec::with_capacity(inside)));
+    for (s, _) in tr.samples.iter().zip(&mask).filter(|(_, &inside)| inside) {
+        for ((e, r), [es, eu, rs, ru]) in s.module_errors().into_iter().zip(split.iter_mut()) {
             if !(e.is_finite() && r.is_finite()) {
                 continue;
             }
@@ -801,13 +804,15 @@ pub fn run_criteria(
                 ru.push(r.abs());
             }
         }
-        let q90 = |v: &mut Vec<f64>| -> f64 {
-            if v.is_empty() {
-                return f64::NAN;
-            }
-            let k = ((v.len() as f64 * 0.9) as usize).min(v.len() - 1);
-            *v.select_nth_unstable_by(k, f64::total_cmp).1
-        };
+    }
+    let q90 = |v: &mut Vec<f64>| -> f64 {
+        if v.is_empty() {
+            return f64::NAN;
+        }
+        let k = ((v.len() as f64 * 0.9) as usize).min(v.len() - 1);
+        *v.select_nth_unstable_by(k, f64::total_cmp).1
+    };
+    split.map(|[mut es, mut eu, mut rs, mut ru]| {
         let se = ratio(q90(&mut es), q90(&mut eu));
         let sr = ratio(q90(&mut rs), q90(&mut ru));
         let mass_test = es.len() > eu.len();
