@@ -1,5 +1,6 @@
 //! `stability::theorem1::run_criteria`, the paper's per-run criteria, computed for the three
-//! modules in one pass (2026-12-24), against the per-module form it replaced.
+//! modules in one pass (2026-12-24), against the per-module form it replaced; and the pooling
+//! of a run into the Theorem 1 accumulators, in one pass too, against the pair-by-pair sum.
 use crate::tip_track::pair;
 use crate::util::small as exp;
 use mmi_workbench::cli::{ControllerKind, PlantKind};
@@ -80,4 +81,47 @@ fn run_criteria_in_one_pass_is_the_per_module_form() {
     }
     // the cases do not all give one answer
     assert!(verdicts.len() > 1, "{verdicts:?}");
+}
+
+/// `Pooled::add_trace` (the three modules' buffers filled in one pass since 2026-12-24) gives
+/// the accumulators of `ModuleAccum::add` called pair by pair on the windowed finite pairs,
+/// to the bit (the accumulators' sums are exact integers), on a run and on a spoiled copy.
+#[test]
+fn pooling_in_one_pass_is_the_pair_by_pair_sum() {
+    use mmi_workbench::config::Window;
+    use mmi_workbench::stability::theorem1::{window_mask, ModuleLimits, Pooled};
+    let e = exp();
+    let ctx = RunContext::new(&e, false).unwrap();
+    let r = e.reference(ReferenceKind::Rectangular).unwrap();
+    let batch = Batch::new(&ctx, PlantKind::Rigid, ControllerKind::Mmi, r.clone(), 8);
+    let (plain, _, _) = pair(&e, &ctx, &batch, 1, None);
+    let mut spoiled = plain.clone();
+    for (k, s) in spoiled.samples.iter_mut().enumerate() {
+        if k % 5 == 0 {
+            s.xd = f64::NAN;
+        }
+    }
+    // grids narrower than the data, so some pairs fall outside
+    let limits = [
+        ModuleLimits::symmetric(0.02, 0.2),
+        ModuleLimits::symmetric(0.05, 0.5),
+        ModuleLimits::symmetric(50.0, 5e3),
+    ];
+    for tr in [&plain, &spoiled] {
+        for w in [Window::All, Window::Steady, Window::Transients] {
+            let mut pooled = Pooled::new(limits).unwrap();
+            pooled.add_trace(tr, w, &r, 0.3, 2.0).unwrap();
+            let mut by_pair = Pooled::new(limits).unwrap();
+            let mask = window_mask(tr, w, &r, 0.3, 2.0);
+            for (s, _) in tr.samples.iter().zip(&mask).filter(|(_, &inside)| inside) {
+                for ((e, r), acc) in s.module_errors().into_iter().zip(&mut by_pair.modules) {
+                    if e.is_finite() && r.is_finite() {
+                        acc.add(e, r).unwrap();
+                    }
+                }
+            }
+            assert!(pooled.modules[0].joint.n() > 0);
+            assert_eq!(pooled, by_pair, "{w:?}");
+        }
+    }
 }

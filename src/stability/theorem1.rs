@@ -275,18 +275,6 @@ impl PairBuffers {
             r_unstable: v(),
         }
     }
-    fn clear(&mut self) {
-        for v in [
-            &mut self.e,
-            &mut self.r,
-            &mut self.e_stable,
-            &mut self.r_stable,
-            &mut self.e_unstable,
-            &mut self.r_unstable,
-        ] {
-            v.clear();
-        }
-    }
     fn push(&mut self, e: f64, r: f64) {
         let p = e * r;
         if p < 0.0 {
@@ -333,17 +321,18 @@ impl Pooled {
     ) -> Result<(), StatsError> {
         // per module, the run's pairs split by class, binned a slice at a time (the
         // accumulators' sums are exact integers: the same bits as one sample at a time)
+        // the three modules' buffers filled in one pass over the samples
         let mask = window_mask(tr, window, reference, settle, t_start);
         let cap = mask.iter().filter(|&&inside| inside).count();
-        let mut buf = PairBuffers::with_capacity(cap);
-        for (m, acc) in self.modules.iter_mut().enumerate() {
-            buf.clear();
-            for (s, _) in tr.samples.iter().zip(&mask).filter(|(_, &inside)| inside) {
-                let (e, r) = s.module_errors()[m];
+        let mut bufs: [PairBuffers; 3] = std::array::from_fn(|_| PairBuffers::with_capacity(cap));
+        for (s, _) in tr.samples.iter().zip(&mask).filter(|(_, &inside)| inside) {
+            for ((e, r), buf) in s.module_errors().into_iter().zip(bufs.iter_mut()) {
                 if e.is_finite() && r.is_finite() {
                     buf.push(e, r);
                 }
             }
+        }
+        for (acc, buf) in self.modules.iter_mut().zip(&bufs) {
             acc.e_stable.extend(&buf.e_stable)?;
             acc.r_stable.extend(&buf.r_stable)?;
             acc.e_unstable.extend(&buf.e_unstable)?;
