@@ -195,42 +195,29 @@ pub fn level_a(
         in_env.1 += usize::from(ia);
     }
 
-    let mut out = Vec::new();
-    for module in [Module::Base, Module::Actuator] {
+    let (zb, za) = (&zb, &za);
+    let bound_of = |module: Module| -> Result<ModuleBound, RobustError> {
         let d = if module == Module::Base { db } else { da };
-        let (inf, sup) = (
-            search::minimize(
-                &|x: &[f64]| alpha_a(module, pbox, p0, &d, &zb, x, false),
-                &pbox.lo,
-                &pbox.hi,
-                &opts.search,
-            )?,
-            search::maximize(
-                &|x: &[f64]| alpha_a(module, pbox, p0, &d, &zb, x, true),
-                &pbox.lo,
-                &pbox.hi,
-                &opts.search,
-            )?,
-        );
+        let d = &d;
+        // the four searches of a module are independent: side by side (each is deterministic,
+        // so the results do not depend on which thread ran it)
+        let alpha = |take_max| move |x: &[f64]| alpha_a(module, pbox, p0, d, zb, x, take_max);
         let beta_at = |p: &PhysicalParams| -> f64 {
             match module {
                 Module::Base => {
-                    let map = level_a::BaseMap::new(p, p0, &d);
+                    let map = level_a::BaseMap::new(p, p0, d);
                     zb.iter().map(|z| map.beta(z).abs()).fold(0.0, f64::max)
                 }
                 Module::Actuator => za
                     .iter()
-                    .map(|z| level_a::actuator_beta(p, p0, &d, z).abs())
+                    .map(|z| level_a::actuator_beta(p, p0, d, z).abs())
                     .fold(0.0, f64::max),
             }
         };
-        let beta = search::maximize(
-            &|x: &[f64]| beta_at(&pbox.apply(p0, x)),
-            &pbox.lo,
-            &pbox.hi,
-            &opts.search,
-        )?;
-        let beta_box = if opts.box_envelope {
+        let beta_in_box = || -> Result<Option<f64>, RobustError> {
+            if !opts.box_envelope {
+                return Ok(None);
+            }
             let cb = if module == Module::Base {
                 &base_box
             } else {
@@ -243,30 +230,47 @@ pub fn level_a(
                 let p = pbox.apply(p0, &x[..np]);
                 match module {
                     Module::Base => {
-                        level_a::base_beta(&p, p0, &d, &BaseState::from_array(&x[np..])).abs()
+                        level_a::base_beta(&p, p0, d, &BaseState::from_array(&x[np..])).abs()
                     }
                     Module::Actuator => {
-                        level_a::actuator_beta(&p, p0, &d, &ActuatorState::from_array(&x[np..]))
+                        level_a::actuator_beta(&p, p0, d, &ActuatorState::from_array(&x[np..]))
                             .abs()
                     }
                 }
             };
-            // never below the visited states: they lie in the box
-            Some(
-                search::maximize(&f, &lo, &hi, &opts.search)?
-                    .value
-                    .max(beta.value),
-            )
-        } else {
-            None
+            Ok(Some(search::maximize(&f, &lo, &hi, &opts.search)?.value))
         };
+        let ((inf, sup), (beta, beta_box)) = rayon::join(
+            || {
+                rayon::join(
+                    || search::minimize(&alpha(false), &pbox.lo, &pbox.hi, &opts.search),
+                    || search::maximize(&alpha(true), &pbox.lo, &pbox.hi, &opts.search),
+                )
+            },
+            || {
+                rayon::join(
+                    || {
+                        search::maximize(
+                            &|x: &[f64]| beta_at(&pbox.apply(p0, x)),
+                            &pbox.lo,
+                            &pbox.hi,
+                            &opts.search,
+                        )
+                    },
+                    beta_in_box,
+                )
+            },
+        );
+        let (inf, sup, beta) = (inf?, sup?, beta?);
+        // never below the visited states: they lie in the box
+        let beta_box = beta_box?.map(|v| v.max(beta.value));
         let s_env = match module {
             Module::Base => zb.iter().map(|z| z.s.abs()).fold(0.0, f64::max),
             Module::Actuator => za.iter().map(|z| z.s.abs()).fold(0.0, f64::max),
         };
         let bound = ultimate_bound(inf.value, sup.value, beta.value);
         let w = binding(&inf, &sup);
-        out.push(ModuleBound {
+        Ok(ModuleBound {
             alpha_inf: inf.value,
             alpha_sup: sup.value,
             beta_sup: beta.value,
@@ -286,17 +290,31 @@ pub fn level_a(
             worst_case: pbox.point(&w.argmax),
             worst_alpha: w.value,
             sampling_alpha: (inf.sampling_value, sup.sampling_value),
-        });
-    }
-    let actuator = out
-        .pop()
-        .ok_or(RobustError::EmptyEnvelope { what: "modules" })?;
-    let base = out
-        .pop()
-        .ok_or(RobustError::EmptyEnvelope { what: "modules" })?;
+        })
+    };
+    let margin_of = |module: Module| {
+        let d = if module == Module::Base { db } else { da };
+        level_a_margin(module, pbox, p0, &d, zb, opts)
+    };
+    // the two modules' bounds and margins side by side; errors reported in the serial order
+    let ((base, actuator), (mb, ma)) = rayon::join(
+        || {
+            rayon::join(
+                || (&bound_of)(Module::Base),
+                || (&bound_of)(Module::Actuator),
+            )
+        },
+        || {
+            rayon::join(
+                || (&margin_of)(Module::Base),
+                || (&margin_of)(Module::Actuator),
+            )
+        },
+    );
+    let (base, actuator) = (base?, actuator?);
     let margins = ModuleMargins {
-        base: level_a_margin(Module::Base, pbox, p0, &db, &zb, opts)?,
-        actuator: level_a_margin(Module::Actuator, pbox, p0, &da, &zb, opts)?,
+        base: mb?,
+        actuator: ma?,
     };
     let env = Envelope {
         level_a_states: zb.len(),

@@ -107,23 +107,103 @@ pub fn level_b(
         });
     }
     // per run, on its own states
-    let per_run: Vec<Result<RunB, RobustError>> = runs
-        .draws
-        .par_iter()
-        .map(|(p, tr)| {
-            let mut pl = RigidPlant::new(p.clone(), t_s, lb.substeps);
-            crate::plant::Plant::reset(&mut pl, &runs.initial);
-            level_b::run_alpha_b(
-                &pl,
-                &ctrl,
-                runs.setup,
-                runs.rigid_traces.then_some(tr),
-                opts.t_from,
-                opts.stride_run_b,
-                &lb,
-            )
-        })
-        .collect();
+    let per_run = || -> Vec<Result<RunB, RobustError>> {
+        runs.draws
+            .par_iter()
+            .map(|(p, tr)| {
+                let mut pl = RigidPlant::new(p.clone(), t_s, lb.substeps);
+                crate::plant::Plant::reset(&mut pl, &runs.initial);
+                level_b::run_alpha_b(
+                    &pl,
+                    &ctrl,
+                    runs.setup,
+                    runs.rigid_traces.then_some(tr),
+                    opts.t_from,
+                    opts.stride_run_b,
+                    &lb,
+                )
+            })
+            .collect()
+    };
+    let bound_for =
+        |module: Module, b: &ParamBox| -> Result<(SearchResult, SearchResult), RobustError> {
+            let objective =
+                |take_max| alpha_b_objective(module, b, p0, &snaps, runs.setup, &lb, take_max);
+            let (inf, sup) = rayon::join(
+                || search::minimize(&objective(false), &b.lo, &b.hi, &opts.search_b),
+                || search::maximize(&objective(true), &b.lo, &b.hi, &opts.search_b),
+            );
+            Ok((inf?, sup?))
+        };
+    // a module's searches (alpha's inf and sup, beta's sup) and its envelope of |s|
+    let searches_of =
+        |module: Module| -> Result<(SearchResult, SearchResult, SearchResult, f64), RobustError> {
+            let (bounds, beta) = rayon::join(
+                || bound_for(module, pbox),
+                || {
+                    search::maximize(
+                        &|x: &[f64]| {
+                            beta_b_max(module, &pbox.apply(p0, x), &snaps_beta, runs.setup, &lb)
+                        },
+                        &pbox.lo,
+                        &pbox.hi,
+                        &opts.search_b,
+                    )
+                },
+            );
+            let (inf, sup) = bounds?;
+            let beta = beta?;
+            let s_env = snaps_beta
+                .iter()
+                .map(|s| {
+                    let part = if module == Module::Base {
+                        level_b::Part::SxNow
+                    } else {
+                        level_b::Part::SfNow
+                    };
+                    level_b::alpha_b_part_with_params(p0, s, &runs.setup.reference, t_s, &lb, part)
+                })
+                .fold(0.0, f64::max);
+            Ok((inf, sup, beta, s_env))
+        };
+    let margin_of = |module: Module| -> Result<Margin, RobustError> {
+        let cap = opts.margin_max.min(0.999 * pbox.sign_preserving_limit());
+        let sup_first = std::cell::Cell::new(false);
+        // a module failing at the nominal plant fails for every box about it
+        let nominal = |take_max| {
+            alpha_b_objective(module, pbox, p0, &snaps, runs.setup, &lb, take_max)(&pbox.nominal)
+        };
+        search::bisect_margin_from_nominal(
+            verdict(nominal(false), nominal(true)),
+            |f| {
+                let b = pbox.scaled(f)?;
+                let (inf, sup) = (
+                    alpha_b_objective(module, &b, p0, &snaps, runs.setup, &lb, false),
+                    alpha_b_objective(module, &b, p0, &snaps, runs.setup, &lb, true),
+                );
+                search::box_verdict(&inf, &sup, &b.lo, &b.hi, &opts.search_b, &sup_first)
+            },
+            cap,
+            opts.margin_tol.max(1e-2),
+        )
+    };
+    // the draws' own runs, both modules' searches and both margins side by side (each is
+    // deterministic, so the results do not depend on the threads); errors in the serial order
+    let (per_run, ((sb, sa), margins)) = rayon::join(per_run, || {
+        rayon::join(
+            || {
+                rayon::join(
+                    || searches_of(Module::Base),
+                    || searches_of(Module::Actuator),
+                )
+            },
+            || {
+                opts.level_b_margin.then(|| {
+                    rayon::join(|| margin_of(Module::Base), || margin_of(Module::Actuator))
+                })
+            },
+        )
+    });
     let mut runs_b = Vec::with_capacity(per_run.len());
     for r in per_run {
         runs_b.push(match r {
@@ -154,34 +234,9 @@ pub fn level_b(
             .reduce(f64::max)
     };
 
-    let bound_for =
-        |module: Module, b: &ParamBox| -> Result<(SearchResult, SearchResult), RobustError> {
-            let objective =
-                |take_max| alpha_b_objective(module, b, p0, &snaps, runs.setup, &lb, take_max);
-            let inf = search::minimize(&objective(false), &b.lo, &b.hi, &opts.search_b)?;
-            let sup = search::maximize(&objective(true), &b.lo, &b.hi, &opts.search_b)?;
-            Ok((inf, sup))
-        };
     let mut out = Vec::new();
-    for module in [Module::Base, Module::Actuator] {
-        let (inf, sup) = bound_for(module, pbox)?;
-        let beta = search::maximize(
-            &|x: &[f64]| beta_b_max(module, &pbox.apply(p0, x), &snaps_beta, runs.setup, &lb),
-            &pbox.lo,
-            &pbox.hi,
-            &opts.search_b,
-        )?;
-        let s_env = snaps_beta
-            .iter()
-            .map(|s| {
-                let part = if module == Module::Base {
-                    level_b::Part::SxNow
-                } else {
-                    level_b::Part::SfNow
-                };
-                level_b::alpha_b_part_with_params(p0, s, &runs.setup.reference, t_s, &lb, part)
-            })
-            .fold(0.0, f64::max);
+    for (module, searched) in [(Module::Base, sb), (Module::Actuator, sa)] {
+        let (inf, sup, beta, s_env) = searched?;
         let bound = ultimate_bound(inf.value, sup.value, beta.value);
         let w = binding(&inf, &sup);
         out.push(ModuleBound {
@@ -208,37 +263,12 @@ pub fn level_b(
     let base = out
         .pop()
         .ok_or(RobustError::EmptyEnvelope { what: "modules" })?;
-    let margins = if opts.level_b_margin {
-        let cap = opts.margin_max.min(0.999 * pbox.sign_preserving_limit());
-        let mut m = Vec::new();
-        for module in [Module::Base, Module::Actuator] {
-            let sup_first = std::cell::Cell::new(false);
-            // a module failing at the nominal plant fails for every box about it
-            let nominal = |take_max| {
-                alpha_b_objective(module, pbox, p0, &snaps, runs.setup, &lb, take_max)(
-                    &pbox.nominal,
-                )
-            };
-            m.push(search::bisect_margin_from_nominal(
-                verdict(nominal(false), nominal(true)),
-                |f| {
-                    let b = pbox.scaled(f)?;
-                    let (inf, sup) = (
-                        alpha_b_objective(module, &b, p0, &snaps, runs.setup, &lb, false),
-                        alpha_b_objective(module, &b, p0, &snaps, runs.setup, &lb, true),
-                    );
-                    search::box_verdict(&inf, &sup, &b.lo, &b.hi, &opts.search_b, &sup_first)
-                },
-                cap,
-                opts.margin_tol.max(1e-2),
-            )?);
-        }
-        Some(ModuleMargins {
-            base: m[0],
-            actuator: m[1],
-        })
-    } else {
-        None
+    let margins = match margins {
+        Some((base, actuator)) => Some(ModuleMargins {
+            base: base?,
+            actuator: actuator?,
+        }),
+        None => None,
     };
     let lbr = LevelBRuns {
         base_pass: runs_b
