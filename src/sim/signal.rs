@@ -12,14 +12,23 @@ pub fn spectral_peak(x: &[f64], fs: f64) -> Option<(f64, f64)> {
     if n < 4 || fs.is_nan() || fs <= 0.0 || x.iter().any(|v| !v.is_finite()) {
         return None;
     }
-    let wsum: f64;
-    let mut buf: Vec<f64> = {
-        let w: Vec<f64> = (0..n)
-            .map(|i| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / n as f64).cos())
-            .collect();
-        wsum = w.iter().sum();
-        x.iter().zip(&w).map(|(a, b)| a * b).collect()
-    };
+    // the window and its sum kept per thread for the last length (a Monte Carlo batch asks
+    // for the same length every run: the same numbers, without n cosines per call)
+    thread_local! {
+        static HANN: std::cell::RefCell<(Vec<f64>, f64)> =
+            const { std::cell::RefCell::new((Vec::new(), 0.0)) };
+    }
+    let (mut buf, wsum): (Vec<f64>, f64) = HANN.with(|h| {
+        let mut h = h.borrow_mut();
+        if h.0.len() != n {
+            let w: Vec<f64> = (0..n)
+                .map(|i| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / n as f64).cos())
+                .collect();
+            let wsum = w.iter().sum();
+            *h = (w, wsum);
+        }
+        (x.iter().zip(&h.0).map(|(a, b)| a * b).collect(), h.1)
+    });
     // one planner per thread: a Monte Carlo batch asks for the same length every run, and the
     // planner hands back the plan it made the first time (the same plan, the same bits)
     thread_local! {
@@ -318,6 +327,33 @@ pub(crate) fn pad_for(fc: f64, fs: f64) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The per-thread Hann window changes nothing: peaks of signals of alternating lengths
+    /// are those found on a fresh thread (an empty cache), bit for bit.
+    #[test]
+    fn the_kept_window_gives_a_fresh_windows_bits() {
+        let sig = |n: usize, f: f64| -> Vec<f64> {
+            (0..n)
+                .map(|i| {
+                    (2.0 * std::f64::consts::PI * f * i as f64 / 1000.0).sin() + 1e-3 * i as f64
+                })
+                .collect()
+        };
+        let cases = [(1000, 31.0), (1500, 12.5), (1000, 7.25), (999, 31.0)];
+        let here: Vec<_> = cases
+            .iter()
+            .map(|&(n, f)| spectral_peak(&sig(n, f), 1000.0))
+            .collect();
+        for (k, &(n, f)) in cases.iter().enumerate() {
+            let x = sig(n, f);
+            let fresh = std::thread::spawn(move || spectral_peak(&x, 1000.0))
+                .join()
+                .unwrap();
+            let bits = |p: Option<(f64, f64)>| p.map(|(a, b)| (a.to_bits(), b.to_bits()));
+            assert!(fresh.is_some());
+            assert_eq!(bits(here[k]), bits(fresh), "case {k}");
+        }
+    }
 
     /// Burg's recursion as it was, the backward errors updated in place in reverse: the
     /// reference of [`burg`]'s bits.
