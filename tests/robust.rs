@@ -1066,3 +1066,64 @@ fn robust_options_rules() {
     bad(|o| o.t_from = f64::NAN, "t_from");
     bad(|o| o.level_b.substeps = 0, "level_b.substeps");
 }
+
+/// `BaseAlpha::extreme` (the division once, at the extreme `dg`, and the states' nominal part
+/// prepared once) gives the bits of folding `BaseAlpha::at` over the states, for both
+/// extremes: on random draws and states (some with a NaN velocity), on no state, and through
+/// its per-state path for a plant whose `m_b` is not positive.
+#[test]
+fn base_alpha_extreme_is_the_fold_of_at() {
+    let exp = paper();
+    let p0 = exp.plant.clone();
+    let d = Design::base(&exp.controller.mmi, exp.sim.sample_period);
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(29);
+    let fold = |a: &level_a::BaseAlpha, z: &[BaseState], take_max: bool| {
+        let init = if take_max {
+            f64::NEG_INFINITY
+        } else {
+            f64::INFINITY
+        };
+        z.iter()
+            .map(|z| a.at(z))
+            .fold(init, |x, y| if take_max { x.max(y) } else { x.min(y) })
+    };
+    let mut negative = p0.clone();
+    negative.cart_mass = -50.0;
+    assert!(negative.m_b() < 0.0);
+    let mut distinct = std::collections::HashSet::new();
+    for trial in 0..60 {
+        let p = if trial == 59 {
+            negative.clone()
+        } else {
+            draw(&exp, 0.3, &mut rng)
+        };
+        let alpha = level_a::BaseAlpha::new(&p, &p0, &d);
+        let n = if trial == 0 { 0 } else { 50 };
+        let states: Vec<BaseState> = (0..n)
+            .map(|i| BaseState {
+                s: rng.random_range(-0.5..0.5),
+                e: rng.random_range(-0.05..0.05),
+                x: rng.random_range(-0.2..0.2),
+                x_d_rate: if i % 17 == 3 {
+                    f64::NAN
+                } else {
+                    rng.random_range(-1.0..1.0)
+                },
+                ..BaseState::default()
+            })
+            .collect();
+        let prepared = level_a::BaseAlphaStates::new(&states, &p0, &d);
+        assert_eq!(prepared.len(), n);
+        for take_max in [false, true] {
+            let want = fold(&alpha, &states, take_max);
+            let got = alpha.extreme(&prepared, take_max);
+            assert_eq!(
+                got.to_bits(),
+                want.to_bits(),
+                "trial {trial}, max {take_max}"
+            );
+            distinct.insert(got.to_bits());
+        }
+    }
+    assert!(distinct.len() > 100, "{}", distinct.len());
+}

@@ -333,6 +333,82 @@ impl BaseAlpha {
     }
 }
 
+/// States prepared for [`BaseAlpha::extreme`]: per state the parameter-free parts of
+/// [`BaseAlpha::at`] (the velocity `x'`, `x^2`, and the whole nominal-plant term), computed
+/// once for every box point of a search instead of at each.
+#[derive(Clone, Debug)]
+pub struct BaseAlphaStates {
+    xd: Vec<f64>,
+    x2: Vec<f64>,
+    g_nominal: Vec<f64>,
+}
+
+impl BaseAlphaStates {
+    /// The states `z` of the design `d` about the nominal plant `p0` (those of the
+    /// [`BaseAlpha`]s they are used with).
+    pub fn new(z: &[BaseState], p0: &PhysicalParams, d: &Design) -> Self {
+        let c = BaseAlpha::new(p0, p0, d).nominal_terms;
+        let xd: Vec<f64> = z.iter().map(|z| base_velocity(d, z, z.s)).collect();
+        let x2 = z.iter().map(|z| z.x * z.x).collect();
+        let g_nominal = z
+            .iter()
+            .zip(&xd)
+            .map(|(z, &xd)| {
+                let found = c[1] + c[2] * xd.abs() + c[3] * (z.x * z.x - c[4]);
+                -c[0] - found + 0.0
+            })
+            .collect();
+        Self { xd, x2, g_nominal }
+    }
+
+    /// Number of states.
+    pub fn len(&self) -> usize {
+        self.xd.len()
+    }
+
+    /// No state.
+    pub fn is_empty(&self) -> bool {
+        self.xd.is_empty()
+    }
+}
+
+impl BaseAlpha {
+    /// The largest (`take_max`) or smallest [`BaseAlpha::at`] over the states `z` (`-inf` or
+    /// `+inf` for none, NaNs passed over), bit for bit the fold of `at` over them: `at` is
+    /// `head + 1.5 T dg / m_b` of the state's `dg`, non-decreasing in `dg` (IEEE rounding is
+    /// monotone, `1.5 T > 0`, `m_b > 0`), so the extreme of `at` is `at` of the extreme `dg`,
+    /// and the division is done once. Otherwise (a non-positive or non-finite `m_b`, never for
+    /// a physical plant) each state's `alpha` is taken.
+    pub fn extreme(&self, z: &BaseAlphaStates, take_max: bool) -> f64 {
+        let pick = |a: f64, b: f64| if take_max { a.max(b) } else { a.min(b) };
+        let init = if take_max {
+            f64::NEG_INFINITY
+        } else {
+            f64::INFINITY
+        };
+        let c = &self.true_terms;
+        let dgs =
+            z.xd.iter()
+                .zip(&z.x2)
+                .zip(&z.g_nominal)
+                .map(|((&xd, &x2), &gn)| {
+                    // `at`'s true-plant term with the disturbance, in its order of operations
+                    let found = c[1] + c[2] * xd.abs() + c[3] * (x2 - c[4]);
+                    (-c[0] - found + c[5] * xd * xd) - gn
+                });
+        let scale = 1.5 * self.d.t;
+        let finite = scale.is_finite() && self.m_b.is_finite() && self.head.is_finite();
+        if finite && scale > 0.0 && self.m_b > 0.0 {
+            // NaN only from a NaN `dg`, and `+-inf` to `+-inf`: the fold's start and its
+            // passing over NaNs carry through the map
+            self.head + scale * dgs.fold(init, pick) / self.m_b
+        } else {
+            dgs.map(|dg| self.head + scale * dg / self.m_b)
+                .fold(init, pick)
+        }
+    }
+}
+
 /// The SPEC's base form for an ideal actuator and a forward-Euler step, velocity-independent
 /// forces and the slope term dropped: `1 - (1 - rho) m_b0 / m_b`.
 pub fn base_alpha_euler(p: &PhysicalParams, p0: &PhysicalParams, rho: f64) -> f64 {

@@ -30,22 +30,13 @@ fn alpha_a(
     pbox: &ParamBox,
     p0: &PhysicalParams,
     d: &Design,
-    base: &[BaseState],
+    base: &level_a::BaseAlphaStates,
     x: &[f64],
     take_max: bool,
 ) -> f64 {
     let p = pbox.apply(p0, x);
-    let pick = |a: f64, b: f64| if take_max { a.max(b) } else { a.min(b) };
-    let init = if take_max {
-        f64::NEG_INFINITY
-    } else {
-        f64::INFINITY
-    };
     match module {
-        Module::Base => {
-            let alpha = level_a::BaseAlpha::new(&p, p0, d);
-            base.iter().map(|z| alpha.at(z)).fold(init, pick)
-        }
+        Module::Base => level_a::BaseAlpha::new(&p, p0, d).extreme(base, take_max),
         Module::Actuator => level_a::actuator_alpha(&p, p0, d),
     }
 }
@@ -61,6 +52,7 @@ pub fn level_a_margin(
     opts: &RobustOptions,
 ) -> Result<Margin, RobustError> {
     let cap = opts.margin_max.min(0.999 * pbox.sign_preserving_limit());
+    let base = &level_a::BaseAlphaStates::new(base, p0, d);
     let nominal = |take_max| alpha_a(module, pbox, p0, d, base, &pbox.nominal, take_max);
     let sup_first = std::cell::Cell::new(false);
     search::bisect_margin_from_nominal(
@@ -201,7 +193,8 @@ pub fn level_a(
         let d = &d;
         // the four searches of a module are independent: side by side (each is deterministic,
         // so the results do not depend on which thread ran it)
-        let alpha = |take_max| move |x: &[f64]| alpha_a(module, pbox, p0, d, zb, x, take_max);
+        let zs = &level_a::BaseAlphaStates::new(zb, p0, d);
+        let alpha = |take_max| move |x: &[f64]| alpha_a(module, pbox, p0, d, zs, x, take_max);
         let beta_at = |p: &PhysicalParams| -> f64 {
             match module {
                 Module::Base => {

@@ -1,6 +1,8 @@
 //! Level B over the box: the module maps evaluated on the recorded states of the runs
 //! (snapshots), and on each draw's own states ([`level_b_on_draws`]).
 use super::*;
+use crate::controller::mmi::TipTracks;
+use std::sync::Arc;
 
 /// The objective of level B's inf (`take_max` false) or sup search of a module over box `b`:
 /// [`alpha_b_extreme`] at the plant of box point `x`.
@@ -94,7 +96,10 @@ pub fn level_b(
     let lb = opts.level_b;
     let mut plant0 = RigidPlant::new(p0.clone(), t_s, lb.substeps);
     crate::plant::Plant::reset(&mut plant0, &runs.initial);
-    let ctrl = MmiController::new(runs.mmi.clone(), p0, t_s);
+    // the nominal run, its snapshots' finite-difference copies and the draws' runs share one
+    // tip reference (bit-identical to computing it in every copy, see `TipTracks`)
+    let mut ctrl = MmiController::new(runs.mmi.clone(), p0, t_s);
+    ctrl.set_tip_tracks(Arc::new(TipTracks::new(runs.setup.n_samples)));
     let snaps = level_b::nominal_snapshots(&plant0, &ctrl, runs.setup, opts.t_from, opts.stride_b)?;
     let snaps_beta = if opts.stride_b_beta == opts.stride_b {
         snaps.clone()
@@ -322,7 +327,8 @@ pub fn level_b_on_draws(
         substeps,
         ..opts.level_b
     };
-    let ctrl = MmiController::new(exp.controller.mmi.clone(), &exp.plant, t_s);
+    let mut ctrl = MmiController::new(exp.controller.mmi.clone(), &exp.plant, t_s);
+    ctrl.set_tip_tracks(Arc::new(TipTracks::new(exp.n_samples())));
     let results: Vec<Result<RunB, RobustError>> = draws
         .par_iter()
         .map(|d| {
