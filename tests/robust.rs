@@ -1127,3 +1127,47 @@ fn base_alpha_extreme_is_the_fold_of_at() {
     }
     assert!(distinct.len() > 100, "{}", distinct.len());
 }
+
+/// `BaseMap::beta_max_abs` (each state's nominal half prepared once) gives the bits of folding
+/// `|BaseMap::beta|` over the states: random draws and states with every field set, some with
+/// a NaN, and no state at all.
+#[test]
+fn base_beta_prepared_max_is_the_fold_of_beta() {
+    let exp = paper();
+    let p0 = exp.plant.clone();
+    let d = Design::base(&exp.controller.mmi, exp.sim.sample_period);
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(31);
+    let mut distinct = std::collections::HashSet::new();
+    for trial in 0..40 {
+        let p = draw(&exp, 0.3, &mut rng);
+        let map = level_a::BaseMap::new(&p, &p0, &d);
+        let n = if trial == 0 { 0 } else { 30 };
+        let mut r = |a: f64| rng.random_range(-a..a);
+        let states: Vec<BaseState> = (0..n)
+            .map(|i| BaseState {
+                s: r(0.5),
+                e: r(0.05),
+                x: r(0.2),
+                y: r(0.2),
+                yd: r(1.0),
+                x_prev: r(0.2),
+                xd_prev: if i % 11 == 4 { f64::NAN } else { r(1.0) },
+                y_prev: r(0.2),
+                yd_prev: r(1.0),
+                f_prev: r(50.0),
+                x_d_rate: r(1.0),
+                x_d_rate_prev: r(1.0),
+                x_d_acc: r(5.0),
+                x_d_acc_prev: r(5.0),
+                input_dev: r(2.0),
+                ref_rem: r(1e-3),
+                hold_rem: r(1e-3),
+            })
+            .collect();
+        let want = states.iter().map(|z| map.beta(z).abs()).fold(0.0, f64::max);
+        let got = map.beta_max_abs(&level_a::BaseBetaStates::new(&states, &p0, &d));
+        assert_eq!(got.to_bits(), want.to_bits(), "trial {trial}");
+        distinct.insert(got.to_bits());
+    }
+    assert!(distinct.len() > 30, "{}", distinct.len());
+}

@@ -275,6 +275,112 @@ impl<'a> BaseMap<'a> {
     }
 }
 
+/// One state prepared for [`BaseMap::beta_max_abs`]: what [`BaseMap::beta`] computes from the
+/// state and the nominal plant alone (the velocity, the controller's force with the held
+/// input deviation, the predicted reference terms, the nominal part of `alpha`), and the
+/// state's own numbers the true plant's forces read.
+#[derive(Clone, Copy, Debug)]
+struct BetaState {
+    s: f64,
+    xd: f64,
+    f_d_dev: f64,
+    x_d_rate_next: f64,
+    l_e_next: f64,
+    ref_rem: f64,
+    hold_rem: f64,
+    x: f64,
+    y: f64,
+    yd: f64,
+    x_prev: f64,
+    xd_prev: f64,
+    y_prev: f64,
+    yd_prev: f64,
+    f_prev: f64,
+    x2: f64,
+    g_nominal: f64,
+}
+
+/// States prepared once for the beta searches' many box points ([`BaseMap::beta_max_abs`]).
+#[derive(Clone, Debug)]
+pub struct BaseBetaStates(Vec<BetaState>);
+
+impl BaseBetaStates {
+    /// The states `z` of the design `d` about the nominal plant `p0` (those of the
+    /// [`BaseMap`]s they are used with).
+    pub fn new(z: &[BaseState], p0: &PhysicalParams, d: &Design) -> Self {
+        let (l, t) = (d.slope, d.t);
+        let (k_e0, c_e0, m_b0) = (p0.k_e(), p0.c_e(), p0.m_b());
+        let c = BaseAlpha::new(p0, p0, d).nominal_terms;
+        Self(
+            z.iter()
+                .map(|z| {
+                    // `BaseMap::map`'s nominal half, in its order of operations
+                    let s = z.s;
+                    let xd = base_velocity(d, z, s);
+                    let rest0 = base_forces_k(p0, k_e0, c_e0, z.x, xd, z.y, z.yd, false) / m_b0;
+                    let ax_prev0 = (base_forces_k(
+                        p0, k_e0, c_e0, z.x_prev, z.xd_prev, z.y_prev, z.yd_prev, false,
+                    ) + z.f_prev)
+                        / m_b0;
+                    let e_next =
+                        z.e + t * (1.5 * (xd - z.x_d_rate) - 0.5 * (z.xd_prev - z.x_d_rate_prev));
+                    let x_d_rate_next = ab2(z.x_d_rate, z.x_d_acc, z.x_d_acc_prev, t);
+                    let a = xd + t * (1.5 * rest0 - 0.5 * ax_prev0) - x_d_rate_next + l * e_next;
+                    let f_d = (d.proximity * s - a) / (1.5 * t / m_b0);
+                    let found = c[1] + c[2] * xd.abs() + c[3] * (z.x * z.x - c[4]);
+                    BetaState {
+                        s,
+                        xd,
+                        f_d_dev: f_d + z.input_dev,
+                        x_d_rate_next,
+                        l_e_next: l * e_next,
+                        ref_rem: z.ref_rem,
+                        hold_rem: z.hold_rem,
+                        x: z.x,
+                        y: z.y,
+                        yd: z.yd,
+                        x_prev: z.x_prev,
+                        xd_prev: z.xd_prev,
+                        y_prev: z.y_prev,
+                        yd_prev: z.yd_prev,
+                        f_prev: z.f_prev,
+                        x2: z.x * z.x,
+                        g_nominal: -c[0] - found + 0.0,
+                    }
+                })
+                .collect(),
+        )
+    }
+}
+
+impl BaseMap<'_> {
+    /// The largest `|beta|` over the states `z` (0 for none, NaNs passed over): bit for bit
+    /// the fold of `|`[`BaseMap::beta`]`|` over them, with the nominal half of each state's
+    /// map prepared once.
+    pub fn beta_max_abs(&self, z: &BaseBetaStates) -> f64 {
+        let (p, t) = (self.p, self.d.t);
+        let [k_e, c_e, m_b] = self.true_terms;
+        let al = &self.alpha;
+        let c = &al.true_terms;
+        z.0.iter()
+            .map(|z| {
+                let acc =
+                    (z.f_d_dev + base_forces_k(p, k_e, c_e, z.x, z.xd, z.y, z.yd, true)) / m_b;
+                let acc_prev = (z.f_prev
+                    + base_forces_k(p, k_e, c_e, z.x_prev, z.xd_prev, z.y_prev, z.yd_prev, true))
+                    / m_b;
+                let xd_next = ab2(z.xd, acc, acc_prev, t);
+                let map = xd_next - z.x_d_rate_next + z.l_e_next + z.ref_rem + z.hold_rem;
+                // `BaseAlpha::at` with the nominal term prepared
+                let found = c[1] + c[2] * z.xd.abs() + c[3] * (z.x2 - c[4]);
+                let dg = (-c[0] - found + c[5] * z.xd * z.xd) - z.g_nominal;
+                let alpha = al.head + 1.5 * al.d.t * dg / al.m_b;
+                (map - alpha * z.s).abs()
+            })
+            .fold(0.0, f64::max)
+    }
+}
+
 /// Closed form of the base's `alpha = d s(k+1) / d s(k)` at level A (docs/theorem2.md, (A3)):
 /// `1 - (1 - rho) mu + 1.5 L T (1 - mu) + 1.5 T (g_p' - g_0') / m_b`, `mu = m_b0 / m_b`, `g'`
 /// the velocity derivative of the non-actuator base forces (true with the disturbance, nominal

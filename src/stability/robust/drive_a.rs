@@ -194,13 +194,11 @@ pub fn level_a(
         // the four searches of a module are independent: side by side (each is deterministic,
         // so the results do not depend on which thread ran it)
         let zs = &level_a::BaseAlphaStates::new(zb, p0, d);
+        let zbeta = &level_a::BaseBetaStates::new(zb, p0, d);
         let alpha = |take_max| move |x: &[f64]| alpha_a(module, pbox, p0, d, zs, x, take_max);
         let beta_at = |p: &PhysicalParams| -> f64 {
             match module {
-                Module::Base => {
-                    let map = level_a::BaseMap::new(p, p0, d);
-                    zb.iter().map(|z| map.beta(z).abs()).fold(0.0, f64::max)
-                }
+                Module::Base => level_a::BaseMap::new(p, p0, d).beta_max_abs(zbeta),
                 Module::Actuator => za
                     .iter()
                     .map(|z| level_a::actuator_beta(p, p0, d, z).abs())
