@@ -46,7 +46,6 @@ pub struct FePlant {
     held: Vec<f64>,
     /// Composed-step inputs `[s, u, f_ext, n_0..n_m]`.
     sample_in: Vec<f64>,
-    sample_out: Vec<f64>,
     sample_rows: Vec<f64>,
     tip: Vec<f64>,
     gauge_rows: [Vec<f64>; 2],
@@ -278,7 +277,6 @@ impl FePlant {
             g_ramp,
             s: vec![0.0; d],
             scratch: vec![0.0; d],
-            sample_out: vec![0.0; padded(d)],
             held: vec![0.0; d],
             sample_in: vec![0.0; d + 2 + substeps + 1],
             sample_rows: vec![0.0; padded(2 * substeps)],
@@ -422,17 +420,23 @@ impl FePlant {
     }
 
     /// Whether the composed step takes the coming sample with the (saturated) command `u`:
-    /// the actuator force stays within its bound at every substep node.
+    /// the actuator force stays within its bound at every substep node. Every node is checked,
+    /// four at a time ([`SampleStep::force_quads`]) without stopping at the first one past the
+    /// bound, so the check vectorizes; each node's force is the same sum as in
+    /// [`SampleStep::force_rows`], so the decision is the same
+    /// (`the_vector_force_check_decides_as_the_row_by_row_one`).
     #[inline(always)]
     fn force_within_bound(&self, u: f64) -> bool {
         let i_f = 2 * self.n + 2;
         let (f0, fd0) = (self.s[i_f], self.s[i_f + 1]);
         let fmax = self.p.f_max;
-        !self
-            .sample
-            .force_rows
-            .iter()
-            .any(|r| (r[0] * f0 + r[1] * fd0 + r[2] * u).abs() > fmax)
+        let mut over = [false; 4];
+        for q in self.sample.force_quads.chunks_exact(12) {
+            for l in 0..4 {
+                over[l] |= (q[l] * f0 + q[4 + l] * fd0 + q[8 + l] * u).abs() > fmax;
+            }
+        }
+        !(over[0] | over[1] | over[2] | over[3])
     }
 
     #[inline(always)]
@@ -456,14 +460,17 @@ impl FePlant {
         let (st, p, s0, v0) = (&self.sample, &self.p, self.s[0], self.s[self.n + 1]);
         let rows = &mut self.sample_rows;
         match st.row_stride {
-            8 if fixed => node_forces_fixed::<8>(st, p, xin, rows, d, s0, v0),
-            16 if fixed => node_forces_fixed::<16>(st, p, xin, rows, d, s0, v0),
-            24 if fixed => node_forces_fixed::<24>(st, p, xin, rows, d, s0, v0),
-            32 if fixed => node_forces_fixed::<32>(st, p, xin, rows, d, s0, v0),
+            8 if fixed => node_forces_fixed::<8, 0>(st, p, xin, d, s0, v0),
+            16 if fixed => node_forces_fixed::<16, 0>(st, p, xin, d, s0, v0),
+            24 if fixed && st.first_il.len() == 20 => {
+                node_forces_fixed::<24, 10>(st, p, xin, d, s0, v0)
+            }
+            24 if fixed => node_forces_fixed::<24, 0>(st, p, xin, d, s0, v0),
+            32 if fixed => node_forces_fixed::<32, 0>(st, p, xin, d, s0, v0),
             _ => node_forces_general(st, p, xin, rows, d, s0, v0),
         }
-        gemv(&st.final_cols, st.out_stride, xin, &mut self.sample_out);
-        self.s.copy_from_slice(&self.sample_out[..d]);
+        // straight into the state: the product reads the copy of it in `xin`
+        gemv(&st.final_cols, st.out_stride, xin, &mut self.s);
         true
     }
 
@@ -562,47 +569,51 @@ fn node_forces_general(
 /// [`SampleStep::lagged_full`] (no loop remainders, no overlap checks): the rows a node's push
 /// reaches get the same IEEE operations in the same order, so the node forces are
 /// bit-identical; the rows before them (already read) and the padding get `0 * n`, and are
-/// never read.
+/// never read. The rows are a local array (the product's accumulator, not copied out to the
+/// plant's buffer). `M > 0` fixes the node count when compiling (the paper's 10 substeps get
+/// their own copy: the loop's bounds and the slices' checks fold), `M == 0` takes it from
+/// `xin`'s length.
 #[inline(always)]
-fn node_forces_fixed<const P: usize>(
+fn node_forces_fixed<const P: usize, const M: usize>(
     st: &SampleStep,
     p: &PhysicalParams,
     xin: &mut [f64],
-    rows: &mut [f64],
     d: usize,
     s0: f64,
     v0: f64,
 ) {
     let (inputs, nodes) = xin.split_at_mut(d + 2);
-    gemv_fixed::<P>(&st.node_cols, inputs, rows);
-    let Ok(rows) = <&mut [f64; P]>::try_from(&mut rows[..P]) else {
+    let mut rows = gemv_acc::<P>(&st.node_cols, inputs);
+    let m = if M > 0 { M } else { nodes.len() - 1 };
+    let (Some(nodes), Some(lagged), Ok(first)) = (
+        nodes.get_mut(..=m),
+        st.lagged_full.get(..m.saturating_sub(1) * P),
+        <&[f64; P]>::try_from(&st.first_full[..P]),
+    ) else {
         return;
     };
     let n0 = nonlinear_force(p, s0, v0);
     nodes[0] = n0;
-    let Ok(first) = <&[f64; P]>::try_from(&st.first_full[..P]) else {
-        return;
-    };
-    axpy_fixed(rows, first, n0);
+    axpy_fixed(&mut rows, first, n0);
     let mut prev = n0;
-    let m = nodes.len() - 1;
-    for (j, node) in nodes.iter_mut().enumerate().skip(1) {
+    for j in 1..=m {
         let x = rows[2 * (j - 1)] + st.lag0[0] * prev;
         let v = rows[2 * (j - 1) + 1] + st.lag0[1] * prev;
         let nj = nonlinear_force(p, x, v);
-        *node = nj;
+        nodes[j] = nj;
         prev = nj;
         if j < m {
-            let Ok(lag) = <&[f64; P]>::try_from(&st.lagged_full[(j - 1) * P..j * P]) else {
+            let Ok(lag) = <&[f64; P]>::try_from(&lagged[(j - 1) * P..j * P]) else {
                 return;
             };
-            axpy_fixed(rows, lag, nj);
+            axpy_fixed(&mut rows, lag, nj);
         }
     }
 }
 
-/// `rows += c n`, four lanes at a time: each group of four is loaded whole before it is
-/// stored, so the update vectorizes even where the compiler cannot tell the two arrays apart.
+/// `rows += c n`, four lanes at a time: each group of four is loaded
+/// whole before it is stored, so the update vectorizes even where the compiler cannot tell the
+/// two arrays apart.
 #[inline(always)]
 fn axpy_fixed<const P: usize>(rows: &mut [f64; P], c: &[f64; P], n: f64) {
     for (r4, c4) in rows.chunks_exact_mut(4).zip(c.chunks_exact(4)) {
@@ -733,7 +744,11 @@ struct SampleStep {
     /// `[g_ramp]_r`: the predictor holds `n_j = n_{j-1}`.
     lag0: [f64; 2],
     /// Actuator force at node j as `[F0, F0', u]` coefficients (the actuator is autonomous).
+    #[cfg_attr(not(test), allow(dead_code))]
     force_rows: Vec<[f64; 3]>,
+    /// [`Self::force_rows`] four nodes at a time, each group of four as `[F0 x 4, F0' x 4,
+    /// u x 4]`, the last group padded with zero rows (a zero force, never past the bound).
+    force_quads: Vec<f64>,
 }
 
 impl SampleStep {
@@ -804,9 +819,15 @@ impl SampleStep {
                 lagged_il[2 * (l - 1) + r] = pa[l - 1][row] + pr[l][row];
             }
         }
-        let force_rows = (1..=m)
+        let force_rows: Vec<[f64; 3]> = (1..=m)
             .map(|j| [pow[j][(i_f, i_f)], pow[j][(i_f, i_f + 1)], gam_u[j][i_f]])
             .collect();
+        let mut force_quads = vec![0.0; 12 * m.div_ceil(4)];
+        for (j, r) in force_rows.iter().enumerate() {
+            for (c, &v) in r.iter().enumerate() {
+                force_quads[12 * (j / 4) + 4 * c + j % 4] = v;
+            }
+        }
         let mut first_full = vec![0.0; row_stride];
         first_full[..2 * m].copy_from_slice(&first_il);
         let mut lagged_full = vec![0.0; row_stride * m];
@@ -826,6 +847,7 @@ impl SampleStep {
             lagged_full,
             lag0: [g_ramp[cart_rows[0]], g_ramp[cart_rows[1]]],
             force_rows,
+            force_quads,
         }
     }
 }
@@ -841,7 +863,8 @@ fn padded(k: usize) -> usize {
 }
 
 /// `out = sum_j cols[:, j] x[j]` over columns of length `stride` (the first `out.len()` rows
-/// kept). Dispatches to a fixed-size accumulator for the padded small sizes.
+/// kept), in column order. Dispatches to a
+/// fixed-size accumulator for the padded small sizes.
 #[inline(always)]
 fn gemv(cols: &[f64], stride: usize, x: &[f64], out: &mut [f64]) {
     match stride {
@@ -862,14 +885,22 @@ fn gemv(cols: &[f64], stride: usize, x: &[f64], out: &mut [f64]) {
 
 #[inline(always)]
 fn gemv_fixed<const P: usize>(cols: &[f64], x: &[f64], out: &mut [f64]) {
+    let acc = gemv_acc::<P>(cols, x);
+    let n = out.len().min(P);
+    out[..n].copy_from_slice(&acc[..n]);
+}
+
+/// The fixed-size accumulator of [`gemv_fixed`]: `sum_j cols[:, j] x[j]` over columns of
+/// length `P`, in column order.
+#[inline(always)]
+fn gemv_acc<const P: usize>(cols: &[f64], x: &[f64]) -> [f64; P] {
     let mut acc = [0.0f64; P];
     for (col, &xj) in cols.chunks_exact(P).zip(x) {
         for (a, c) in acc.iter_mut().zip(col) {
             *a += c * xj;
         }
     }
-    let n = out.len().min(P);
-    out[..n].copy_from_slice(&acc[..n]);
+    acc
 }
 
 #[cfg(test)]
@@ -1005,8 +1036,190 @@ mod tests {
         }
     }
 
+    /// The force check as it was (row by row, stopping at the first node past the bound), the
+    /// reference of [`FePlant::force_within_bound`].
+    fn force_within_bound_rows(pl: &FePlant, u: f64) -> bool {
+        let i_f = 2 * pl.n + 2;
+        let (f0, fd0) = (pl.s[i_f], pl.s[i_f + 1]);
+        let fmax = pl.p.f_max;
+        !pl.sample
+            .force_rows
+            .iter()
+            .any(|r| (r[0] * f0 + r[1] * fd0 + r[2] * u).abs() > fmax)
+    }
+
+    /// The vectorized force check decides as the row-by-row one, for node counts that fill the
+    /// groups of four and that leave padding, on random actuator states and commands around the
+    /// bound (both answers often), on states whose start sits exactly on the bound, and on
+    /// infinite and NaN states; in every compiled copy (through the whole sample step, whose
+    /// `false` leaves the state untouched).
+    #[test]
+    fn the_vector_force_check_decides_as_the_row_by_row_one() {
+        let exp = crate::config::Experiment::load(std::path::Path::new("experiments/paper.toml"))
+            .unwrap();
+        let mut fe = exp.fe.clone();
+        fe.modes = 3;
+        let fmax = exp.plant.f_max;
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut rand = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for substeps in [1, 3, 4, 5, 8, 10, 13] {
+            let mut pl =
+                FePlant::new(exp.plant.clone(), &fe, exp.sim.sample_period, substeps).unwrap();
+            assert_eq!(pl.sample.force_quads.len(), 12 * substeps.div_ceil(4));
+            let i_f = 2 * pl.n + 2;
+            let (mut inside, mut outside) = (0, 0);
+            let specials = [
+                (fmax, 0.0, fmax),
+                (-fmax, 0.0, -fmax),
+                (f64::INFINITY, 0.0, 0.0),
+                (0.0, f64::NAN, 0.0),
+                (0.0, 0.0, f64::NEG_INFINITY),
+            ];
+            for k in 0..20_000 {
+                let (f0, fd0, u) = match specials.get(k) {
+                    Some(&v) => v,
+                    None => (
+                        1.05 * fmax * rand(),
+                        2e3 * fmax * rand(),
+                        1.05 * fmax * rand(),
+                    ),
+                };
+                pl.s[i_f] = f0;
+                pl.s[i_f + 1] = fd0;
+                let want = force_within_bound_rows(&pl, u);
+                assert_eq!(pl.force_within_bound(u), want, "{substeps}: {f0} {fd0} {u}");
+                if want {
+                    inside += 1;
+                } else {
+                    outside += 1;
+                }
+                if k % 50 == 0 {
+                    for simd in std::iter::once(Simd::Base).chain(wider()) {
+                        let mut q = pl.clone();
+                        q.simd = simd;
+                        assert_eq!(q.advance_sample(u, 0.0), want, "{simd:?}");
+                    }
+                }
+            }
+            assert!(
+                inside > 2000 && outside > 2000,
+                "{substeps}: {inside} / {outside}"
+            );
+        }
+    }
+
+    /// The composed step as it was before 2026-12-24 (the general loops, the node rows and
+    /// the result through the plant's buffers, the force check row by row), the reference of
+    /// `the_composed_step_gives_the_replaced_steps_bits`.
+    fn advance_sample_replaced(pl: &mut FePlant, u: f64, f_ext: f64) -> bool {
+        fn gemv_unfused(cols: &[f64], stride: usize, x: &[f64], out: &mut [f64]) {
+            out.iter_mut().for_each(|o| *o = 0.0);
+            for (col, &xj) in cols.chunks_exact(stride).zip(x) {
+                for (o, c) in out.iter_mut().zip(col) {
+                    *o += c * xj;
+                }
+            }
+        }
+        if !pl.force_within_bound(u) {
+            return false;
+        }
+        let d = pl.d;
+        let st = &pl.sample;
+        let xin = &mut pl.sample_in;
+        xin[..d].copy_from_slice(&pl.s);
+        xin[d] = u;
+        xin[d + 1] = f_ext;
+        let rows = &mut pl.sample_rows;
+        let m = st.first_il.len() / 2;
+        gemv_unfused(&st.node_cols, st.row_stride, &xin[..d + 2], rows);
+        let nodes = &mut xin[d + 2..];
+        nodes[0] = nonlinear_force(&pl.p, pl.s[0], pl.s[pl.n + 1]);
+        for (r, c) in rows.iter_mut().zip(&st.first_il) {
+            *r += c * nodes[0];
+        }
+        for j in 1..=m {
+            let prev = nodes[j - 1];
+            let x = rows[2 * (j - 1)] + st.lag0[0] * prev;
+            let v = rows[2 * (j - 1) + 1] + st.lag0[1] * prev;
+            let nj = nonlinear_force(&pl.p, x, v);
+            nodes[j] = nj;
+            for (r, c) in rows[2 * j..].iter_mut().zip(&st.lagged_il) {
+                *r += c * nj;
+            }
+        }
+        let mut out = vec![0.0; st.out_stride];
+        gemv_unfused(&st.final_cols, st.out_stride, xin, &mut out);
+        pl.s.copy_from_slice(&out[..d]);
+        true
+    }
+
+    /// The composed step (every compiled copy this CPU runs, and the baseline) against the
+    /// code it replaced, over a 10 s run of composed samples at 10 and 16 substeps (the padded
+    /// node loop) and 20 (the general one), hard stop included: the same state, bit for bit,
+    /// at every sample.
+    #[test]
+    fn the_composed_step_gives_the_replaced_steps_bits() {
+        let exp = crate::config::Experiment::load(std::path::Path::new("experiments/paper.toml"))
+            .unwrap();
+        let mut fe = exp.fe.clone();
+        fe.modes = 5;
+        let fmax = exp.plant.f_max;
+        for substeps in [10, 16, 20] {
+            let plant =
+                FePlant::new(exp.plant.clone(), &fe, exp.sim.sample_period, substeps).unwrap();
+            let samples = (10.0 / exp.sim.sample_period).round() as usize;
+            for simd in std::iter::once(Simd::Base).chain(wider()) {
+                let (mut a, mut b) = (plant.clone(), plant.clone());
+                a.simd = simd;
+                let ic = InitialConditions {
+                    x0: 1e-3,
+                    v0: -0.02,
+                    w0: 2e-3,
+                };
+                a.reset(&ic);
+                b.reset(&ic);
+                let d = a.d;
+                let (mut worst, mut scale) = (vec![0.0f64; d], vec![0.0f64; d]);
+                let (mut composed, mut differ) = (0, 0);
+                for k in 0..samples {
+                    let u = 1.1 * fmax * (k as f64 * 0.004).sin() * (k as f64 * 0.0007).cos();
+                    let f_ext = if k % 500 < 5 { 0.9 } else { 0.0 };
+                    let u = u.clamp(-a.p.u_max, a.p.u_max);
+                    let took_a = a.advance_sample(u, f_ext);
+                    let took_b = advance_sample_replaced(&mut b, u, f_ext);
+                    assert_eq!(took_a, took_b, "sample {k}");
+                    if !took_a {
+                        a.advance_substeps(u, f_ext);
+                        b.advance_substeps(u, f_ext);
+                    }
+                    composed += usize::from(took_a);
+                    for i in 0..d {
+                        worst[i] = worst[i].max((a.s[i] - b.s[i]).abs());
+                        scale[i] = scale[i].max(b.s[i].abs());
+                        differ += usize::from(a.s[i].to_bits() != b.s[i].to_bits());
+                    }
+                }
+                let ratio = (0..d).map(|i| worst[i] / scale[i]).fold(0.0, f64::max);
+                assert!(
+                    composed > samples / 2 && composed < samples,
+                    "{composed} composed samples"
+                );
+                assert_eq!(
+                    differ, 0,
+                    "{simd:?}, {substeps} substeps: {ratio:e} of a component's largest value"
+                );
+            }
+        }
+    }
+
     /// The fixed-width node loop gives the general loop's bits, for each padded row count
-    /// (substeps 3, 8, 10, 16: 8, 16, 24 and 32 rows), composed samples only.
+    /// (substeps 3, 8, 10, 12, 16: 8, 16, 24, 24 and 32 rows; 10 is the copy with the node count
+    /// fixed when compiling), composed samples only.
     #[test]
     fn the_fixed_width_node_loop_gives_the_general_loops_bits() {
         let exp = crate::config::Experiment::load(std::path::Path::new("experiments/paper.toml"))
@@ -1014,7 +1227,7 @@ mod tests {
         let mut fe = exp.fe.clone();
         fe.modes = 5;
         let fmax = exp.plant.f_max;
-        for substeps in [3, 8, 10, 16] {
+        for substeps in [3, 8, 10, 12, 16] {
             let plant =
                 FePlant::new(exp.plant.clone(), &fe, exp.sim.sample_period, substeps).unwrap();
             assert_eq!(plant.sample.row_stride, padded(2 * substeps));
