@@ -428,6 +428,17 @@ impl MmiController {
         self.memo = f.memo;
     }
 
+    /// Past the replayed track's end: the filters take its end state and step 1 is computed
+    /// on from there.
+    #[cold]
+    #[inline(never)]
+    fn leave_track<const ADVANCE: bool>(&mut self, k: usize, r: &Reference) -> TipRow {
+        if let Some(tr) = self.replay.take() {
+            self.restore_tip_filters(&tr.end);
+        }
+        self.tip_reference::<ADVANCE>(k, r)
+    }
+
     /// Step 1 of the step at sample `k`: the reference, its feed-forward blend, the pre-filter
     /// stages and the output filter (advanced with `ADVANCE`, only read without). It reads
     /// nothing of the loop: the same rows for every run from the same start, reference and
@@ -510,16 +521,12 @@ impl MmiController {
 
         // 1. tip reference: pre-filter stages and the output filter (P4-P5), replayed from a
         // recorded track when one was found for this run at sample 0
-        let row = match self.replay.as_ref().map(|tr| tr.rows.get(k).copied()) {
-            Some(Some(row)) => row,
-            Some(None) => {
-                // past the track's end: its filters' state there, computed on from here
-                if let Some(tr) = self.replay.take() {
-                    self.restore_tip_filters(&tr.end);
-                }
-                self.tip_reference::<ADVANCE>(k, r)
-            }
+        let row = match &self.replay {
             None => self.tip_reference::<ADVANCE>(k, r),
+            Some(tr) => match tr.rows.get(k) {
+                Some(&row) => row,
+                None => self.leave_track::<ADVANCE>(k, r),
+            },
         };
         let TipRow {
             v_ref,
