@@ -289,18 +289,8 @@ pub fn level_a(
     };
     // the two modules' bounds and margins side by side; errors reported in the serial order
     let ((base, actuator), (mb, ma)) = rayon::join(
-        || {
-            rayon::join(
-                || (&bound_of)(Module::Base),
-                || (&bound_of)(Module::Actuator),
-            )
-        },
-        || {
-            rayon::join(
-                || (&margin_of)(Module::Base),
-                || (&margin_of)(Module::Actuator),
-            )
-        },
+        || rayon::join(|| bound_of(Module::Base), || bound_of(Module::Actuator)),
+        || rayon::join(|| margin_of(Module::Base), || margin_of(Module::Actuator)),
     );
     let (base, actuator) = (base?, actuator?);
     let margins = ModuleMargins {
