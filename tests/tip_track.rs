@@ -118,3 +118,49 @@ fn batch_runs_share_one_track() {
     }
     assert_eq!(batch.tips.len(), 1);
 }
+
+/// `MmiController::copy_for_two_steps` (level B's finite-difference copies): of a controller
+/// replaying a track, the steps at `k` and the sliding variables at `k + 1` are a plain
+/// clone's of a controller that computes its tip reference, bit for bit, at samples along a
+/// rigid run, the last two included (where the track ends within the two samples and the
+/// copy keeps it).
+#[test]
+fn copies_for_two_steps_give_a_clones_bits() {
+    use mmi_workbench::controller::Measurement;
+    use mmi_workbench::plant::rigid::RigidPlant;
+    use mmi_workbench::plant::Plant;
+    let e = exp();
+    let t_s = e.sim.sample_period;
+    let r = e.reference(ReferenceKind::Harmonic).unwrap();
+    let n = e.n_samples();
+    let mut plant = RigidPlant::new(e.plant.clone(), t_s, 2);
+    plant.reset(&e.sim.initial);
+    let new = || MmiController::new(e.controller.mmi.clone(), &e.plant, t_s);
+    let (mut plain, mut tracked) = (new(), new());
+    tracked.set_tip_tracks(Arc::new(TipTracks::new(n)));
+    plain.reset();
+    tracked.reset();
+    let measure = |p: &RigidPlant, k: usize| Measurement::exact(k as f64 * t_s, &p.outputs());
+    let mut checked = 0;
+    for k in 0..n {
+        if k % 97 == 5 || k + 2 >= n {
+            let two = |c: &MmiController| {
+                let mut c = c.clone();
+                let mut p = plant.clone();
+                let u = c.step(k, &measure(&p, k), &r);
+                let s = c.signals();
+                p.advance(u, 0.0);
+                let (sx1, sf1) = c.sliding_variables(k + 1, &measure(&p, k + 1), &r);
+                [u, s.s_x, s.s_f, s.y_f, sx1, sf1].map(f64::to_bits)
+            };
+            let copy = tracked.copy_for_two_steps(k);
+            assert_eq!(two(&copy), two(&plain), "sample {k}");
+            checked += 1;
+        }
+        let m = measure(&plant, k);
+        let u = plain.step(k, &m, &r);
+        assert_eq!(tracked.step(k, &m, &r).to_bits(), u.to_bits());
+        plant.advance(u, 0.0);
+    }
+    assert!(tracked.replays_tip_track() && checked > 10, "{checked}");
+}

@@ -193,6 +193,9 @@ pub struct MmiController {
     tips: Option<Arc<TipTracks>>,
     /// The track this run replays step 1 from (chosen at sample 0).
     replay: Option<Arc<TipTrack>>,
+    /// Step 1's rows at samples `k` and `k + 1` of a copy for two steps
+    /// ([`MmiController::copy_for_two_steps`]).
+    pinned: Option<(usize, [TipRow; 2])>,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -369,6 +372,7 @@ impl MmiController {
             last_ref: (f64::NAN, f64::NAN),
             tips: None,
             replay: None,
+            pinned: None,
         }
     }
 
@@ -377,6 +381,48 @@ impl MmiController {
     /// which share the reference and the start, so the same rows (see [`TipTracks`]).
     pub fn set_tip_tracks(&mut self, tips: Arc<TipTracks>) {
         self.tips = Some(tips);
+    }
+
+    /// A copy of the controller before step `k` for the steps at `k` and `k + 1` only (level
+    /// B's finite differences step such copies millions of times): the same bits as a clone
+    /// there, without the shared track's reference counts (a clone of a replaying controller
+    /// copies its `Arc`, and both threads counting the same one cost more than the track
+    /// saved). A replaying controller's copy holds step 1's two rows it needs instead of the
+    /// track (its own filters were not advanced while it replayed); past those two samples the
+    /// copy is not to be stepped. Without a track, or where the track ends before `k + 2`, the
+    /// copy is a plain clone of what the steps read.
+    pub fn copy_for_two_steps(&self, k: usize) -> Self {
+        let rows = self
+            .replay
+            .as_ref()
+            .and_then(|tr| Some([*tr.rows.get(k)?, *tr.rows.get(k + 1)?]));
+        // a track too short for the two samples: the copy keeps it (its end-state path)
+        let replay = match rows {
+            None => self.replay.clone(),
+            Some(_) => None,
+        };
+        Self {
+            par: self.par.clone(),
+            nominal: self.nominal.clone(),
+            nom: self.nom,
+            t: self.t,
+            stages: self.stages,
+            n_inline: self.n_inline,
+            more_stages: self.more_stages.clone(),
+            out: self.out,
+            xd_rate: self.xd_rate,
+            xd_acc: self.xd_acc,
+            fd_rate: self.fd_rate,
+            fd_acc: self.fd_acc,
+            force: self.force,
+            prev: self.prev,
+            sig: self.sig,
+            memo: self.memo,
+            last_ref: self.last_ref,
+            tips: None,
+            replay,
+            pinned: rows.map(|r| (k, r)).or(self.pinned),
+        }
     }
 
     /// Whether the current run replays a recorded tip reference (chosen at sample 0).
@@ -521,9 +567,10 @@ impl MmiController {
 
         // 1. tip reference: pre-filter stages and the output filter (P4-P5), replayed from a
         // recorded track when one was found for this run at sample 0
-        let row = match &self.replay {
-            None => self.tip_reference::<ADVANCE>(k, r),
-            Some(tr) => match tr.rows.get(k) {
+        let row = match (&self.pinned, &self.replay) {
+            (Some((k0, rows)), _) if k == *k0 || k == k0 + 1 => rows[k - k0],
+            (_, None) => self.tip_reference::<ADVANCE>(k, r),
+            (_, Some(tr)) => match tr.rows.get(k) {
                 Some(&row) => row,
                 None => self.leave_track::<ADVANCE>(k, r),
             },

@@ -68,7 +68,8 @@ pub struct Snapshot {
     pub k: usize,
     /// Plant state `[x, x', y, y', F, F']`.
     pub state: [f64; 6],
-    /// The controller before step `k`.
+    /// The controller before step `k`, as a copy for the steps at `k` and `k + 1` only
+    /// ([`MmiController::copy_for_two_steps`]).
     pub controller: MmiController,
 }
 
@@ -285,7 +286,7 @@ pub fn nominal_snapshots(
             out.push(Snapshot {
                 k,
                 state: pl.state(),
-                controller: c.clone(),
+                controller: c.copy_for_two_steps(k),
             });
         }
         Ok(())
@@ -334,7 +335,7 @@ pub fn run_alpha_b(
     };
     replay(plant, controller, setup, trace, |k, pl, c| {
         if k >= 2 && k + 1 < n && k % stride == 0 && k as f64 * t_s >= t_from {
-            let st = alpha_b(pl, c, k, &setup.reference, t_s, opts);
+            let st = alpha_b(pl, &c.copy_for_two_steps(k), k, &setup.reference, t_s, opts);
             if st.alpha_x.is_finite() && st.alpha_f.is_finite() {
                 r.instants += 1;
                 if st.alpha_x > r.alpha_x.1 {

@@ -1,6 +1,8 @@
 //! Level B over the box: the module maps evaluated on the recorded states of the runs
 //! (snapshots), and on each draw's own states ([`level_b_on_draws`]).
 use super::*;
+use crate::controller::mmi::TipTracks;
+use std::sync::Arc;
 
 /// The objective of level B's inf (`take_max` false) or sup search of a module over box `b`:
 /// [`alpha_b_extreme`] at the plant of box point `x`.
@@ -94,11 +96,12 @@ pub fn level_b(
     let lb = opts.level_b;
     let mut plant0 = RigidPlant::new(p0.clone(), t_s, lb.substeps);
     crate::plant::Plant::reset(&mut plant0, &runs.initial);
-    // no shared tip-reference track here (`TipTracks`): the finite differences copy the
-    // controller millions of times, and the copies' reference counts, shared by both threads,
-    // cost more than the track saves (measured: 2 FE runs of `mmi check` 1.24-1.30 s with
-    // the track, 0.96-0.99 s without)
-    let ctrl = MmiController::new(runs.mmi.clone(), p0, t_s);
+    // the nominal run and the draws' runs share one tip-reference track (`TipTracks`); the
+    // finite differences step copies that hold step 1's two rows instead of the track
+    // (`copy_for_two_steps`: with the track itself, its reference count, copied millions of
+    // times by both threads, cost more than the track saved)
+    let mut ctrl = MmiController::new(runs.mmi.clone(), p0, t_s);
+    ctrl.set_tip_tracks(Arc::new(TipTracks::new(runs.setup.n_samples)));
     let snaps = level_b::nominal_snapshots(&plant0, &ctrl, runs.setup, opts.t_from, opts.stride_b)?;
     let snaps_beta = if opts.stride_b_beta == opts.stride_b {
         snaps.clone()
@@ -326,7 +329,8 @@ pub fn level_b_on_draws(
         substeps,
         ..opts.level_b
     };
-    let ctrl = MmiController::new(exp.controller.mmi.clone(), &exp.plant, t_s);
+    let mut ctrl = MmiController::new(exp.controller.mmi.clone(), &exp.plant, t_s);
+    ctrl.set_tip_tracks(Arc::new(TipTracks::new(exp.n_samples())));
     let results: Vec<Result<RunB, RobustError>> = draws
         .par_iter()
         .map(|d| {
