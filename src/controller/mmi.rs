@@ -279,15 +279,16 @@ pub struct TipTrack {
 }
 
 impl TipTrack {
-    /// Record `samples` rows of `c`'s step 1 from the tip position `y0` with the reference `r`.
-    fn record(c: &MmiController, y0: f64, r: &Reference, samples: usize) -> Self {
+    /// Record `samples` rows of `c`'s step 1 from the tip position `y0` with the reference `r`
+    /// (`key` is theirs).
+    fn record(key: TipKey, c: &MmiController, y0: f64, r: &Reference, samples: usize) -> Self {
         let mut fresh = MmiController::new(c.par.clone(), &c.nominal, c.t);
         fresh.start_tip_filters(y0);
         let rows = (0..samples)
             .map(|k| fresh.tip_reference::<true>(k, r))
             .collect();
         Self {
-            key: TipKey::of(c, y0, r),
+            key,
             rows,
             end: fresh.tip_filters(),
         }
@@ -329,14 +330,16 @@ impl TipTracks {
     /// The track of `c`'s step 1 from the tip `y0` with the reference `r`, recorded if new.
     fn find_or_record(&self, c: &MmiController, y0: f64, r: &Reference) -> Arc<TipTrack> {
         let key = TipKey::of(c, y0, r);
-        let found = |tracks: &[Arc<TipTrack>]| tracks.iter().find(|t| t.key.same(&key)).cloned();
+        let found = |tracks: &[Arc<TipTrack>], key: &TipKey| {
+            tracks.iter().find(|t| t.key.same(key)).cloned()
+        };
         // a poisoned lock only means another run panicked: the tracks are still whole
-        if let Some(t) = found(&self.tracks.lock().unwrap_or_else(|e| e.into_inner())) {
+        if let Some(t) = found(&self.tracks.lock().unwrap_or_else(|e| e.into_inner()), &key) {
             return t;
         }
-        let track = Arc::new(TipTrack::record(c, y0, r, self.samples));
+        let track = Arc::new(TipTrack::record(key, c, y0, r, self.samples));
         let mut tracks = self.tracks.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some(t) = found(&tracks) {
+        if let Some(t) = found(&tracks, &track.key) {
             return t;
         }
         if tracks.len() >= Self::KEPT {
@@ -401,27 +404,51 @@ impl MmiController {
             None => self.replay.clone(),
             Some(_) => None,
         };
+        // every field named, so that a field added later is a compile error here, not a
+        // field the copy forgets
+        let Self {
+            par,
+            nominal,
+            nom,
+            t,
+            stages,
+            n_inline,
+            more_stages,
+            out,
+            xd_rate,
+            xd_acc,
+            fd_rate,
+            fd_acc,
+            force,
+            prev,
+            sig,
+            memo,
+            last_ref,
+            tips: _,
+            replay: _,
+            pinned,
+        } = self;
         Self {
-            par: self.par.clone(),
-            nominal: self.nominal.clone(),
-            nom: self.nom,
-            t: self.t,
-            stages: self.stages,
-            n_inline: self.n_inline,
-            more_stages: self.more_stages.clone(),
-            out: self.out,
-            xd_rate: self.xd_rate,
-            xd_acc: self.xd_acc,
-            fd_rate: self.fd_rate,
-            fd_acc: self.fd_acc,
-            force: self.force,
-            prev: self.prev,
-            sig: self.sig,
-            memo: self.memo,
-            last_ref: self.last_ref,
+            par: par.clone(),
+            nominal: nominal.clone(),
+            nom: *nom,
+            t: *t,
+            stages: *stages,
+            n_inline: *n_inline,
+            more_stages: more_stages.clone(),
+            out: *out,
+            xd_rate: *xd_rate,
+            xd_acc: *xd_acc,
+            fd_rate: *fd_rate,
+            fd_acc: *fd_acc,
+            force: *force,
+            prev: *prev,
+            sig: *sig,
+            memo: *memo,
+            last_ref: *last_ref,
             tips: None,
             replay,
-            pinned: rows.map(|r| (k, r)).or(self.pinned),
+            pinned: rows.map(|r| (k, r)).or(*pinned),
         }
     }
 

@@ -214,6 +214,56 @@ pub fn base_map(p: &PhysicalParams, p0: &PhysicalParams, d: &Design, z: &BaseSta
     BaseMap::new(p, p0, d).map(z, s)
 }
 
+/// `d/dx'` of [`base_forces`] at velocity `xd` and `x^2 = x2` from the terms `c` of
+/// [`BaseAlpha`] (true plant with the disturbance, nominal without):
+/// `-c_e - (c1 + 2 c2 |x'| + c3 (x^2 - x_v^2)) - 3 D3 x'^2`. The one form of every `alpha`
+/// evaluation here, so each gives the same bits.
+#[inline]
+fn velocity_derivative(c: &[f64; 6], xd: f64, x2: f64, with_dist: bool) -> f64 {
+    let found = c[1] + c[2] * xd.abs() + c[3] * (x2 - c[4]);
+    let dist = if with_dist { c[5] * xd * xd } else { 0.0 };
+    -c[0] - found + dist
+}
+
+/// The half of [`BaseMap::map`] that reads only the state and the nominal plant `p0` (its
+/// `[k_e, c_e, m_b]` in `k0`): the velocity, the controller's force `F_d`, the predicted
+/// reference rate and tracking error.
+struct NominalHalf {
+    xd: f64,
+    f_d: f64,
+    x_d_rate_next: f64,
+    e_next: f64,
+}
+
+#[inline]
+fn nominal_half(
+    p0: &PhysicalParams,
+    k0: [f64; 3],
+    d: &Design,
+    z: &BaseState,
+    s: f64,
+) -> NominalHalf {
+    let (l, t) = (d.slope, d.t);
+    let [k_e0, c_e0, m_b0] = k0;
+    let xd = base_velocity(d, z, s);
+    let rest0 = base_forces_k(p0, k_e0, c_e0, z.x, xd, z.y, z.yd, false) / m_b0;
+    let ax_prev0 = (base_forces_k(
+        p0, k_e0, c_e0, z.x_prev, z.xd_prev, z.y_prev, z.yd_prev, false,
+    ) + z.f_prev)
+        / m_b0;
+    // x(k+1) - x^_d(k+1), both predicted by AB2
+    let e_next = z.e + t * (1.5 * (xd - z.x_d_rate) - 0.5 * (z.xd_prev - z.x_d_rate_prev));
+    let x_d_rate_next = ab2(z.x_d_rate, z.x_d_acc, z.x_d_acc_prev, t);
+    let a = xd + t * (1.5 * rest0 - 0.5 * ax_prev0) - x_d_rate_next + l * e_next;
+    let f_d = (d.proximity * s - a) / (1.5 * t / m_b0);
+    NominalHalf {
+        xd,
+        f_d,
+        x_d_rate_next,
+        e_next,
+    }
+}
+
 /// [`base_map`] and [`base_beta`] with the parameter-only part (`m_b`, `k_e`, `c_e` of both
 /// plants: square roots and powers) computed once per parameter set instead of at every
 /// state, for level A's beta searches; the same IEEE operations in the same order, so the
@@ -245,21 +295,15 @@ impl<'a> BaseMap<'a> {
     /// `s(k+1)` from state `z` with `s(k) = s` ([`base_map`]).
     #[inline]
     pub fn map(&self, z: &BaseState, s: f64) -> f64 {
-        let (p, p0, d) = (self.p, self.p0, &self.d);
+        let (p, d) = (self.p, &self.d);
         let (l, t) = (d.slope, d.t);
         let [k_e, c_e, m_b] = self.true_terms;
-        let [k_e0, c_e0, m_b0] = self.nominal_terms;
-        let xd = base_velocity(d, z, s);
-        let rest0 = base_forces_k(p0, k_e0, c_e0, z.x, xd, z.y, z.yd, false) / m_b0;
-        let ax_prev0 = (base_forces_k(
-            p0, k_e0, c_e0, z.x_prev, z.xd_prev, z.y_prev, z.yd_prev, false,
-        ) + z.f_prev)
-            / m_b0;
-        // x(k+1) - x^_d(k+1), both predicted by AB2
-        let e_next = z.e + t * (1.5 * (xd - z.x_d_rate) - 0.5 * (z.xd_prev - z.x_d_rate_prev));
-        let x_d_rate_next = ab2(z.x_d_rate, z.x_d_acc, z.x_d_acc_prev, t);
-        let a = xd + t * (1.5 * rest0 - 0.5 * ax_prev0) - x_d_rate_next + l * e_next;
-        let f_d = (d.proximity * s - a) / (1.5 * t / m_b0);
+        let NominalHalf {
+            xd,
+            f_d,
+            x_d_rate_next,
+            e_next,
+        } = nominal_half(self.p0, self.nominal_terms, d, z, s);
         let acc = (f_d + z.input_dev + base_forces_k(p, k_e, c_e, z.x, xd, z.y, z.yd, true)) / m_b;
         let acc_prev = (z.f_prev
             + base_forces_k(p, k_e, c_e, z.x_prev, z.xd_prev, z.y_prev, z.yd_prev, true))
@@ -308,32 +352,19 @@ impl BaseBetaStates {
     /// The states `z` of the design `d` about the nominal plant `p0` (those of the
     /// [`BaseMap`]s they are used with).
     pub fn new(z: &[BaseState], p0: &PhysicalParams, d: &Design) -> Self {
-        let (l, t) = (d.slope, d.t);
-        let (k_e0, c_e0, m_b0) = (p0.k_e(), p0.c_e(), p0.m_b());
+        let k0 = [p0.k_e(), p0.c_e(), p0.m_b()];
         let c = BaseAlpha::new(p0, p0, d).nominal_terms;
         Self(
             z.iter()
                 .map(|z| {
-                    // `BaseMap::map`'s nominal half, in its order of operations
                     let s = z.s;
-                    let xd = base_velocity(d, z, s);
-                    let rest0 = base_forces_k(p0, k_e0, c_e0, z.x, xd, z.y, z.yd, false) / m_b0;
-                    let ax_prev0 = (base_forces_k(
-                        p0, k_e0, c_e0, z.x_prev, z.xd_prev, z.y_prev, z.yd_prev, false,
-                    ) + z.f_prev)
-                        / m_b0;
-                    let e_next =
-                        z.e + t * (1.5 * (xd - z.x_d_rate) - 0.5 * (z.xd_prev - z.x_d_rate_prev));
-                    let x_d_rate_next = ab2(z.x_d_rate, z.x_d_acc, z.x_d_acc_prev, t);
-                    let a = xd + t * (1.5 * rest0 - 0.5 * ax_prev0) - x_d_rate_next + l * e_next;
-                    let f_d = (d.proximity * s - a) / (1.5 * t / m_b0);
-                    let found = c[1] + c[2] * xd.abs() + c[3] * (z.x * z.x - c[4]);
+                    let h = nominal_half(p0, k0, d, z, s);
                     BetaState {
                         s,
-                        xd,
-                        f_d_dev: f_d + z.input_dev,
-                        x_d_rate_next,
-                        l_e_next: l * e_next,
+                        xd: h.xd,
+                        f_d_dev: h.f_d + z.input_dev,
+                        x_d_rate_next: h.x_d_rate_next,
+                        l_e_next: d.slope * h.e_next,
                         ref_rem: z.ref_rem,
                         hold_rem: z.hold_rem,
                         x: z.x,
@@ -345,7 +376,7 @@ impl BaseBetaStates {
                         yd_prev: z.yd_prev,
                         f_prev: z.f_prev,
                         x2: z.x * z.x,
-                        g_nominal: -c[0] - found + 0.0,
+                        g_nominal: velocity_derivative(&c, h.xd, z.x * z.x, false),
                     }
                 })
                 .collect(),
@@ -361,7 +392,6 @@ impl BaseMap<'_> {
         let (p, t) = (self.p, self.d.t);
         let [k_e, c_e, m_b] = self.true_terms;
         let al = &self.alpha;
-        let c = &al.true_terms;
         z.0.iter()
             .map(|z| {
                 let acc =
@@ -372,10 +402,8 @@ impl BaseMap<'_> {
                 let xd_next = ab2(z.xd, acc, acc_prev, t);
                 let map = xd_next - z.x_d_rate_next + z.l_e_next + z.ref_rem + z.hold_rem;
                 // `BaseAlpha::at` with the nominal term prepared
-                let found = c[1] + c[2] * z.xd.abs() + c[3] * (z.x2 - c[4]);
-                let dg = (-c[0] - found + c[5] * z.xd * z.xd) - z.g_nominal;
-                let alpha = al.head + 1.5 * al.d.t * dg / al.m_b;
-                (map - alpha * z.s).abs()
+                let dg = velocity_derivative(&al.true_terms, z.xd, z.x2, true) - z.g_nominal;
+                (map - al.of_dg(dg) * z.s).abs()
             })
             .fold(0.0, f64::max)
     }
@@ -427,14 +455,15 @@ impl BaseAlpha {
     #[inline]
     pub fn at(&self, z: &BaseState) -> f64 {
         let xd = base_velocity(&self.d, z, z.s);
-        // `d/dx'` of [`base_forces`] (true plant with the disturbance, nominal without):
-        // `-c_e - (c1 + 2 c2 |x'| + c3 (x^2 - x_v^2)) - 3 D3 x'^2`
-        let g = |c: &[f64; 6], with_dist: bool| {
-            let found = c[1] + c[2] * xd.abs() + c[3] * (z.x * z.x - c[4]);
-            let dist = if with_dist { c[5] * xd * xd } else { 0.0 };
-            -c[0] - found + dist
-        };
-        let dg = g(&self.true_terms, true) - g(&self.nominal_terms, false);
+        let x2 = z.x * z.x;
+        let dg = velocity_derivative(&self.true_terms, xd, x2, true)
+            - velocity_derivative(&self.nominal_terms, xd, x2, false);
+        self.of_dg(dg)
+    }
+
+    /// `alpha` of a state's `dg` (the true minus the nominal velocity derivative).
+    #[inline]
+    fn of_dg(&self, dg: f64) -> f64 {
         self.head + 1.5 * self.d.t * dg / self.m_b
     }
 }
@@ -459,10 +488,7 @@ impl BaseAlphaStates {
         let g_nominal = z
             .iter()
             .zip(&xd)
-            .map(|(z, &xd)| {
-                let found = c[1] + c[2] * xd.abs() + c[3] * (z.x * z.x - c[4]);
-                -c[0] - found + 0.0
-            })
+            .map(|(z, &xd)| velocity_derivative(&c, xd, z.x * z.x, false))
             .collect();
         Self { xd, x2, g_nominal }
     }
@@ -492,25 +518,19 @@ impl BaseAlpha {
         } else {
             f64::INFINITY
         };
-        let c = &self.true_terms;
         let dgs =
             z.xd.iter()
                 .zip(&z.x2)
                 .zip(&z.g_nominal)
-                .map(|((&xd, &x2), &gn)| {
-                    // `at`'s true-plant term with the disturbance, in its order of operations
-                    let found = c[1] + c[2] * xd.abs() + c[3] * (x2 - c[4]);
-                    (-c[0] - found + c[5] * xd * xd) - gn
-                });
+                .map(|((&xd, &x2), &gn)| velocity_derivative(&self.true_terms, xd, x2, true) - gn);
         let scale = 1.5 * self.d.t;
         let finite = scale.is_finite() && self.m_b.is_finite() && self.head.is_finite();
         if finite && scale > 0.0 && self.m_b > 0.0 {
             // NaN only from a NaN `dg`, and `+-inf` to `+-inf`: the fold's start and its
             // passing over NaNs carry through the map
-            self.head + scale * dgs.fold(init, pick) / self.m_b
+            self.of_dg(dgs.fold(init, pick))
         } else {
-            dgs.map(|dg| self.head + scale * dg / self.m_b)
-                .fold(init, pick)
+            dgs.map(|dg| self.of_dg(dg)).fold(init, pick)
         }
     }
 }
