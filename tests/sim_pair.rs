@@ -166,3 +166,92 @@ fn stepper_is_the_loop_of_simulate() {
         assert_eq!(u.to_bits(), s.u.to_bits(), "sample {k}");
     }
 }
+
+/// The plain and pulsed runs stepped side by side (`MmiController::step_two` on a shared tip
+/// track, `FePlant::advance_two`) against two `simulate` calls of controllers that share
+/// nothing, on the FE plant in the cases where the lanes part: sensor noise (each loop draws
+/// its own), a saturating actuator (a lane whose force reaches its bound takes the substep
+/// path alone), and a pulse so strong that the pulsed run diverges while the plain one goes on.
+#[test]
+fn side_by_side_lanes_equal_two_runs_with_noise_saturation_and_divergence() {
+    use mmi_workbench::controller::mmi::{MmiController, TipTracks};
+    use std::sync::Arc;
+    for case in ["noise", "saturation", "divergence"] {
+        let mut e = exp();
+        match case {
+            "noise" => {
+                e.sensors.noise.x = 1e-5;
+                e.sensors.noise.w = 1e-6;
+                e.sensors.noise.f = 1e-2;
+            }
+            "saturation" => {
+                e.plant.f_max = 0.5;
+            }
+            _ => {}
+        }
+        let ctx = RunContext::new(&e, false).unwrap();
+        let reference = e.reference(ReferenceKind::Harmonic).unwrap();
+        let batch = Batch::new(&ctx, PlantKind::Fe, ControllerKind::Mmi, reference, 8);
+        let d = draw(&e, &batch.sampler, &batch.reference, 2);
+        let mut pulses = pulse_schedule(
+            &e.check,
+            e.sim.duration,
+            &mut run_rng(e.seed, stream::PULSES, 2),
+        );
+        if case == "divergence" {
+            pulses[0].force *= 1e6;
+        }
+        let setup = ctx.setup(d.reference.clone(), Vec::new(), d.seed);
+        let mut pulsed_setup = setup.clone();
+        pulsed_setup.pulses = pulses.clone();
+        let fresh = || {
+            let mut p = ctx.plant(PlantKind::Fe, &d.params).unwrap();
+            p.reset(&d.initial);
+            p
+        };
+        let plain_ref = simulate(
+            fresh().as_mut(),
+            ctx.controller(ControllerKind::Mmi).as_mut(),
+            &setup,
+        );
+        let pulsed_ref = simulate(
+            fresh().as_mut(),
+            ctx.controller(ControllerKind::Mmi).as_mut(),
+            &pulsed_setup,
+        );
+        let mut c = MmiController::new(e.controller.mmi.clone(), &e.plant, e.sim.sample_period);
+        c.set_tip_tracks(Arc::new(TipTracks::new(e.n_samples())));
+        let mut p = fresh();
+        let init = d.initial;
+        let (plain, pulsed) =
+            simulate_pair(p.as_mut(), &mut c, &setup, &pulses, &|p| p.reset(&init));
+        // the lanes ran: both controllers replayed the one track to the end
+        assert!(c.replays_tip_track(), "{case}");
+        assert_eq!(bits(&plain), bits(&plain_ref), "plain, {case}");
+        assert_eq!(bits(&pulsed), bits(&pulsed_ref), "pulsed, {case}");
+        assert_eq!(
+            (&plain.stop, &pulsed.stop),
+            (&plain_ref.stop, &pulsed_ref.stop)
+        );
+        match case {
+            "saturation" => {
+                let at_bound = |t: &Trace| t.samples.iter().filter(|s| s.f.abs() == 0.5).count();
+                let max_f = plain.samples.iter().map(|s| s.f.abs()).fold(0.0, f64::max);
+                assert!(
+                    at_bound(&plain) > 10,
+                    "the force reaches its bound: max {max_f}, {} samples, {:?}",
+                    plain.samples.len(),
+                    plain.stop
+                );
+            }
+            "divergence" => {
+                assert!(pulsed.stop.diverged() && !plain.stop.diverged());
+                assert!(pulsed.samples.len() < plain.samples.len());
+            }
+            _ => assert!(
+                plain.samples.iter().any(|s| s.w_meas != s.w),
+                "the tip is measured with noise"
+            ),
+        }
+    }
+}

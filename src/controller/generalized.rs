@@ -1,5 +1,6 @@
 //! The generalized tracking error (P2) and the numerical helpers shared by every module:
 //! the low-pass derivative (P6) and the two-step Adams-Bashforth prediction (P3).
+use super::lanes::{Lane, L2};
 use serde::{Deserialize, Serialize};
 
 /// Parameters of a generalized tracking error `G(e, r) = lam |e|^gam sgn(e) + mu |r|^nu sgn(r)`
@@ -34,35 +35,81 @@ impl GParams {
 
     /// `G(e, r)`.
     #[inline]
-    pub fn eval(&self, e: f64, r: f64) -> f64 {
-        self.lam * spow(e, self.gam) + self.mu * spow(r, self.nu)
+    pub fn eval<V: Lane>(&self, e: V, r: V) -> V {
+        V::splat(self.lam) * spow(e, self.gam) + V::splat(self.mu) * spow(r, self.nu)
     }
 
     /// `G` of the predictive error: `G(e + h e', e' + h e'')`.
     #[inline]
-    pub fn eval_predictive(&self, e: f64, ed: f64, edd: f64) -> f64 {
-        self.eval(e + self.h * ed, ed + self.h * edd)
+    pub fn eval_predictive<V: Lane>(&self, e: V, ed: V, edd: V) -> V {
+        let h = V::splat(self.h);
+        self.eval(e + h * ed, ed + h * edd)
     }
 }
 
 /// Signed power `|v|^p sgn(v)`, with the linear case exact and fast.
 #[inline]
-pub fn spow(v: f64, p: f64) -> f64 {
+pub fn spow<V: Lane>(v: V, p: f64) -> V {
     if p == 1.0 {
         v
     } else {
-        v.abs().powf(p).copysign(v)
+        v.map(|v| v.abs().powf(p).copysign(v))
     }
 }
 
 /// Low-pass numerical derivative (P6), backward-Euler form of `s / (tau s + 1)`:
 /// `z'_f(k) = (tau z'_f(k-1) + z(k) - z(k-1)) / (tau + T)`.
+///
+/// `V` is [`L2`] for two runs' derivatives side by side ([`LowPassDerivative::pair`]).
 #[derive(Clone, Copy, Debug)]
-pub struct LowPassDerivative {
+pub struct LowPassDerivative<V = f64> {
     tau: f64,
     t: f64,
-    prev: Option<f64>,
-    rate: f64,
+    prev: Option<V>,
+    rate: V,
+}
+
+impl<V: Lane> LowPassDerivative<V> {
+    /// Feed the next sample, get the filtered rate. The first sample gives rate 0.
+    #[inline]
+    pub fn update(&mut self, z: V) -> V {
+        if let Some(p) = self.prev {
+            self.rate = (V::splat(self.tau) * self.rate + z - p) / V::splat(self.tau + self.t);
+        }
+        self.prev = Some(z);
+        self.rate
+    }
+}
+
+impl LowPassDerivative<L2> {
+    /// Two derivatives side by side, when they have the same constants (to the bit) and both
+    /// or neither have seen a sample.
+    #[inline]
+    pub fn pair(a: &LowPassDerivative, b: &LowPassDerivative) -> Option<Self> {
+        let same = a.tau.to_bits() == b.tau.to_bits() && a.t.to_bits() == b.t.to_bits();
+        let prev = match (a.prev, b.prev) {
+            (Some(pa), Some(pb)) => Some(L2::new(pa, pb)),
+            (None, None) => None,
+            _ => return None,
+        };
+        same.then_some(Self {
+            tau: a.tau,
+            t: a.t,
+            prev,
+            rate: L2::new(a.rate, b.rate),
+        })
+    }
+
+    /// Lane `l`'s derivative.
+    #[inline]
+    pub fn lane(&self, l: usize) -> LowPassDerivative {
+        LowPassDerivative {
+            tau: self.tau,
+            t: self.t,
+            prev: self.prev.map(|p| p.0[l]),
+            rate: self.rate.0[l],
+        }
+    }
 }
 
 impl LowPassDerivative {
@@ -74,15 +121,6 @@ impl LowPassDerivative {
             prev: None,
             rate: 0.0,
         }
-    }
-    /// Feed the next sample, get the filtered rate. The first sample gives rate 0.
-    #[inline]
-    pub fn update(&mut self, z: f64) -> f64 {
-        if let Some(p) = self.prev {
-            self.rate = (self.tau * self.rate + z - p) / (self.tau + self.t);
-        }
-        self.prev = Some(z);
-        self.rate
     }
     /// Shift the remembered previous sample by `dz` (a known jump excluded from the rate).
     pub fn shift(&mut self, dz: f64) {
@@ -103,6 +141,6 @@ impl LowPassDerivative {
 
 /// Two-step Adams-Bashforth increment (P3): `z(k+1) = z(k) + T (3 f(k) - f(k-1)) / 2`.
 #[inline]
-pub fn ab2(z: f64, f: f64, f_prev: f64, t: f64) -> f64 {
-    z + t * (1.5 * f - 0.5 * f_prev)
+pub fn ab2<V: Lane>(z: V, f: V, f_prev: V, t: f64) -> V {
+    z + V::splat(t) * (V::splat(1.5) * f - V::splat(0.5) * f_prev)
 }

@@ -57,6 +57,7 @@ pub enum Feedforward {
 }
 
 use super::generalized::{ab2, LowPassDerivative};
+use super::lanes::{Lane, L2};
 use super::reference::ReferenceMemo;
 use super::{Controller, Measurement, Reference, Signals};
 use crate::plant::PhysicalParams;
@@ -65,11 +66,11 @@ use std::sync::{Arc, Mutex};
 /// An imitative second-order component (value and rate), integrated by AB2 (P3):
 /// `z'' = a`, with `a` supplied each sample by the module's generalized-error law.
 #[derive(Clone, Copy, Debug, Default)]
-struct Imitative {
-    z: f64,
-    zd: f64,
-    zd_prev: f64,
-    a_prev: f64,
+struct Imitative<V = f64> {
+    z: V,
+    zd: V,
+    zd_prev: V,
+    a_prev: V,
     started: bool,
 }
 
@@ -80,9 +81,38 @@ impl Imitative {
             ..Self::default()
         }
     }
+}
+
+impl Imitative<L2> {
+    /// Two filters side by side, when both or neither have started.
+    #[inline]
+    fn pair(a: &Imitative, b: &Imitative) -> Option<Self> {
+        (a.started == b.started).then_some(Self {
+            z: L2::new(a.z, b.z),
+            zd: L2::new(a.zd, b.zd),
+            zd_prev: L2::new(a.zd_prev, b.zd_prev),
+            a_prev: L2::new(a.a_prev, b.a_prev),
+            started: a.started,
+        })
+    }
+
+    /// Lane `l`'s filter.
+    #[inline]
+    fn lane(&self, l: usize) -> Imitative {
+        Imitative {
+            z: self.z.0[l],
+            zd: self.zd.0[l],
+            zd_prev: self.zd_prev.0[l],
+            a_prev: self.a_prev.0[l],
+            started: self.started,
+        }
+    }
+}
+
+impl<V: Lane> Imitative<V> {
     /// Advance one sample with the current acceleration `a`.
     #[inline]
-    fn advance(&mut self, a: f64, t: f64) {
+    fn advance(&mut self, a: V, t: f64) {
         if !self.started {
             self.zd_prev = self.zd;
             self.a_prev = a;
@@ -128,14 +158,19 @@ impl Nominal {
         }
     }
     #[inline]
-    fn foundation(&self, x: f64, xd: f64) -> f64 {
+    fn foundation<V: Lane>(&self, x: V, xd: V) -> V {
         let (k1, k3, c1, c2, c3, xv) = self.p;
-        k1 * x + k3 * x * x * x + c1 * xd + c2 * xd * xd.abs() + c3 * (x * x - xv * xv) * xd
+        let s = V::splat;
+        s(k1) * x
+            + s(k3) * x * x * x
+            + s(c1) * xd
+            + s(c2) * xd * xd.map(f64::abs)
+            + s(c3) * (x * x - s(xv * xv)) * xd
     }
     /// Beam force on the base, `k_e d + c_e d' + k_e3 d^3`, `d = y - x`.
     #[inline]
-    fn beam(&self, d: f64, dd: f64) -> f64 {
-        self.k_e * d + self.c_e * dd + self.k_e3 * d * d * d
+    fn beam<V: Lane>(&self, d: V, dd: V) -> V {
+        V::splat(self.k_e) * d + V::splat(self.c_e) * dd + V::splat(self.k_e3) * d * d * d
     }
     /// The deflection `delta = x_d - y` solving `k_e delta + k_e3 delta^3 = rhs` (monotone
     /// cubic: one real root; Newton from the linear solution).
@@ -199,13 +234,37 @@ pub struct MmiController {
 }
 
 #[derive(Clone, Copy, Debug)]
-struct Prev {
-    xd: f64,
-    ax: f64,
-    x_d_rate: f64,
-    x_d_acc: f64,
-    fd: f64,
-    fdd: f64,
+struct Prev<V = f64> {
+    xd: V,
+    ax: V,
+    x_d_rate: V,
+    x_d_acc: V,
+    fd: V,
+    fdd: V,
+}
+
+impl Prev<L2> {
+    fn pair(a: &Prev, b: &Prev) -> Self {
+        Self {
+            xd: L2::new(a.xd, b.xd),
+            ax: L2::new(a.ax, b.ax),
+            x_d_rate: L2::new(a.x_d_rate, b.x_d_rate),
+            x_d_acc: L2::new(a.x_d_acc, b.x_d_acc),
+            fd: L2::new(a.fd, b.fd),
+            fdd: L2::new(a.fdd, b.fdd),
+        }
+    }
+
+    fn lane(&self, l: usize) -> Prev {
+        Prev {
+            xd: self.xd.0[l],
+            ax: self.ax.0[l],
+            x_d_rate: self.x_d_rate.0[l],
+            x_d_acc: self.x_d_acc.0[l],
+            fd: self.fd.0[l],
+            fdd: self.fdd.0[l],
+        }
+    }
 }
 
 /// Step 1's results at one sample: `y_d`, and the output filter's `y_f`, `y_f'` and `y_f''`.
@@ -577,18 +636,13 @@ impl MmiController {
     /// expressions either way, so the two give the same bits.
     #[inline(always)]
     fn front<const ADVANCE: bool>(&mut self, k: usize, m: &Measurement, r: &Reference) -> Front {
-        let t_s = self.t;
-        let tk = k as f64 * t_s;
-        let nom = self.nom;
-        let y = m.x + m.w;
-        let yd = m.xd + m.wd;
-
+        let tk = k as f64 * self.t;
         if k == 0 {
             // filters start at rest at the measured tip position
-            self.start_tip_filters(y);
+            self.start_tip_filters(m.x + m.w);
             self.force = Imitative::at(m.f);
             if let Some(tips) = self.tips.clone() {
-                self.replay = Some(tips.find_or_record(self, y, r));
+                self.replay = Some(tips.find_or_record(self, m.x + m.w, r));
             }
         }
 
@@ -602,37 +656,338 @@ impl MmiController {
                 None => self.leave_track::<ADVANCE>(k, r),
             },
         };
-        let TipRow {
-            v_ref,
-            y_f,
-            y_f_rate,
-            y_f_acc,
-        } = row;
-        self.last_ref = (tk, v_ref);
-        let par = &self.par;
+        self.last_ref = (tk, row.v_ref);
+        lanes_front(
+            &self.par,
+            &self.nom,
+            &row,
+            &Meas::of(m),
+            &mut self.xd_rate,
+            &self.force,
+        )
+    }
 
-        // 2. tip law and the inversion of the output dynamics into the base trajectory
-        let e_y = y - y_f;
-        let r_y = yd - y_f_rate;
-        let a_star = y_f_acc - par.tip_law.eval_predictive(e_y, r_y, 0.0);
-        let delta = nom.invert(nom.m_e * a_star - nom.c_e * (m.xd - yd));
-        let x_d = y + delta;
-        let x_d_rate = self.xd_rate.update(x_d);
-        let s_x = (m.xd - x_d_rate) + par.base.slope * (m.x - x_d);
-        // the force filter's values before its advance (step 4 of the step)
-        let (f_f, f_f_rate) = (self.force.z, self.force.zd);
-        let s_f = (m.fd - f_f_rate) + par.actuator.slope * (m.f - f_f);
-        Front {
-            y,
-            yd,
-            y_f,
-            y_f_rate,
-            x_d,
-            x_d_rate,
-            f_f,
-            f_f_rate,
-            s_x,
-            s_f,
+    /// Two controllers' steps at sample `k` side by side, `a` with the measurement `ma` and
+    /// `b` with `mb`: the commands (and every state and signal) of `a.step(k, ma, r)` and
+    /// `b.step(k, mb, r)`, bit for bit. Where the two share step 1 (they replay one tip track,
+    /// as a run and its copy at the first pulse do) and their laws, steps 2-5 run in the two
+    /// lanes of an [`L2`]: the same generic code as the single step ([`lanes_front`],
+    /// [`lanes_back`]), so each lane does the single step's operations, and the two serial
+    /// chains of divisions and filter recursions overlap instead of following each other.
+    /// Otherwise (sample 0, a copy for two steps, different laws, past the track's end) the
+    /// two step one after the other.
+    pub fn step_two(
+        a: &mut MmiController,
+        b: &mut MmiController,
+        k: usize,
+        ma: &Measurement,
+        mb: &Measurement,
+        r: &Reference,
+    ) -> [f64; 2] {
+        let Some(lanes) = Self::lanes_of(a, b, k) else {
+            return [a.step(k, ma, r), b.step(k, mb, r)];
+        };
+        let Lanes {
+            row,
+            mut xd_rate,
+            mut xd_acc,
+            mut fd_rate,
+            mut fd_acc,
+            mut force,
+            prev,
+        } = lanes;
+        let tk = k as f64 * a.t;
+        a.last_ref = (tk, row.v_ref);
+        b.last_ref = (tk, row.v_ref);
+        let m = Meas::pair(ma, mb);
+        let mut prev = Some(prev);
+        let f = lanes_front(&a.par, &a.nom, &row, &m, &mut xd_rate, &force);
+        let (u, sig) = lanes_back(
+            &a.par,
+            &a.nom,
+            a.t,
+            &m,
+            &f,
+            [&mut xd_acc, &mut fd_rate, &mut fd_acc],
+            &mut force,
+            &mut prev,
+        );
+        for (l, c) in [(0, &mut *a), (1, &mut *b)] {
+            c.xd_rate = xd_rate.lane(l);
+            c.xd_acc = xd_acc.lane(l);
+            c.fd_rate = fd_rate.lane(l);
+            c.fd_acc = fd_acc.lane(l);
+            c.force = force.lane(l);
+            c.prev = prev.map(|p| p.lane(l));
+            c.sig = sig.lane(l);
+        }
+        u.0
+    }
+
+    /// The two controllers' states in lanes, when [`MmiController::step_two`] can step them
+    /// side by side at sample `k`: past sample 0, both replaying one track that has row `k`,
+    /// no pinned rows, the same laws and nominal model, their filters in the same phase.
+    #[inline]
+    fn lanes_of(a: &MmiController, b: &MmiController, k: usize) -> Option<Lanes> {
+        let (Some(ta), Some(tb)) = (&a.replay, &b.replay) else {
+            return None;
+        };
+        let row = *ta.rows.get(k)?;
+        let same = k > 0
+            && Arc::ptr_eq(ta, tb)
+            && a.pinned.is_none()
+            && b.pinned.is_none()
+            && a.t.to_bits() == b.t.to_bits()
+            && a.par == b.par
+            && a.nominal == b.nominal;
+        if !same {
+            return None;
+        }
+        Some(Lanes {
+            row,
+            xd_rate: LowPassDerivative::pair(&a.xd_rate, &b.xd_rate)?,
+            xd_acc: LowPassDerivative::pair(&a.xd_acc, &b.xd_acc)?,
+            fd_rate: LowPassDerivative::pair(&a.fd_rate, &b.fd_rate)?,
+            fd_acc: LowPassDerivative::pair(&a.fd_acc, &b.fd_acc)?,
+            force: Imitative::pair(&a.force, &b.force)?,
+            prev: Prev::pair(a.prev.as_ref()?, b.prev.as_ref()?),
+        })
+    }
+}
+
+/// Two controllers' lane states for [`MmiController::step_two`], and their shared row of step 1.
+struct Lanes {
+    row: TipRow,
+    xd_rate: LowPassDerivative<L2>,
+    xd_acc: LowPassDerivative<L2>,
+    fd_rate: LowPassDerivative<L2>,
+    fd_acc: LowPassDerivative<L2>,
+    force: Imitative<L2>,
+    prev: Prev<L2>,
+}
+
+/// A measurement's signals, in lanes.
+#[derive(Clone, Copy, Debug)]
+struct Meas<V> {
+    x: V,
+    xd: V,
+    w: V,
+    wd: V,
+    f: V,
+    fd: V,
+}
+
+impl Meas<f64> {
+    #[inline(always)]
+    fn of(m: &Measurement) -> Self {
+        Self {
+            x: m.x,
+            xd: m.xd,
+            w: m.w,
+            wd: m.wd,
+            f: m.f,
+            fd: m.fd,
+        }
+    }
+}
+
+impl Meas<L2> {
+    #[inline(always)]
+    fn pair(a: &Measurement, b: &Measurement) -> Self {
+        Self {
+            x: L2::new(a.x, b.x),
+            xd: L2::new(a.xd, b.xd),
+            w: L2::new(a.w, b.w),
+            wd: L2::new(a.wd, b.wd),
+            f: L2::new(a.f, b.f),
+            fd: L2::new(a.fd, b.fd),
+        }
+    }
+}
+
+/// Step 2 of the step and the sliding variables, after step 1's `row`: the tip law and its
+/// inversion into the base trajectory and its rate estimate (advanced), `s_x` and `s_F` (the
+/// force filter `force` only read).
+#[inline(always)]
+fn lanes_front<V: Lane>(
+    par: &MmiParams,
+    nom: &Nominal,
+    row: &TipRow,
+    m: &Meas<V>,
+    xd_rate: &mut LowPassDerivative<V>,
+    force: &Imitative<V>,
+) -> Front<V> {
+    let s = V::splat;
+    let y = m.x + m.w;
+    let yd = m.xd + m.wd;
+    // 2. tip law and the inversion of the output dynamics into the base trajectory
+    let e_y = y - s(row.y_f);
+    let r_y = yd - s(row.y_f_rate);
+    let a_star = s(row.y_f_acc) - par.tip_law.eval_predictive(e_y, r_y, s(0.0));
+    let delta = (s(nom.m_e) * a_star - s(nom.c_e) * (m.xd - yd)).map(|v| nom.invert(v));
+    let x_d = y + delta;
+    let x_d_rate = xd_rate.update(x_d);
+    let s_x = (m.xd - x_d_rate) + s(par.base.slope) * (m.x - x_d);
+    // the force filter's values before its advance (step 4 of the step)
+    let (f_f, f_f_rate) = (force.z, force.zd);
+    let s_f = (m.fd - f_f_rate) + s(par.actuator.slope) * (m.f - f_f);
+    Front {
+        y,
+        yd,
+        y_f: row.y_f,
+        y_f_rate: row.y_f_rate,
+        x_d,
+        x_d_rate,
+        f_f,
+        f_f_rate,
+        s_x,
+        s_f,
+    }
+}
+
+/// Steps 3-5 of the step after [`lanes_front`]: the base discrete sliding mode giving `F_d`,
+/// the force filter (advanced, clamped), the actuator discrete sliding mode giving the command
+/// (returned, saturated, with the step's signals). `lpd` are the base reference's
+/// acceleration estimate and the force reference's rate and acceleration estimates.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn lanes_back<V: Lane>(
+    par: &MmiParams,
+    nom: &Nominal,
+    t_s: f64,
+    m: &Meas<V>,
+    f: &Front<V>,
+    lpd: [&mut LowPassDerivative<V>; 3],
+    force: &mut Imitative<V>,
+    prev_slot: &mut Option<Prev<V>>,
+) -> (V, Sig<V>) {
+    let s = V::splat;
+    let [xd_acc, fd_rate, fd_acc] = lpd;
+    let x_d_acc = xd_acc.update(f.x_d_rate);
+
+    // 3. base discrete sliding mode (P8-P13)
+    let d = f.y - m.x;
+    let dd = f.yd - m.xd;
+    let rest = (nom.beam(d, dd) - nom.foundation(m.x, m.xd)) / s(nom.m_b);
+    let prev = prev_slot.unwrap_or(Prev {
+        xd: m.xd,
+        ax: rest + m.f / s(nom.m_b),
+        x_d_rate: f.x_d_rate,
+        x_d_acc,
+        fd: m.fd,
+        fdd: s(0.0),
+    });
+    let x_next = ab2(m.x, m.xd, prev.xd, t_s);
+    let x_d_next = ab2(f.x_d, f.x_d_rate, prev.x_d_rate, t_s);
+    let x_d_rate_next = ab2(f.x_d_rate, x_d_acc, prev.x_d_acc, t_s);
+    // s_x(k+1) = a + b F_d, the force entering through the nominal base model (P9)
+    let b = 1.5 * t_s / nom.m_b;
+    let a = m.xd + s(t_s) * (s(1.5) * rest - s(0.5) * prev.ax) - x_d_rate_next
+        + s(par.base.slope) * (x_next - x_d_next);
+    let f_d = (s(par.base.proximity) * f.s_x - a) / s(b);
+
+    // 4. force reference through the actuator's imitative filter, clamped (P14-P15)
+    let (f_d_rate, f_d_acc) = {
+        let r = fd_rate.update(f_d);
+        let a = fd_acc.update(r);
+        match par.force_feedforward {
+            Feedforward::None => (s(0.0), s(0.0)),
+            Feedforward::Rate => (r, s(0.0)),
+            Feedforward::Full => (r, a),
+        }
+    };
+    let ef = f.f_f - f_d;
+    let edf = f.f_f_rate - f_d_rate;
+    let f_f_acc = f_d_acc
+        - par
+            .force_filter
+            .eval_predictive(ef, edf, force.a_prev - f_d_acc);
+    force.advance(f_f_acc, t_s);
+    let f_max = nom.f_max;
+    (force.z, force.zd) = V::map2(force.z, force.zd, |z, zd| {
+        if z.abs() > f_max {
+            let z = z.clamp(-f_max, f_max);
+            (z, if zd * z > 0.0 { 0.0 } else { zd })
+        } else {
+            (z, zd)
+        }
+    });
+    let (f_f_next, f_f_rate_next) = (force.z, force.zd);
+
+    // 5. actuator discrete sliding mode (P16-P17)
+    let wa2 = nom.wa * nom.wa;
+    let f_next = ab2(m.f, m.fd, prev.fd, t_s);
+    let fdd_free = s(-wa2) * m.f - s(2.0 * nom.za * nom.wa) * m.fd;
+    let a_f = m.fd + s(t_s) * (s(1.5) * fdd_free - s(0.5) * prev.fdd) - f_f_rate_next
+        + s(par.actuator.slope) * (f_next - f_f_next);
+    let u_raw = (s(par.actuator.proximity) * f.s_f - a_f) / s(1.5 * t_s * wa2);
+    let u = u_raw.map(|v| v.clamp(-nom.u_max, nom.u_max));
+
+    *prev_slot = Some(Prev {
+        xd: m.xd,
+        ax: rest + m.f / s(nom.m_b),
+        x_d_rate: f.x_d_rate,
+        x_d_acc,
+        fd: m.fd,
+        fdd: fdd_free + s(wa2) * u,
+    });
+    let sig = Sig {
+        y_f: f.y_f,
+        y_f_rate: f.y_f_rate,
+        x_d: f.x_d,
+        x_d_rate: f.x_d_rate,
+        f_d,
+        f_f: f.f_f,
+        f_f_rate: f.f_f_rate,
+        s_x: f.s_x,
+        s_f: f.s_f,
+        u_raw,
+    };
+    (u, sig)
+}
+
+/// [`Signals`] in lanes (the tip reference is step 1's, one for both lanes).
+#[derive(Clone, Copy, Debug)]
+struct Sig<V> {
+    y_f: f64,
+    y_f_rate: f64,
+    x_d: V,
+    x_d_rate: V,
+    f_d: V,
+    f_f: V,
+    f_f_rate: V,
+    s_x: V,
+    s_f: V,
+    u_raw: V,
+}
+
+impl Sig<f64> {
+    #[inline(always)]
+    fn signals(&self) -> Signals {
+        self.lanes_signals(|v| v)
+    }
+}
+
+impl Sig<L2> {
+    fn lane(&self, l: usize) -> Signals {
+        self.lanes_signals(|v| v.0[l])
+    }
+}
+
+impl<V: Copy> Sig<V> {
+    #[inline(always)]
+    fn lanes_signals(&self, at: impl Fn(V) -> f64) -> Signals {
+        Signals {
+            y_f: self.y_f,
+            y_f_rate: self.y_f_rate,
+            x_d: at(self.x_d),
+            x_d_rate: at(self.x_d_rate),
+            f_d: at(self.f_d),
+            f_f: at(self.f_f),
+            f_f_rate: at(self.f_f_rate),
+            s_x: at(self.s_x),
+            s_f: at(self.s_f),
+            u_raw: at(self.u_raw),
         }
     }
 }
@@ -653,17 +1008,17 @@ fn feedforward_blend(tk: f64, ramp: f64) -> f64 {
 
 /// What [`MmiController::front`] computes and the rest of the step reads.
 #[derive(Clone, Copy, Debug)]
-struct Front {
-    y: f64,
-    yd: f64,
+struct Front<V = f64> {
+    y: V,
+    yd: V,
     y_f: f64,
     y_f_rate: f64,
-    x_d: f64,
-    x_d_rate: f64,
-    f_f: f64,
-    f_f_rate: f64,
-    s_x: f64,
-    s_f: f64,
+    x_d: V,
+    x_d_rate: V,
+    f_f: V,
+    f_f_rate: V,
+    s_x: V,
+    s_f: V,
 }
 
 impl Controller for MmiController {
@@ -681,98 +1036,18 @@ impl Controller for MmiController {
     }
 
     fn step(&mut self, k: usize, m: &Measurement, r: &Reference) -> f64 {
-        let Front {
-            y,
-            yd,
-            y_f,
-            y_f_rate,
-            x_d,
-            x_d_rate,
-            f_f,
-            f_f_rate,
-            s_x,
-            s_f,
-        } = self.front::<true>(k, m, r);
-        let t_s = self.t;
-        let par = &self.par;
-        let nom = self.nom;
-        let x_d_acc = self.xd_acc.update(x_d_rate);
-
-        // 3. base discrete sliding mode (P8-P13)
-        let d = y - m.x;
-        let dd = yd - m.xd;
-        let rest = (nom.beam(d, dd) - nom.foundation(m.x, m.xd)) / nom.m_b;
-        let prev = self.prev.unwrap_or(Prev {
-            xd: m.xd,
-            ax: rest + m.f / nom.m_b,
-            x_d_rate,
-            x_d_acc,
-            fd: m.fd,
-            fdd: 0.0,
-        });
-        let x_next = ab2(m.x, m.xd, prev.xd, t_s);
-        let x_d_next = ab2(x_d, x_d_rate, prev.x_d_rate, t_s);
-        let x_d_rate_next = ab2(x_d_rate, x_d_acc, prev.x_d_acc, t_s);
-        // s_x(k+1) = a + b F_d, the force entering through the nominal base model (P9)
-        let b = 1.5 * t_s / nom.m_b;
-        let a = m.xd + t_s * (1.5 * rest - 0.5 * prev.ax) - x_d_rate_next
-            + par.base.slope * (x_next - x_d_next);
-        let f_d = (par.base.proximity * s_x - a) / b;
-
-        // 4. force reference through the actuator's imitative filter, clamped (P14-P15)
-        let (f_d_rate, f_d_acc) = {
-            let r = self.fd_rate.update(f_d);
-            let a = self.fd_acc.update(r);
-            match par.force_feedforward {
-                Feedforward::None => (0.0, 0.0),
-                Feedforward::Rate => (r, 0.0),
-                Feedforward::Full => (r, a),
-            }
-        };
-        let ef = f_f - f_d;
-        let edf = f_f_rate - f_d_rate;
-        let f_f_acc = f_d_acc
-            - par
-                .force_filter
-                .eval_predictive(ef, edf, self.force.a_prev - f_d_acc);
-        self.force.advance(f_f_acc, t_s);
-        if self.force.z.abs() > nom.f_max {
-            self.force.z = self.force.z.clamp(-nom.f_max, nom.f_max);
-            if self.force.zd * self.force.z > 0.0 {
-                self.force.zd = 0.0;
-            }
-        }
-        let (f_f_next, f_f_rate_next) = (self.force.z, self.force.zd);
-
-        // 5. actuator discrete sliding mode (P16-P17)
-        let wa2 = nom.wa * nom.wa;
-        let f_next = ab2(m.f, m.fd, prev.fd, t_s);
-        let fdd_free = -wa2 * m.f - 2.0 * nom.za * nom.wa * m.fd;
-        let a_f = m.fd + t_s * (1.5 * fdd_free - 0.5 * prev.fdd) - f_f_rate_next
-            + par.actuator.slope * (f_next - f_f_next);
-        let u_raw = (par.actuator.proximity * s_f - a_f) / (1.5 * t_s * wa2);
-        let u = u_raw.clamp(-nom.u_max, nom.u_max);
-
-        self.prev = Some(Prev {
-            xd: m.xd,
-            ax: rest + m.f / nom.m_b,
-            x_d_rate,
-            x_d_acc,
-            fd: m.fd,
-            fdd: fdd_free + wa2 * u,
-        });
-        self.sig = Signals {
-            y_f,
-            y_f_rate,
-            x_d,
-            x_d_rate,
-            f_d,
-            f_f,
-            f_f_rate,
-            s_x,
-            s_f,
-            u_raw,
-        };
+        let f = self.front::<true>(k, m, r);
+        let (u, sig) = lanes_back(
+            &self.par,
+            &self.nom,
+            self.t,
+            &Meas::of(m),
+            &f,
+            [&mut self.xd_acc, &mut self.fd_rate, &mut self.fd_acc],
+            &mut self.force,
+            &mut self.prev,
+        );
+        self.sig = sig.signals();
         u
     }
 

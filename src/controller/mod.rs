@@ -20,6 +20,7 @@ macro_rules! bail_design {
 }
 
 pub mod generalized;
+pub mod lanes;
 pub mod lqr;
 pub mod mmi;
 pub mod mpc;

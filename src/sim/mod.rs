@@ -258,6 +258,17 @@ fn gauge_estimate(setup: &SimSetup, o: &PlantOutputs) -> f64 {
         .map_or(f64::NAN, |a| a[0] + a[1] * o.gauges[0] + a[2] * o.gauges[1])
 }
 
+/// What the first part of a sample gives ([`LoopState::sense`]): its time, the plant's
+/// outputs and true tip, the measurement and the gauge estimate.
+#[derive(Clone, Copy)]
+struct Sensed {
+    t: f64,
+    o: PlantOutputs,
+    w_true: f64,
+    meas: Measurement,
+    w_gauge: f64,
+}
+
 impl LoopState {
     fn new(setup: &SimSetup) -> Self {
         let t_s = setup.sample_period;
@@ -271,6 +282,7 @@ impl LoopState {
 
     /// Sample `k`: measure, command, record into `out`, advance the plant. `Err` is the
     /// divergence detected at this sample (nothing recorded).
+    #[inline(always)]
     fn step<P, C>(
         &mut self,
         k: usize,
@@ -282,6 +294,20 @@ impl LoopState {
     where
         P: Plant + ?Sized,
         C: Controller + ?Sized,
+    {
+        let sensed = self.sense(k, plant, setup)?;
+        let u = controller.step(k, &sensed.meas, &setup.reference);
+        let f_ext = self.record(&sensed, u, plant, controller, setup, out);
+        plant.advance(u, f_ext);
+        Ok(())
+    }
+
+    /// The first part of sample `k`: the divergence test on the plant's outputs (`Err` when
+    /// they left the bound) and the measurement.
+    #[inline(always)]
+    fn sense<P>(&mut self, k: usize, plant: &P, setup: &SimSetup) -> Result<Sensed, StopReason>
+    where
+        P: Plant + ?Sized,
     {
         let t = k as f64 * setup.sample_period;
         let o = plant.outputs();
@@ -296,7 +322,39 @@ impl LoopState {
             });
         }
         let (meas, w_gauge) = self.measure(t, &o, setup);
-        let u = controller.step(k, &meas, &setup.reference);
+        Ok(Sensed {
+            t,
+            o,
+            w_true,
+            meas,
+            w_gauge,
+        })
+    }
+
+    /// The last part of sample `k` before the plant's advance: the sample with the command `u`
+    /// and the controller's signals recorded into `out`; returns the external force of the
+    /// advance.
+    #[inline(always)]
+    fn record<P, C>(
+        &mut self,
+        sensed: &Sensed,
+        u: f64,
+        plant: &P,
+        controller: &C,
+        setup: &SimSetup,
+        out: &mut Recording,
+    ) -> f64
+    where
+        P: Plant + ?Sized,
+        C: Controller + ?Sized,
+    {
+        let Sensed {
+            t,
+            o,
+            w_true,
+            meas,
+            w_gauge,
+        } = *sensed;
         let sig = controller.signals();
         let f_ext = pulse_force(setup, t);
         if !self.st_buf.is_empty() {
@@ -332,8 +390,7 @@ impl LoopState {
             s_f: sig.s_f,
             f_ext,
         });
-        plant.advance(u, f_ext);
-        Ok(())
+        f_ext
     }
 
     /// What the controller is given at time `t` with the plant's outputs `o`: the tip from
@@ -628,17 +685,183 @@ where
     let mut out2 = Recording::new(&pulsed_setup);
     out2.samples.extend_from_slice(&out.samples);
     out2.stations_w.extend_from_slice(&out.stations_w);
-    let stop = run_samples_dispatch(kc, &mut ls, plant, controller, &plain_setup, &mut out);
-    let plain = out.into_trace(&plain_setup, stop);
-    let stop2 = run_samples_dispatch(
+    let [stop, stop2] = run_two_dispatch(
         kc,
-        &mut ls2,
+        [&mut ls, &mut ls2],
+        plant,
         p2.as_mut(),
+        controller,
         c2.as_mut(),
-        &pulsed_setup,
-        &mut out2,
+        [&plain_setup, &pulsed_setup],
+        [&mut out, &mut out2],
     );
+    let plain = out.into_trace(&plain_setup, stop);
     (plain, out2.into_trace(&pulsed_setup, stop2))
+}
+
+/// Two independent loops `a` and `b` stepped in lockstep, samples `from..n_samples`, each
+/// stopping at its own divergence. Sample `k` is sensed in both, then both commands come from
+/// `control` (with the two measurements), both are recorded, and both plants are advanced by
+/// `advance`: `control` and `advance` must give what the two controllers' and plants' own
+/// steps give (as [`crate::controller::mmi::MmiController::step_two`] and
+/// [`FePlant::advance_two`](crate::plant::fe::FePlant::advance_two) do, bit for bit), so each
+/// loop gets [`run_samples`]' bits; nothing is read across them. Side by side, the two loops'
+/// serial chains (the controller's divisions, the plant's node forces) overlap, where one loop
+/// alone waits on their latencies.
+#[allow(clippy::too_many_arguments)]
+fn run_two<PA, PB, CA, CB>(
+    from: usize,
+    ls: [&mut LoopState; 2],
+    pa: &mut PA,
+    pb: &mut PB,
+    ca: &mut CA,
+    cb: &mut CB,
+    setups: [&SimSetup; 2],
+    outs: [&mut Recording; 2],
+    control: impl Fn(&mut CA, &mut CB, usize, [&Measurement; 2]) -> [f64; 2],
+    advance: impl Fn(&mut PA, &mut PB, [f64; 2], [f64; 2]),
+) -> [StopReason; 2]
+where
+    PA: Plant + ?Sized,
+    PB: Plant + ?Sized,
+    CA: Controller + ?Sized,
+    CB: Controller + ?Sized,
+{
+    let [la, lb] = ls;
+    let [sa, sb] = setups;
+    let [oa, ob] = outs;
+    let n = sa.n_samples.min(sb.n_samples);
+    for k in from..n {
+        let (na, nb) = match (la.sense(k, pa, sa), lb.sense(k, pb, sb)) {
+            (Ok(na), Ok(nb)) => (na, nb),
+            // a loop that stopped at `k` leaves the other to go on alone from its sensed
+            // sample `k`
+            (Err(stop_a), Ok(nb)) => return [stop_a, finish_from(k, nb, lb, pb, cb, sb, ob)],
+            (Ok(na), Err(stop_b)) => return [finish_from(k, na, la, pa, ca, sa, oa), stop_b],
+            (Err(stop_a), Err(stop_b)) => return [stop_a, stop_b],
+        };
+        let [ua, ub] = control(ca, cb, k, [&na.meas, &nb.meas]);
+        let fa = la.record(&na, ua, pa, ca, sa, oa);
+        let fb = lb.record(&nb, ub, pb, cb, sb, ob);
+        advance(pa, pb, [ua, ub], [fa, fb]);
+    }
+    [
+        run_samples(n, la, pa, ca, sa, oa),
+        run_samples(n, lb, pb, cb, sb, ob),
+    ]
+}
+
+/// Sample `k` of a loop from its sensed part on (command, record, advance), then samples
+/// `k + 1..` by [`run_samples`].
+fn finish_from<P, C>(
+    k: usize,
+    sensed: Sensed,
+    ls: &mut LoopState,
+    plant: &mut P,
+    controller: &mut C,
+    setup: &SimSetup,
+    out: &mut Recording,
+) -> StopReason
+where
+    P: Plant + ?Sized,
+    C: Controller + ?Sized,
+{
+    let u = controller.step(k, &sensed.meas, &setup.reference);
+    let f_ext = ls.record(&sensed, u, plant, controller, setup, out);
+    plant.advance(u, f_ext);
+    run_samples(k + 1, ls, plant, controller, setup, out)
+}
+
+/// [`run_two`] monomorphized for the pairs [`run_samples_dispatch`] knows (both plants of one
+/// kind, both controllers MMI); any other pair runs one loop after the other.
+#[allow(clippy::too_many_arguments)]
+fn run_two_dispatch<P, C>(
+    from: usize,
+    ls: [&mut LoopState; 2],
+    pa: &mut P,
+    pb: &mut dyn Plant,
+    ca: &mut C,
+    cb: &mut dyn Controller,
+    setups: [&SimSetup; 2],
+    outs: [&mut Recording; 2],
+) -> [StopReason; 2]
+where
+    P: Plant + ?Sized,
+    C: Controller + ?Sized,
+{
+    use crate::controller::mmi::MmiController;
+    use crate::plant::fe::FePlant;
+    use crate::plant::rigid::RigidPlant;
+    if let (Some(pa), Some(pb), Some(ca), Some(cb)) = (
+        pa.as_any_mut(),
+        pb.as_any_mut(),
+        ca.as_any_mut(),
+        cb.as_any_mut(),
+    ) {
+        if let (Some(ca), Some(cb)) = (
+            ca.downcast_mut::<MmiController>(),
+            cb.downcast_mut::<MmiController>(),
+        ) {
+            // one reference for both (a run and its pulsed copy): the steps side by side
+            let shared =
+                (setups[0].reference == setups[1].reference).then_some(&setups[0].reference);
+            let control = |a: &mut MmiController,
+                           b: &mut MmiController,
+                           k,
+                           m: [&Measurement; 2]| {
+                match shared {
+                    Some(r) => MmiController::step_two(a, b, k, m[0], m[1], r),
+                    None => [
+                        a.step(k, m[0], &setups[0].reference),
+                        b.step(k, m[1], &setups[1].reference),
+                    ],
+                }
+            };
+            if let (Some(pa), Some(pb)) =
+                (pa.downcast_mut::<FePlant>(), pb.downcast_mut::<FePlant>())
+            {
+                return run_two(
+                    from,
+                    ls,
+                    pa,
+                    pb,
+                    ca,
+                    cb,
+                    setups,
+                    outs,
+                    control,
+                    |a, b, u, f| FePlant::advance_two(a, b, u[0], f[0], u[1], f[1]),
+                );
+            }
+            if let (Some(pa), Some(pb)) = (
+                pa.downcast_mut::<RigidPlant>(),
+                pb.downcast_mut::<RigidPlant>(),
+            ) {
+                return run_two(
+                    from,
+                    ls,
+                    pa,
+                    pb,
+                    ca,
+                    cb,
+                    setups,
+                    outs,
+                    control,
+                    |a, b, u, f| {
+                        a.advance(u[0], f[0]);
+                        b.advance(u[1], f[1]);
+                    },
+                );
+            }
+        }
+    }
+    let [la, lb] = ls;
+    let [sa, sb] = setups;
+    let [oa, ob] = outs;
+    [
+        run_samples_dispatch(from, la, pa, ca, sa, oa),
+        run_samples_dispatch(from, lb, pb, cb, sb, ob),
+    ]
 }
 
 #[cfg(test)]

@@ -40,7 +40,7 @@ pub struct FePlant {
     /// Response to a cart force rising linearly from 0 to 1 over the substep.
     g_ramp: Vec<f64>,
     /// The same step composed over a whole sample (see `SampleStep`).
-    sample: SampleStep,
+    sample: std::sync::Arc<SampleStep>,
     s: Vec<f64>,
     scratch: Vec<f64>,
     held: Vec<f64>,
@@ -227,7 +227,15 @@ impl FePlant {
         // the ramp column responds to a slope w (force rising as w t): scale to a 0..1 ramp
         let g_ramp: Vec<f64> = col(d + 3).iter().map(|v| v / dt).collect();
         let ph = e.view((0, 0), (d, d)).into_owned();
-        let sample = SampleStep::new(&ph, &g_u, &g_f, &g_ramp, substeps, [ix, iv], i_f);
+        let sample = std::sync::Arc::new(SampleStep::new(
+            &ph,
+            &g_u,
+            &g_f,
+            &g_ramp,
+            substeps,
+            [ix, iv],
+            i_f,
+        ));
 
         let nf = model.dofs();
         let tip: Vec<f64> = (0..n).map(|i| model.shapes[(nf - 2, i)]).collect();
@@ -474,6 +482,115 @@ impl FePlant {
         true
     }
 
+    /// Two plants of one model (a plant and its copy: [`Plant::box_clone`] shares the composed
+    /// step) advanced by one sample each, `a` under `(ua, fa)` and `b` under `(ub, fb)`: the
+    /// bits of `a.advance(ua, fa)` and `b.advance(ub, fb)`. Where both take the composed step,
+    /// their node-force chains run side by side in one loop ([`node_forces_fixed_two`]), so the
+    /// processor overlaps the two serial chains that one plant alone waits on; the products
+    /// read each column once for both. Anything else (another model, a sample where a hard
+    /// stop engages) advances them one after the other.
+    pub fn advance_two(a: &mut FePlant, b: &mut FePlant, ua: f64, fa: f64, ub: f64, fb: f64) {
+        let paired = std::sync::Arc::ptr_eq(&a.sample, &b.sample)
+            && a.simd == b.simd
+            && a.sample.row_stride == 24
+            && a.sample.first_il.len() == 20;
+        if !paired {
+            a.advance(ua, fa);
+            b.advance(ub, fb);
+            return;
+        }
+        let ua = ua.clamp(-a.p.u_max, a.p.u_max);
+        let ub = ub.clamp(-b.p.u_max, b.p.u_max);
+        a.u_applied = ua;
+        a.f_ext = fa;
+        b.u_applied = ub;
+        b.f_ext = fb;
+        if a.force_within_bound(ua) && b.force_within_bound(ub) {
+            match a.simd {
+                Simd::Base => Self::advance_two_impl(a, b, ua, fa, ub, fb),
+                // SAFETY: the variant is only chosen when the CPU reports the feature.
+                #[cfg(target_arch = "x86_64")]
+                Simd::Avx2 => unsafe { Self::advance_two_avx2(a, b, ua, fa, ub, fb) },
+                // SAFETY: as above.
+                #[cfg(target_arch = "x86_64")]
+                Simd::Avx512 => unsafe { Self::advance_two_avx512(a, b, ua, fa, ub, fb) },
+            }
+        } else {
+            for (pl, u, f) in [(&mut *a, ua, fa), (&mut *b, ub, fb)] {
+                if !pl.advance_sample(u, f) {
+                    pl.advance_substeps(u, f);
+                }
+            }
+        }
+        a.refresh();
+        b.refresh();
+    }
+
+    /// [`Self::advance_two_impl`] compiled for AVX2.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn advance_two_avx2(
+        a: &mut FePlant,
+        b: &mut FePlant,
+        ua: f64,
+        fa: f64,
+        ub: f64,
+        fb: f64,
+    ) {
+        Self::advance_two_impl(a, b, ua, fa, ub, fb)
+    }
+
+    /// [`Self::advance_two_impl`] compiled for AVX-512F.
+    ///
+    /// # Safety
+    /// The CPU must support AVX-512F.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn advance_two_avx512(
+        a: &mut FePlant,
+        b: &mut FePlant,
+        ua: f64,
+        fa: f64,
+        ub: f64,
+        fb: f64,
+    ) {
+        Self::advance_two_impl(a, b, ua, fa, ub, fb)
+    }
+
+    /// The composed sample step of [`Self::advance_sample_with`] (its 24-row, 10-node fixed
+    /// form) for two plants sharing the step's matrices, each lane the same operations in the
+    /// same order as that step on its own.
+    #[inline(always)]
+    fn advance_two_impl(a: &mut FePlant, b: &mut FePlant, ua: f64, fa: f64, ub: f64, fb: f64) {
+        let d = a.d;
+        let st = std::sync::Arc::clone(&a.sample);
+        for (pl, u, f) in [(&mut *a, ua, fa), (&mut *b, ub, fb)] {
+            let xin = &mut pl.sample_in;
+            xin[..d].copy_from_slice(&pl.s);
+            xin[d] = u;
+            xin[d + 1] = f;
+        }
+        let (sa, va) = (a.s[0], a.s[a.n + 1]);
+        let (sb, vb) = (b.s[0], b.s[b.n + 1]);
+        node_forces_fixed_two::<24, 10>(
+            &st,
+            [&a.p, &b.p],
+            [&mut a.sample_in, &mut b.sample_in],
+            d,
+            [sa, sb],
+            [va, vb],
+        );
+        gemv_two(
+            &st.final_cols,
+            st.out_stride,
+            [&a.sample_in, &b.sample_in],
+            [&mut a.s, &mut b.s],
+        );
+    }
+
     /// `x''` and the outputs at the current state in one pass over the modes, kept for
     /// [`Plant::outputs`]: the same sums, each a chain in mode order as in
     /// [`Self::compute_xdd`], [`Self::tip_deflection`] and [`Self::gauge_strains`] (the dot
@@ -607,6 +724,97 @@ fn node_forces_fixed<const P: usize, const M: usize>(
                 return;
             };
             axpy_fixed(&mut rows, lag, nj);
+        }
+    }
+}
+
+/// [`node_forces_fixed`] for two plants of one composed step, the two chains interleaved node
+/// by node: lane `l` does exactly the operations of `node_forces_fixed` on `xin[l]` (the two
+/// row accumulators are separate arrays, each updated in the same order), so its node forces
+/// have the same bits; side by side, each node's evaluation of one lane fills the latency of
+/// the other's.
+#[inline(always)]
+fn node_forces_fixed_two<const P: usize, const M: usize>(
+    st: &SampleStep,
+    p: [&PhysicalParams; 2],
+    xin: [&mut [f64]; 2],
+    d: usize,
+    s0: [f64; 2],
+    v0: [f64; 2],
+) {
+    let [xa, xb] = xin;
+    let (ina, na) = xa.split_at_mut(d + 2);
+    let (inb, nb) = xb.split_at_mut(d + 2);
+    let [mut ra, mut rb] = gemv_acc_two::<P>(&st.node_cols, [ina, inb]);
+    let m = M;
+    let (Some(na), Some(nb), Some(lagged), Ok(first)) = (
+        na.get_mut(..=m),
+        nb.get_mut(..=m),
+        st.lagged_full.get(..m.saturating_sub(1) * P),
+        <&[f64; P]>::try_from(&st.first_full[..P]),
+    ) else {
+        return;
+    };
+    let n0a = nonlinear_force(p[0], s0[0], v0[0]);
+    let n0b = nonlinear_force(p[1], s0[1], v0[1]);
+    na[0] = n0a;
+    nb[0] = n0b;
+    axpy_fixed(&mut ra, first, n0a);
+    axpy_fixed(&mut rb, first, n0b);
+    let (mut pa, mut pb) = (n0a, n0b);
+    for j in 1..=m {
+        let xa = ra[2 * (j - 1)] + st.lag0[0] * pa;
+        let xb = rb[2 * (j - 1)] + st.lag0[0] * pb;
+        let va = ra[2 * (j - 1) + 1] + st.lag0[1] * pa;
+        let vb = rb[2 * (j - 1) + 1] + st.lag0[1] * pb;
+        let nja = nonlinear_force(p[0], xa, va);
+        let njb = nonlinear_force(p[1], xb, vb);
+        na[j] = nja;
+        nb[j] = njb;
+        pa = nja;
+        pb = njb;
+        if j < m {
+            let Ok(lag) = <&[f64; P]>::try_from(&lagged[(j - 1) * P..j * P]) else {
+                return;
+            };
+            axpy_fixed(&mut ra, lag, nja);
+            axpy_fixed(&mut rb, lag, njb);
+        }
+    }
+}
+
+/// [`gemv_acc`] of two vectors by the same columns: each column read once, each accumulator
+/// the same sums in the same order as `gemv_acc` alone.
+#[inline(always)]
+fn gemv_acc_two<const P: usize>(cols: &[f64], x: [&[f64]; 2]) -> [[f64; P]; 2] {
+    let (mut a, mut b) = ([0.0f64; P], [0.0f64; P]);
+    for ((col, &xa), &xb) in cols.chunks_exact(P).zip(x[0]).zip(x[1]) {
+        for ((aa, bb), c) in a.iter_mut().zip(b.iter_mut()).zip(col) {
+            *aa += c * xa;
+            *bb += c * xb;
+        }
+    }
+    [a, b]
+}
+
+/// [`gemv`] of two vectors by the same columns (the fixed sizes through [`gemv_acc_two`]).
+#[inline(always)]
+fn gemv_two(cols: &[f64], stride: usize, x: [&[f64]; 2], out: [&mut [f64]; 2]) {
+    fn put<const P: usize>(acc: [[f64; P]; 2], out: [&mut [f64]; 2]) {
+        for (o, a) in out.into_iter().zip(acc) {
+            let n = o.len().min(P);
+            o[..n].copy_from_slice(&a[..n]);
+        }
+    }
+    match stride {
+        8 => put(gemv_acc_two::<8>(cols, x), out),
+        16 => put(gemv_acc_two::<16>(cols, x), out),
+        24 => put(gemv_acc_two::<24>(cols, x), out),
+        32 => put(gemv_acc_two::<32>(cols, x), out),
+        _ => {
+            let [oa, ob] = out;
+            gemv(cols, stride, x[0], oa);
+            gemv(cols, stride, x[1], ob);
         }
     }
 }
