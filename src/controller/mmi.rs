@@ -231,7 +231,14 @@ pub struct MmiController {
     /// Step 1's rows at samples `k` and `k + 1` of a copy for two steps
     /// ([`MmiController::copy_for_two_steps`]).
     pinned: Option<(usize, [TipRow; 2])>,
+    /// Which construction this controller's laws (`par`, `nominal`, `t`, never changed
+    /// after it) come from: kept by its clones, copies and resets, so two controllers with
+    /// one id have the same laws without comparing them ([`MmiController::step_two`]).
+    laws_id: u64,
 }
+
+/// The next [`MmiController::laws_id`].
+static NEXT_LAWS_ID: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
 
 #[derive(Clone, Copy, Debug)]
 struct Prev<V = f64> {
@@ -435,6 +442,7 @@ impl MmiController {
             tips: None,
             replay: None,
             pinned: None,
+            laws_id: NEXT_LAWS_ID.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
         }
     }
 
@@ -486,6 +494,7 @@ impl MmiController {
             tips: _,
             replay: _,
             pinned,
+            laws_id,
         } = self;
         Self {
             par: par.clone(),
@@ -508,6 +517,7 @@ impl MmiController {
             tips: None,
             replay,
             pinned: rows.map(|r| (k, r)).or(*pinned),
+            laws_id: *laws_id,
         }
     }
 
@@ -726,7 +736,8 @@ impl MmiController {
 
     /// The two controllers' states in lanes, when [`MmiController::step_two`] can step them
     /// side by side at sample `k`: past sample 0, both replaying one track that has row `k`,
-    /// no pinned rows, the same laws and nominal model, their filters in the same phase.
+    /// no pinned rows, the same laws and nominal model (copies of one constructed controller:
+    /// [`MmiController::laws_id`]), their filters in the same phase.
     #[inline]
     fn lanes_of(a: &MmiController, b: &MmiController, k: usize) -> Option<Lanes> {
         let (Some(ta), Some(tb)) = (&a.replay, &b.replay) else {
@@ -737,9 +748,7 @@ impl MmiController {
             && Arc::ptr_eq(ta, tb)
             && a.pinned.is_none()
             && b.pinned.is_none()
-            && a.t.to_bits() == b.t.to_bits()
-            && a.par == b.par
-            && a.nominal == b.nominal;
+            && a.laws_id == b.laws_id;
         if !same {
             return None;
         }
@@ -1030,9 +1039,10 @@ impl Controller for MmiController {
     }
 
     fn reset(&mut self) {
-        let tips = self.tips.take();
+        let (tips, laws_id) = (self.tips.take(), self.laws_id);
         *self = Self::new(self.par.clone(), &self.nominal.clone(), self.t);
         self.tips = tips;
+        self.laws_id = laws_id;
     }
 
     fn step(&mut self, k: usize, m: &Measurement, r: &Reference) -> f64 {
@@ -1105,6 +1115,84 @@ mod tests {
     use crate::controller::Measurement;
     use crate::plant::rigid::RigidPlant;
     use crate::plant::Plant;
+
+    fn signal_bits(s: &Signals) -> [u64; 10] {
+        [
+            s.y_f, s.y_f_rate, s.x_d, s.x_d_rate, s.f_d, s.f_f, s.f_f_rate, s.s_x, s.s_f, s.u_raw,
+        ]
+        .map(f64::to_bits)
+    }
+
+    /// `step_two` on a controller and its copy, fed two different plants' measurements, gives
+    /// the commands and signals of each stepped alone, at every sample of a closed loop whose
+    /// force filter clamps; it takes the lanes (`lanes_of`) wherever the two replay one track,
+    /// and not for controllers of two constructions or without a track.
+    #[test]
+    fn step_two_gives_each_single_steps_bits() {
+        let exp = crate::config::Experiment::load(std::path::Path::new("experiments/paper.toml"))
+            .unwrap();
+        let t = exp.sim.sample_period;
+        let r = exp
+            .reference(crate::config::ReferenceKind::Rectangular)
+            .unwrap();
+        let mut nominal = exp.plant.clone();
+        nominal.f_max = 40.0;
+        let tips = Arc::new(TipTracks::new(3000));
+        let mut a = MmiController::new(exp.controller.mmi.clone(), &nominal, t);
+        a.set_tip_tracks(Arc::clone(&tips));
+        // the same laws and the same track, another construction
+        let mut other = MmiController::new(exp.controller.mmi.clone(), &nominal, t);
+        other.set_tip_tracks(Arc::clone(&tips));
+        let mut plants = [0.0, 0.3].map(|dk| {
+            let mut p = exp.plant.clone();
+            p.k1 += dk;
+            let mut pl = RigidPlant::new(p, t, 2);
+            pl.reset(&exp.sim.initial);
+            pl
+        });
+        let mut b = None;
+        let (mut paired, mut clamped) = (0, 0);
+        for k in 0..3000 {
+            let m = plants
+                .each_ref()
+                .map(|p| Measurement::exact(k as f64 * t, &p.outputs()));
+            let u = match b.as_mut() {
+                None => {
+                    let u = a.step(k, &m[0], &r);
+                    other.step(k, &m[0], &r);
+                    // the copy starts at sample 500, as a pulsed run's does
+                    if k == 499 {
+                        b = Some(a.clone());
+                    }
+                    [u, u]
+                }
+                Some(b) => {
+                    assert!(MmiController::lanes_of(&a, &other, k).is_none());
+                    let (mut a1, mut b1) = (a.clone(), b.clone());
+                    let single = [a1.step(k, &m[0], &r), b1.step(k, &m[1], &r)];
+                    paired += usize::from(MmiController::lanes_of(&a, b, k).is_some());
+                    let two = MmiController::step_two(&mut a, b, k, &m[0], &m[1], &r);
+                    assert_eq!(two.map(f64::to_bits), single.map(f64::to_bits), "k {k}");
+                    for (c, c1) in [(&a, &a1), (&*b, &b1)] {
+                        assert_eq!(signal_bits(&c.sig), signal_bits(&c1.sig), "k {k}");
+                        assert_eq!(c.force.z.to_bits(), c1.force.z.to_bits(), "k {k}");
+                        assert_eq!(c.force.zd.to_bits(), c1.force.zd.to_bits(), "k {k}");
+                        clamped += usize::from(c.force.z.abs() == 40.0);
+                    }
+                    two
+                }
+            };
+            plants[0].advance(u[0], 0.0);
+            plants[1].advance(u[1], 0.0);
+        }
+        assert_eq!(paired, 2500, "every sample after the copy in lanes");
+        assert!(Arc::ptr_eq(
+            a.replay.as_ref().unwrap(),
+            other.replay.as_ref().unwrap()
+        ));
+        assert!(clamped > 10, "the force filter clamps: {clamped}");
+        assert_ne!(plants[0].outputs().x, plants[1].outputs().x);
+    }
 
     /// `sliding_variables` on a copy gives the bits `step` records, at every sample of a
     /// closed-loop run, with no stage, the paper's three, and more stages than kept inline;
