@@ -283,6 +283,12 @@ struct TipRow {
     y_f_acc: f64,
 }
 
+impl TipRow {
+    fn bits(&self) -> [u64; 4] {
+        [self.v_ref, self.y_f, self.y_f_rate, self.y_f_acc].map(f64::to_bits)
+    }
+}
+
 /// The state step 1 carries between samples.
 #[derive(Clone, Debug)]
 struct TipFilters {
@@ -735,21 +741,17 @@ impl MmiController {
     }
 
     /// The two controllers' states in lanes, when [`MmiController::step_two`] can step them
-    /// side by side at sample `k`: past sample 0, both replaying one track that has row `k`,
-    /// no pinned rows, the same laws and nominal model (copies of one constructed controller:
-    /// [`MmiController::laws_id`]), their filters in the same phase.
+    /// side by side at sample `k`: past sample 0, both reading step 1's row `k` with the same
+    /// bits (from a replayed track or pinned rows: [`MmiController::ready_row`]), the same laws
+    /// and nominal model (copies of one constructed controller: [`MmiController::laws_id`]),
+    /// their filters in the same phase.
     #[inline]
     fn lanes_of(a: &MmiController, b: &MmiController, k: usize) -> Option<Lanes> {
-        let (Some(ta), Some(tb)) = (&a.replay, &b.replay) else {
+        if k == 0 || a.laws_id != b.laws_id {
             return None;
-        };
-        let row = *ta.rows.get(k)?;
-        let same = k > 0
-            && Arc::ptr_eq(ta, tb)
-            && a.pinned.is_none()
-            && b.pinned.is_none()
-            && a.laws_id == b.laws_id;
-        if !same {
+        }
+        let row = a.ready_row(k)?;
+        if b.ready_row(k)?.bits() != row.bits() {
             return None;
         }
         Some(Lanes {
@@ -761,6 +763,18 @@ impl MmiController {
             force: Imitative::pair(&a.force, &b.force)?,
             prev: Prev::pair(a.prev.as_ref()?, b.prev.as_ref()?),
         })
+    }
+
+    /// Step 1's row at sample `k` when the step would read it without computing it: a pinned
+    /// row of a copy for two steps, or a replayed track's row (`None` where the step computes
+    /// step 1 or leaves its track), the same choice as [`MmiController::front`]'s.
+    #[inline]
+    fn ready_row(&self, k: usize) -> Option<TipRow> {
+        match (&self.pinned, &self.replay) {
+            (Some((k0, rows)), _) if k == *k0 || k == k0 + 1 => Some(rows[k - k0]),
+            (_, Some(tr)) => tr.rows.get(k).copied(),
+            (_, None) => None,
+        }
     }
 }
 
