@@ -81,6 +81,19 @@ impl<V: Lane> LowPassDerivative<V> {
     }
 }
 
+impl LowPassDerivative {
+    /// This derivative's state in every lane of `V`.
+    #[inline]
+    pub fn splat_lanes<V: Lane>(&self) -> LowPassDerivative<V> {
+        LowPassDerivative {
+            tau: self.tau,
+            t: self.t,
+            prev: self.prev.map(V::splat),
+            rate: V::splat(self.rate),
+        }
+    }
+}
+
 impl LowPassDerivative<L2> {
     /// Two derivatives side by side, when they have the same constants (to the bit) and both
     /// or neither have seen a sample.

@@ -110,6 +110,18 @@ impl Imitative<L2> {
 }
 
 impl<V: Lane> Imitative<V> {
+    /// `f`'s state in every lane.
+    #[inline]
+    fn splat(f: &Imitative) -> Self {
+        Self {
+            z: V::splat(f.z),
+            zd: V::splat(f.zd),
+            zd_prev: V::splat(f.zd_prev),
+            a_prev: V::splat(f.a_prev),
+            started: f.started,
+        }
+    }
+
     /// Advance one sample with the current acceleration `a`.
     #[inline]
     fn advance(&mut self, a: V, t: f64) {
@@ -248,6 +260,21 @@ struct Prev<V = f64> {
     x_d_acc: V,
     fd: V,
     fdd: V,
+}
+
+impl<V: Lane> Prev<V> {
+    /// `p` in every lane.
+    #[inline]
+    fn splat(p: &Prev) -> Self {
+        Self {
+            xd: V::splat(p.xd),
+            ax: V::splat(p.ax),
+            x_d_rate: V::splat(p.x_d_rate),
+            x_d_acc: V::splat(p.x_d_acc),
+            fd: V::splat(p.fd),
+            fdd: V::splat(p.fdd),
+        }
+    }
 }
 
 impl Prev<L2> {
@@ -765,6 +792,51 @@ impl MmiController {
         })
     }
 
+    /// The sliding variables `[s_x(k), s_F(k), s_x(k+1), s_F(k+1)]` of a copy of this
+    /// controller stepped at sample `k` with the measurement `m0`, the plant advanced by `next`
+    /// under its command, and only the sliding variables read at `k + 1` with the measurement
+    /// `next` returns: the numbers of `c = self.clone()`, `c.step(k, m0, r)`, `c.signals()`,
+    /// `c.sliding_variables(k + 1, m1, r)` (Theorem 2's level B finite differences), bit for
+    /// bit, without the copy: the step's state is copied into lanes ([`lanes_front`],
+    /// [`lanes_back`], the step's own code). With `V = L2` two copies with two measurements
+    /// side by side (each lane a copy). `None` (nothing done) where step 1's rows at `k` and
+    /// `k + 1` are not ready ([`MmiController::ready_row`]) or at sample 0: the caller copies.
+    pub fn two_steps_sliding<V: Lane, M: SplitMeasurement<V>>(
+        &self,
+        k: usize,
+        m0: &M,
+        next: impl FnOnce(V) -> M,
+    ) -> Option<[V; 4]> {
+        if k == 0 || self.prev.is_none() {
+            return None;
+        }
+        let (row0, row1) = (self.ready_row(k)?, self.ready_row(k + 1)?);
+        let lpd = |d: &LowPassDerivative| d.splat_lanes::<V>();
+        let (mut xd_rate, mut xd_acc, mut fd_rate, mut fd_acc) = (
+            lpd(&self.xd_rate),
+            lpd(&self.xd_acc),
+            lpd(&self.fd_rate),
+            lpd(&self.fd_acc),
+        );
+        let mut force = Imitative::<V>::splat(&self.force);
+        let mut prev = self.prev.as_ref().map(Prev::<V>::splat);
+        let m = m0.lanes();
+        let f = lanes_front(&self.par, &self.nom, &row0, &m, &mut xd_rate, &force);
+        let (u, _) = lanes_back(
+            &self.par,
+            &self.nom,
+            self.t,
+            &m,
+            &f,
+            [&mut xd_acc, &mut fd_rate, &mut fd_acc],
+            &mut force,
+            &mut prev,
+        );
+        let m1 = next(u).lanes();
+        let f1 = lanes_front(&self.par, &self.nom, &row1, &m1, &mut xd_rate, &force);
+        Some([f.s_x, f.s_f, f1.s_x, f1.s_f])
+    }
+
     /// Step 1's row at sample `k` when the step would read it without computing it: a pinned
     /// row of a copy for two steps, or a replayed track's row (`None` where the step computes
     /// step 1 or leaves its track), the same choice as [`MmiController::front`]'s.
@@ -791,7 +863,7 @@ struct Lanes {
 
 /// A measurement's signals, in lanes.
 #[derive(Clone, Copy, Debug)]
-struct Meas<V> {
+pub struct Meas<V> {
     x: V,
     xd: V,
     w: V,
@@ -825,6 +897,28 @@ impl Meas<L2> {
             f: L2::new(a.f, b.f),
             fd: L2::new(a.fd, b.fd),
         }
+    }
+}
+
+/// Measurements in lanes: one [`Measurement`] for `f64`, two for [`L2`]
+/// ([`MmiController::two_steps_sliding`]).
+pub trait SplitMeasurement<V> {
+    /// The signals of the step, lane by lane.
+    #[doc(hidden)]
+    fn lanes(&self) -> Meas<V>;
+}
+
+impl SplitMeasurement<f64> for Measurement {
+    #[inline(always)]
+    fn lanes(&self) -> Meas<f64> {
+        Meas::of(self)
+    }
+}
+
+impl SplitMeasurement<L2> for [Measurement; 2] {
+    #[inline(always)]
+    fn lanes(&self) -> Meas<L2> {
+        Meas::pair(&self[0], &self[1])
     }
 }
 

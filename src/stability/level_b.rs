@@ -9,6 +9,7 @@
 //! rigid design plant is supported: the finite difference needs to set the plant state.
 use super::robust::RobustError;
 use crate::config::TipSource;
+use crate::controller::lanes::L2;
 use crate::controller::mmi::MmiController;
 use crate::controller::{Controller, Measurement, Reference};
 use crate::plant::rigid::RigidPlant;
@@ -87,20 +88,61 @@ fn two_steps(
     t_s: f64,
     ds: [f64; 6],
 ) -> [f64; 4] {
+    let mut pl = shifted(plant, ds);
+    let t = k as f64 * t_s;
+    let t1 = (k + 1) as f64 * t_s;
+    let lean = ctrl.two_steps_sliding(k, &measure(&pl, t), |u| {
+        pl.advance(u, 0.0);
+        measure(&pl, t1)
+    });
+    if let Some(s) = lean {
+        return s;
+    }
+    let mut pl = shifted(plant, ds);
+    let mut c = ctrl.clone();
+    let u = c.step(k, &measure(&pl, t), r);
+    let s0 = c.signals();
+    pl.advance(u, 0.0);
+    // only the sliding variables of step k + 1 (the copy is dropped): the same bits as
+    // stepping it and reading its signals
+    let (sx1, sf1) = c.sliding_variables(k + 1, &measure(&pl, t1), r);
+    [s0.s_x, s0.s_f, sx1, sf1]
+}
+
+/// A copy of `plant` with its state shifted by `ds`.
+fn shifted(plant: &RigidPlant, ds: [f64; 6]) -> RigidPlant {
     let mut pl = plant.clone();
     let mut st = pl.state();
     for (a, b) in st.iter_mut().zip(ds) {
         *a += b;
     }
     pl.set_state(st);
-    let mut c = ctrl.clone();
-    let u = c.step(k, &measure(&pl, k as f64 * t_s), r);
-    let s0 = c.signals();
-    pl.advance(u, 0.0);
-    // only the sliding variables of step k + 1 (the copy is dropped): the same bits as
-    // stepping it and reading its signals
-    let (sx1, sf1) = c.sliding_variables(k + 1, &measure(&pl, (k + 1) as f64 * t_s), r);
-    [s0.s_x, s0.s_f, sx1, sf1]
+    pl
+}
+
+/// [`two_steps`] of the two shifts `ds` side by side: the controller's copies in the two lanes
+/// of [`MmiController::two_steps_sliding`], each result the bits of `two_steps` with its
+/// shift (which it falls back to where the lanes are not ready).
+fn two_steps_two(
+    plant: &RigidPlant,
+    ctrl: &MmiController,
+    k: usize,
+    r: &Reference,
+    t_s: f64,
+    ds: [[f64; 6]; 2],
+) -> [[f64; 4]; 2] {
+    let [mut pa, mut pb] = ds.map(|ds| shifted(plant, ds));
+    let t = k as f64 * t_s;
+    let t1 = (k + 1) as f64 * t_s;
+    let lean = ctrl.two_steps_sliding(k, &[measure(&pa, t), measure(&pb, t)], |u: L2| {
+        pa.advance(u.0[0], 0.0);
+        pb.advance(u.0[1], 0.0);
+        [measure(&pa, t1), measure(&pb, t1)]
+    });
+    match lean {
+        Some(s) => [0, 1].map(|l| s.map(|v| v.0[l])),
+        None => ds.map(|ds| two_steps(plant, ctrl, k, r, t_s, ds)),
+    }
 }
 
 /// `alpha_B` of both modules at the closed-loop state (plant, controller before step `k`).
@@ -159,14 +201,19 @@ pub fn alpha_b_part(
     let dv = opts.eps_velocity;
     let df = opts.eps_force_rate;
     let step = |ds: [f64; 6]| two_steps(plant, ctrl, k, r, t_s, ds);
+    let pair = |ds: [[f64; 6]; 2]| two_steps_two(plant, ctrl, k, r, t_s, ds);
     let alpha_x = || {
-        let xp = step([0.0, dv, 0.0, 0.0, 0.0, 0.0]);
-        let xm = step([0.0, -dv, 0.0, 0.0, 0.0, 0.0]);
+        let [xp, xm] = pair([
+            [0.0, dv, 0.0, 0.0, 0.0, 0.0],
+            [0.0, -dv, 0.0, 0.0, 0.0, 0.0],
+        ]);
         (xp[2] - xm[2]) / (xp[0] - xm[0])
     };
     let alpha_f = || {
-        let fp = step([0.0, 0.0, 0.0, 0.0, 0.0, df]);
-        let fm = step([0.0, 0.0, 0.0, 0.0, 0.0, -df]);
+        let [fp, fm] = pair([
+            [0.0, 0.0, 0.0, 0.0, 0.0, df],
+            [0.0, 0.0, 0.0, 0.0, 0.0, -df],
+        ]);
         (fp[3] - fm[3]) / (fp[1] - fm[1])
     };
     match part {
@@ -355,4 +402,83 @@ pub fn run_alpha_b(
         });
     }
     Ok(r)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The copy-free finite-difference steps (`two_steps` through
+    /// `MmiController::two_steps_sliding`, and `two_steps_two` with its two lanes) give the bits
+    /// of the copy that is stepped and read (the code they replaced), at snapshots along a run
+    /// whose force filter clamps, with copies for two steps and with the full controller, for
+    /// every shift of `alpha_b`; and at sample 0, where the lanes are not ready, the copy.
+    #[test]
+    fn the_lean_steps_give_the_copys_bits() {
+        let exp = crate::config::Experiment::load(std::path::Path::new("experiments/paper.toml"))
+            .unwrap();
+        let t_s = exp.sim.sample_period;
+        let r = exp
+            .reference(crate::config::ReferenceKind::Rectangular)
+            .unwrap();
+        let mut nominal = exp.plant.clone();
+        nominal.f_max = 40.0;
+        let copied = |plant: &RigidPlant, ctrl: &MmiController, k: usize, ds: [f64; 6]| {
+            let mut pl = shifted(plant, ds);
+            let mut c = ctrl.clone();
+            let u = c.step(k, &measure(&pl, k as f64 * t_s), &r);
+            let s0 = c.signals();
+            pl.advance(u, 0.0);
+            let (sx1, sf1) = c.sliding_variables(k + 1, &measure(&pl, (k + 1) as f64 * t_s), &r);
+            [s0.s_x, s0.s_f, sx1, sf1].map(f64::to_bits)
+        };
+        let (dv, df) = (1e-4, 1e-1);
+        let shifts = [
+            [0.0; 6],
+            [0.0, dv, 0.0, 0.0, 0.0, 0.0],
+            [0.0, -dv, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, df],
+            [0.0, 0.0, 0.0, 0.0, 0.0, -df],
+        ];
+        let mut plant = RigidPlant::new(exp.plant.clone(), t_s, 2);
+        plant.reset(&exp.sim.initial);
+        let mut c = MmiController::new(exp.controller.mmi.clone(), &nominal, t_s);
+        c.set_tip_tracks(std::sync::Arc::new(crate::controller::mmi::TipTracks::new(
+            3000,
+        )));
+        c.reset();
+        // the same controller computing its tip reference
+        let mut untracked = MmiController::new(exp.controller.mmi.clone(), &nominal, t_s);
+        untracked.reset();
+        let (mut lean, mut clamped) = (0, 0);
+        for k in 0..2000 {
+            if k % 97 == 0 {
+                for ctrl in [c.copy_for_two_steps(k), c.clone(), untracked.clone()] {
+                    lean += usize::from(
+                        ctrl.two_steps_sliding(k, &measure(&plant, 0.0), |_| measure(&plant, 0.0))
+                            .is_some(),
+                    );
+                    for ds in shifts {
+                        let got = two_steps(&plant, &ctrl, k, &r, t_s, ds).map(f64::to_bits);
+                        assert_eq!(got, copied(&plant, &ctrl, k, ds), "k {k} {ds:?}");
+                    }
+                    for pair in [[shifts[1], shifts[2]], [shifts[3], shifts[4]]] {
+                        let got = two_steps_two(&plant, &ctrl, k, &r, t_s, pair);
+                        for (g, ds) in got.iter().zip(pair) {
+                            assert_eq!(g.map(f64::to_bits), copied(&plant, &ctrl, k, ds));
+                        }
+                    }
+                }
+            }
+            let m = measure(&plant, k as f64 * t_s);
+            let u = c.step(k, &m, &r);
+            assert_eq!(u.to_bits(), untracked.step(k, &m, &r).to_bits());
+            clamped += usize::from(c.signals().f_f.abs() == 40.0);
+            plant.advance(u, 0.0);
+        }
+        // the replaying controller and its copies for two steps take the lanes past sample 0;
+        // the untracked one computes step 1, so it is copied
+        assert_eq!(lean, 2 * (2000 / 97));
+        assert!(clamped > 10, "the force filter clamps: {clamped}");
+    }
 }
