@@ -1,6 +1,7 @@
 //! Fixed-step integrators for the plants: classical RK4 on a fixed-size state, and the
 //! two-step Adams-Bashforth method (P3) the controller uses, here as an ODE stepper so its
 //! order can be measured on test problems.
+use crate::controller::lanes::Lane;
 
 /// One classical fourth-order Runge-Kutta step of `y' = f(t, y)`.
 #[inline]
@@ -18,28 +19,29 @@ pub fn rk4_step<const N: usize>(
 /// `f` at the state and input of the step's start reuses it): the same operations as
 /// [`rk4_step`] from there, so the same bits when `k1` has them.
 #[inline]
-pub fn rk4_step_with_k1<const N: usize>(
-    f: &mut impl FnMut(f64, &[f64; N]) -> [f64; N],
+pub fn rk4_step_with_k1<V: Lane, const N: usize>(
+    f: &mut impl FnMut(f64, &[V; N]) -> [V; N],
     t: f64,
-    y: &mut [f64; N],
+    y: &mut [V; N],
     dt: f64,
-    k1: [f64; N],
+    k1: [V; N],
 ) {
-    let mut tmp = [0.0; N];
+    let s = V::splat;
+    let mut tmp = [s(0.0); N];
     for i in 0..N {
-        tmp[i] = y[i] + 0.5 * dt * k1[i];
+        tmp[i] = y[i] + s(0.5 * dt) * k1[i];
     }
     let k2 = f(t + 0.5 * dt, &tmp);
     for i in 0..N {
-        tmp[i] = y[i] + 0.5 * dt * k2[i];
+        tmp[i] = y[i] + s(0.5 * dt) * k2[i];
     }
     let k3 = f(t + 0.5 * dt, &tmp);
     for i in 0..N {
-        tmp[i] = y[i] + dt * k3[i];
+        tmp[i] = y[i] + s(dt) * k3[i];
     }
     let k4 = f(t + dt, &tmp);
     for i in 0..N {
-        y[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        y[i] = y[i] + s(dt / 6.0) * (k1[i] + s(2.0) * k2[i] + s(2.0) * k3[i] + k4[i]);
     }
 }
 

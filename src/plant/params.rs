@@ -1,6 +1,7 @@
 //! Physical parameters of the cart-beam-actuator system (the paper's Table 1) and the quantities
 //! derived from them. One struct serves the plant simulated (the "actual" values of a draw) and
 //! the controller's model (the nominal values): they are separate instances.
+use crate::controller::lanes::Lane;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
@@ -94,16 +95,17 @@ impl PhysicalParams {
         (self.k_e() / self.m_e()).sqrt()
     }
     /// Foundation force on the base, `k_b(x) + c_b(x, x')`, N (acts against the motion).
-    pub fn foundation_force(&self, x: f64, xd: f64) -> f64 {
-        self.k1 * x
-            + self.k3 * x * x * x
-            + self.c1 * xd
-            + self.c2 * xd * xd.abs()
-            + self.c3 * (x * x - self.x_v * self.x_v) * xd
+    pub fn foundation_force<V: Lane>(&self, x: V, xd: V) -> V {
+        let s = V::splat;
+        s(self.k1) * x
+            + s(self.k3) * x * x * x
+            + s(self.c1) * xd
+            + s(self.c2) * xd * xd.map(f64::abs)
+            + s(self.c3) * (x * x - s(self.x_v * self.x_v)) * xd
     }
     /// Disturbance force `D(x') = D0 - D3 x'^3`, N (unknown to the controller).
-    pub fn disturbance(&self, xd: f64) -> f64 {
-        self.d0 - self.d3 * xd * xd * xd
+    pub fn disturbance<V: Lane>(&self, xd: V) -> V {
+        V::splat(self.d0) - V::splat(self.d3) * xd * xd * xd
     }
     /// The names of every parameter, as written in experiment files.
     pub const NAMES: [&'static str; 21] = [

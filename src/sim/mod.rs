@@ -847,10 +847,7 @@ where
                     setups,
                     outs,
                     control,
-                    |a, b, u, f| {
-                        a.advance(u[0], f[0]);
-                        b.advance(u[1], f[1]);
-                    },
+                    |a, b, u, f| RigidPlant::advance_two(a, b, u[0], f[0], u[1], f[1]),
                 );
             }
         }

@@ -135,8 +135,7 @@ fn two_steps_two(
     let t = k as f64 * t_s;
     let t1 = (k + 1) as f64 * t_s;
     let lean = ctrl.two_steps_sliding(k, &[measure(&pa, t), measure(&pb, t)], |u: L2| {
-        pa.advance(u.0[0], 0.0);
-        pb.advance(u.0[1], 0.0);
+        RigidPlant::advance_two(&mut pa, &mut pb, u.0[0], 0.0, u.0[1], 0.0);
         [measure(&pa, t1), measure(&pb, t1)]
     });
     match lean {
