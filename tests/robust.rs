@@ -1171,3 +1171,74 @@ fn base_beta_prepared_max_is_the_fold_of_beta() {
     }
     assert!(distinct.len() > 30, "{}", distinct.len());
 }
+
+/// The actuator's level-A map as written before its halves were split out (the code the
+/// prepared states replaced), the reference of the test below.
+fn actuator_map_as_written(
+    p: &PhysicalParams,
+    p0: &PhysicalParams,
+    d: &Design,
+    z: &level_a::ActuatorState,
+    s: f64,
+) -> f64 {
+    let ab2 = |z: f64, f: f64, f_prev: f64, t: f64| z + t * (1.5 * f - 0.5 * f_prev);
+    let (l, t) = (d.slope, d.t);
+    let (wa0, za0, wa, za) = (p0.act_omega, p0.act_zeta, p.act_omega, p.act_zeta);
+    let fd = z.f_f_rate + s - l * z.e;
+    let f_next = ab2(z.f, fd, z.fd_prev, t);
+    let fdd_free0 = -wa0 * wa0 * z.f - 2.0 * za0 * wa0 * fd;
+    let fdd_prev0 = -wa0 * wa0 * z.f_prev - 2.0 * za0 * wa0 * z.fd_prev + wa0 * wa0 * z.u_prev;
+    let a_f =
+        fd + t * (1.5 * fdd_free0 - 0.5 * fdd_prev0) - z.f_f_rate_next + l * (f_next - z.f_f_next);
+    let u_raw = (d.proximity * s - a_f) / (1.5 * t * wa0 * wa0);
+    let u = u_raw + z.sat_dev;
+    let fdd = wa * wa * (u - z.f) - 2.0 * za * wa * fd;
+    let u_prev = z.u_prev.clamp(-p.u_max, p.u_max);
+    let fdd_prev = wa * wa * (u_prev - z.f_prev) - 2.0 * za * wa * z.fd_prev;
+    let fd_next = ab2(fd, fdd, fdd_prev, t);
+    fd_next - z.f_f_rate_next + l * (f_next - z.f_f_next) + z.hold_rem
+}
+
+/// `ActuatorBetaStates::beta_max_abs` (each state's nominal half prepared once, alpha once per
+/// plant) and `actuator_beta` give the bits of the map as written: random draws and states,
+/// commands past the bound, some NaN, and no state at all.
+#[test]
+fn actuator_beta_prepared_max_is_the_fold_of_the_written_map() {
+    let exp = paper();
+    let p0 = exp.plant.clone();
+    let d = Design::actuator(&exp.controller.mmi, exp.sim.sample_period);
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(37);
+    let mut distinct = std::collections::HashSet::new();
+    for trial in 0..40 {
+        let p = draw(&exp, 0.3, &mut rng);
+        let n = if trial == 0 { 0 } else { 30 };
+        let mut r = |a: f64| rng.random_range(-a..a);
+        let states: Vec<level_a::ActuatorState> = (0..n)
+            .map(|i| level_a::ActuatorState {
+                s: r(50.0),
+                e: r(5.0),
+                f: r(500.0),
+                f_prev: r(500.0),
+                fd_prev: if i % 13 == 5 { f64::NAN } else { r(1e4) },
+                u_prev: r(1.5 * p0.u_max),
+                f_f_rate: r(1e4),
+                f_f_next: r(500.0),
+                f_f_rate_next: r(1e4),
+                sat_dev: r(20.0),
+                hold_rem: r(1.0),
+            })
+            .collect();
+        let alpha = level_a::actuator_alpha(&p, &p0, &d);
+        let written =
+            |z: &level_a::ActuatorState| actuator_map_as_written(&p, &p0, &d, z, z.s) - alpha * z.s;
+        for z in &states {
+            let (a, b) = (level_a::actuator_beta(&p, &p0, &d, z), written(z));
+            assert!(a.to_bits() == b.to_bits() || a.is_nan() && b.is_nan());
+        }
+        let want = states.iter().map(|z| written(z).abs()).fold(0.0, f64::max);
+        let got = level_a::ActuatorBetaStates::new(&states, &p0, &d).beta_max_abs(&p, &p0, &d);
+        assert_eq!(got.to_bits(), want.to_bits(), "trial {trial}");
+        distinct.insert(got.to_bits());
+    }
+    assert!(distinct.len() > 30, "{}", distinct.len());
+}

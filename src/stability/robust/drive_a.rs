@@ -195,14 +195,12 @@ pub fn level_a(
         // so the results do not depend on which thread ran it)
         let zs = &level_a::BaseAlphaStates::new(zb, p0, d);
         let zbeta = &level_a::BaseBetaStates::new(zb, p0, d);
+        let zabeta = &level_a::ActuatorBetaStates::new(za, p0, d);
         let alpha = |take_max| move |x: &[f64]| alpha_a(module, pbox, p0, d, zs, x, take_max);
         let beta_at = |p: &PhysicalParams| -> f64 {
             match module {
                 Module::Base => level_a::BaseMap::new(p, p0, d).beta_max_abs(zbeta),
-                Module::Actuator => za
-                    .iter()
-                    .map(|z| level_a::actuator_beta(p, p0, d, z).abs())
-                    .fold(0.0, f64::max),
+                Module::Actuator => zabeta.beta_max_abs(p, p0, d),
             }
         };
         let beta_in_box = || -> Result<Option<f64>, RobustError> {
