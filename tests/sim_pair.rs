@@ -38,6 +38,21 @@ impl Plant for Opaque {
     }
 }
 
+/// Each setup's run on a fresh plant and MMI controller of its own, from the start.
+fn separately(
+    ctx: &RunContext,
+    fresh: &dyn Fn() -> Box<dyn Plant>,
+    setups: [&mmi_workbench::sim::SimSetup; 2],
+) -> [Trace; 2] {
+    setups.map(|s| {
+        simulate(
+            fresh().as_mut(),
+            ctx.controller(ControllerKind::Mmi).as_mut(),
+            s,
+        )
+    })
+}
+
 fn compare(plant_kind: PlantKind, opaque: bool) {
     let e = exp();
     let ctx = RunContext::new(&e, false).unwrap();
@@ -64,16 +79,7 @@ fn compare(plant_kind: PlantKind, opaque: bool) {
             }
         };
         // reference: each run on its own plant and controller, from the start
-        let plain_ref = simulate(
-            fresh().as_mut(),
-            ctx.controller(ControllerKind::Mmi).as_mut(),
-            &setup,
-        );
-        let pulsed_ref = simulate(
-            fresh().as_mut(),
-            ctx.controller(ControllerKind::Mmi).as_mut(),
-            &pulsed_setup,
-        );
+        let [plain_ref, pulsed_ref] = separately(&ctx, &fresh, [&setup, &pulsed_setup]);
         let mut p = fresh();
         let mut c = ctx.controller(ControllerKind::Mmi);
         let init = d.initial;
@@ -209,16 +215,7 @@ fn side_by_side_lanes_equal_two_runs_with_noise_saturation_and_divergence() {
             p.reset(&d.initial);
             p
         };
-        let plain_ref = simulate(
-            fresh().as_mut(),
-            ctx.controller(ControllerKind::Mmi).as_mut(),
-            &setup,
-        );
-        let pulsed_ref = simulate(
-            fresh().as_mut(),
-            ctx.controller(ControllerKind::Mmi).as_mut(),
-            &pulsed_setup,
-        );
+        let [plain_ref, pulsed_ref] = separately(&ctx, &fresh, [&setup, &pulsed_setup]);
         let mut c = MmiController::new(e.controller.mmi.clone(), &e.plant, e.sim.sample_period);
         c.set_tip_tracks(Arc::new(TipTracks::new(e.n_samples())));
         let mut p = fresh();

@@ -1183,8 +1183,18 @@ impl Controller for MmiController {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
+
+    /// `experiments/paper.toml` and its rectangular reference (the tests' closed loops).
+    pub(crate) fn paper_and_rectangle() -> (crate::config::Experiment, Reference) {
+        let exp = crate::config::Experiment::load(std::path::Path::new("experiments/paper.toml"))
+            .unwrap();
+        let r = exp
+            .reference(crate::config::ReferenceKind::Rectangular)
+            .unwrap();
+        (exp, r)
+    }
 
     /// The blend with its shortcut past the ramp gives the formula's bits at every sample
     /// time of a 10 s run at 1 ms and at the times next to the ramp's end, for several ramps.
@@ -1237,12 +1247,8 @@ mod tests {
     /// and not for controllers of two constructions or without a track.
     #[test]
     fn step_two_gives_each_single_steps_bits() {
-        let exp = crate::config::Experiment::load(std::path::Path::new("experiments/paper.toml"))
-            .unwrap();
+        let (exp, r) = paper_and_rectangle();
         let t = exp.sim.sample_period;
-        let r = exp
-            .reference(crate::config::ReferenceKind::Rectangular)
-            .unwrap();
         let mut nominal = exp.plant.clone();
         nominal.f_max = 40.0;
         let tips = Arc::new(TipTracks::new(3000));
@@ -1307,12 +1313,8 @@ mod tests {
     /// and the copies allocate nothing for a valid configuration.
     #[test]
     fn sliding_variables_are_the_steps_bits() {
-        let exp = crate::config::Experiment::load(std::path::Path::new("experiments/paper.toml"))
-            .unwrap();
+        let (exp, r) = paper_and_rectangle();
         let t = exp.sim.sample_period;
-        let r = exp
-            .reference(crate::config::ReferenceKind::Rectangular)
-            .unwrap();
         for stages in [0, 3, INLINE_STAGES + 2] {
             let mut par = exp.controller.mmi.clone();
             par.prefilter_stages = stages;

@@ -817,39 +817,21 @@ where
                     ],
                 }
             };
-            if let (Some(pa), Some(pb)) =
-                (pa.downcast_mut::<FePlant>(), pb.downcast_mut::<FePlant>())
-            {
-                return run_two(
-                    from,
-                    ls,
-                    pa,
-                    pb,
-                    ca,
-                    cb,
-                    setups,
-                    outs,
-                    control,
-                    |a, b, u, f| FePlant::advance_two(a, b, u[0], f[0], u[1], f[1]),
-                );
+            // both plants of one kind with a side-by-side advance: the loops in lockstep
+            macro_rules! lockstep_if {
+                ($plant:ty) => {
+                    if let (Some(pa), Some(pb)) =
+                        (pa.downcast_mut::<$plant>(), pb.downcast_mut::<$plant>())
+                    {
+                        let advance = |a: &mut $plant, b: &mut $plant, u: [f64; 2], f: [f64; 2]| {
+                            <$plant>::advance_two(a, b, u[0], f[0], u[1], f[1])
+                        };
+                        return run_two(from, ls, pa, pb, ca, cb, setups, outs, control, advance);
+                    }
+                };
             }
-            if let (Some(pa), Some(pb)) = (
-                pa.downcast_mut::<RigidPlant>(),
-                pb.downcast_mut::<RigidPlant>(),
-            ) {
-                return run_two(
-                    from,
-                    ls,
-                    pa,
-                    pb,
-                    ca,
-                    cb,
-                    setups,
-                    outs,
-                    control,
-                    |a, b, u, f| RigidPlant::advance_two(a, b, u[0], f[0], u[1], f[1]),
-                );
-            }
+            lockstep_if!(FePlant);
+            lockstep_if!(RigidPlant);
         }
     }
     let [la, lb] = ls;

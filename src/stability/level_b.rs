@@ -414,12 +414,8 @@ mod tests {
     /// every shift of `alpha_b`; and at sample 0, where the lanes are not ready, the copy.
     #[test]
     fn the_lean_steps_give_the_copys_bits() {
-        let exp = crate::config::Experiment::load(std::path::Path::new("experiments/paper.toml"))
-            .unwrap();
+        let (exp, r) = crate::controller::mmi::tests::paper_and_rectangle();
         let t_s = exp.sim.sample_period;
-        let r = exp
-            .reference(crate::config::ReferenceKind::Rectangular)
-            .unwrap();
         let mut nominal = exp.plant.clone();
         nominal.f_max = 40.0;
         let copied = |plant: &RigidPlant, ctrl: &MmiController, k: usize, ds: [f64; 6]| {
