@@ -711,11 +711,15 @@ fn node_forces_fixed<const P: usize, const M: usize>(
     };
     let n0 = nonlinear_force(p, s0, v0);
     nodes[0] = n0;
+    // the two rows the next node reads, as the push leaves them, computed in scalars from their
+    // values before it (the push's own operations on them), so the chain from one node's force
+    // to the next node's skips the vector push and the lane extraction
+    let mut next = [rows[0] + first[0] * n0, rows[1] + first[1] * n0];
     axpy_fixed(&mut rows, first, n0);
     let mut prev = n0;
     for j in 1..=m {
-        let x = rows[2 * (j - 1)] + st.lag0[0] * prev;
-        let v = rows[2 * (j - 1) + 1] + st.lag0[1] * prev;
+        let x = next[0] + st.lag0[0] * prev;
+        let v = next[1] + st.lag0[1] * prev;
         let nj = nonlinear_force(p, x, v);
         nodes[j] = nj;
         prev = nj;
@@ -723,6 +727,8 @@ fn node_forces_fixed<const P: usize, const M: usize>(
             let Ok(lag) = <&[f64; P]>::try_from(&lagged[(j - 1) * P..j * P]) else {
                 return;
             };
+            let i = 2 * j;
+            next = [rows[i] + lag[i] * nj, rows[i + 1] + lag[i + 1] * nj];
             axpy_fixed(&mut rows, lag, nj);
         }
     }
@@ -759,14 +765,17 @@ fn node_forces_fixed_two<const P: usize, const M: usize>(
     let n0b = nonlinear_force(p[1], s0[1], v0[1]);
     na[0] = n0a;
     nb[0] = n0b;
+    // the two rows the next node reads computed in scalars, as in `node_forces_fixed`
+    let mut next_a = [ra[0] + first[0] * n0a, ra[1] + first[1] * n0a];
+    let mut next_b = [rb[0] + first[0] * n0b, rb[1] + first[1] * n0b];
     axpy_fixed(&mut ra, first, n0a);
     axpy_fixed(&mut rb, first, n0b);
     let (mut pa, mut pb) = (n0a, n0b);
     for j in 1..=m {
-        let xa = ra[2 * (j - 1)] + st.lag0[0] * pa;
-        let xb = rb[2 * (j - 1)] + st.lag0[0] * pb;
-        let va = ra[2 * (j - 1) + 1] + st.lag0[1] * pa;
-        let vb = rb[2 * (j - 1) + 1] + st.lag0[1] * pb;
+        let xa = next_a[0] + st.lag0[0] * pa;
+        let xb = next_b[0] + st.lag0[0] * pb;
+        let va = next_a[1] + st.lag0[1] * pa;
+        let vb = next_b[1] + st.lag0[1] * pb;
         let nja = nonlinear_force(p[0], xa, va);
         let njb = nonlinear_force(p[1], xb, vb);
         na[j] = nja;
@@ -777,6 +786,9 @@ fn node_forces_fixed_two<const P: usize, const M: usize>(
             let Ok(lag) = <&[f64; P]>::try_from(&lagged[(j - 1) * P..j * P]) else {
                 return;
             };
+            let i = 2 * j;
+            next_a = [ra[i] + lag[i] * nja, ra[i + 1] + lag[i + 1] * nja];
+            next_b = [rb[i] + lag[i] * njb, rb[i + 1] + lag[i + 1] * njb];
             axpy_fixed(&mut ra, lag, nja);
             axpy_fixed(&mut rb, lag, njb);
         }
