@@ -177,14 +177,24 @@ fn stepper_is_the_loop_of_simulate() {
 /// track, `FePlant::advance_two`) against two `simulate` calls of controllers that share
 /// nothing, on the FE plant in the cases where the lanes part: sensor noise (each loop draws
 /// its own), a saturating actuator (a lane whose force reaches its bound takes the substep
-/// path alone), and a pulse so strong that the pulsed run diverges while the plain one goes on.
+/// path alone), and a pulse so strong that the pulsed run diverges while the plain one goes on;
+/// and at substep counts whose node rows take the other forms of the composed step.
 #[test]
 fn side_by_side_lanes_equal_two_runs_with_noise_saturation_and_divergence() {
     use mmi_workbench::controller::mmi::{MmiController, TipTracks};
     use std::sync::Arc;
-    for case in ["noise", "saturation", "divergence"] {
+    for case in [
+        "noise",
+        "saturation",
+        "divergence",
+        "16 substeps",
+        "20 substeps",
+    ] {
         let mut e = exp();
         match case {
+            // other node-row sizes: a padded fixed width of 32 rows, and the general loop
+            "16 substeps" => e.sim.substeps = 16,
+            "20 substeps" => e.sim.substeps = 20,
             "noise" => {
                 e.sensors.noise.x = 1e-5;
                 e.sensors.noise.w = 1e-6;
@@ -245,10 +255,11 @@ fn side_by_side_lanes_equal_two_runs_with_noise_saturation_and_divergence() {
                 assert!(pulsed.stop.diverged() && !plain.stop.diverged());
                 assert!(pulsed.samples.len() < plain.samples.len());
             }
-            _ => assert!(
+            "noise" => assert!(
                 plain.samples.iter().any(|s| s.w_meas != s.w),
                 "the tip is measured with noise"
             ),
+            _ => assert_ne!(bits(&plain), bits(&pulsed), "the pulses acted, {case}"),
         }
     }
 }

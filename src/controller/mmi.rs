@@ -691,13 +691,10 @@ impl MmiController {
 
         // 1. tip reference: pre-filter stages and the output filter (P4-P5), replayed from a
         // recorded track when one was found for this run at sample 0
-        let row = match (&self.pinned, &self.replay) {
-            (Some((k0, rows)), _) if k == *k0 || k == k0 + 1 => rows[k - k0],
-            (_, None) => self.tip_reference::<ADVANCE>(k, r),
-            (_, Some(tr)) => match tr.rows.get(k) {
-                Some(&row) => row,
-                None => self.leave_track::<ADVANCE>(k, r),
-            },
+        let row = match self.ready_row(k) {
+            Some(row) => row,
+            None if self.replay.is_some() => self.leave_track::<ADVANCE>(k, r),
+            None => self.tip_reference::<ADVANCE>(k, r),
         };
         self.last_ref = (tk, row.v_ref);
         lanes_front(
@@ -807,7 +804,7 @@ impl MmiController {
         m0: &M,
         next: impl FnOnce(V) -> M,
     ) -> Option<[V; 4]> {
-        if k == 0 || self.prev.is_none() {
+        if k == 0 {
             return None;
         }
         let (row0, row1) = (self.ready_row(k)?, self.ready_row(k + 1)?);
@@ -837,9 +834,9 @@ impl MmiController {
         Some([f.s_x, f.s_f, f1.s_x, f1.s_f])
     }
 
-    /// Step 1's row at sample `k` when the step would read it without computing it: a pinned
-    /// row of a copy for two steps, or a replayed track's row (`None` where the step computes
-    /// step 1 or leaves its track), the same choice as [`MmiController::front`]'s.
+    /// Step 1's row at sample `k` when the step reads it without computing it: a pinned row of
+    /// a copy for two steps, or a replayed track's row (`None` where the step computes step 1
+    /// or leaves its track); [`MmiController::front`] takes it from here.
     #[inline]
     fn ready_row(&self, k: usize) -> Option<TipRow> {
         match (&self.pinned, &self.replay) {

@@ -267,10 +267,6 @@ mod tests {
         p.xdd = rhs_reference(&q, &p.s, u_sat, f_ext)[1];
     }
 
-    /// The plant reusing the last advance's `x''`, `y''` as the next first RK4 stage gives the
-    /// plain RK4's bits (state, `x''`, applied command) at every sample of a closed loop: with
-    /// 1, 2 and 3 substeps, a cart force switched on and off (no reuse across a change),
-    /// `set_state` jumps, and a force bound low enough that the hard stop acts.
     /// `advance_two` of a plant and its copy gives each plant's own `advance`, bit for bit:
     /// under different commands and cart forces (the copy's cached first stage then has other
     /// bits, or none), with a saturating actuator and shifted states; and a plant of another
@@ -320,6 +316,10 @@ mod tests {
         assert_eq!((bits(&a), bits(&o)), (bits(&a2), bits(&o1)));
     }
 
+    /// The plant reusing the last advance's `x''`, `y''` as the next first RK4 stage gives the
+    /// plain RK4's bits (state, `x''`, applied command) at every sample of a closed loop: with
+    /// 1, 2 and 3 substeps, a cart force switched on and off (no reuse across a change),
+    /// `set_state` jumps, and a force bound low enough that the hard stop acts.
     #[test]
     fn the_first_stage_reuse_gives_the_plain_rk4s_bits() {
         let exp = crate::config::Experiment::load(std::path::Path::new("experiments/paper.toml"))

@@ -296,10 +296,27 @@ impl LoopState {
         C: Controller + ?Sized,
     {
         let sensed = self.sense(k, plant, setup)?;
-        let u = controller.step(k, &sensed.meas, &setup.reference);
-        let f_ext = self.record(&sensed, u, plant, controller, setup, out);
-        plant.advance(u, f_ext);
+        self.complete(k, &sensed, plant, controller, setup, out);
         Ok(())
+    }
+
+    /// Sample `k` from its sensed part on: command, record, advance.
+    #[inline(always)]
+    fn complete<P, C>(
+        &mut self,
+        k: usize,
+        sensed: &Sensed,
+        plant: &mut P,
+        controller: &mut C,
+        setup: &SimSetup,
+        out: &mut Recording,
+    ) where
+        P: Plant + ?Sized,
+        C: Controller + ?Sized,
+    {
+        let u = controller.step(k, &sensed.meas, &setup.reference);
+        let f_ext = self.record(sensed, u, plant, controller, setup, out);
+        plant.advance(u, f_ext);
     }
 
     /// The first part of sample `k`: the divergence test on the plant's outputs (`Err` when
@@ -766,9 +783,7 @@ where
     P: Plant + ?Sized,
     C: Controller + ?Sized,
 {
-    let u = controller.step(k, &sensed.meas, &setup.reference);
-    let f_ext = ls.record(&sensed, u, plant, controller, setup, out);
-    plant.advance(u, f_ext);
+    ls.complete(k, &sensed, plant, controller, setup, out);
     run_samples(k + 1, ls, plant, controller, setup, out)
 }
 

@@ -555,13 +555,12 @@ pub fn actuator_map(
     z: &ActuatorState,
     s: f64,
 ) -> f64 {
-    let (fd, f_next, u) = actuator_nominal_half(p0, d, z, s);
-    let fd_next = actuator_true_half(p, d.t, z.f, z.f_prev, fd, z.fd_prev, u, z.u_prev);
-    fd_next - z.f_f_rate_next + d.slope * (f_next - z.f_f_next) + z.hold_rem
+    ActuatorNominal::new(p0, d, z, s).map(p, d.t)
 }
 
-/// What [`actuator_map`] computes of a state from the nominal model and the design only, the
-/// same for every true plant: prepared once per state for the beta searches' many box points
+/// What [`actuator_map`] computes of a state from the nominal model and the design only (the
+/// rate the sliding variable implies, the AB2 force, the command), the same for every true
+/// plant: prepared once per state for the beta searches' many box points
 /// ([`ActuatorBetaStates::beta_max_abs`]).
 #[derive(Clone, Copy, Debug)]
 struct ActuatorNominal {
@@ -572,11 +571,50 @@ struct ActuatorNominal {
     fd_prev: f64,
     u: f64,
     u_prev: f64,
-    /// `- F_f'(k+1) + L (F(k+1) - F_f(k+1))` as `actuator_map` adds it: kept as its two
-    /// parts, `F_f'(k+1)` and `L (F(k+1) - F_f(k+1))`, so the sum is the map's own.
     f_f_rate_next: f64,
+    /// `L (F(k+1) - F_f(k+1))`, added after `- F_f'(k+1)` as the map adds it.
     l_gap_next: f64,
     hold_rem: f64,
+}
+
+impl ActuatorNominal {
+    /// The nominal half of the map of state `z` at the sliding variable `s`.
+    #[inline]
+    fn new(p0: &PhysicalParams, d: &Design, z: &ActuatorState, s: f64) -> Self {
+        let (l, t) = (d.slope, d.t);
+        let (wa0, za0) = (p0.act_omega, p0.act_zeta);
+        let fd = z.f_f_rate + s - l * z.e;
+        let f_next = ab2(z.f, fd, z.fd_prev, t);
+        let fdd_free0 = -wa0 * wa0 * z.f - 2.0 * za0 * wa0 * fd;
+        let fdd_prev0 = -wa0 * wa0 * z.f_prev - 2.0 * za0 * wa0 * z.fd_prev + wa0 * wa0 * z.u_prev;
+        let a_f = fd + t * (1.5 * fdd_free0 - 0.5 * fdd_prev0) - z.f_f_rate_next
+            + l * (f_next - z.f_f_next);
+        let u_raw = (d.proximity * s - a_f) / (1.5 * t * wa0 * wa0);
+        Self {
+            s,
+            f: z.f,
+            f_prev: z.f_prev,
+            fd,
+            fd_prev: z.fd_prev,
+            u: u_raw + z.sat_dev,
+            u_prev: z.u_prev,
+            f_f_rate_next: z.f_f_rate_next,
+            l_gap_next: l * (f_next - z.f_f_next),
+            hold_rem: z.hold_rem,
+        }
+    }
+
+    /// The map `s(k+1)` with the true actuator of `p` (sample period `t`): `F'(k+1)` by AB2
+    /// under the command and the previous command clamped to the true bound.
+    #[inline]
+    fn map(&self, p: &PhysicalParams, t: f64) -> f64 {
+        let (wa, za) = (p.act_omega, p.act_zeta);
+        let fdd = wa * wa * (self.u - self.f) - 2.0 * za * wa * self.fd;
+        let u_prev = self.u_prev.clamp(-p.u_max, p.u_max);
+        let fdd_prev = wa * wa * (u_prev - self.f_prev) - 2.0 * za * wa * self.fd_prev;
+        let fd_next = ab2(self.fd, fdd, fdd_prev, t);
+        fd_next - self.f_f_rate_next + self.l_gap_next + self.hold_rem
+    }
 }
 
 /// Actuator states prepared once for the beta searches' many box points.
@@ -588,25 +626,12 @@ pub struct ActuatorBetaStates {
 impl ActuatorBetaStates {
     /// The states `z` of the design `d` about the nominal plant `p0`.
     pub fn new(z: &[ActuatorState], p0: &PhysicalParams, d: &Design) -> Self {
-        let states = z
-            .iter()
-            .map(|z| {
-                let (fd, f_next, u) = actuator_nominal_half(p0, d, z, z.s);
-                ActuatorNominal {
-                    s: z.s,
-                    f: z.f,
-                    f_prev: z.f_prev,
-                    fd,
-                    fd_prev: z.fd_prev,
-                    u,
-                    u_prev: z.u_prev,
-                    f_f_rate_next: z.f_f_rate_next,
-                    l_gap_next: d.slope * (f_next - z.f_f_next),
-                    hold_rem: z.hold_rem,
-                }
-            })
-            .collect();
-        Self { states }
+        Self {
+            states: z
+                .iter()
+                .map(|z| ActuatorNominal::new(p0, d, z, z.s))
+                .collect(),
+        }
     }
 
     /// The largest `|`[`actuator_beta`]`|` of the true plant `p` over the states (0 for none,
@@ -616,57 +641,9 @@ impl ActuatorBetaStates {
         let alpha = actuator_alpha(p, p0, d);
         self.states
             .iter()
-            .map(|z| {
-                let map = actuator_true_half(p, d.t, z.f, z.f_prev, z.fd, z.fd_prev, z.u, z.u_prev)
-                    - z.f_f_rate_next
-                    + z.l_gap_next
-                    + z.hold_rem;
-                (map - alpha * z.s).abs()
-            })
+            .map(|z| (z.map(p, d.t) - alpha * z.s).abs())
             .fold(0.0, f64::max)
     }
-}
-
-/// The nominal half of [`actuator_map`] at `s`: `(F'(k), F(k+1), u(k))`, the rate the sliding
-/// variable implies, the AB2 force and the command (`u_raw` plus the saturation piece).
-#[inline]
-fn actuator_nominal_half(
-    p0: &PhysicalParams,
-    d: &Design,
-    z: &ActuatorState,
-    s: f64,
-) -> (f64, f64, f64) {
-    let (l, t) = (d.slope, d.t);
-    let (wa0, za0) = (p0.act_omega, p0.act_zeta);
-    let fd = z.f_f_rate + s - l * z.e;
-    let f_next = ab2(z.f, fd, z.fd_prev, t);
-    let fdd_free0 = -wa0 * wa0 * z.f - 2.0 * za0 * wa0 * fd;
-    let fdd_prev0 = -wa0 * wa0 * z.f_prev - 2.0 * za0 * wa0 * z.fd_prev + wa0 * wa0 * z.u_prev;
-    let a_f =
-        fd + t * (1.5 * fdd_free0 - 0.5 * fdd_prev0) - z.f_f_rate_next + l * (f_next - z.f_f_next);
-    let u_raw = (d.proximity * s - a_f) / (1.5 * t * wa0 * wa0);
-    (fd, f_next, u_raw + z.sat_dev)
-}
-
-/// The true actuator's half of [`actuator_map`]: `F'(k+1)` by AB2 under the command `u` and
-/// the previous command clamped to the true bound.
-#[allow(clippy::too_many_arguments)]
-#[inline]
-fn actuator_true_half(
-    p: &PhysicalParams,
-    t: f64,
-    f: f64,
-    f_prev: f64,
-    fd: f64,
-    fd_prev: f64,
-    u: f64,
-    u_prev: f64,
-) -> f64 {
-    let (wa, za) = (p.act_omega, p.act_zeta);
-    let fdd = wa * wa * (u - f) - 2.0 * za * wa * fd;
-    let u_prev = u_prev.clamp(-p.u_max, p.u_max);
-    let fdd_prev = wa * wa * (u_prev - f_prev) - 2.0 * za * wa * fd_prev;
-    ab2(fd, fdd, fdd_prev, t)
 }
 
 /// Closed form of the actuator's `alpha` at level A (docs/theorem2.md, (B3)):

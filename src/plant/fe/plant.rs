@@ -348,11 +348,38 @@ impl FePlant {
     /// per-sample form is identical up to round-off; it falls back to this path whenever the
     /// actuator's hard stop would engage within the sample).
     pub fn advance_substepwise(&mut self, u: f64, f_ext: f64) {
+        let u_sat = self.hold(u, f_ext);
+        self.advance_substeps(u_sat, f_ext);
+        self.refresh();
+    }
+
+    /// The command (saturated) and the cart force held over the coming sample, kept for the
+    /// outputs; returns the command held.
+    #[inline]
+    fn hold(&mut self, u: f64, f_ext: f64) -> f64 {
         let u_sat = u.clamp(-self.p.u_max, self.p.u_max);
         self.u_applied = u_sat;
         self.f_ext = f_ext;
-        self.advance_substeps(u_sat, f_ext);
-        self.refresh();
+        u_sat
+    }
+
+    /// One sample under the held command `u_sat` and force `f_ext`: the composed step, or the
+    /// substeps where the actuator's hard stop engages (the outputs not yet refreshed).
+    #[inline]
+    fn advance_held(&mut self, u_sat: f64, f_ext: f64) {
+        if !self.advance_sample(u_sat, f_ext) {
+            self.advance_substeps(u_sat, f_ext);
+        }
+    }
+
+    /// The composed step's inputs `[s, u, f_ext]` (the node forces follow them).
+    #[inline(always)]
+    fn load_inputs(&mut self, u: f64, f_ext: f64) {
+        let d = self.d;
+        let xin = &mut self.sample_in;
+        xin[..d].copy_from_slice(&self.s);
+        xin[d] = u;
+        xin[d + 1] = f_ext;
     }
 
     fn advance_substeps(&mut self, u_sat: f64, f_ext: f64) {
@@ -461,10 +488,8 @@ impl FePlant {
         }
         let d = self.d;
         // inputs of the composed step: [s, u, f_ext] for the node rows, then the node forces
+        self.load_inputs(u, f_ext);
         let xin = &mut self.sample_in;
-        xin[..d].copy_from_slice(&self.s);
-        xin[d] = u;
-        xin[d + 1] = f_ext;
         let (st, p, s0, v0) = (&self.sample, &self.p, self.s[0], self.s[self.n + 1]);
         let rows = &mut self.sample_rows;
         match st.row_stride {
@@ -485,26 +510,17 @@ impl FePlant {
     /// Two plants of one model (a plant and its copy: [`Plant::box_clone`] shares the composed
     /// step) advanced by one sample each, `a` under `(ua, fa)` and `b` under `(ub, fb)`: the
     /// bits of `a.advance(ua, fa)` and `b.advance(ub, fb)`. Where both take the composed step,
-    /// their node-force chains run side by side in one loop ([`node_forces_fixed_two`]), so the
-    /// processor overlaps the two serial chains that one plant alone waits on; the products
-    /// read each column once for both. Anything else (another model, a sample where a hard
-    /// stop engages) advances them one after the other.
+    /// their node-force chains run side by side in one loop ([`node_forces_fixed_two`], for
+    /// the padded node-row sizes), so the processor overlaps the two serial chains that one
+    /// plant alone waits on; the products read each column once for both. Plants of two
+    /// models advance one after the other, and so does a sample in which a hard stop engages.
     pub fn advance_two(a: &mut FePlant, b: &mut FePlant, ua: f64, fa: f64, ub: f64, fb: f64) {
-        let paired = std::sync::Arc::ptr_eq(&a.sample, &b.sample)
-            && a.simd == b.simd
-            && a.sample.row_stride == 24
-            && a.sample.first_il.len() == 20;
-        if !paired {
+        if !(std::sync::Arc::ptr_eq(&a.sample, &b.sample) && a.simd == b.simd) {
             a.advance(ua, fa);
             b.advance(ub, fb);
             return;
         }
-        let ua = ua.clamp(-a.p.u_max, a.p.u_max);
-        let ub = ub.clamp(-b.p.u_max, b.p.u_max);
-        a.u_applied = ua;
-        a.f_ext = fa;
-        b.u_applied = ub;
-        b.f_ext = fb;
+        let (ua, ub) = (a.hold(ua, fa), b.hold(ub, fb));
         if a.force_within_bound(ua) && b.force_within_bound(ub) {
             match a.simd {
                 Simd::Base => Self::advance_two_impl(a, b, ua, fa, ub, fb),
@@ -516,11 +532,8 @@ impl FePlant {
                 Simd::Avx512 => unsafe { Self::advance_two_avx512(a, b, ua, fa, ub, fb) },
             }
         } else {
-            for (pl, u, f) in [(&mut *a, ua, fa), (&mut *b, ub, fb)] {
-                if !pl.advance_sample(u, f) {
-                    pl.advance_substeps(u, f);
-                }
-            }
+            a.advance_held(ua, fa);
+            b.advance_held(ub, fb);
         }
         a.refresh();
         b.refresh();
@@ -560,29 +573,31 @@ impl FePlant {
         Self::advance_two_impl(a, b, ua, fa, ub, fb)
     }
 
-    /// The composed sample step of [`Self::advance_sample_with`] (its 24-row, 10-node fixed
-    /// form) for two plants sharing the step's matrices, each lane the same operations in the
-    /// same order as that step on its own.
+    /// The composed sample step of [`Self::advance_sample_with`] for two plants sharing the
+    /// step's matrices, each lane the same operations in the same order as that step on its
+    /// own: the fixed-width node loops side by side, the general one lane after lane.
     #[inline(always)]
     fn advance_two_impl(a: &mut FePlant, b: &mut FePlant, ua: f64, fa: f64, ub: f64, fb: f64) {
         let d = a.d;
         let st = std::sync::Arc::clone(&a.sample);
-        for (pl, u, f) in [(&mut *a, ua, fa), (&mut *b, ub, fb)] {
-            let xin = &mut pl.sample_in;
-            xin[..d].copy_from_slice(&pl.s);
-            xin[d] = u;
-            xin[d + 1] = f;
+        a.load_inputs(ua, fa);
+        b.load_inputs(ub, fb);
+        let (s0, v0) = ([a.s[0], b.s[0]], [a.s[a.n + 1], b.s[b.n + 1]]);
+        let (p, xin) = ([&a.p, &b.p], [&mut a.sample_in[..], &mut b.sample_in[..]]);
+        match st.row_stride {
+            8 => node_forces_fixed_two::<8, 0>(&st, p, xin, d, s0, v0),
+            16 => node_forces_fixed_two::<16, 0>(&st, p, xin, d, s0, v0),
+            24 if st.first_il.len() == 20 => {
+                node_forces_fixed_two::<24, 10>(&st, p, xin, d, s0, v0)
+            }
+            24 => node_forces_fixed_two::<24, 0>(&st, p, xin, d, s0, v0),
+            32 => node_forces_fixed_two::<32, 0>(&st, p, xin, d, s0, v0),
+            _ => {
+                let [xa, xb] = xin;
+                node_forces_general(&st, p[0], xa, &mut a.sample_rows, d, s0[0], v0[0]);
+                node_forces_general(&st, p[1], xb, &mut b.sample_rows, d, s0[1], v0[1]);
+            }
         }
-        let (sa, va) = (a.s[0], a.s[a.n + 1]);
-        let (sb, vb) = (b.s[0], b.s[b.n + 1]);
-        node_forces_fixed_two::<24, 10>(
-            &st,
-            [&a.p, &b.p],
-            [&mut a.sample_in, &mut b.sample_in],
-            d,
-            [sa, sb],
-            [va, vb],
-        );
         gemv_two(
             &st.final_cols,
             st.out_stride,
@@ -752,7 +767,7 @@ fn node_forces_fixed_two<const P: usize, const M: usize>(
     let (ina, na) = xa.split_at_mut(d + 2);
     let (inb, nb) = xb.split_at_mut(d + 2);
     let [mut ra, mut rb] = gemv_acc_two::<P>(&st.node_cols, [ina, inb]);
-    let m = M;
+    let m = if M > 0 { M } else { na.len() - 1 };
     let (Some(na), Some(nb), Some(lagged), Ok(first)) = (
         na.get_mut(..=m),
         nb.get_mut(..=m),
@@ -880,12 +895,8 @@ impl Plant for FePlant {
     }
 
     fn advance(&mut self, u: f64, f_ext: f64) {
-        let u_sat = u.clamp(-self.p.u_max, self.p.u_max);
-        self.u_applied = u_sat;
-        self.f_ext = f_ext;
-        if !self.advance_sample(u_sat, f_ext) {
-            self.advance_substeps(u_sat, f_ext);
-        }
+        let u_sat = self.hold(u, f_ext);
+        self.advance_held(u_sat, f_ext);
         self.refresh();
     }
 
