@@ -697,11 +697,12 @@ fn node_forces_general(
 }
 
 /// [`node_forces_general`] with the `P` padded node rows as a fixed-size array and each
-/// node's push into the later rows as one full-width update by the shifted coefficients of
-/// [`SampleStep::lagged_full`] (no loop remainders, no overlap checks): the rows a node's push
+/// node's push into the later rows as an update of whole groups of four rows by the shifted
+/// coefficients of [`SampleStep::lagged_full`] (no loop remainders, no overlap checks), only
+/// the groups that hold rows later nodes still read ([`axpy_fixed`]): the rows a node's push
 /// reaches get the same IEEE operations in the same order, so the node forces are
-/// bit-identical; the rows before them (already read) and the padding get `0 * n`, and are
-/// never read. The rows are a local array (the product's accumulator, not copied out to the
+/// bit-identical; rows of a pushed group before them (already read) or in the padding get
+/// `0 * n`, and are never read. The rows are a local array (the product's accumulator, not copied out to the
 /// plant's buffer). `M > 0` fixes the node count when compiling (the paper's 10 substeps get
 /// their own copy: the loop's bounds and the slices' checks fold), `M == 0` takes it from
 /// `xin`'s length.
@@ -730,7 +731,7 @@ fn node_forces_fixed<const P: usize, const M: usize>(
     // values before it (the push's own operations on them), so the chain from one node's force
     // to the next node's skips the vector push and the lane extraction
     let mut next = [rows[0] + first[0] * n0, rows[1] + first[1] * n0];
-    axpy_fixed(&mut rows, first, n0);
+    axpy_fixed(&mut rows, first, n0, 2, 2 * m);
     let mut prev = n0;
     for j in 1..=m {
         let x = next[0] + st.lag0[0] * prev;
@@ -744,7 +745,7 @@ fn node_forces_fixed<const P: usize, const M: usize>(
             };
             let i = 2 * j;
             next = [rows[i] + lag[i] * nj, rows[i + 1] + lag[i + 1] * nj];
-            axpy_fixed(&mut rows, lag, nj);
+            axpy_fixed(&mut rows, lag, nj, i + 2, 2 * m);
         }
     }
 }
@@ -783,8 +784,8 @@ fn node_forces_fixed_two<const P: usize, const M: usize>(
     // the two rows the next node reads computed in scalars, as in `node_forces_fixed`
     let mut next_a = [ra[0] + first[0] * n0a, ra[1] + first[1] * n0a];
     let mut next_b = [rb[0] + first[0] * n0b, rb[1] + first[1] * n0b];
-    axpy_fixed(&mut ra, first, n0a);
-    axpy_fixed(&mut rb, first, n0b);
+    axpy_fixed(&mut ra, first, n0a, 2, 2 * m);
+    axpy_fixed(&mut rb, first, n0b, 2, 2 * m);
     let (mut pa, mut pb) = (n0a, n0b);
     for j in 1..=m {
         let xa = next_a[0] + st.lag0[0] * pa;
@@ -804,8 +805,8 @@ fn node_forces_fixed_two<const P: usize, const M: usize>(
             let i = 2 * j;
             next_a = [ra[i] + lag[i] * nja, ra[i + 1] + lag[i + 1] * nja];
             next_b = [rb[i] + lag[i] * njb, rb[i + 1] + lag[i + 1] * njb];
-            axpy_fixed(&mut ra, lag, nja);
-            axpy_fixed(&mut rb, lag, njb);
+            axpy_fixed(&mut ra, lag, nja, i + 2, 2 * m);
+            axpy_fixed(&mut rb, lag, njb, i + 2, 2 * m);
         }
     }
 }
@@ -846,12 +847,20 @@ fn gemv_two(cols: &[f64], stride: usize, x: [&[f64]; 2], out: [&mut [f64]; 2]) {
     }
 }
 
-/// `rows += c n`, four lanes at a time: each group of four is loaded
-/// whole before it is stored, so the update vectorizes even where the compiler cannot tell the
-/// two arrays apart.
+/// `rows[from..to] += c[from..to] n`, four rows at a time (the groups of four that hold
+/// `from..to`; a group is loaded whole before it is stored, so the update vectorizes even where
+/// the compiler cannot tell the two arrays apart). A node's push needs only the rows later nodes
+/// read: not those already read (the next node's two are computed in scalars) nor the padding,
+/// which is most of the width for the last nodes; each row it reaches gets the same operation
+/// as a full-width push, so the node forces keep their bits.
 #[inline(always)]
-fn axpy_fixed<const P: usize>(rows: &mut [f64; P], c: &[f64; P], n: f64) {
-    for (r4, c4) in rows.chunks_exact_mut(4).zip(c.chunks_exact(4)) {
+fn axpy_fixed<const P: usize>(rows: &mut [f64; P], c: &[f64; P], n: f64, from: usize, to: usize) {
+    let (g0, g1) = (from / 4, to.div_ceil(4).min(P / 4));
+    for g in g0..g1 {
+        let k = 4 * g;
+        let (Some(r4), Some(c4)) = (rows.get_mut(k..k + 4), c.get(k..k + 4)) else {
+            return;
+        };
         let (r, c) = ([r4[0], r4[1], r4[2], r4[3]], [c4[0], c4[1], c4[2], c4[3]]);
         r4.copy_from_slice(&[
             r[0] + c[0] * n,
