@@ -207,22 +207,74 @@ impl ZeroPhase {
         ext[lp..lp + n].to_vec()
     }
 
+    /// One pass of the cascade over `x`, in place: the sections for up to four at a time
+    /// sample by sample ([`pass_fixed`]), more one after the other.
     fn pass(&self, x: &mut [f64]) {
-        let mut level = x[0];
-        for s in &self.sections {
-            // steady state for a constant input `level` (scipy's lfilter_zi for one section)
-            let g = s.dc_gain();
-            let mut z2 = (s.b[2] - s.a[1] * g) * level;
-            let mut z1 = (g - s.b[0]) * level;
-            for v in x.iter_mut() {
-                let xin = *v;
-                let y = s.b[0] * xin + z1;
-                z1 = s.b[1] * xin - s.a[0] * y + z2;
-                z2 = s.b[2] * xin - s.a[1] * y;
-                *v = y;
+        match self.sections.len() {
+            0 => {}
+            1 => pass_fixed::<1>(&self.sections, x),
+            2 => pass_fixed::<2>(&self.sections, x),
+            3 => pass_fixed::<3>(&self.sections, x),
+            4 => pass_fixed::<4>(&self.sections, x),
+            _ => {
+                let mut level = x[0];
+                for s in &self.sections {
+                    let (mut z1, mut z2) = s.rest_state(level);
+                    for v in x.iter_mut() {
+                        *v = s.step(*v, &mut z1, &mut z2);
+                    }
+                    level *= s.dc_gain();
+                }
             }
-            level *= g;
         }
+    }
+}
+
+impl Biquad {
+    /// The state `(z1, z2)` at rest under a constant input `level` (scipy's `lfilter_zi` for
+    /// one section).
+    #[inline(always)]
+    fn rest_state(&self, level: f64) -> (f64, f64) {
+        let g = self.dc_gain();
+        ((g - self.b[0]) * level, (self.b[2] - self.a[1] * g) * level)
+    }
+
+    /// One sample through the section (transposed direct form II).
+    #[inline(always)]
+    fn step(&self, xin: f64, z1: &mut f64, z2: &mut f64) -> f64 {
+        let y = self.b[0] * xin + *z1;
+        *z1 = self.b[1] * xin - self.a[0] * y + *z2;
+        *z2 = self.b[2] * xin - self.a[1] * y;
+        y
+    }
+}
+
+/// One pass of `S` sections in cascade over `x`, each sample through all of them before the
+/// next: every section sees the same inputs (the previous section's outputs) and does the same
+/// operations as section after section over the whole signal, so the bits are the same, but
+/// the `S` recursions (each a chain of four dependent operations per sample) overlap instead of
+/// following each other. Each section starts at rest under its input's first value, as
+/// section by section.
+#[inline(always)]
+fn pass_fixed<const S: usize>(sections: &[Biquad], x: &mut [f64]) {
+    let Ok(sec) = <&[Biquad; S]>::try_from(sections) else {
+        return;
+    };
+    let Some(&x0) = x.first() else {
+        return;
+    };
+    let (mut z1, mut z2) = ([0.0; S], [0.0; S]);
+    let mut level = x0;
+    for j in 0..S {
+        (z1[j], z2[j]) = sec[j].rest_state(level);
+        level *= sec[j].dc_gain();
+    }
+    for v in x.iter_mut() {
+        let mut y = *v;
+        for j in 0..S {
+            y = sec[j].step(y, &mut z1[j], &mut z2[j]);
+        }
+        *v = y;
     }
 }
 
@@ -405,6 +457,64 @@ mod tests {
         assert_eq!(
             bits(&burg(&zeros, AR_ORDER)),
             bits(&burg_in_place(&zeros, AR_ORDER))
+        );
+    }
+    /// The cascade written section after section over the whole signal (the form before
+    /// [`pass_fixed`]), the reference of [`ZeroPhase::pass`].
+    fn pass_section_by_section(sections: &[Biquad], x: &mut [f64]) {
+        let mut level = x[0];
+        for s in sections {
+            let g = s.dc_gain();
+            let mut z2 = (s.b[2] - s.a[1] * g) * level;
+            let mut z1 = (g - s.b[0]) * level;
+            for v in x.iter_mut() {
+                let xin = *v;
+                let y = s.b[0] * xin + z1;
+                z1 = s.b[1] * xin - s.a[0] * y + z2;
+                z2 = s.b[2] * xin - s.a[1] * y;
+                *v = y;
+            }
+            level *= g;
+        }
+    }
+
+    /// The pass sample by sample gives the section-by-section pass's bits for every section
+    /// count (the fixed forms for one to four, the general one beyond), low-, high- and
+    /// band-pass cascades, on noise, a sine with a trend and a step.
+    #[test]
+    fn the_sample_by_sample_pass_gives_the_section_by_section_bits() {
+        use rand::Rng;
+        let mut r = rand_pcg::Pcg64Mcg::new(11);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let noise: Vec<f64> = (0..3001).map(|_| r.random::<f64>() - 0.5).collect();
+        let sine: Vec<f64> = (0..3001)
+            .map(|k| (k as f64 * 0.09).sin() + 1e-3 * k as f64 + 2.0)
+            .collect();
+        let step: Vec<f64> = (0..500).map(|k| if k < 200 { -1.0 } else { 3.0 }).collect();
+        let mut seen = std::collections::BTreeSet::new();
+        for order in [1, 2, 3, 4, 5, 6, 8, 10] {
+            for zp in [
+                ZeroPhase::lowpass(40.0, 1000.0, order),
+                ZeroPhase::highpass(7.0, 1000.0, order),
+                ZeroPhase::bandpass(7.0, 45.0, 1000.0, order),
+            ] {
+                seen.insert(zp.sections().len());
+                for x in [&noise, &sine, &step] {
+                    let (mut a, mut b) = (x.clone(), x.clone());
+                    zp.pass(&mut a);
+                    pass_section_by_section(zp.sections(), &mut b);
+                    assert_eq!(
+                        bits(&a),
+                        bits(&b),
+                        "order {order}, {} sections",
+                        zp.sections().len()
+                    );
+                }
+            }
+        }
+        assert!(
+            (1..=6).all(|n| seen.contains(&n)),
+            "section counts {seen:?}"
         );
     }
 }
