@@ -28,6 +28,79 @@ fn fx(v: f64) -> i128 {
     }
 }
 
+/// Terms below this in fixed-point units (`2^52`) are summed in `i64` blocks of [`BLOCK`]
+/// terms, which cannot overflow (`BLOCK * 2^52 < 2^63`).
+const SMALL: f64 = 4_503_599_627_370_496.0;
+
+/// Terms per `i64` block of [`unit_sums`].
+const BLOCK: usize = 1024;
+
+/// `sum_i fx(term(i)[k])` for `i < n`, each `k`, in wrapping `i128`: the sums of the unit-weight
+/// moments. Integer addition is exact and associative, so the order in which the terms are
+/// added does not matter: terms below [`SMALL`] (every sample inside its grid's box) are summed
+/// in `i64` blocks, branch-free, which the compiler vectorizes (the AVX-512DQ copy converts
+/// eight doubles at once); a block holding a larger term adds those through [`fx`] in a second
+/// pass. Same bits as adding `fx` of every term (`the_blocked_sums_equal_the_term_by_term_sums`).
+#[inline]
+fn unit_sums<const K: usize>(n: usize, term: impl Fn(usize) -> [f64; K]) -> [i128; K] {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512dq") {
+        // SAFETY: the CPU reports the features.
+        return unsafe { unit_sums_avx512(n, term) };
+    }
+    unit_sums_impl(n, term)
+}
+
+/// [`unit_sums`] compiled for AVX-512F and DQ (packed double-to-integer conversion).
+///
+/// # Safety
+/// The CPU must support AVX-512F and AVX-512DQ.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq")]
+unsafe fn unit_sums_avx512<const K: usize>(
+    n: usize,
+    term: impl Fn(usize) -> [f64; K],
+) -> [i128; K] {
+    unit_sums_impl(n, term)
+}
+
+#[inline(always)]
+fn unit_sums_impl<const K: usize>(n: usize, term: impl Fn(usize) -> [f64; K]) -> [i128; K] {
+    let mut tot = [0i128; K];
+    let mut start = 0;
+    while start < n {
+        let end = (start + BLOCK).min(n);
+        let (mut block, mut large) = ([0i64; K], false);
+        for i in start..end {
+            let t = term(i);
+            for k in 0..K {
+                let s = t[k] * MOMENT_ONE;
+                let small = s.abs() < SMALL;
+                large |= !small;
+                let s = if small { s } else { 0.0 };
+                // SAFETY: `s` is finite and below 2^52 in magnitude, so it fits an i64 (the
+                // checked `as` would add a saturation test per term that keeps the loop scalar)
+                block[k] = block[k].wrapping_add(unsafe { s.to_int_unchecked::<i64>() });
+            }
+        }
+        if large {
+            for i in start..end {
+                let t = term(i);
+                for k in 0..K {
+                    if !((t[k] * MOMENT_ONE).abs() < SMALL) {
+                        tot[k] = tot[k].wrapping_add(fx(t[k]));
+                    }
+                }
+            }
+        }
+        for k in 0..K {
+            tot[k] = tot[k].wrapping_add(block[k] as i128);
+        }
+        start = end;
+    }
+    tot
+}
+
 #[inline]
 fn check_weight(index: usize, w: f64) -> Result<(), StatsError> {
     if w.is_finite() && w >= 0.0 {
@@ -122,11 +195,10 @@ impl Moments1 {
         let (mut su, mut suu) = (0i128, 0i128);
         match ws {
             None => {
-                for &x in xs {
-                    let u = (x - c) * inv;
-                    su = su.wrapping_add(fx(u));
-                    suu = suu.wrapping_add(fx(u * u));
-                }
+                [su, suu] = unit_sums(xs.len(), |i| {
+                    let u = (xs[i] - c) * inv;
+                    [u, u * u]
+                });
                 let q = quantize_weight(1.0) as u128;
                 let n = xs.len() as u128;
                 self.sw = self.sw.wrapping_add(q * n);
@@ -260,15 +332,12 @@ impl Moments2 {
         let n = xs.len().min(ys.len());
         match ws {
             None => {
-                for (&x, &y) in xs.iter().zip(ys) {
-                    let u = (x - cx) * ix;
-                    let v = (y - cy) * iy;
-                    su = su.wrapping_add(fx(u));
-                    sv = sv.wrapping_add(fx(v));
-                    suu = suu.wrapping_add(fx(u * u));
-                    svv = svv.wrapping_add(fx(v * v));
-                    suv = suv.wrapping_add(fx(u * v));
-                }
+                let (xs, ys) = (&xs[..n], &ys[..n]);
+                [su, sv, suu, svv, suv] = unit_sums(n, |i| {
+                    let u = (xs[i] - cx) * ix;
+                    let v = (ys[i] - cy) * iy;
+                    [u, v, u * u, v * v, u * v]
+                });
                 let q = quantize_weight(1.0) as u128;
                 self.sw = self.sw.wrapping_add(q * n as u128);
                 self.sw2 = self.sw2.wrapping_add(q * q * n as u128);
@@ -371,6 +440,43 @@ impl Moments2 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The blocked unit-weight sums give the term-by-term `fx` sums, in the dispatched copy
+    /// and the baseline one: terms inside the box, terms past `SMALL` and past the `i64` range
+    /// in some blocks, infinities and NaN, at lengths around the block size.
+    #[test]
+    fn the_blocked_sums_equal_the_term_by_term_sums() {
+        use rand::Rng;
+        let mut r = rand_pcg::Pcg64Mcg::new(3);
+        for n in [0usize, 1, 2, 1023, 1024, 1025, 2049, 5000] {
+            for far in [false, true] {
+                let xs: Vec<f64> = (0..n)
+                    .map(|i| {
+                        let x = r.random::<f64>() * 2.0 - 1.0;
+                        match (far, i % 997) {
+                            (true, 5) => x * 3.0,
+                            (true, 6) => x * 5e4,
+                            (true, 7) => f64::INFINITY,
+                            (true, 8) => f64::NAN,
+                            _ => x,
+                        }
+                    })
+                    .collect();
+                let term = |i: usize| {
+                    let u = xs[i] * 0.999;
+                    [u, u * u, -u * 0.5]
+                };
+                let mut want = [0i128; 3];
+                for i in 0..n {
+                    for (w, t) in want.iter_mut().zip(term(i)) {
+                        *w = w.wrapping_add(fx(t));
+                    }
+                }
+                assert_eq!(unit_sums(n, term), want, "n {n}, far {far}");
+                assert_eq!(unit_sums_impl(n, term), want, "n {n}, far {far}");
+            }
+        }
+    }
 
     #[test]
     fn moments_match_two_pass() {
