@@ -32,6 +32,12 @@ fn fx(v: f64) -> i128 {
 /// terms, which cannot overflow (`BLOCK * 2^52 < 2^63`).
 const SMALL: f64 = 4_503_599_627_370_496.0;
 
+/// A term in fixed-point units below [`SMALL`] (NaN is not).
+#[inline(always)]
+fn is_small(s: f64) -> bool {
+    s.abs() < SMALL
+}
+
 /// Terms per `i64` block of [`unit_sums`].
 const BLOCK: usize = 1024;
 
@@ -75,7 +81,7 @@ fn unit_sums_impl<const K: usize>(n: usize, term: impl Fn(usize) -> [f64; K]) ->
             let t = term(i);
             for k in 0..K {
                 let s = t[k] * MOMENT_ONE;
-                let small = s.abs() < SMALL;
+                let small = is_small(s);
                 large |= !small;
                 let s = if small { s } else { 0.0 };
                 // SAFETY: `s` is finite and below 2^52 in magnitude, so it fits an i64 (the
@@ -87,7 +93,7 @@ fn unit_sums_impl<const K: usize>(n: usize, term: impl Fn(usize) -> [f64; K]) ->
             for i in start..end {
                 let t = term(i);
                 for k in 0..K {
-                    if !((t[k] * MOMENT_ONE).abs() < SMALL) {
+                    if !is_small(t[k] * MOMENT_ONE) {
                         tot[k] = tot[k].wrapping_add(fx(t[k]));
                     }
                 }
