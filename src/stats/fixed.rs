@@ -41,6 +41,9 @@ fn is_small(s: f64) -> bool {
 /// Terms per `i64` block of [`unit_sums`].
 const BLOCK: usize = 1024;
 
+// a block's sum of terms below `SMALL` stays inside the i64 range
+const _: () = assert!((BLOCK as f64) * SMALL < i64::MAX as f64);
+
 /// `sum_i fx(term(i)[k])` for `i < n`, each `k`, in wrapping `i128`: the sums of the unit-weight
 /// moments. Integer addition is exact and associative, so the order in which the terms are
 /// added does not matter: terms below [`SMALL`] (every sample inside its grid's box) are summed

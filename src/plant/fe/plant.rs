@@ -702,8 +702,8 @@ fn node_forces_general(
 /// the groups that hold rows later nodes still read ([`axpy_fixed`]): the rows a node's push
 /// reaches get the same IEEE operations in the same order, so the node forces are
 /// bit-identical; rows of a pushed group before them (already read) or in the padding get
-/// `0 * n`, and are never read. The rows are a local array (the product's accumulator, not copied out to the
-/// plant's buffer). `M > 0` fixes the node count when compiling (the paper's 10 substeps get
+/// `0 * n`, and are never read. The rows are a local array (the product's accumulator, not
+/// copied out to the plant's buffer). `M > 0` fixes the node count when compiling (the paper's 10 substeps get
 /// their own copy: the loop's bounds and the slices' checks fold), `M == 0` takes it from
 /// `xin`'s length.
 #[inline(always)]
