@@ -48,6 +48,13 @@ impl Accumulator1 {
         let mut out = Outside::default();
         let c = &mut self.counts[..];
         match ws {
+            None if b.bounded => {
+                let q = quantize_weight(1.0);
+                for &x in xs {
+                    // SAFETY: the grid is bounded and `q` is the unit weight
+                    unsafe { b.put_impl::<true>(c, &mut out, x, q) };
+                }
+            }
             None => {
                 let q = quantize_weight(1.0);
                 for &x in xs {
@@ -319,43 +326,31 @@ impl Accumulator2 {
         let by = Bin1::new(&self.grid.y);
         let ny = self.grid.y.nodes();
         let c = &mut self.counts[..];
-        let (mut out_w, mut out_n) = (0u128, 0u64);
-        let mut put = |x: f64, y: f64, q: u64| {
-            let (Some((i, fx)), Some((j, fy))) = (bx.locate(x), by.locate(y)) else {
-                out_w = out_w.wrapping_add(q as u128);
-                out_n += 1;
-                return;
-            };
-            // Split the integer weight, so the four parts sum exactly to it.
-            // Through i64: one instruction each way. A weight above 2^31 would wrap, but the
-            // `min` still keeps each part within the whole, so mass stays exact.
-            let q1 = (((q as i64 as f64) * fx) as i64 as u64).min(q);
-            let q0 = q - q1;
-            let q01 = (((q0 as i64 as f64) * fy) as i64 as u64).min(q0);
-            let q11 = (((q1 as i64 as f64) * fy) as i64 as u64).min(q1);
-            let k = i * ny + j;
-            // One bounds check for the four cells.
-            let cell = &mut c[k..k + ny + 2];
-            cell[0] = cell[0].wrapping_add(q0 - q01);
-            cell[1] = cell[1].wrapping_add(q01);
-            cell[ny] = cell[ny].wrapping_add(q1 - q11);
-            cell[ny + 1] = cell[ny + 1].wrapping_add(q11);
-        };
+        let mut out = (0u128, 0u64);
         match ws {
+            None if bx.bounded && by.bounded => {
+                let q = quantize_weight(1.0);
+                for (&x, &y) in xs.iter().zip(ys) {
+                    // SAFETY: both axes are bounded and `q` is the unit weight
+                    unsafe { put2::<true>(&bx, &by, ny, c, &mut out, x, y, q) };
+                }
+            }
             None => {
                 let q = quantize_weight(1.0);
                 for (&x, &y) in xs.iter().zip(ys) {
-                    put(x, y, q);
+                    // SAFETY: the checked conversions have no precondition
+                    unsafe { put2::<false>(&bx, &by, ny, c, &mut out, x, y, q) };
                 }
             }
             Some(ws) => {
                 for ((&x, &y), &w) in xs.iter().zip(ys).zip(ws) {
-                    put(x, y, quantize_weight(w));
+                    // SAFETY: as above
+                    unsafe { put2::<false>(&bx, &by, ny, c, &mut out, x, y, quantize_weight(w)) };
                 }
             }
         }
-        self.outside = self.outside.wrapping_add(out_w);
-        self.outside_n += out_n;
+        self.outside = self.outside.wrapping_add(out.0);
+        self.outside_n += out.1;
     }
 
     /// Add one unit-weight sample.
@@ -499,6 +494,10 @@ struct Bin1 {
     hi: f64,
     inv: f64,
     last: usize,
+    /// Whether every in-grid sample's position `(x - lo) inv` is finite and within
+    /// `[0, 2^50]` (a finite positive scale, at least two nodes): then its conversions to
+    /// integers cannot leave the `i64` range, and the unit-weight path converts unchecked.
+    bounded: bool,
 }
 
 #[derive(Default)]
@@ -511,32 +510,57 @@ struct Outside {
 impl Bin1 {
     fn new(g: &Grid1) -> Self {
         let last = g.nodes() - 1;
+        let inv = last as f64 / (g.hi() - g.lo());
+        let span = (g.hi() - g.lo()) * inv;
         Bin1 {
             lo: g.lo(),
             hi: g.hi(),
-            inv: last as f64 / (g.hi() - g.lo()),
+            inv,
             last,
+            bounded: last >= 1 && inv.is_finite() && inv > 0.0 && span <= BOUNDED_SPAN,
         }
     }
 
     /// Left node and fraction towards the right one, or `None` off the grid. Conversions go
-    /// through i64, one instruction each way on x86-64 (u64 needs a multi-step sequence).
+    /// through i64, one instruction each way on x86-64 (u64 needs a multi-step sequence);
+    /// unchecked when `BOUNDED`.
+    ///
+    /// # Safety
+    /// With `BOUNDED`, `self.bounded` must hold.
     #[inline(always)]
-    fn locate(&self, x: f64) -> Option<(usize, f64)> {
+    unsafe fn locate_impl<const BOUNDED: bool>(&self, x: f64) -> Option<(usize, f64)> {
         if !(x >= self.lo && x <= self.hi) {
             return None;
         }
         let t = (x - self.lo) * self.inv;
-        let i = (t as i64).min(self.last as i64 - 1);
+        // `x - lo` lies in `[0, hi - lo]` and rounding is monotone, so `t` lies in
+        // `[0, span]`, which `bounded` keeps within 2^50
+        let i = to_i64::<BOUNDED>(t).min(self.last as i64 - 1);
         Some((i as usize, t - i as f64))
     }
 
     #[inline(always)]
     fn put(&self, c: &mut [u64], out: &mut Outside, x: f64, q: u64) {
-        match self.locate(x) {
+        // SAFETY: the checked conversions have no precondition
+        unsafe { self.put_impl::<false>(c, out, x, q) }
+    }
+
+    /// [`Self::put`], converting unchecked when `BOUNDED`.
+    ///
+    /// # Safety
+    /// With `BOUNDED`, `self.bounded` must hold and `q` must be the unit weight.
+    #[inline(always)]
+    unsafe fn put_impl<const BOUNDED: bool>(
+        &self,
+        c: &mut [u64],
+        out: &mut Outside,
+        x: f64,
+        q: u64,
+    ) {
+        match self.locate_impl::<BOUNDED>(x) {
             Some((i, f)) => {
                 // Splitting the integer weight (not the float) keeps the total mass exact.
-                let hi = (((q as i64 as f64) * f) as i64 as u64).min(q);
+                let hi = split::<BOUNDED>(q, f);
                 c[i] = c[i].wrapping_add(q - hi);
                 c[i + 1] = c[i + 1].wrapping_add(hi);
             }
@@ -550,6 +574,76 @@ impl Bin1 {
             }
         }
     }
+}
+
+/// The largest grid span, in cells, of the unchecked conversions (2^50: a position and its
+/// fraction times the unit weight stay far inside the `i64` range).
+const BOUNDED_SPAN: f64 = 1_125_899_906_842_624.0;
+
+/// `v as i64`; unchecked when `BOUNDED` (`to_int_unchecked` is one instruction, the
+/// saturating `as` adds the tests for NaN and range).
+///
+/// # Safety
+/// With `BOUNDED`, `v` must be finite and within the `i64` range.
+#[inline(always)]
+unsafe fn to_i64<const BOUNDED: bool>(v: f64) -> i64 {
+    if BOUNDED {
+        v.to_int_unchecked()
+    } else {
+        v as i64
+    }
+}
+
+/// The part `f` of the integer weight `q` (`f` a fraction of a cell in `[0, 1]`, up to
+/// rounding), at most `q`. Through i64: one instruction each way. A weight above 2^31 (`q`
+/// above 2^63) would wrap, but the `min` still keeps the part within the whole, so mass stays
+/// exact.
+///
+/// # Safety
+/// With `BOUNDED`, `q` must be at most the unit weight and `f` a fraction of a bounded axis
+/// ([`Bin1::locate_impl`]'s, within `[0, 1.25]`), so `q f` is far inside the `i64` range.
+#[inline(always)]
+unsafe fn split<const BOUNDED: bool>(q: u64, f: f64) -> u64 {
+    (to_i64::<BOUNDED>((q as i64 as f64) * f) as u64).min(q)
+}
+
+/// One 2-D sample bilinearly binned into `c` (rows of `ny` cells), or counted in `out`
+/// (weight, samples) off the grid.
+///
+/// # Safety
+/// With `BOUNDED`, both axes must be bounded and `q` must be the unit weight.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+unsafe fn put2<const BOUNDED: bool>(
+    bx: &Bin1,
+    by: &Bin1,
+    ny: usize,
+    c: &mut [u64],
+    out: &mut (u128, u64),
+    x: f64,
+    y: f64,
+    q: u64,
+) {
+    let (Some((i, fx)), Some((j, fy))) =
+        (bx.locate_impl::<BOUNDED>(x), by.locate_impl::<BOUNDED>(y))
+    else {
+        out.0 = out.0.wrapping_add(q as u128);
+        out.1 += 1;
+        return;
+    };
+    // Split the integer weight, so the four parts sum exactly to it; each part is within the
+    // unit weight when `q` is, so the bounded conversions stay in range.
+    let q1 = split::<BOUNDED>(q, fx);
+    let q0 = q - q1;
+    let q01 = split::<BOUNDED>(q0, fy);
+    let q11 = split::<BOUNDED>(q1, fy);
+    let k = i * ny + j;
+    // One bounds check for the four cells.
+    let cell = &mut c[k..k + ny + 2];
+    cell[0] = cell[0].wrapping_add(q0 - q01);
+    cell[1] = cell[1].wrapping_add(q01);
+    cell[ny] = cell[ny].wrapping_add(q1 - q11);
+    cell[ny + 1] = cell[ny + 1].wrapping_add(q11);
 }
 
 fn check_len(a: usize, b: usize) -> Result<(), StatsError> {
@@ -582,6 +676,58 @@ mod tests {
         fn f<T: Send + Sync>() {}
         f::<Accumulator1>();
         f::<Accumulator2>();
+    }
+
+    /// The unit-weight path of bounded grids converts unchecked: its cells and outside
+    /// counts are the checked path's (the same samples with weights of one), bit for bit, on
+    /// grids of two to a few thousand nodes, with samples at and next to the edges, off the
+    /// grid and in between.
+    #[test]
+    fn the_bounded_unit_path_gives_the_checked_bits() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(17);
+        let grids = [
+            (0.0, 1.0, 2),
+            (-3.0, 7.0, 11),
+            (-1e-9, 2e-9, 257),
+            (1e6, 1e6 + 3.0, 4096),
+            (-0.1, 0.3, 1023),
+        ];
+        for &(lo, hi, nodes) in &grids {
+            let g = Grid1::new(lo, hi, nodes).unwrap();
+            assert!(Bin1::new(&g).bounded);
+            let w = hi - lo;
+            let mut xs: Vec<f64> = (0..5000)
+                .map(|_| lo - 0.1 * w + 1.2 * w * rng.random::<f64>())
+                .collect();
+            for v in [
+                lo,
+                hi,
+                lo.next_up(),
+                hi.next_down(),
+                lo.next_down(),
+                hi.next_up(),
+            ] {
+                xs.push(v);
+            }
+            let ones = vec![1.0; xs.len()];
+            let (mut fast, mut checked) = (Accumulator1::new(g), Accumulator1::new(g));
+            fast.extend(&xs).unwrap();
+            checked.extend_weighted(&xs, &ones).unwrap();
+            assert_eq!(fast.counts, checked.counts, "grid {lo} {hi} {nodes}");
+            assert_eq!((fast.below, fast.above), (checked.below, checked.above));
+            assert_eq!(fast.outside_n, checked.outside_n);
+            assert!(fast.counts.iter().filter(|&&c| c > 0).count() > nodes / 2);
+
+            let g2 = Grid2::new(g, Grid1::new(-lo - w, -lo, nodes.min(200) + 1).unwrap());
+            let ys: Vec<f64> = xs.iter().rev().map(|&x| -x).collect();
+            let (mut fast, mut checked) = (Accumulator2::new(g2), Accumulator2::new(g2));
+            fast.extend(&xs, &ys, None).unwrap();
+            checked.extend(&xs, &ys, Some(&ones)).unwrap();
+            assert_eq!(fast.counts, checked.counts, "grid {lo} {hi} {nodes}");
+            assert_eq!(fast.outside, checked.outside);
+            assert_eq!(fast.outside_n, checked.outside_n);
+        }
     }
 
     #[test]
