@@ -293,6 +293,7 @@ pub(crate) const AR_FIT: usize = 2048;
 /// update is one forward pass over three distinct slices, which vectorizes, instead of an
 /// in-place pass in reverse; each entry gets the same operations, so the bits are those of
 /// the in-place recursion (`burg_double_buffered_gives_the_in_place_bits`).
+#[inline(always)]
 pub(crate) fn burg(x: &[f64], order: usize) -> Vec<f64> {
     let n = x.len();
     let mut f = x.to_vec();
@@ -326,13 +327,20 @@ pub(crate) fn burg(x: &[f64], order: usize) -> Vec<f64> {
 /// Burg's sums `(sum f[i] b[i], sum f[i]^2 + b[i]^2)` over two equal-length slices, in four
 /// interleaved partial sums: a single running sum is a chain of dependent additions (four
 /// cycles each), which made Burg's recursion the costliest part of the metrics.
+#[inline(always)]
 pub(crate) fn burg_sums(f: &[f64], b: &[f64]) -> (f64, f64) {
     let (mut num, mut den) = ([0.0f64; 4], [0.0f64; 4]);
     let (fc, bc) = (f.chunks_exact(4), b.chunks_exact(4));
     let (f_rest, b_rest) = (fc.remainder(), bc.remainder());
-    for (fq, bq) in fc.zip(bc) {
+    // one pass per sum (the same operations in the same order): in one pass the compiler
+    // paired each lane's two sums in a register instead of keeping four lanes of one sum
+    for (fq, bq) in fc.clone().zip(bc.clone()) {
         for l in 0..4 {
             num[l] += fq[l] * bq[l];
+        }
+    }
+    for (fq, bq) in fc.zip(bc) {
+        for l in 0..4 {
             den[l] += fq[l] * fq[l] + bq[l] * bq[l];
         }
     }
@@ -351,16 +359,59 @@ pub(crate) fn burg_sums(f: &[f64], b: &[f64]) -> (f64, f64) {
 /// which its recent past describes (a 16-pole model needs a few hundred samples), and Burg's
 /// recursion costs `AR_ORDER` passes over what it is given.
 pub(crate) fn ar_extend(x: &[f64], len: usize) -> Vec<f64> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        // SAFETY: the CPU reports the feature.
+        return unsafe { ar_extend_avx512(x, len) };
+    }
+    ar_extend_impl(x, len)
+}
+
+/// [`ar_extend`] compiled for AVX-512F: Burg's update of the prediction errors eight at a
+/// time and its four partial sums in one register. Every sum keeps its order (Burg's four
+/// interleaved partial sums are written out, the others are sequential folds the compiler does
+/// not reorder), so the bits are the baseline copy's.
+///
+/// # Safety
+/// The CPU must support AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn ar_extend_avx512(x: &[f64], len: usize) -> Vec<f64> {
+    ar_extend_impl(x, len)
+}
+
+#[inline(always)]
+fn ar_extend_impl(x: &[f64], len: usize) -> Vec<f64> {
     let x = &x[x.len().saturating_sub(AR_FIT)..];
     let mean = x.iter().sum::<f64>() / x.len() as f64;
     let z: Vec<f64> = x.iter().map(|v| v - mean).collect();
     let a = burg(&z, AR_ORDER);
     let mut hist: Vec<f64> = z;
     hist.reserve(len);
-    for _ in 0..len {
-        let m = hist.len();
-        let next = -(1..a.len()).map(|k| a[k] * hist[m - k]).sum::<f64>();
-        hist.push(next);
+    match <&[f64; AR_ORDER]>::try_from(&a[1..]) {
+        // The full model (Burg stops early only on a degenerate signal; its order is at most
+        // the fitted length minus one, so the history holds a window): the sum over a window
+        // of fixed size, kept in a register. Written as the general loop, the running sum went
+        // through memory at each term (a store-forwarding delay on the recursion's chain).
+        Ok(c) if hist.len() >= AR_ORDER => {
+            for _ in 0..len {
+                let m = hist.len();
+                let win: &[f64; AR_ORDER] = hist[m - AR_ORDER..m].try_into().expect("window");
+                // from -0.0 as `Iterator::sum`, in the same order: the same bits
+                let mut acc = -0.0;
+                for k in 0..AR_ORDER {
+                    acc += c[k] * win[AR_ORDER - 1 - k];
+                }
+                hist.push(-acc);
+            }
+        }
+        _ => {
+            for _ in 0..len {
+                let m = hist.len();
+                let next = -(1..a.len()).map(|k| a[k] * hist[m - k]).sum::<f64>();
+                hist.push(next);
+            }
+        }
     }
     hist[x.len()..].iter().map(|v| v + mean).collect()
 }
@@ -459,6 +510,82 @@ mod tests {
             bits(&burg_in_place(&zeros, AR_ORDER))
         );
     }
+    /// The extension as it was written before the fixed window (the reference of
+    /// [`ar_extend`]'s bits).
+    fn ar_extend_reference(x: &[f64], len: usize) -> Vec<f64> {
+        let x = &x[x.len().saturating_sub(AR_FIT)..];
+        let mean = x.iter().sum::<f64>() / x.len() as f64;
+        let z: Vec<f64> = x.iter().map(|v| v - mean).collect();
+        let a = burg(&z, AR_ORDER);
+        let mut hist: Vec<f64> = z;
+        for _ in 0..len {
+            let m = hist.len();
+            let next = -(1..a.len()).map(|k| a[k] * hist[m - k]).sum::<f64>();
+            hist.push(next);
+        }
+        hist[x.len()..].iter().map(|v| v + mean).collect()
+    }
+
+    /// The fixed-window extension has the general loop's bits: noise, sinusoids, a trend,
+    /// a signal Burg stops early on (a constant), lengths around the model order.
+    #[test]
+    fn the_windowed_extension_gives_the_general_loops_bits() {
+        use rand::Rng;
+        let mut r = rand_pcg::Pcg64Mcg::new(3);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let mut fast = 0;
+        for n in [2usize, 16, 17, 18, 64, 500, AR_FIT + 1] {
+            let noise: Vec<f64> = (0..n).map(|_| r.random::<f64>() - 0.5).collect();
+            let sines: Vec<f64> = (0..n)
+                .map(|k| (k as f64 * 0.05).sin() - 0.4 * (k as f64 * 0.31).cos() + 1e-3 * k as f64)
+                .collect();
+            let flat = vec![0.25; n];
+            for x in [&noise, &sines, &flat] {
+                for len in [0, 1, 300] {
+                    let a = ar_extend(x, len);
+                    assert_eq!(
+                        bits(&a),
+                        bits(&ar_extend_reference(x, len)),
+                        "n {n}, len {len}"
+                    );
+                    let mean = x.iter().sum::<f64>() / x.len() as f64;
+                    let z: Vec<f64> = x.iter().map(|v| v - mean).collect();
+                    fast += usize::from(len > 0 && burg(&z, AR_ORDER).len() == AR_ORDER + 1);
+                }
+            }
+        }
+        // the windowed path ran (full models) as well as the general one (the constant)
+        assert!(fast >= 8, "{fast}");
+    }
+
+    /// The extension as the CPU's best copy computes it ([`ar_extend`], AVX-512F where the CPU
+    /// has it) has the baseline copy's bits: signals shorter and longer than the fitted
+    /// stretch, noise and sinusoids, extensions from none to longer than the fit.
+    #[test]
+    fn the_dispatched_extension_gives_the_baseline_bits() {
+        use rand::Rng;
+        let mut r = rand_pcg::Pcg64Mcg::new(11);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        for n in [64usize, 100, 333, AR_FIT, AR_FIT + 777] {
+            let noisy_sines: Vec<f64> = (0..n)
+                .map(|k| {
+                    (k as f64 * 0.05).sin()
+                        + 0.3 * (k as f64 * 0.71 + 1.0).sin()
+                        + 0.01 * (r.random::<f64>() - 0.5)
+                        + 2.0
+                })
+                .collect();
+            for len in [0, 1, 17, 600, 2500] {
+                let (a, a0) = (
+                    ar_extend(&noisy_sines, len),
+                    ar_extend_impl(&noisy_sines, len),
+                );
+                assert_eq!(a.len(), len);
+                assert_eq!(bits(&a), bits(&a0), "n {n}, len {len}");
+            }
+        }
+    }
+
     /// The cascade written section after section over the whole signal (the form before
     /// [`pass_fixed`]), the reference of [`ZeroPhase::pass`].
     fn pass_section_by_section(sections: &[Biquad], x: &mut [f64]) {
