@@ -311,8 +311,15 @@ struct TipRow {
 }
 
 impl TipRow {
-    fn bits(&self) -> [u64; 4] {
-        [self.v_ref, self.y_f, self.y_f_rate, self.y_f_acc].map(f64::to_bits)
+    /// Whether the two rows have the same bits, compared value by value: compared as two
+    /// `[u64; 4]` arrays, the rows went through the stack in 8-byte stores that the
+    /// comparison's 16-byte loads could not forward from (a stall in every paired step).
+    #[inline(always)]
+    fn same_bits(&self, o: &TipRow) -> bool {
+        self.v_ref.to_bits() == o.v_ref.to_bits()
+            && self.y_f.to_bits() == o.y_f.to_bits()
+            && self.y_f_rate.to_bits() == o.y_f_rate.to_bits()
+            && self.y_f_acc.to_bits() == o.y_f_acc.to_bits()
     }
 }
 
@@ -775,7 +782,7 @@ impl MmiController {
             return None;
         }
         let row = a.ready_row(k)?;
-        if b.ready_row(k)?.bits() != row.bits() {
+        if !b.ready_row(k)?.same_bits(&row) {
             return None;
         }
         Some(Lanes {
