@@ -512,6 +512,31 @@ impl BaseAlpha {
     /// and the division is done once. Otherwise (a non-positive or non-finite `m_b`, never for
     /// a physical plant) each state's `alpha` is taken.
     pub fn extreme(&self, z: &BaseAlphaStates, take_max: bool) -> f64 {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU reports the feature.
+            return unsafe { self.extreme_avx512(z, take_max) };
+        }
+        self.extreme_impl(z, take_max)
+    }
+
+    /// [`Self::extreme`] compiled for AVX-512F: eight states at a time (the beta searches'
+    /// array-of-states loops gained nothing from the same copy). The extreme of a set is the
+    /// same value in any order of comparison (NaNs are passed over either way); only a zero
+    /// extreme could come out with the other sign, which `of_dg` maps to the same `head + 0`.
+    /// So the bits are the baseline copy's (`tests/robust.rs`,
+    /// `base_alpha_extreme_is_the_fold_of_at`).
+    ///
+    /// # Safety
+    /// The CPU must support AVX-512F.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn extreme_avx512(&self, z: &BaseAlphaStates, take_max: bool) -> f64 {
+        self.extreme_impl(z, take_max)
+    }
+
+    #[inline(always)]
+    fn extreme_impl(&self, z: &BaseAlphaStates, take_max: bool) -> f64 {
         let pick = |a: f64, b: f64| if take_max { a.max(b) } else { a.min(b) };
         let init = if take_max {
             f64::NEG_INFINITY
