@@ -497,13 +497,49 @@ impl BandedCholesky {
         y
     }
 
+    /// [`Self::solve`] for every column of `rhs`, the columns side by side: row by row, each
+    /// column's substitution does the same operations in the same order as alone (its sums
+    /// from `-0.0` as `Iterator::sum`), so the bits are those of solving column after column,
+    /// but the columns' chains of dependent divisions overlap instead of following each other.
     fn solve_columns(&self, rhs: &DMatrix<f64>) -> DMatrix<f64> {
-        let mut out = DMatrix::<f64>::zeros(rhs.nrows(), rhs.ncols());
-        for c in 0..rhs.ncols() {
-            let col = self.solve(rhs.column(c).as_slice());
-            out.set_column(c, &DVector::from_vec(col));
+        let (n, bw, w) = (self.n, self.bw, self.bw + 1);
+        let nc = rhs.ncols();
+        if rhs.nrows() != n || nc == 0 {
+            return DMatrix::from_fn(rhs.nrows(), nc, |_, _| f64::NAN);
         }
-        out
+        let at = |i: usize, j: usize| self.l[i * w + (j + bw - i)];
+        // row-major: row i's columns are contiguous
+        let mut y = vec![0.0; n * nc];
+        for c in 0..nc {
+            for (i, v) in rhs.column(c).iter().enumerate() {
+                y[i * nc + c] = *v;
+            }
+        }
+        for i in 0..n {
+            let k0 = i.saturating_sub(bw);
+            let d = at(i, i);
+            let (done, rest) = y.split_at_mut(i * nc);
+            for (c, yi) in rest[..nc].iter_mut().enumerate() {
+                let mut s = -0.0;
+                for k in k0..i {
+                    s += at(i, k) * done[k * nc + c];
+                }
+                *yi = (*yi - s) / d;
+            }
+        }
+        for i in (0..n).rev() {
+            let k1 = (i + bw + 1).min(n);
+            let d = at(i, i);
+            let (head, done) = y.split_at_mut((i + 1) * nc);
+            for (c, yi) in head[i * nc..].iter_mut().enumerate() {
+                let mut s = -0.0;
+                for k in i + 1..k1 {
+                    s += at(k, i) * done[(k - i - 1) * nc + c];
+                }
+                *yi = (*yi - s) / d;
+            }
+        }
+        DMatrix::from_fn(n, nc, |i, c| y[i * nc + c])
     }
 }
 
@@ -605,6 +641,42 @@ pub fn exact_frequencies_hz(p: &PhysicalParams, count: usize) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The columns solved side by side have the bits of solving them one after another
+    /// (random band matrices made positive definite, one to seventeen columns).
+    #[test]
+    fn the_side_by_side_solve_gives_the_column_by_column_bits() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(23);
+        for (n, nc) in [(1usize, 1usize), (4, 3), (9, 1), (40, 17), (64, 12)] {
+            let bw = 3;
+            let mut a = DMatrix::<f64>::zeros(n, n);
+            for i in 0..n {
+                for j in i.saturating_sub(bw)..i {
+                    let v = rng.random_range(-1.0..1.0);
+                    a[(i, j)] = v;
+                    a[(j, i)] = v;
+                }
+                a[(i, i)] = 8.0 + rng.random::<f64>();
+            }
+            let ch = BandedCholesky::new(&a, bw).expect("positive definite");
+            let rhs = DMatrix::<f64>::from_fn(n, nc, |_, _| rng.random_range(-1e3..1e3));
+            let side = ch.solve_columns(&rhs);
+            for c in 0..nc {
+                let alone = ch.solve(rhs.column(c).as_slice());
+                let bits =
+                    |v: &mut dyn Iterator<Item = f64>| v.map(f64::to_bits).collect::<Vec<_>>();
+                assert_eq!(
+                    bits(&mut side.column(c).iter().copied()),
+                    bits(&mut alone.into_iter()),
+                    "n {n}, column {c}"
+                );
+            }
+            // and it solves: A x = rhs to round-off
+            let r = &a * &side - &rhs;
+            assert!(r.amax() < 1e-9 * rhs.amax(), "{}", r.amax());
+        }
+    }
 
     fn bits(a: &[f64]) -> Vec<u64> {
         a.iter().map(|v| v.to_bits()).collect()
