@@ -143,6 +143,14 @@ pub fn compute(
     let t_end = s.last().map_or(0.0, |x| x.t + dt.max(0.0));
     let has_jumps = !jumps_bounded(reference, t_end, s.len()).is_empty();
 
+    // the command's slow part for the chatter, when its low-pass applies
+    let u_after: Vec<f64> = after.iter().map(|&k| s[k].u).collect();
+    let f_slow = 3.0 * first_mode_hz;
+    let chatter_on = fs.is_finite() && first_mode_hz > 0.0;
+    let chatter_lp = (chatter_on && chatter_filters(&u_after, fs, f_slow))
+        .then(|| ZeroPhase::lowpass(f_slow, fs, BAND_ORDER));
+    let mut chatter_slow = None;
+
     let mut jumps = Vec::with_capacity(holds.len());
     let (residual_vibration_m, tip_rms_error_settled_m) = if has_jumps {
         let mut resid: Option<f64> = None;
@@ -172,6 +180,12 @@ pub fn compute(
             });
         }
         (resid, rms(settled_err.into_iter()))
+    } else if let (Some(bp), Some(lp)) = (&bandpass, &chatter_lp) {
+        // the two zero-phase filters of the run side by side: their bits, in less time
+        let w: Vec<f64> = after.iter().map(|&k| s[k].w).collect();
+        let (band, slow) = bp.filtfilt_pair(&w, lp, &u_after);
+        chatter_slow = Some(slow);
+        (max_abs(band.into_iter()), None)
     } else {
         let resid = bandpass.as_ref().and_then(|bp| {
             let w: Vec<f64> = after.iter().map(|&k| s[k].w).collect();
@@ -213,9 +227,8 @@ pub fn compute(
     let saturated_fraction = frac(&mut (0..s.len()));
     let saturated_fraction_after_start = frac(&mut after.iter().copied());
 
-    let u_after: Vec<f64> = after.iter().map(|&k| s[k].u).collect();
-    let chatter = if fs.is_finite() && first_mode_hz > 0.0 {
-        chatter(&u_after, fs, 3.0 * first_mode_hz)
+    let chatter = if chatter_on {
+        chatter(&u_after, fs, f_slow, chatter_slow)
     } else {
         None
     };
@@ -358,17 +371,27 @@ fn max_abs(it: impl Iterator<Item = f64>) -> Option<f64> {
     m
 }
 
+/// Whether [`chatter`] low-passes `u` (a long enough finite command, a corner below Nyquist).
+fn chatter_filters(u: &[f64], fs: f64, f_slow: f64) -> bool {
+    u.len() >= 16 && u.iter().all(|v| v.is_finite()) && f_slow < 0.5 * fs
+}
+
 /// `(frequency Hz, amplitude, rms)` of the dominant component of `u` minus its zero-phase
 /// low-pass at `f_slow`.
 /// A command without fast content has no dominant frequency but a zero amplitude and RMS
 /// (a clean run must not look like one that could not be measured).
-fn chatter(u: &[f64], fs: f64, f_slow: f64) -> Option<(Option<f64>, f64, f64)> {
+/// `slow`, when given, is that low-pass of `u` (computed with another filter side by side).
+fn chatter(
+    u: &[f64],
+    fs: f64,
+    f_slow: f64,
+    slow: Option<Vec<f64>>,
+) -> Option<(Option<f64>, f64, f64)> {
     if u.len() < 16 || u.iter().any(|v| !v.is_finite()) {
         return None;
     }
     let fast: Vec<f64> = if f_slow < 0.5 * fs {
-        let lp = ZeroPhase::lowpass(f_slow, fs, BAND_ORDER);
-        let slow = lp.filtfilt(u);
+        let slow = slow.unwrap_or_else(|| ZeroPhase::lowpass(f_slow, fs, BAND_ORDER).filtfilt(u));
         u.iter().zip(&slow).map(|(a, b)| a - b).collect()
     } else {
         let mean = u.iter().sum::<f64>() / u.len() as f64;

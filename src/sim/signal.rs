@@ -167,20 +167,51 @@ impl ZeroPhase {
     /// 15 Hz sine's amplitude a period inside a 0.5 s segment). A Burg AR model continues a sum
     /// of sinusoids and a smooth trend as they are.
     pub fn filtfilt(&self, x: &[f64]) -> Vec<f64> {
+        match self.padded(x) {
+            Err(done) => done,
+            Ok(mut ext) => {
+                self.pass(&mut ext.0);
+                ext.0.reverse();
+                self.pass(&mut ext.0);
+                ext.finish()
+            }
+        }
+    }
+
+    /// `(self.filtfilt(x), other.filtfilt(y))`, the two filters' passes side by side, sample
+    /// by sample over their common length ([`pass_pair`]): each signal gets the operations of
+    /// its own `filtfilt`, so the bits are the same, but the two recursions (each a chain of
+    /// dependent operations per sample) overlap instead of following each other.
+    pub fn filtfilt_pair(&self, x: &[f64], other: &ZeroPhase, y: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        match (self.padded(x), other.padded(y)) {
+            (Ok(mut a), Ok(mut b)) => {
+                pass_pair(&self.sections, &mut a.0, &other.sections, &mut b.0);
+                a.0.reverse();
+                b.0.reverse();
+                pass_pair(&self.sections, &mut a.0, &other.sections, &mut b.0);
+                (a.finish(), b.finish())
+            }
+            _ => (self.filtfilt(x), other.filtfilt(y)),
+        }
+    }
+
+    /// The padded signal [`Self::filtfilt`] passes over, or (`Err`) its whole result for a
+    /// signal too short or not finite.
+    fn padded(&self, x: &[f64]) -> Result<Padded, Vec<f64>> {
         let n = x.len();
         if n == 0 {
-            return Vec::new();
+            return Err(Vec::new());
         }
         if n == 1 || x.iter().any(|v| !v.is_finite()) {
             let g: f64 = self.sections.iter().map(|s| s.dc_gain()).product();
             if n == 1 {
-                return vec![x[0] * g * g];
+                return Err(vec![x[0] * g * g]);
             }
             // nothing meaningful to filter; keep the non-finite values visible
-            return x
+            return Err(x
                 .iter()
                 .map(|v| if v.is_finite() { 0.0 } else { *v })
-                .collect();
+                .collect());
         }
         let p = self.pad;
         let (left, right) = if n >= 4 * AR_ORDER {
@@ -200,33 +231,13 @@ impl ZeroPhase {
         ext.extend_from_slice(&left);
         ext.extend_from_slice(x);
         ext.extend_from_slice(&right);
-        self.pass(&mut ext);
-        ext.reverse();
-        self.pass(&mut ext);
-        ext.reverse();
-        ext[lp..lp + n].to_vec()
+        Ok(Padded(ext, lp, n))
     }
 
     /// One pass of the cascade over `x`, in place: the sections for up to four at a time
     /// sample by sample ([`pass_fixed`]), more one after the other.
     fn pass(&self, x: &mut [f64]) {
-        match self.sections.len() {
-            0 => {}
-            1 => pass_fixed::<1>(&self.sections, x),
-            2 => pass_fixed::<2>(&self.sections, x),
-            3 => pass_fixed::<3>(&self.sections, x),
-            4 => pass_fixed::<4>(&self.sections, x),
-            _ => {
-                let mut level = x[0];
-                for s in &self.sections {
-                    let (mut z1, mut z2) = s.rest_state(level);
-                    for v in x.iter_mut() {
-                        *v = s.step(*v, &mut z1, &mut z2);
-                    }
-                    level *= s.dc_gain();
-                }
-            }
-        }
+        pass_sections(&self.sections, x);
     }
 }
 
@@ -249,6 +260,118 @@ impl Biquad {
     }
 }
 
+/// A padded signal `(samples, left padding, signal length)` between the passes of
+/// [`ZeroPhase::filtfilt`].
+struct Padded(Vec<f64>, usize, usize);
+
+impl Padded {
+    /// The signal's stretch after the backward pass (the samples still reversed).
+    fn finish(mut self) -> Vec<f64> {
+        self.0.reverse();
+        self.0[self.1..self.1 + self.2].to_vec()
+    }
+}
+
+/// The state of `S` sections in cascade: each section's `(z1, z2)`.
+struct Cascade<'a, const S: usize> {
+    sec: &'a [Biquad; S],
+    z1: [f64; S],
+    z2: [f64; S],
+}
+
+impl<'a, const S: usize> Cascade<'a, S> {
+    /// The sections at rest under the first input `x0` (each under its input's level).
+    #[inline(always)]
+    fn at_rest(sec: &'a [Biquad; S], x0: f64) -> Self {
+        let (mut z1, mut z2) = ([0.0; S], [0.0; S]);
+        let mut level = x0;
+        for j in 0..S {
+            (z1[j], z2[j]) = sec[j].rest_state(level);
+            level *= sec[j].dc_gain();
+        }
+        Self { sec, z1, z2 }
+    }
+
+    /// One sample through every section.
+    #[inline(always)]
+    fn step(&mut self, v: f64) -> f64 {
+        let mut y = v;
+        for j in 0..S {
+            y = self.sec[j].step(y, &mut self.z1[j], &mut self.z2[j]);
+        }
+        y
+    }
+}
+
+/// The passes of two cascades `a` over `xa` and `b` over `xb`, in place, sample by sample
+/// side by side over their common length and then the longer one alone: each signal gets
+/// [`ZeroPhase::pass`]'s operations. Cascades of two or four sections (Butterworth low- and
+/// high-passes and band-passes of order three or four); others pass one after the other.
+fn pass_pair(a: &[Biquad], xa: &mut [f64], b: &[Biquad], xb: &mut [f64]) {
+    match (a.len(), b.len()) {
+        (2, 2) => pass_fixed_pair::<2, 2>(a, xa, b, xb),
+        (2, 4) => pass_fixed_pair::<2, 4>(a, xa, b, xb),
+        (4, 2) => pass_fixed_pair::<4, 2>(a, xa, b, xb),
+        (4, 4) => pass_fixed_pair::<4, 4>(a, xa, b, xb),
+        _ => {
+            pass_sections(a, xa);
+            pass_sections(b, xb);
+        }
+    }
+}
+
+#[inline(always)]
+fn pass_fixed_pair<const SA: usize, const SB: usize>(
+    a: &[Biquad],
+    xa: &mut [f64],
+    b: &[Biquad],
+    xb: &mut [f64],
+) {
+    let (Ok(sa), Ok(sb)) = (<&[Biquad; SA]>::try_from(a), <&[Biquad; SB]>::try_from(b)) else {
+        return;
+    };
+    let (Some(&a0), Some(&b0)) = (xa.first(), xb.first()) else {
+        pass_fixed::<SA>(a, xa);
+        pass_fixed::<SB>(b, xb);
+        return;
+    };
+    let (mut ca, mut cb) = (Cascade::at_rest(sa, a0), Cascade::at_rest(sb, b0));
+    let m = xa.len().min(xb.len());
+    let (ha, ta) = xa.split_at_mut(m);
+    let (hb, tb) = xb.split_at_mut(m);
+    for (va, vb) in ha.iter_mut().zip(hb.iter_mut()) {
+        *va = ca.step(*va);
+        *vb = cb.step(*vb);
+    }
+    for v in ta {
+        *v = ca.step(*v);
+    }
+    for v in tb {
+        *v = cb.step(*v);
+    }
+}
+
+/// [`ZeroPhase::pass`] of the sections `sections`.
+fn pass_sections(sections: &[Biquad], x: &mut [f64]) {
+    match sections.len() {
+        0 => {}
+        1 => pass_fixed::<1>(sections, x),
+        2 => pass_fixed::<2>(sections, x),
+        3 => pass_fixed::<3>(sections, x),
+        4 => pass_fixed::<4>(sections, x),
+        _ => {
+            let mut level = x[0];
+            for s in sections {
+                let (mut z1, mut z2) = s.rest_state(level);
+                for v in x.iter_mut() {
+                    *v = s.step(*v, &mut z1, &mut z2);
+                }
+                level *= s.dc_gain();
+            }
+        }
+    }
+}
+
 /// One pass of `S` sections in cascade over `x`, each sample through all of them before the
 /// next: every section sees the same inputs (the previous section's outputs) and does the same
 /// operations as section after section over the whole signal, so the bits are the same, but
@@ -263,18 +386,9 @@ fn pass_fixed<const S: usize>(sections: &[Biquad], x: &mut [f64]) {
     let Some(&x0) = x.first() else {
         return;
     };
-    let (mut z1, mut z2) = ([0.0; S], [0.0; S]);
-    let mut level = x0;
-    for j in 0..S {
-        (z1[j], z2[j]) = sec[j].rest_state(level);
-        level *= sec[j].dc_gain();
-    }
+    let mut c = Cascade::at_rest(sec, x0);
     for v in x.iter_mut() {
-        let mut y = *v;
-        for j in 0..S {
-            y = sec[j].step(y, &mut z1[j], &mut z2[j]);
-        }
-        *v = y;
+        *v = c.step(*v);
     }
 }
 
@@ -510,6 +624,51 @@ mod tests {
             bits(&burg_in_place(&zeros, AR_ORDER))
         );
     }
+    /// Two filters side by side give each one's own bits: low-, high- and band-passes of
+    /// orders two to eight (one to eight sections, so the fixed pairs and the fallback),
+    /// signals of equal and of different lengths, short ones, one with a NaN.
+    #[test]
+    fn the_paired_filtfilt_gives_each_filters_bits() {
+        use rand::Rng;
+        let mut r = rand_pcg::Pcg64Mcg::new(13);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let sig = |n: usize, r: &mut rand_pcg::Pcg64Mcg| -> Vec<f64> {
+            (0..n)
+                .map(|k| (k as f64 * 0.07).sin() + 0.2 * (r.random::<f64>() - 0.5) + 0.5)
+                .collect()
+        };
+        let mut filters = Vec::new();
+        for order in [2, 4, 8] {
+            filters.push(ZeroPhase::lowpass(40.0, 1000.0, order));
+            filters.push(ZeroPhase::highpass(7.0, 1000.0, order));
+            filters.push(ZeroPhase::bandpass(7.0, 45.0, 1000.0, order));
+        }
+        let mut paired = 0;
+        for (n, m) in [
+            (3000usize, 3000usize),
+            (2500, 4000),
+            (4000, 900),
+            (1, 50),
+            (40, 2),
+        ] {
+            let (x, mut y) = (sig(n, &mut r), sig(m, &mut r));
+            if n == 4000 {
+                y[17] = f64::NAN;
+            }
+            for a in &filters {
+                for b in &filters {
+                    let (fa, fb) = a.filtfilt_pair(&x, b, &y);
+                    assert_eq!(bits(&fa), bits(&a.filtfilt(&x)), "{n} {m}");
+                    assert_eq!(bits(&fb), bits(&b.filtfilt(&y)), "{n} {m}");
+                    let sizes = [a.sections().len(), b.sections().len()];
+                    paired +=
+                        usize::from(n > 1 && m > 1 && sizes.iter().all(|s| [2, 4].contains(s)));
+                }
+            }
+        }
+        assert!(paired > 50, "{paired}");
+    }
+
     /// The extension as it was written before the fixed window (the reference of
     /// [`ar_extend`]'s bits).
     fn ar_extend_reference(x: &[f64], len: usize) -> Vec<f64> {
