@@ -128,8 +128,10 @@ pub fn compute(
     let after: Vec<usize> = (0..s.len()).filter(|&k| s[k].t >= t_start).collect();
 
     let err = |k: usize| s[k].y - s[k].y_d;
-    let tip_rms_error_m = rms(after.iter().map(|&k| err(k)));
-    let tip_max_error_m = max_abs(after.iter().map(|&k| err(k)));
+    // the samples of `after` in order, without an indexed (bounds-checked) read per sample
+    let s_after = || s.iter().filter(move |x| x.t >= t_start);
+    let tip_rms_error_m = rms(s_after().map(|x| x.y - x.y_d));
+    let tip_max_error_m = max_abs(s_after().map(|x| x.y - x.y_d));
 
     let band = [0.5 * first_mode_hz, 3.0 * first_mode_hz];
     let band_ok = fs.is_finite() && band[0] > 0.0 && band[0].is_finite() && band[0] < 0.5 * fs;
@@ -144,7 +146,7 @@ pub fn compute(
     let has_jumps = !jumps_bounded(reference, t_end, s.len()).is_empty();
 
     // the command's slow part for the chatter, when its low-pass applies
-    let u_after: Vec<f64> = after.iter().map(|&k| s[k].u).collect();
+    let u_after: Vec<f64> = s_after().map(|x| x.u).collect();
     let f_slow = 3.0 * first_mode_hz;
     let chatter_on = fs.is_finite() && first_mode_hz > 0.0;
     let chatter_lp = (chatter_on && chatter_filters(&u_after, fs, f_slow))
@@ -182,13 +184,13 @@ pub fn compute(
         (resid, rms(settled_err.into_iter()))
     } else if let (Some(bp), Some(lp)) = (&bandpass, &chatter_lp) {
         // the two zero-phase filters of the run side by side: their bits, in less time
-        let w: Vec<f64> = after.iter().map(|&k| s[k].w).collect();
+        let w: Vec<f64> = s_after().map(|x| x.w).collect();
         let (band, slow) = bp.filtfilt_pair(&w, lp, &u_after);
         chatter_slow = Some(slow);
         (max_abs(band.into_iter()), None)
     } else {
         let resid = bandpass.as_ref().and_then(|bp| {
-            let w: Vec<f64> = after.iter().map(|&k| s[k].w).collect();
+            let w: Vec<f64> = s_after().map(|x| x.w).collect();
             max_abs(bp.filtfilt(&w).into_iter())
         });
         (resid, None)
@@ -352,6 +354,9 @@ fn jumps_bounded(reference: &Reference, horizon: f64, n_samples: usize) -> Vec<(
     reference.jumps(horizon)
 }
 
+// not inlined: inside `compute` the running sums and maxima were kept on the stack (a
+// store-to-load delay on every sample's chain); alone, in registers
+#[inline(never)]
 fn rms(it: impl Iterator<Item = f64>) -> Option<f64> {
     let (mut n, mut s2) = (0usize, 0.0);
     for v in it {
@@ -361,14 +366,19 @@ fn rms(it: impl Iterator<Item = f64>) -> Option<f64> {
     (n > 0).then(|| (s2 / n as f64).sqrt())
 }
 
+#[inline(never)]
 fn max_abs(it: impl Iterator<Item = f64>) -> Option<f64> {
-    let mut m: Option<f64> = None;
+    // a plain running maximum from -inf (the first value's own maximum with it) and a flag:
+    // the same values as folding into an `Option` (which the compiler kept in memory)
+    let (mut m, mut any) = (f64::NEG_INFINITY, false);
     for v in it {
         // a NaN wins: a non-finite signal must not look small
         let a = if v.is_nan() { f64::INFINITY } else { v.abs() };
-        m = Some(m.map_or(a, |m| m.max(a)));
+        // `m.max(a)` without its NaN handling (neither is NaN): one `maxsd` on the chain
+        m = if a > m { a } else { m };
+        any = true;
     }
-    m
+    any.then_some(m)
 }
 
 /// Whether [`chatter`] low-passes `u` (a long enough finite command, a corner below Nyquist).
@@ -417,6 +427,33 @@ mod tests {
     use std::f64::consts::PI;
 
     const DT: f64 = 1e-3;
+
+    /// The running maximum is the fold of `f64::max` over the magnitudes, a NaN counted as
+    /// infinite, nothing for no sample.
+    #[test]
+    fn max_abs_is_the_fold_of_the_magnitudes() {
+        use rand::Rng;
+        let mut r = rand_pcg::Pcg64Mcg::new(19);
+        assert_eq!(max_abs(std::iter::empty()), None);
+        assert_eq!(
+            max_abs([-0.0].into_iter()).map(f64::to_bits),
+            Some(0.0f64.to_bits())
+        );
+        assert_eq!(
+            max_abs([1.0, f64::NAN, 2.0].into_iter()),
+            Some(f64::INFINITY)
+        );
+        assert_eq!(
+            max_abs([-3.0, 2.0, f64::NEG_INFINITY].into_iter()),
+            Some(f64::INFINITY)
+        );
+        for n in [1, 2, 7, 1000] {
+            let v: Vec<f64> = (0..n).map(|_| r.random_range(-5.0..5.0)).collect();
+            let want = v.iter().map(|x| x.abs()).fold(f64::NEG_INFINITY, f64::max);
+            assert_eq!(max_abs(v.iter().copied()), Some(want));
+            assert!(v.iter().any(|x| x.abs() == want));
+        }
+    }
 
     #[test]
     fn burg_sums_match_a_plain_sum() {
