@@ -127,7 +127,19 @@ pub(crate) fn validate_weights(ws: &[f64]) -> Result<(), StatsError> {
 }
 
 pub(crate) fn validate_samples(xs: &[f64]) -> Result<(), StatsError> {
-    match xs.iter().position(|x| !x.is_finite()) {
+    // blocks tested without an early exit (which the compiler vectorizes); the first
+    // non-finite sample searched for only in a block that has one
+    const B: usize = 256;
+    let bad = |c: &[f64]| c.iter().fold(false, |bad, x| bad | !x.is_finite());
+    let first_bad_block = xs.chunks(B).position(bad);
+    let Some(b) = first_bad_block else {
+        return Ok(());
+    };
+    match xs[b * B..]
+        .iter()
+        .position(|x| !x.is_finite())
+        .map(|i| b * B + i)
+    {
         Some(i) => Err(StatsError::NonFinite {
             index: i,
             value: xs[i],
@@ -449,6 +461,31 @@ impl Moments2 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The first non-finite sample is found wherever it lies (in the first block, at and
+    /// around block edges, in the last, several of them), and finite data passes.
+    #[test]
+    fn the_blocked_validation_finds_the_first_non_finite_sample() {
+        let n = 1100;
+        assert!(validate_samples(&vec![1.5; n]).is_ok());
+        assert!(validate_samples(&[]).is_ok());
+        for bad in [0, 1, 255, 256, 257, 511, 512, 1000, n - 1] {
+            for v in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                let mut xs: Vec<f64> = (0..n).map(|i| i as f64 * 0.25 - 3.0).collect();
+                xs[bad] = v;
+                if bad + 300 < n {
+                    xs[bad + 300] = f64::NAN;
+                }
+                match validate_samples(&xs) {
+                    Err(StatsError::NonFinite { index, value }) => {
+                        assert_eq!(index, bad);
+                        assert_eq!(value.to_bits(), v.to_bits());
+                    }
+                    other => panic!("{bad}: {other:?}"),
+                }
+            }
+        }
+    }
 
     /// The blocked unit-weight sums give the term-by-term `fx` sums, in the dispatched copy
     /// and the baseline one: terms inside the box, terms past `SMALL` and past the `i64` range
