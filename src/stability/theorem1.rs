@@ -794,13 +794,7 @@ pub fn run_criteria(
             }
         }
     }
-    let q90 = |v: &mut Vec<f64>| -> f64 {
-        if v.is_empty() {
-            return f64::NAN;
-        }
-        let k = ((v.len() as f64 * 0.9) as usize).min(v.len() - 1);
-        *v.select_nth_unstable_by(k, f64::total_cmp).1
-    };
+    let q90 = |v: &mut Vec<f64>| q90_of_magnitudes(v);
     split.map(|[mut es, mut eu, mut rs, mut ru]| {
         let se = ratio(q90(&mut es), q90(&mut eu));
         let sr = ratio(q90(&mut rs), q90(&mut ru));
@@ -809,7 +803,50 @@ pub fn run_criteria(
     })
 }
 
+/// The 90 % order statistic of magnitudes (finite, non-negative, `+0.0` for zero; NaN for
+/// none): the element at rank `floor(0.9 n)` in `f64::total_cmp`'s order. For such values the
+/// bit patterns as integers are in the same order, and equal values have equal bits, so the
+/// selection compares integers (cheaper than `total_cmp`'s transform) and finds the same value.
+fn q90_of_magnitudes(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    let k = ((v.len() as f64 * 0.9) as usize).min(v.len() - 1);
+    *v.select_nth_unstable_by_key(k, |x| x.to_bits()).1
+}
+
 /// Module names for reports.
 pub fn names() -> [&'static str; 3] {
     MODULES
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The integer-keyed selection finds `total_cmp`'s order statistic of magnitudes (with
+    /// zeros and ties), of one to a few thousand values.
+    #[test]
+    fn the_q90_of_magnitudes_is_total_cmps() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(37);
+        assert!(q90_of_magnitudes(&mut []).is_nan());
+        for n in [1usize, 2, 9, 10, 11, 100, 3001] {
+            let mut v: Vec<f64> = (0..n)
+                .map(|i| match i % 7 {
+                    0 => 0.0,
+                    1 => 0.5,
+                    _ => (rng.random_range(-1.0..1.0) * 10f64.powi(rng.random_range(-8..3))).abs(),
+                })
+                .collect();
+            let mut sorted = v.clone();
+            sorted.sort_by(f64::total_cmp);
+            let k = ((n as f64 * 0.9) as usize).min(n - 1);
+            assert_eq!(
+                q90_of_magnitudes(&mut v).to_bits(),
+                sorted[k].to_bits(),
+                "n {n}"
+            );
+        }
+    }
 }
