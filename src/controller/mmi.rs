@@ -1190,6 +1190,32 @@ impl Controller for MmiController {
 pub(crate) mod tests {
     use super::*;
 
+    /// Two rows are the same only when every value has the same bits: a difference in any
+    /// one value, the sign of a zero or a NaN's payload makes them differ.
+    #[test]
+    fn rows_are_the_same_only_bit_for_bit() {
+        let row = TipRow {
+            v_ref: 0.01,
+            y_f: -0.0,
+            y_f_rate: f64::NAN,
+            y_f_acc: 3.5,
+        };
+        assert!(row.same_bits(&row));
+        let changes: [fn(&mut TipRow); 5] = [
+            |r| r.v_ref = r.v_ref.next_up(),
+            |r| r.y_f = 0.0,
+            |r| r.y_f_rate = f64::from_bits(r.y_f_rate.to_bits() ^ 1),
+            |r| r.y_f_acc = -r.y_f_acc,
+            |r| r.v_ref = r.v_ref.next_down(),
+        ];
+        for (k, change) in changes.iter().enumerate() {
+            let mut other = row;
+            change(&mut other);
+            assert!(!row.same_bits(&other), "change {k}");
+            assert!(!other.same_bits(&row), "change {k}");
+        }
+    }
+
     /// `experiments/paper.toml` and its rectangular reference (the tests' closed loops).
     pub(crate) fn paper_and_rectangle() -> (crate::config::Experiment, Reference) {
         let exp = crate::config::Experiment::load(std::path::Path::new("experiments/paper.toml"))
