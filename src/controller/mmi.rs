@@ -1190,29 +1190,38 @@ impl Controller for MmiController {
 pub(crate) mod tests {
     use super::*;
 
-    /// Two rows are the same only when every value has the same bits: a difference in any
-    /// one value, the sign of a zero or a NaN's payload makes them differ.
+    /// Two rows are the same only when every value has the same bits: in each of the four
+    /// values, a NaN matches the same NaN, and a different value, the other zero or another
+    /// NaN payload makes the rows differ.
     #[test]
     fn rows_are_the_same_only_bit_for_bit() {
-        let row = TipRow {
+        let set: [fn(&mut TipRow, f64); 4] = [
+            |r, v| r.v_ref = v,
+            |r, v| r.y_f = v,
+            |r, v| r.y_f_rate = v,
+            |r, v| r.y_f_acc = v,
+        ];
+        let base = TipRow {
             v_ref: 0.01,
-            y_f: -0.0,
-            y_f_rate: f64::NAN,
+            y_f: 0.02,
+            y_f_rate: -1.5,
             y_f_acc: 3.5,
         };
-        assert!(row.same_bits(&row));
-        let changes: [fn(&mut TipRow); 5] = [
-            |r| r.v_ref = r.v_ref.next_up(),
-            |r| r.y_f = 0.0,
-            |r| r.y_f_rate = f64::from_bits(r.y_f_rate.to_bits() ^ 1),
-            |r| r.y_f_acc = -r.y_f_acc,
-            |r| r.v_ref = r.v_ref.next_down(),
-        ];
-        for (k, change) in changes.iter().enumerate() {
-            let mut other = row;
-            change(&mut other);
-            assert!(!row.same_bits(&other), "change {k}");
-            assert!(!other.same_bits(&row), "change {k}");
+        let nan2 = f64::from_bits(f64::NAN.to_bits() ^ 1);
+        for (k, put) in set.iter().enumerate() {
+            for (a, b, same) in [
+                (f64::NAN, f64::NAN, true),
+                (0.0, 0.0, true),
+                (0.0, -0.0, false),
+                (f64::NAN, nan2, false),
+                (1.0, 1.0f64.next_up(), false),
+            ] {
+                let (mut x, mut y) = (base, base);
+                put(&mut x, a);
+                put(&mut y, b);
+                assert_eq!(x.same_bits(&y), same, "value {k}: {a} {b}");
+                assert_eq!(y.same_bits(&x), same, "value {k}: {b} {a}");
+            }
         }
     }
 
