@@ -36,7 +36,7 @@
 use crate::config::MetricOptions;
 use crate::controller::Reference;
 pub use crate::sim::signal::{spectral_peak, Biquad, ZeroPhase};
-use crate::sim::Trace;
+use crate::sim::{Sample, Trace};
 use serde::Serialize;
 
 /// Order of each Butterworth half (high-pass and low-pass) of the residual band-pass. Four is
@@ -125,10 +125,8 @@ pub fn compute(
         f64::NAN
     };
     let t_start = opts.t_start;
-    let after: Vec<usize> = (0..s.len()).filter(|&k| s[k].t >= t_start).collect();
-
     let err = |k: usize| s[k].y - s[k].y_d;
-    // the samples of `after` in order, without an indexed (bounds-checked) read per sample
+    // the samples from the start-up on, in order (read without an index per sample)
     let s_after = || s.iter().filter(move |x| x.t >= t_start);
     let tip_rms_error_m = rms(s_after().map(|x| x.y - x.y_d));
     let tip_max_error_m = max_abs(s_after().map(|x| x.y - x.y_d));
@@ -211,26 +209,26 @@ pub fn compute(
     let jumps_unsettled = holds.iter().filter(|h| h.settle_time.is_none()).count();
 
     let peak_command_n = max_abs(s.iter().map(|x| x.u));
-    let is_sat = |k: usize| {
+    let is_sat = |x: &Sample| {
         let lim = u_max * (1.0 - 1e-9);
-        let raw = s[k].u_raw;
-        (raw.is_finite() && raw.abs() >= lim) || s[k].u.abs() >= lim || !s[k].u.is_finite()
+        let raw = x.u_raw;
+        (raw.is_finite() && raw.abs() >= lim) || x.u.abs() >= lim || !x.u.is_finite()
     };
-    let frac = |idx: &mut dyn Iterator<Item = usize>| {
+    let frac = |samples: &mut dyn Iterator<Item = &Sample>| {
         let (mut n, mut m) = (0usize, 0usize);
-        for k in idx {
+        for x in samples {
             n += 1;
-            if is_sat(k) {
+            if is_sat(x) {
                 m += 1;
             }
         }
         (n > 0).then(|| m as f64 / n as f64)
     };
-    let saturated_fraction = frac(&mut (0..s.len()));
-    let saturated_fraction_after_start = frac(&mut after.iter().copied());
+    let saturated_fraction = frac(&mut s.iter());
+    let saturated_fraction_after_start = frac(&mut s_after());
 
     let chatter = if chatter_on {
-        chatter(&u_after, fs, f_slow, chatter_slow)
+        chatter(&u_after, fs, chatter_lp.as_ref(), chatter_slow)
     } else {
         None
     };
@@ -387,21 +385,22 @@ fn chatter_filters(u: &[f64], fs: f64, f_slow: f64) -> bool {
 }
 
 /// `(frequency Hz, amplitude, rms)` of the dominant component of `u` minus its zero-phase
-/// low-pass at `f_slow`.
+/// low-pass `lp` (at three times the first mode, when it applies: [`chatter_filters`];
+/// otherwise minus its mean); `slow` is that low-pass's output when already computed (with
+/// another filter side by side).
 /// A command without fast content has no dominant frequency but a zero amplitude and RMS
 /// (a clean run must not look like one that could not be measured).
-/// `slow`, when given, is that low-pass of `u` (computed with another filter side by side).
 fn chatter(
     u: &[f64],
     fs: f64,
-    f_slow: f64,
+    lp: Option<&ZeroPhase>,
     slow: Option<Vec<f64>>,
 ) -> Option<(Option<f64>, f64, f64)> {
     if u.len() < 16 || u.iter().any(|v| !v.is_finite()) {
         return None;
     }
-    let fast: Vec<f64> = if f_slow < 0.5 * fs {
-        let slow = slow.unwrap_or_else(|| ZeroPhase::lowpass(f_slow, fs, BAND_ORDER).filtfilt(u));
+    let fast: Vec<f64> = if let Some(lp) = lp {
+        let slow = slow.unwrap_or_else(|| lp.filtfilt(u));
         u.iter().zip(&slow).map(|(a, b)| a - b).collect()
     } else {
         let mean = u.iter().sum::<f64>() / u.len() as f64;
@@ -423,7 +422,7 @@ fn chatter(
 mod tests {
     use super::*;
     use crate::sim::signal::*;
-    use crate::sim::{Sample, StopReason, Trace};
+    use crate::sim::{StopReason, Trace};
     use std::f64::consts::PI;
 
     const DT: f64 = 1e-3;

@@ -170,9 +170,9 @@ impl ZeroPhase {
         match self.padded(x) {
             Err(done) => done,
             Ok(mut ext) => {
-                self.pass(&mut ext.0);
-                ext.0.reverse();
-                self.pass(&mut ext.0);
+                self.pass(&mut ext.samples);
+                ext.samples.reverse();
+                self.pass(&mut ext.samples);
                 ext.finish()
             }
         }
@@ -185,10 +185,20 @@ impl ZeroPhase {
     pub fn filtfilt_pair(&self, x: &[f64], other: &ZeroPhase, y: &[f64]) -> (Vec<f64>, Vec<f64>) {
         match (self.padded(x), other.padded(y)) {
             (Ok(mut a), Ok(mut b)) => {
-                pass_pair(&self.sections, &mut a.0, &other.sections, &mut b.0);
-                a.0.reverse();
-                b.0.reverse();
-                pass_pair(&self.sections, &mut a.0, &other.sections, &mut b.0);
+                pass_pair(
+                    &self.sections,
+                    &mut a.samples,
+                    &other.sections,
+                    &mut b.samples,
+                );
+                a.samples.reverse();
+                b.samples.reverse();
+                pass_pair(
+                    &self.sections,
+                    &mut a.samples,
+                    &other.sections,
+                    &mut b.samples,
+                );
                 (a.finish(), b.finish())
             }
             _ => (self.filtfilt(x), other.filtfilt(y)),
@@ -231,7 +241,11 @@ impl ZeroPhase {
         ext.extend_from_slice(&left);
         ext.extend_from_slice(x);
         ext.extend_from_slice(&right);
-        Ok(Padded(ext, lp, n))
+        Ok(Padded {
+            samples: ext,
+            left: lp,
+            len: n,
+        })
     }
 
     /// One pass of the cascade over `x`, in place: the sections for up to four at a time
@@ -260,15 +274,20 @@ impl Biquad {
     }
 }
 
-/// A padded signal `(samples, left padding, signal length)` between the passes of
-/// [`ZeroPhase::filtfilt`].
-struct Padded(Vec<f64>, usize, usize);
+/// A padded signal between the passes of [`ZeroPhase::filtfilt`].
+struct Padded {
+    samples: Vec<f64>,
+    /// Samples of padding before the signal.
+    left: usize,
+    /// The signal's length.
+    len: usize,
+}
 
 impl Padded {
     /// The signal's stretch after the backward pass (the samples still reversed).
     fn finish(mut self) -> Vec<f64> {
-        self.0.reverse();
-        self.0[self.1..self.1 + self.2].to_vec()
+        self.samples.reverse();
+        self.samples[self.left..self.left + self.len].to_vec()
     }
 }
 

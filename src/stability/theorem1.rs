@@ -794,10 +794,9 @@ pub fn run_criteria(
             }
         }
     }
-    let q90 = |v: &mut Vec<f64>| q90_of_magnitudes(v);
     split.map(|[mut es, mut eu, mut rs, mut ru]| {
-        let se = ratio(q90(&mut es), q90(&mut eu));
-        let sr = ratio(q90(&mut rs), q90(&mut ru));
+        let se = ratio(q90_of_magnitudes(&mut es), q90_of_magnitudes(&mut eu));
+        let sr = ratio(q90_of_magnitudes(&mut rs), q90_of_magnitudes(&mut ru));
         let mass_test = es.len() > eu.len();
         se > 1.0 && sr > 1.0 && mass_test
     })
