@@ -80,8 +80,8 @@ pub fn check_figures(
 ) -> Result<Vec<String>, ReportError> {
     use stability_figs::{Fig3All, Fig9All};
     // a figure without data (an empty class in a short window) is skipped and named, not fatal;
-    // the two figures are drawn and encoded side by side (the PNG encoding at the best deflate
-    // level is most of their cost, serial inside each)
+    // the two figures are drawn and encoded side by side (the PNG encoding is most of their
+    // cost, serial inside each)
     let (fig3, fig9) = rayon::join(
         || -> Result<Option<String>, ReportError> {
             match Fig3All::from_criteria(

@@ -140,8 +140,8 @@ pub fn save_both<F: Figure>(
     let svg = compact_svg(&render_svg(fig, size)?);
     crate::io::write_atomic(&svg_path, svg.as_bytes()).map_err(io(&svg_path))?;
 
-    // drawn into memory, encoded at the best deflate level (the bitmap backend's own encoder
-    // writes files about 1.6 times larger), written atomically
+    // drawn into memory, encoded at the default deflate level with adaptive row filters (the
+    // bitmap backend's own encoder writes files about 1.6 times larger), written atomically
     let mut rgb = vec![0u8; size.0 as usize * size.1 as usize * 3];
     {
         let root = super::pixel::PixelFix::new(BitMapBackend::with_buffer(&mut rgb, size))?
@@ -217,14 +217,17 @@ fn compact_points(list: &str) -> String {
     s
 }
 
-/// An 8-bit RGB image as PNG bytes: best deflate level, adaptive row filters.
+/// An 8-bit RGB image as PNG bytes: the default deflate level, adaptive row filters. On the
+/// check's three figures the default level wrote files 0.7-0.8 % smaller than the best level
+/// in a third of the time (fig3_kde 182 against 184 kB, 32 against 103 ms; the fast level
+/// wrote 1.7-2.8 times the bytes), so the best level buys nothing here.
 pub fn encode_png(rgb: &[u8], (w, h): (u32, u32)) -> Result<Vec<u8>, png::EncodingError> {
     let mut out = Vec::new();
     {
         let mut enc = png::Encoder::new(&mut out, w, h);
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
-        enc.set_compression(png::Compression::Best);
+        enc.set_compression(png::Compression::Default);
         enc.set_adaptive_filter(png::AdaptiveFilterType::Adaptive);
         let mut writer = enc.write_header()?;
         writer.write_image_data(rgb)?;
