@@ -377,7 +377,7 @@ impl FePlant {
     fn load_inputs(&mut self, u: f64, f_ext: f64) {
         let d = self.d;
         let xin = &mut self.sample_in;
-        xin[..d].copy_from_slice(&self.s);
+        copy_short(&mut xin[..d], &self.s);
         xin[d] = u;
         xin[d + 1] = f_ext;
     }
@@ -831,7 +831,7 @@ fn gemv_two(cols: &[f64], stride: usize, x: [&[f64]; 2], out: [&mut [f64]; 2]) {
     fn put<const P: usize>(acc: [[f64; P]; 2], out: [&mut [f64]; 2]) {
         for (o, a) in out.into_iter().zip(acc) {
             let n = o.len().min(P);
-            o[..n].copy_from_slice(&a[..n]);
+            copy_short(&mut o[..n], &a[..n]);
         }
     }
     match stride {
@@ -1127,7 +1127,36 @@ fn gemv(cols: &[f64], stride: usize, x: &[f64], out: &mut [f64]) {
 fn gemv_fixed<const P: usize>(cols: &[f64], x: &[f64], out: &mut [f64]) {
     let acc = gemv_acc::<P>(cols, x);
     let n = out.len().min(P);
-    out[..n].copy_from_slice(&acc[..n]);
+    copy_short(&mut out[..n], &acc[..n]);
+}
+
+/// `dst.copy_from_slice(src)` for the step's short vectors (the state, 10-30 values), in
+/// pairs of values (the last pair overlapping the one before it for an odd length): a copy
+/// of a run-time length is a call of libc's `memcpy`, and those calls (three to five a
+/// composed sample) were ~1.3 % of a Monte Carlo run. The pairs are read as volatile loads,
+/// which the compiler may not merge: it turns copies of whole blocks, and loops of them,
+/// back into one `memcpy` call.
+#[inline(always)]
+fn copy_short(dst: &mut [f64], src: &[f64]) {
+    let n = dst.len();
+    assert_eq!(n, src.len(), "copy_short: lengths differ");
+    if !(2..=32).contains(&n) {
+        dst.copy_from_slice(src);
+        return;
+    }
+    let mut pair = |i: usize| {
+        // SAFETY: `i + 2 <= n = src.len()`; `[f64; 2]` has the alignment of `f64`.
+        let v = unsafe { std::ptr::read_volatile(src.as_ptr().add(i).cast::<[f64; 2]>()) };
+        dst[i..i + 2].copy_from_slice(&v);
+    };
+    let mut i = 0;
+    while i + 2 <= n {
+        pair(i);
+        i += 2;
+    }
+    if i < n {
+        pair(n - 2);
+    }
 }
 
 /// The fixed-size accumulator of [`gemv_fixed`]: `sum_j cols[:, j] x[j]` over columns of
@@ -1146,6 +1175,20 @@ fn gemv_acc<const P: usize>(cols: &[f64], x: &[f64]) -> [f64; P] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The blocked copy writes exactly `src` into `dst` and nothing around it, at every
+    /// length the blocks cover and past them.
+    #[test]
+    fn the_blocked_copy_is_copy_from_slice() {
+        for n in 0..=40usize {
+            let src: Vec<f64> = (0..n).map(|i| 1.0 + i as f64).collect();
+            let mut buf = vec![-7.0; n + 6];
+            copy_short(&mut buf[3..3 + n], &src);
+            let mut want = vec![-7.0; n + 6];
+            want[3..3 + n].copy_from_slice(&src);
+            assert_eq!(buf, want, "n {n}");
+        }
+    }
 
     /// [`Plant::outputs`] from the separate sums, the reference of [`FePlant::refresh`] (the code
     /// it replaced), with `x''` from [`FePlant::compute_xdd`].
