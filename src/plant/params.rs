@@ -160,6 +160,58 @@ impl PhysicalParams {
         })
     }
 
+    /// Every parameter's bits, in the order of [`Self::NAMES`]: a key for plants whose
+    /// parameters are the same to the bit (Theorem 2's level-B memo of box points).
+    pub fn bits(&self) -> [u64; 21] {
+        let Self {
+            cart_mass,
+            beam_mass,
+            tip_mass,
+            length,
+            diameter,
+            youngs_modulus,
+            effective_mass_coeff,
+            beam_damping,
+            k_e3,
+            k1,
+            k3,
+            c1,
+            c2,
+            c3,
+            x_v,
+            d0,
+            d3,
+            act_zeta,
+            act_omega,
+            u_max,
+            f_max,
+        } = *self;
+        [
+            cart_mass,
+            beam_mass,
+            tip_mass,
+            length,
+            diameter,
+            youngs_modulus,
+            effective_mass_coeff,
+            beam_damping,
+            k_e3,
+            k1,
+            k3,
+            c1,
+            c2,
+            c3,
+            x_v,
+            d0,
+            d3,
+            act_zeta,
+            act_omega,
+            u_max,
+            f_max,
+        ]
+        .map(f64::to_bits)
+    }
+
     /// A parameter's value by its name.
     pub fn get(&self, name: &str) -> Option<f64> {
         self.clone().get_mut(name).map(|v| *v)

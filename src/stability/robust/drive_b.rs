@@ -2,10 +2,56 @@
 //! (snapshots), and on each draw's own states ([`level_b_on_draws`]).
 use super::*;
 use crate::controller::mmi::TipTracks;
-use std::sync::Arc;
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
+
+/// What a level-B box point's evaluation folds its snapshots into.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+enum Fold {
+    /// A module's `(min, max)` of `alpha_B` over the `alpha` snapshots.
+    Alpha(Module),
+    /// A module's `max |beta_B|` over the `beta` snapshots (the second value unused).
+    Beta(Module),
+}
+
+/// The folds of level B's box points, shared by every search of one [`level_b`] call: the
+/// inf and the sup search of a module evaluate the same vertices, random samples and starts
+/// (one seed), the margin's bisection the nominal point and the boxes' shared points again,
+/// and a coordinate search steps back onto points it has evaluated. A fold depends only on
+/// the plant's parameters (to the bit) and on the snapshot set, so a value taken from the
+/// memo is the value the evaluation would give, whichever thread computed it first.
+#[derive(Default)]
+struct PointMemo {
+    map: Mutex<HashMap<PointKey, (f64, f64)>>,
+}
+
+/// A [`PointMemo`] key: the plant's parameter bits ([`PhysicalParams::bits`]) and the fold.
+type PointKey = ([u64; 21], Fold);
+
+impl PointMemo {
+    /// The fold `what` at the plant `p`: from the memo, or `compute`d (outside the lock; two
+    /// threads asking for one new point both compute it, with the same result).
+    fn get(
+        &self,
+        p: &PhysicalParams,
+        what: Fold,
+        compute: impl FnOnce() -> (f64, f64),
+    ) -> (f64, f64) {
+        let key = (p.bits(), what);
+        if let Some(&v) = self.map.lock().ok().as_ref().and_then(|m| m.get(&key)) {
+            return v;
+        }
+        let v = compute();
+        if let Ok(mut m) = self.map.lock() {
+            m.insert(key, v);
+        }
+        v
+    }
+}
 
 /// The objective of level B's inf (`take_max` false) or sup search of a module over box `b`:
 /// [`alpha_b_extreme`] at the plant of box point `x`.
+#[allow(clippy::too_many_arguments)]
 fn alpha_b_objective<'a>(
     module: Module,
     b: &'a ParamBox,
@@ -13,12 +59,56 @@ fn alpha_b_objective<'a>(
     snaps: &'a [Snapshot],
     setup: &'a SimSetup,
     lb: &'a LevelBOptions,
+    memo: &'a PointMemo,
     take_max: bool,
 ) -> impl Fn(&[f64]) -> f64 + Sync + 'a {
-    move |x: &[f64]| alpha_b_extreme(module, &b.apply(p0, x), snaps, setup, lb, take_max)
+    move |x: &[f64]| {
+        let p = b.apply(p0, x);
+        let (lo, hi) = memo.get(&p, Fold::Alpha(module), || {
+            alpha_b_range(module, &p, snaps, setup, lb)
+        });
+        if take_max {
+            hi
+        } else {
+            lo
+        }
+    }
 }
 
-/// Level-B extreme of a module over the snapshots at box point `x`.
+/// Level-B `(min, max)` of a module's `alpha_B` over the snapshots at the plant `p`: each
+/// the fold of [`alpha_b_extreme`] (the same values in the same order).
+fn alpha_b_range(
+    module: Module,
+    p: &PhysicalParams,
+    snaps: &[Snapshot],
+    setup: &SimSetup,
+    lb: &LevelBOptions,
+) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    // only the module's perturbed steps (level_b::Part): the same value as alpha_b's field
+    let part = if module == Module::Base {
+        level_b::Part::AlphaX
+    } else {
+        level_b::Part::AlphaF
+    };
+    for s in snaps {
+        let a = level_b::alpha_b_part_with_params(
+            p,
+            s,
+            &setup.reference,
+            setup.sample_period,
+            lb,
+            part,
+        );
+        lo = lo.min(a);
+        hi = hi.max(a);
+    }
+    (lo, hi)
+}
+
+/// Level-B extreme of a module over the snapshots at box point `x` (the fold
+/// [`alpha_b_range`] reproduces; kept as its reference in the tests).
+#[cfg(test)]
 fn alpha_b_extreme(
     module: Module,
     p: &PhysicalParams,
@@ -113,6 +203,7 @@ pub fn level_b(
             what: "level-B snapshots",
         });
     }
+    let memo = PointMemo::default();
     // per run, on its own states
     let per_run = || -> Vec<Result<RunB, RobustError>> {
         runs.draws
@@ -132,16 +223,17 @@ pub fn level_b(
             })
             .collect()
     };
-    let bound_for =
-        |module: Module, b: &ParamBox| -> Result<(SearchResult, SearchResult), RobustError> {
-            let objective =
-                |take_max| alpha_b_objective(module, b, p0, &snaps, runs.setup, &lb, take_max);
-            let (inf, sup) = rayon::join(
-                || search::minimize(&objective(false), &b.lo, &b.hi, &opts.search_b),
-                || search::maximize(&objective(true), &b.lo, &b.hi, &opts.search_b),
-            );
-            Ok((inf?, sup?))
-        };
+    let bound_for = |module: Module,
+                     b: &ParamBox|
+     -> Result<(SearchResult, SearchResult), RobustError> {
+        let objective =
+            |take_max| alpha_b_objective(module, b, p0, &snaps, runs.setup, &lb, &memo, take_max);
+        let (inf, sup) = rayon::join(
+            || search::minimize(&objective(false), &b.lo, &b.hi, &opts.search_b),
+            || search::maximize(&objective(true), &b.lo, &b.hi, &opts.search_b),
+        );
+        Ok((inf?, sup?))
+    };
     // a module's searches (alpha's inf and sup, beta's sup) and its envelope of |s|
     let searches_of =
         |module: Module| -> Result<(SearchResult, SearchResult, SearchResult, f64), RobustError> {
@@ -150,7 +242,11 @@ pub fn level_b(
                 || {
                     search::maximize(
                         &|x: &[f64]| {
-                            beta_b_max(module, &pbox.apply(p0, x), &snaps_beta, runs.setup, &lb)
+                            let p = pbox.apply(p0, x);
+                            memo.get(&p, Fold::Beta(module), || {
+                                (beta_b_max(module, &p, &snaps_beta, runs.setup, &lb), 0.0)
+                            })
+                            .0
                         },
                         &pbox.lo,
                         &pbox.hi,
@@ -178,15 +274,17 @@ pub fn level_b(
         let sup_first = std::cell::Cell::new(false);
         // a module failing at the nominal plant fails for every box about it
         let nominal = |take_max| {
-            alpha_b_objective(module, pbox, p0, &snaps, runs.setup, &lb, take_max)(&pbox.nominal)
+            alpha_b_objective(module, pbox, p0, &snaps, runs.setup, &lb, &memo, take_max)(
+                &pbox.nominal,
+            )
         };
         search::bisect_margin_from_nominal(
             verdict(nominal(false), nominal(true)),
             |f| {
                 let b = pbox.scaled(f)?;
                 let (inf, sup) = (
-                    alpha_b_objective(module, &b, p0, &snaps, runs.setup, &lb, false),
-                    alpha_b_objective(module, &b, p0, &snaps, runs.setup, &lb, true),
+                    alpha_b_objective(module, &b, p0, &snaps, runs.setup, &lb, &memo, false),
+                    alpha_b_objective(module, &b, p0, &snaps, runs.setup, &lb, &memo, true),
                 );
                 search::box_verdict(&inf, &sup, &b.lo, &b.hi, &opts.search_b, &sup_first)
             },
@@ -366,4 +464,78 @@ pub fn level_b_on_draws(
             Err(e) => Err(e),
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// The memoized objective gives the bits of the unmemoized fold ([`alpha_b_extreme`]) at
+    /// every box point, whether the memo is cold or already holds the point (from the other
+    /// search direction, or from the same one), and the two folds of one plant are kept
+    /// apart.
+    #[test]
+    fn the_memoized_objective_gives_the_folds_bits() {
+        let exp = crate::config::Experiment::load(std::path::Path::new("experiments/paper.toml"))
+            .expect("paper.toml");
+        let t = exp.sim.sample_period;
+        let setup = SimSetup {
+            sample_period: t,
+            n_samples: 1200,
+            reference: exp
+                .reference(crate::config::ReferenceKind::Harmonic)
+                .expect("reference"),
+            sensors: exp.sensors,
+            gauge_coeffs: None,
+            stations: vec![],
+            pulses: vec![],
+            divergence_bound: 50.0,
+            noise_seed: 1,
+        };
+        let lb = LevelBOptions {
+            substeps: 2,
+            ..LevelBOptions::default()
+        };
+        let mut plant = RigidPlant::new(exp.plant.clone(), t, lb.substeps);
+        crate::plant::Plant::reset(&mut plant, &exp.sim.initial);
+        let ctrl = MmiController::new(exp.controller.mmi.clone(), &exp.plant, t);
+        let snaps = level_b::nominal_snapshots(&plant, &ctrl, &setup, 0.5, 100).expect("snaps");
+        assert!(snaps.len() >= 5);
+        let pbox = ParamBox::from_percent(
+            &exp.plant,
+            &[("cart_mass", 20.0), ("k1", 30.0), ("act_omega", 15.0)],
+        )
+        .expect("box");
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(3);
+        let mut points = vec![pbox.nominal.clone(), pbox.lo.clone(), pbox.hi.clone()];
+        for _ in 0..4 {
+            points.push(
+                (0..3)
+                    .map(|i| rng.random_range(pbox.lo[i]..=pbox.hi[i]))
+                    .collect(),
+            );
+        }
+        let memo = PointMemo::default();
+        for module in [Module::Base, Module::Actuator] {
+            for x in &points {
+                let p = pbox.apply(&exp.plant, x);
+                for take_max in [false, true, false] {
+                    let want = alpha_b_extreme(module, &p, &snaps, &setup, &lb, take_max);
+                    let got = alpha_b_objective(
+                        module, &pbox, &exp.plant, &snaps, &setup, &lb, &memo, take_max,
+                    )(x);
+                    assert_eq!(got.to_bits(), want.to_bits(), "{module:?} {x:?} {take_max}");
+                }
+            }
+        }
+        // the other fold of a plant already in the memo is computed, not read
+        let p = pbox.apply(&exp.plant, &pbox.nominal);
+        let beta = memo.get(&p, Fold::Beta(Module::Base), || (-3.5, 0.0));
+        assert_eq!(beta, (-3.5, 0.0));
+        assert_ne!(
+            memo.get(&p, Fold::Alpha(Module::Base), || (9.0, 9.0)),
+            (9.0, 9.0)
+        );
+    }
 }

@@ -3,7 +3,7 @@
 use super::*;
 
 /// A sliding module.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Module {
     /// The base sliding mode (P8-P13).
