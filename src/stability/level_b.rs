@@ -246,6 +246,25 @@ pub fn alpha_b_part_with_params(
     alpha_b_part(&plant, &snap.controller, snap.k, r, t_s, opts, part)
 }
 
+/// [`alpha_b_part_with_params`] at each of the snapshots, in their order, with one plant
+/// built for all of them: the same bits at each (the plant is only read, its state set
+/// from the snapshot), without a plant's construction per snapshot (whose model id, taken
+/// from one counter by every thread, was a cache line the threads passed back and forth).
+pub fn alpha_b_parts_with_params<'a>(
+    p: &PhysicalParams,
+    snaps: &'a [Snapshot],
+    r: &'a Reference,
+    t_s: f64,
+    opts: &'a LevelBOptions,
+    part: Part,
+) -> impl Iterator<Item = f64> + 'a {
+    let mut plant = RigidPlant::new(p.clone(), t_s, opts.substeps);
+    snaps.iter().map(move |snap| {
+        plant.set_state(snap.state);
+        alpha_b_part(&plant, &snap.controller, snap.k, r, t_s, opts, part)
+    })
+}
+
 /// `alpha_B` at a nominal-run snapshot with the plant's parameters replaced by `p`.
 pub fn alpha_b_with_params(
     p: &PhysicalParams,

@@ -84,26 +84,16 @@ fn alpha_b_range(
     setup: &SimSetup,
     lb: &LevelBOptions,
 ) -> (f64, f64) {
-    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     // only the module's perturbed steps (level_b::Part): the same value as alpha_b's field
     let part = if module == Module::Base {
         level_b::Part::AlphaX
     } else {
         level_b::Part::AlphaF
     };
-    for s in snaps {
-        let a = level_b::alpha_b_part_with_params(
-            p,
-            s,
-            &setup.reference,
-            setup.sample_period,
-            lb,
-            part,
-        );
-        lo = lo.min(a);
-        hi = hi.max(a);
-    }
-    (lo, hi)
+    level_b::alpha_b_parts_with_params(p, snaps, &setup.reference, setup.sample_period, lb, part)
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), a| {
+            (lo.min(a), hi.max(a))
+        })
 }
 
 /// Level-B extreme of a module over the snapshots at box point `x` (the fold
@@ -154,11 +144,7 @@ fn beta_b_max(
     } else {
         level_b::Part::BetaF
     };
-    snaps
-        .iter()
-        .map(|s| {
-            level_b::alpha_b_part_with_params(p, s, &setup.reference, setup.sample_period, lb, part)
-        })
+    level_b::alpha_b_parts_with_params(p, snaps, &setup.reference, setup.sample_period, lb, part)
         .fold(0.0, f64::max)
 }
 
@@ -256,17 +242,20 @@ pub fn level_b(
             );
             let (inf, sup) = bounds?;
             let beta = beta?;
-            let s_env = snaps_beta
-                .iter()
-                .map(|s| {
-                    let part = if module == Module::Base {
-                        level_b::Part::SxNow
-                    } else {
-                        level_b::Part::SfNow
-                    };
-                    level_b::alpha_b_part_with_params(p0, s, &runs.setup.reference, t_s, &lb, part)
-                })
-                .fold(0.0, f64::max);
+            let part = if module == Module::Base {
+                level_b::Part::SxNow
+            } else {
+                level_b::Part::SfNow
+            };
+            let s_env = level_b::alpha_b_parts_with_params(
+                p0,
+                &snaps_beta,
+                &runs.setup.reference,
+                t_s,
+                &lb,
+                part,
+            )
+            .fold(0.0, f64::max);
             Ok((inf, sup, beta, s_env))
         };
     let margin_of = |module: Module| -> Result<Margin, RobustError> {
@@ -527,6 +516,29 @@ mod tests {
                     )(x);
                     assert_eq!(got.to_bits(), want.to_bits(), "{module:?} {x:?} {take_max}");
                 }
+            }
+        }
+        // the parts with one plant for all snapshots against a plant per snapshot
+        for part in [
+            level_b::Part::BetaX,
+            level_b::Part::BetaF,
+            level_b::Part::SxNow,
+            level_b::Part::SfNow,
+        ] {
+            for x in &points[..3] {
+                let p = pbox.apply(&exp.plant, x);
+                let got: Vec<u64> =
+                    level_b::alpha_b_parts_with_params(&p, &snaps, &setup.reference, t, &lb, part)
+                        .map(f64::to_bits)
+                        .collect();
+                let want: Vec<u64> = snaps
+                    .iter()
+                    .map(|s| {
+                        level_b::alpha_b_part_with_params(&p, s, &setup.reference, t, &lb, part)
+                            .to_bits()
+                    })
+                    .collect();
+                assert_eq!(got, want, "{part:?} {x:?}");
             }
         }
         // the other fold of a plant already in the memo is computed, not read
