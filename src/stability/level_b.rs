@@ -156,10 +156,29 @@ pub fn alpha_b(
     let base = two_steps(plant, ctrl, k, r, t_s, [0.0; 6]);
     let dv = opts.eps_velocity;
     let df = opts.eps_force_rate;
-    let xp = two_steps(plant, ctrl, k, r, t_s, [0.0, dv, 0.0, 0.0, 0.0, 0.0]);
-    let xm = two_steps(plant, ctrl, k, r, t_s, [0.0, -dv, 0.0, 0.0, 0.0, 0.0]);
-    let fp = two_steps(plant, ctrl, k, r, t_s, [0.0, 0.0, 0.0, 0.0, 0.0, df]);
-    let fm = two_steps(plant, ctrl, k, r, t_s, [0.0, 0.0, 0.0, 0.0, 0.0, -df]);
+    // each pair of shifts side by side (`two_steps_two`: the bits of `two_steps` for each)
+    let [xp, xm] = two_steps_two(
+        plant,
+        ctrl,
+        k,
+        r,
+        t_s,
+        [
+            [0.0, dv, 0.0, 0.0, 0.0, 0.0],
+            [0.0, -dv, 0.0, 0.0, 0.0, 0.0],
+        ],
+    );
+    let [fp, fm] = two_steps_two(
+        plant,
+        ctrl,
+        k,
+        r,
+        t_s,
+        [
+            [0.0, 0.0, 0.0, 0.0, 0.0, df],
+            [0.0, 0.0, 0.0, 0.0, 0.0, -df],
+        ],
+    );
     StepB {
         alpha_x: (xp[2] - xm[2]) / (xp[0] - xm[0]),
         alpha_f: (fp[3] - fm[3]) / (fp[1] - fm[1]),
