@@ -4,12 +4,15 @@ closed-loop run of paper.toml, MMI controller (three pre-filter stages, output f
 base and actuator discrete sliding modes), harmonic reference, rigid plant stepped by RK4,
 every sample recorded (24 numbers per sample, about what the Rust `Sample` holds).
 
-The same expressions in the same order as src/controller/mmi.rs and src/plant/rigid.rs, so the
-final state agrees with `mmi simulate --plant rigid` to round-off (checked below against the
-Rust timeseries when given). numba compiles with its defaults (no fastmath).
+The same expressions in the same order as src/controller/mmi.rs and src/plant/rigid.rs (the
+plant's accelerations in rigid.rs's factored form, their constants divided by the masses once,
+since 2026-12-24), so the last command agrees with `mmi simulate --plant rigid` to round-off
+(1.5e-11 relative; checked below against the Rust timeseries when given). numba compiles with
+its defaults (no fastmath).
 
 Usage: python3 benches/python/rigid_mmi_numba.py [SUBSTEPS] [REPEATS] [TIMESERIES_CSV]
-  SUBSTEPS: RK4 steps per sample (paper.toml's rigid_substeps = 2; the earlier comparison used 10)
+  SUBSTEPS: RK4 steps per sample (paper.toml's rigid_substeps = 2; issue 17's comparison "for
+  the same work" used 10 on both sides, `closed_loop_rigid_10s_10substeps` in Rust)
 Prints the median wall time of one run over REPEATS (after one compile run)."""
 import math
 import sys
@@ -31,9 +34,12 @@ def params():
     m_e = p["tip_mass"] + p["effective_mass_coeff"] * p["beam_mass"]
     c_e = 2.0 * p["beam_damping"] * math.sqrt(k_e * m_e)
     m_b = p["cart_mass"] + (1.0 - p["effective_mass_coeff"]) * p["beam_mass"]
+    # the accelerations' constants divided by the masses once (rigid.rs, `Coeffs`)
+    coeffs = [1.0 / m_b, c_e / m_b, (p["c1"] + c_e) / m_b, p["c3"] / m_b, p["x_v"] * p["x_v"],
+              p["c2"] / m_b, p["d3"] / m_b, 1.0 / m_e, -c_e / m_e]
     plant = np.array([k_e, m_e, c_e, m_b, p["k_e3"], p["k1"], p["k3"], p["c1"], p["c2"],
                       p["c3"], p["x_v"], p["d0"], p["d3"], p["act_zeta"], p["act_omega"],
-                      p["u_max"], p["f_max"]])
+                      p["u_max"], p["f_max"]] + coeffs)
     g = lambda d: [d["lam"], d["mu"]]  # linear G (gam = nu = 1, h = 0 in paper.toml)
     for k in ["prefilter", "output_filter", "tip_law", "force_filter"]:
         assert m[k]["gam"] == 1.0 and m[k]["nu"] == 1.0 and m[k].get("h", 0.0) == 0.0
@@ -51,16 +57,18 @@ def params():
 @njit(cache=False)
 def rhs(p, s, u, out):
     k_e, m_e, c_e, m_b, k_e3, k1, k3, c1, c2, c3, x_v, d0, d3, za, wa = p[:15]
+    inv_m_b, c_y, g_0, g_3, x_v2, g_2, g_d, inv_m_e, c_ye = p[17:26]
     x, xd, y, yd, f, fd = s[0], s[1], s[2], s[3], s[4], s[5]
+    # rigid.rs `mech`: the terms without x' first, then x' times its coefficients
     d = y - x
-    dd = yd - xd
-    beam = k_e * d + c_e * dd + k_e3 * d * d * d
-    found = k1 * x + k3 * x * x * x + c1 * xd + c2 * xd * abs(xd) + c3 * (x * x - x_v * x_v) * xd
-    dist = d0 - d3 * xd * xd * xd
+    spring = k_e * d + k_e3 * d * d * d
+    rest = (f + 0.0 + d0 + spring - (k1 * x + k3 * x * x * x)) * inv_m_b + c_y * yd
+    g = g_0 + g_3 * (x * x - x_v2)
+    nonlinear = g_2 * xd * abs(xd) + g_d * xd * (xd * xd)
     out[0] = xd
-    out[1] = (f + 0.0 - found + dist + beam) / m_b
+    out[1] = (rest - g * xd) - nonlinear
     out[2] = yd
-    out[3] = -beam / m_e
+    out[3] = c_ye * (yd - xd) - spring * inv_m_e
     out[4] = fd
     out[5] = wa * wa * (u - f) - 2.0 * za * wa * fd
 

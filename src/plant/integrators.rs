@@ -17,8 +17,10 @@ pub fn rk4_step<const N: usize>(
 
 /// [`rk4_step`] with its first stage `k1 = f(t, y)` already known (a plant that evaluated
 /// `f` at the state and input of the step's start reuses it): the same operations as
-/// [`rk4_step`] from there, so the same bits when `k1` has them.
-#[inline]
+/// [`rk4_step`] from there, so the same bits when `k1` has them. Always inlined, so that a
+/// caller compiled for wider registers (the rigid plant's AVX-512F copy of its substeps) has it
+/// in that copy.
+#[inline(always)]
 pub fn rk4_step_with_k1<V: Lane, const N: usize>(
     f: &mut impl FnMut(f64, &[V; N]) -> [V; N],
     t: f64,

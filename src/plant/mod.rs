@@ -11,6 +11,56 @@ pub mod rigid;
 
 pub use params::PhysicalParams;
 
+/// Which compiled copy of a plant's step runs (the FE composed sample step, the rigid plant's
+/// RK4 substeps): the same source compiled for wider vector registers and, with AVX-512F, 32 of
+/// them. Every lane does the same IEEE operations in the same order (Rust never
+/// contracts `a * b + c` into a fused multiply-add), so the copies are bit-identical; only the
+/// number of lanes per instruction differs. Chosen once per plant by run-time detection.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Simd {
+    /// The baseline target (SSE2 on x86-64, or another architecture).
+    Base,
+    /// AVX2 (x86-64).
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+    /// AVX-512F (x86-64).
+    #[cfg(target_arch = "x86_64")]
+    Avx512,
+}
+
+impl Simd {
+    /// The widest of these the CPU running this has.
+    pub(crate) fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                return Simd::Avx512;
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return Simd::Avx2;
+            }
+        }
+        Simd::Base
+    }
+
+    /// The compiled copies this CPU can run besides the baseline.
+    #[cfg(test)]
+    pub(crate) fn wider() -> Vec<Simd> {
+        #[allow(unused_mut)]
+        let mut v = Vec::new();
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                v.push(Simd::Avx2);
+            }
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                v.push(Simd::Avx512);
+            }
+        }
+        v
+    }
+}
+
 /// The truth signals of a plant at the current instant (sensors are applied on top of these by
 /// the simulation loop).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]

@@ -18,7 +18,7 @@
 //! which the actuator's hard stop engages.
 use super::model::FeModel;
 use super::FeError;
-use crate::plant::{InitialConditions, PhysicalParams, Plant, PlantOutputs};
+use crate::plant::{InitialConditions, PhysicalParams, Plant, PlantOutputs, Simd};
 use nalgebra::DMatrix;
 
 /// The FE beam on its moving support, reduced to `n` modes.
@@ -69,37 +69,6 @@ pub struct FePlant {
     out: PlantOutputs,
     /// The widest vector instructions of this CPU, for the composed sample step.
     simd: Simd,
-}
-
-/// Which compiled copy of the composed sample step runs: the same source compiled for wider
-/// vector registers. Every lane does the same IEEE operations in the same order (Rust never
-/// contracts `a * b + c` into a fused multiply-add), so the copies are bit-identical; only the
-/// number of lanes per instruction differs. Chosen once per plant by run-time detection.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Simd {
-    /// The baseline target (SSE2 on x86-64, or another architecture).
-    Base,
-    /// AVX2 (x86-64).
-    #[cfg(target_arch = "x86_64")]
-    Avx2,
-    /// AVX-512F (x86-64).
-    #[cfg(target_arch = "x86_64")]
-    Avx512,
-}
-
-impl Simd {
-    fn detect() -> Self {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                return Simd::Avx512;
-            }
-            if std::arch::is_x86_feature_detected!("avx2") {
-                return Simd::Avx2;
-            }
-        }
-        Simd::Base
-    }
 }
 
 impl FePlant {
@@ -1272,22 +1241,6 @@ mod tests {
         }
     }
 
-    /// The compiled copies this CPU can run besides the baseline.
-    fn wider() -> Vec<Simd> {
-        #[allow(unused_mut)]
-        let mut v = Vec::new();
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx2") {
-                v.push(Simd::Avx2);
-            }
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                v.push(Simd::Avx512);
-            }
-        }
-        v
-    }
-
     #[test]
     fn every_compiled_copy_of_the_sample_step_gives_the_same_bits() {
         let exp = crate::config::Experiment::load(std::path::Path::new("experiments/paper.toml"))
@@ -1296,7 +1249,7 @@ mod tests {
         fe.modes = 5;
         let plant = FePlant::new(exp.plant.clone(), &fe, exp.sim.sample_period, 10).unwrap();
         let fmax = exp.plant.f_max;
-        for simd in wider() {
+        for simd in Simd::wider() {
             let (mut a, mut b) = (plant.clone(), plant.clone());
             a.simd = Simd::Base;
             b.simd = simd;
@@ -1382,7 +1335,7 @@ mod tests {
                     outside += 1;
                 }
                 if k % 50 == 0 {
-                    for simd in std::iter::once(Simd::Base).chain(wider()) {
+                    for simd in std::iter::once(Simd::Base).chain(Simd::wider()) {
                         let mut q = pl.clone();
                         q.simd = simd;
                         assert_eq!(q.advance_sample(u, 0.0), want, "{simd:?}");
@@ -1456,7 +1409,7 @@ mod tests {
             let plant =
                 FePlant::new(exp.plant.clone(), &fe, exp.sim.sample_period, substeps).unwrap();
             let samples = (10.0 / exp.sim.sample_period).round() as usize;
-            for simd in std::iter::once(Simd::Base).chain(wider()) {
+            for simd in std::iter::once(Simd::Base).chain(Simd::wider()) {
                 let (mut a, mut b) = (plant.clone(), plant.clone());
                 a.simd = simd;
                 let ic = InitialConditions {
