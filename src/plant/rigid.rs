@@ -343,6 +343,19 @@ mod tests {
     use crate::controller::{Controller, Measurement};
     use crate::plant::integrators::rk4_step;
 
+    /// paper.toml and its harmonic reference.
+    fn paper() -> (
+        crate::config::Experiment,
+        crate::controller::reference::Reference,
+    ) {
+        let exp = crate::config::Experiment::load(std::path::Path::new("experiments/paper.toml"))
+            .unwrap();
+        let r = exp
+            .reference(crate::config::ReferenceKind::Harmonic)
+            .unwrap();
+        (exp, r)
+    }
+
     /// The right-hand side written in one piece, the accelerations in [`RigidPlant::mech`]'s
     /// factored form (the reference for [`the_first_stage_reuse_gives_the_plain_rk4s_bits`]).
     fn rhs_reference(p: &RigidPlant, s: &[f64; 6], u_sat: f64, f_ext: f64) -> [f64; 6] {
@@ -509,12 +522,8 @@ mod tests {
     /// substeps, a cart force switched on and off and the actuator's hard stop acting.
     #[test]
     fn every_compiled_copy_of_the_sample_gives_the_same_bits() {
-        let exp = crate::config::Experiment::load(std::path::Path::new("experiments/paper.toml"))
-            .unwrap();
+        let (exp, r) = paper();
         let t = exp.sim.sample_period;
-        let r = exp
-            .reference(crate::config::ReferenceKind::Harmonic)
-            .unwrap();
         let bits = |p: &RigidPlant| {
             let o = p.outputs();
             [o.x, o.xd, o.xdd, o.y, o.yd, o.f, o.fd, o.u_applied].map(f64::to_bits)
@@ -573,12 +582,8 @@ mod tests {
     /// `set_state` jumps, and a force bound low enough that the hard stop acts.
     #[test]
     fn the_first_stage_reuse_gives_the_plain_rk4s_bits() {
-        let exp = crate::config::Experiment::load(std::path::Path::new("experiments/paper.toml"))
-            .unwrap();
+        let (exp, r) = paper();
         let t = exp.sim.sample_period;
-        let r = exp
-            .reference(crate::config::ReferenceKind::Harmonic)
-            .unwrap();
         let (mut clamped, mut compared) = (0, 0);
         for (substeps, f_max) in [(1, exp.plant.f_max), (2, exp.plant.f_max), (3, 40.0)] {
             let mut par = exp.plant.clone();
