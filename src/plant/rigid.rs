@@ -136,8 +136,8 @@ impl RigidPlant {
     ///
     /// `m_b x'' = F + f_ext - k_b(x) - c_b(x, x') + D(x') + k_e d + k_e3 d^3 + c_e (y' - x')`
     /// and `m_e y'' = -(k_e d + k_e3 d^3 + c_e (y' - x'))`, `d = y - x` (P1), written so that
-    /// the chain from `x'` to `x''` is short: each RK4 stage waits on it, one stage after the
-    /// other, so its length is the rigid run's time. The terms without `x'` are summed beside
+    /// the chain from `x'` to `x''` is short: each RK4 stage waits on the stage before through
+    /// it, so at many substeps its length sets the rigid run's time. The terms without `x'` are summed beside
     /// it, then `x'` times its linear coefficient, its quadratic and its cubic terms are taken
     /// from them; every coefficient is divided by its mass once ([`Coeffs`]), so no division
     /// is left in the chain. The numbers differ from the equation as written by rounding only
