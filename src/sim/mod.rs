@@ -258,9 +258,9 @@ fn gauge_estimate(setup: &SimSetup, o: &PlantOutputs) -> f64 {
         .map_or(f64::NAN, |a| a[0] + a[1] * o.gauges[0] + a[2] * o.gauges[1])
 }
 
-/// What the first part of a sample gives ([`LoopState::sense`]): its time, the plant's
+/// What the first part of a sample gives ([`LoopState::sense_into`]): its time, the plant's
 /// outputs and true tip, the measurement and the gauge estimate.
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, Default)]
 struct Sensed {
     t: f64,
     o: PlantOutputs,
@@ -295,7 +295,8 @@ impl LoopState {
         P: Plant + ?Sized,
         C: Controller + ?Sized,
     {
-        let sensed = self.sense(k, plant, setup)?;
+        let mut sensed = Sensed::default();
+        self.sense_into(k, plant, setup, &mut sensed)?;
         self.complete(k, &sensed, plant, controller, setup, out);
         Ok(())
     }
@@ -319,10 +320,21 @@ impl LoopState {
         plant.advance(u, f_ext);
     }
 
-    /// The first part of sample `k`: the divergence test on the plant's outputs (`Err` when
-    /// they left the bound) and the measurement.
+    /// The first part of sample `k` into `into`: the divergence test on the plant's outputs
+    /// (`Err` when they left the bound, `into` then unspecified) and the measurement.
+    ///
+    /// Written field by field into the caller's slot rather than returned: a returned
+    /// `Sensed` was built in a temporary with stores of mixed widths and copied out with
+    /// 16-byte loads straddling them, which the processor cannot forward from its store
+    /// buffer (those loads were ~20 % of the paired loop's own time by `perf annotate`).
     #[inline(always)]
-    fn sense<P>(&mut self, k: usize, plant: &P, setup: &SimSetup) -> Result<Sensed, StopReason>
+    fn sense_into<P>(
+        &mut self,
+        k: usize,
+        plant: &P,
+        setup: &SimSetup,
+        into: &mut Sensed,
+    ) -> Result<(), StopReason>
     where
         P: Plant + ?Sized,
     {
@@ -338,14 +350,25 @@ impl LoopState {
                 state: [o.x, o.xd, o.y, o.yd, o.f, o.fd],
             });
         }
-        let (meas, w_gauge) = self.measure(t, &o, setup);
-        Ok(Sensed {
-            t,
-            o,
-            w_true,
-            meas,
-            w_gauge,
-        })
+        if self.exact {
+            // `Measurement::exact`, field by field into the slot (a struct built first was
+            // copied in, with the same straddling loads)
+            let m = &mut into.meas;
+            m.t = t;
+            m.x = o.x;
+            m.xd = o.xd;
+            m.w = o.tip_deflection();
+            m.wd = o.tip_deflection_rate();
+            m.f = o.f;
+            m.fd = o.fd;
+            into.w_gauge = gauge_estimate(setup, &o);
+        } else {
+            (into.meas, into.w_gauge) = self.measure_general(t, &o, setup);
+        }
+        into.t = t;
+        into.o = o;
+        into.w_true = w_true;
+        Ok(())
     }
 
     /// The last part of sample `k` before the plant's advance: the sample with the command `u`
@@ -415,7 +438,7 @@ impl LoopState {
     /// (NaN without gauges). With exact sensors the outputs as they are, which is what
     /// [`Self::measure_general`] gives then, bit for bit (no noise drawn, `quantize` with a
     /// step not above zero returns its value).
-    #[inline]
+    #[inline(always)]
     fn measure(&mut self, t: f64, o: &PlantOutputs, setup: &SimSetup) -> (Measurement, f64) {
         if !self.exact {
             return self.measure_general(t, o, setup);
@@ -425,6 +448,8 @@ impl LoopState {
 
     /// [`Self::measure`] for any sensors: the tip from its source, then noise and
     /// quantization signal by signal.
+    #[cold]
+    #[inline(never)]
     fn measure_general(
         &mut self,
         t: f64,
@@ -748,13 +773,17 @@ where
     let [sa, sb] = setups;
     let [oa, ob] = outs;
     let n = sa.n_samples.min(sb.n_samples);
+    let (mut na, mut nb) = (Sensed::default(), Sensed::default());
     for k in from..n {
-        let (na, nb) = match (la.sense(k, pa, sa), lb.sense(k, pb, sb)) {
-            (Ok(na), Ok(nb)) => (na, nb),
+        match (
+            la.sense_into(k, pa, sa, &mut na),
+            lb.sense_into(k, pb, sb, &mut nb),
+        ) {
+            (Ok(()), Ok(())) => {}
             // a loop that stopped at `k` leaves the other to go on alone from its sensed
             // sample `k`
-            (Err(stop_a), Ok(nb)) => return [stop_a, finish_from(k, nb, lb, pb, cb, sb, ob)],
-            (Ok(na), Err(stop_b)) => return [finish_from(k, na, la, pa, ca, sa, oa), stop_b],
+            (Err(stop_a), Ok(())) => return [stop_a, finish_from(k, nb, lb, pb, cb, sb, ob)],
+            (Ok(()), Err(stop_b)) => return [finish_from(k, na, la, pa, ca, sa, oa), stop_b],
             (Err(stop_a), Err(stop_b)) => return [stop_a, stop_b],
         };
         let [ua, ub] = control(ca, cb, k, [&na.meas, &nb.meas]);
