@@ -729,7 +729,7 @@ fn responses_overlay_with_dashed_reference() {
     assert!(render_svg(&bad, (900, 600)).is_err());
 }
 
-fn save_and_decode<F: Figure>(dir: &std::path::Path, stem: &str, size: (u32, u32), fig: &F) {
+fn save_and_decode<F: Figure + Sync>(dir: &std::path::Path, stem: &str, size: (u32, u32), fig: &F) {
     let saved = save_both(dir, stem, size, fig).unwrap();
     let png = std::fs::read(&saved.png).unwrap();
     let img = image::load_from_memory(&png).unwrap();

@@ -110,26 +110,37 @@ pub(crate) fn write_outputs(
         crate::montecarlo::check::apply_sequential(&mut result, seq);
     }
     let out = staged.path();
-    crate::io::write_json(&out.join("check.json"), &result)?;
-    write_runs_csv(&out.join("runs.csv"), ctx, &records)?;
-    let timing = serde_json::json!({
-        "shards": parts.iter().map(|p| serde_json::json!({"shard": p.shard, "timing_s": p.timing_s, "runs": p.records.len()})).collect::<Vec<_>>(),
-        "total_s": parts.iter().map(|p| p.timing_s).sum::<f64>(),
-    });
-    crate::io::write_json(&out.join("timing.json"), &timing)?;
-    if !no_figures {
-        crate::report::check_figures(out, &crits)?;
-        // where the failing draws lie in the box (written only when some runs fail)
-        crate::report::sensitivity_figs::failures_figure(
-            out,
-            &ctx.exp,
-            &records,
-            &format!(
-                "{} plant, {} reference, {} runs",
-                result.plant, result.reference, result.runs
-            ),
-        )?;
-    }
+    // the tables are written while the figures are drawn (each serial inside; the errors
+    // reported tables first, as when they ran one after the other)
+    let tables = || -> anyhow::Result<()> {
+        crate::io::write_json(&out.join("check.json"), &result)?;
+        write_runs_csv(&out.join("runs.csv"), ctx, &records)?;
+        let timing = serde_json::json!({
+            "shards": parts.iter().map(|p| serde_json::json!({"shard": p.shard, "timing_s": p.timing_s, "runs": p.records.len()})).collect::<Vec<_>>(),
+            "total_s": parts.iter().map(|p| p.timing_s).sum::<f64>(),
+        });
+        crate::io::write_json(&out.join("timing.json"), &timing)?;
+        Ok(())
+    };
+    let figures = || -> anyhow::Result<()> {
+        if !no_figures {
+            crate::report::check_figures(out, &crits)?;
+            // where the failing draws lie in the box (written only when some runs fail)
+            crate::report::sensitivity_figs::failures_figure(
+                out,
+                &ctx.exp,
+                &records,
+                &format!(
+                    "{} plant, {} reference, {} runs",
+                    result.plant, result.reference, result.runs
+                ),
+            )?;
+        }
+        Ok(())
+    };
+    let (tables, figures) = rayon::join(tables, figures);
+    tables?;
+    figures?;
     let out = staged.finish()?;
     print!("{}", table(&result));
     if !quiet {

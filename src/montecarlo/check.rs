@@ -481,11 +481,28 @@ pub fn finalize<'a>(
     let count = |f: &dyn Fn(&RunRecord) -> bool| records.iter().filter(|r| f(r)).count() as u64;
     let t1 = proportion(count(&|r| r.theorem1), n as u64, ck.pass_level, conf);
     let theorem1_pass_fraction = frac(&|r| r.theorem1);
+    // The three modules' criteria (KDEs, quantile bisections), the metric summary over runs
+    // (sorts) and level B on the failing draws read only the pooled statistics and the
+    // records: computed side by side, each as it was alone (the same bits), the errors
+    // reported in the order they were computed in before.
+    let ((module_criteria, metrics), level_b_failing_draws) = rayon::join(
+        || {
+            rayon::join(
+                || {
+                    (0..theorem1::names().len())
+                        .into_par_iter()
+                        .map(|m| theorem1::criteria(&pooled.modules[m], 0.95))
+                        .collect::<Vec<_>>()
+                },
+                || MetricSummary::of(&records, Counted::Finite, conf, &[]),
+            )
+        },
+        || ck.theorem2.then(|| level_b_failing(ctx, &spec, &records)),
+    );
     let mut modules = std::collections::BTreeMap::new();
     let mut crits = Vec::new();
-    for (m, name) in theorem1::names().iter().enumerate() {
-        let c = theorem1::criteria(&pooled.modules[m], 0.95)
-            .with_step(|| format!("the paper's criteria for the {name} module"))?;
+    for ((m, name), c) in theorem1::names().iter().enumerate().zip(module_criteria) {
+        let c = c.with_step(|| format!("the paper's criteria for the {name} module"))?;
         let decay_pass_fraction = frac(&|r| r.decay_pass[m]);
         let dp = proportion(count(&|r| r.decay_pass[m]), n as u64, ck.pass_level, conf);
         modules.insert(
@@ -589,7 +606,6 @@ pub fn finalize<'a>(
         .filter(|r| r.stop != "horizon")
         .map(|r| (r.index, r.seed))
         .collect();
-    let metrics = MetricSummary::of(&records, Counted::Finite, conf, &[]);
     let mut saturation = serde_json::to_value(metrics.select(&Metric::SATURATION))?;
     saturation["sustained_runs"] = records.iter().filter(|r| !r.saturation_pass).count().into();
     saturation["threshold"] = ck.saturation_max.into();
@@ -601,14 +617,9 @@ pub fn finalize<'a>(
     } else {
         Some(theorem2(ctx, &spec).step("Theorem 2")?)
     };
-    let level_b_failing_draws = if ck.theorem2 {
-        Some(
-            level_b_failing(ctx, &spec, &records)
-                .step("Theorem 2, level B on the failing draws")?,
-        )
-    } else {
-        None
-    };
+    let level_b_failing_draws = level_b_failing_draws
+        .map(|l| l.step("Theorem 2, level B on the failing draws"))
+        .transpose()?;
     let result = CheckResult {
         experiment: e.name.clone(),
         hash: e.hash.clone(),

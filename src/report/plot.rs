@@ -114,7 +114,7 @@ pub fn render_svg<F: Figure>(fig: &F, size: (u32, u32)) -> Result<String, Report
 /// memory and written through [`crate::io::write_atomic`]; the PNG backend writes to a path,
 /// so it renders to a hidden temporary name in `dir` that is renamed into place. The PNG text
 /// goes through [`super::pixel::PixelFix`].
-pub fn save_both<F: Figure>(
+pub fn save_both<F: Figure + Sync>(
     dir: &Path,
     stem: &str,
     size: (u32, u32),
@@ -137,21 +137,30 @@ pub fn save_both<F: Figure>(
     let svg_path = dir.join(format!("{stem}.svg"));
     let png_path = dir.join(format!("{stem}.png"));
 
-    let svg = compact_svg(&render_svg(fig, size)?);
-    crate::io::write_atomic(&svg_path, svg.as_bytes()).map_err(io(&svg_path))?;
-
+    // the SVG and the PNG drawn side by side (the PNG's encoding is most of the cost, so it
+    // starts on this thread and the SVG is left to be stolen; the errors reported SVG first,
+    // as when they ran one after the other)
+    let svg = || -> Result<(), ReportError> {
+        let svg = compact_svg(&render_svg(fig, size)?);
+        crate::io::write_atomic(&svg_path, svg.as_bytes()).map_err(io(&svg_path))
+    };
     // drawn into memory, encoded at the default deflate level with adaptive row filters (the
     // bitmap backend's own encoder writes files about 1.6 times larger), written atomically
-    let mut rgb = vec![0u8; size.0 as usize * size.1 as usize * 3];
-    {
-        let root = super::pixel::PixelFix::new(BitMapBackend::with_buffer(&mut rgb, size))?
-            .into_drawing_area();
-        root.fill(&WHITE).map_err(de)?;
-        fig.draw(&root)?;
-        root.present().map_err(de)?;
-    }
-    let bytes = encode_png(&rgb, size).map_err(|e| ReportError::Draw(format!("PNG: {e}")))?;
-    crate::io::write_atomic(&png_path, &bytes).map_err(io(&png_path))?;
+    let png = || -> Result<(), ReportError> {
+        let mut rgb = vec![0u8; size.0 as usize * size.1 as usize * 3];
+        {
+            let root = super::pixel::PixelFix::new(BitMapBackend::with_buffer(&mut rgb, size))?
+                .into_drawing_area();
+            root.fill(&WHITE).map_err(de)?;
+            fig.draw(&root)?;
+            root.present().map_err(de)?;
+        }
+        let bytes = encode_png(&rgb, size).map_err(|e| ReportError::Draw(format!("PNG: {e}")))?;
+        crate::io::write_atomic(&png_path, &bytes).map_err(io(&png_path))
+    };
+    let (png, svg) = rayon::join(png, svg);
+    svg?;
+    png?;
     Ok(Saved {
         png: png_path,
         svg: svg_path,
