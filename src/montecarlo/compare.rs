@@ -353,6 +353,7 @@ pub fn run_compare_part(
         let records: Vec<RunRecord> = range
             .clone()
             .into_par_iter()
+            .with_max_len(1)
             .map(|i| {
                 let r = batch.run(i).map(|o| o.record);
                 bar.inc(1);

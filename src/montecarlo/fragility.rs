@@ -157,6 +157,7 @@ fn mc_level(
     let fails: Vec<bool> = range
         .clone()
         .into_par_iter()
+        .with_max_len(1)
         .map(|i| batch.run(i).map(|o| o.record.robustness <= 0.0))
         .collect::<McResult<_>>()?;
     Ok(range

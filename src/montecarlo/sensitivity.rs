@@ -307,6 +307,7 @@ pub fn run_part(
     let bar = progress.bar(range.len() as u64, "simulations");
     let records = range
         .into_par_iter()
+        .with_max_len(1)
         .map(|k| -> McResult<RunRecord> {
             let mut d = draw_at(e, &design.point(k), &batch.reference, k);
             d.seed = noise;

@@ -404,6 +404,7 @@ where
     let mut history: Vec<(Vec<f64>, Eval)> = Vec::with_capacity(budget);
     let run_batch = |start: usize, pts: Vec<Vec<f64>>| -> Vec<(Vec<f64>, Eval)> {
         pts.into_par_iter()
+            .with_max_len(1)
             .enumerate()
             .map(|(j, x)| {
                 let e = f(start + j, &x);

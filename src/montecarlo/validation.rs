@@ -294,6 +294,7 @@ pub fn run_known_case(case: &KnownCase) -> McResult<CaseVerdict> {
     let ck = case.check_options();
     let results: Vec<(Trace, [f64; 3], bool)> = (0..case.runs)
         .into_par_iter()
+        .with_max_len(1)
         .map(|i| {
             let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(
                 case.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ i as u64,
@@ -428,6 +429,7 @@ pub fn run_source(
     let batch = Batch::new(&src.ctx, plant, ControllerKind::Mmi, reference, runs);
     let out: Vec<_> = (0..runs)
         .into_par_iter()
+        .with_max_len(1)
         .map(|i| batch.run(i).map(|o| (o.record, o.plain)))
         .collect::<McResult<_>>()?;
     Ok(out.into_iter().unzip())

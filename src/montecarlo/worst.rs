@@ -177,7 +177,7 @@ pub fn worst(
         }
         let sampler = Sampler::new(e.uncertainty.sampler, e.seed, spec.budget, dim);
         let pts: Vec<Vec<f64>> = (0..spec.budget).map(|i| sampler.point(i)).collect();
-        let vals: Vec<f64> = pts.par_iter().map(|x| f(x)).collect();
+        let vals: Vec<f64> = pts.par_iter().with_max_len(1).map(|x| f(x)).collect();
         let first = vals.iter().position(|&v| v <= 0.0).map(|i| i + 1);
         let best = (0..vals.len())
             .filter(|&i| !vals[i].is_nan())

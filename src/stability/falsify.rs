@@ -87,7 +87,11 @@ impl<F: Fn(&[f64]) -> f64 + Sync> State<'_, F> {
     /// Evaluate a batch (truncated to the budget); the scores in order.
     fn eval(&mut self, mut pts: Vec<Vec<f64>>) -> Vec<f64> {
         pts.truncate(self.left());
-        let vals: Vec<f64> = pts.par_iter().map(|x| (self.f)(x)).collect();
+        let vals: Vec<f64> = pts
+            .par_iter()
+            .with_max_len(1)
+            .map(|x| (self.f)(x))
+            .collect();
         for (x, v) in pts.into_iter().zip(&vals) {
             self.res.evaluations += 1;
             if *v <= 0.0 && self.res.first_failure_at.is_none() {

@@ -226,6 +226,7 @@ pub fn maximize<F: Fn(&[f64]) -> f64 + Sync>(
         || -> Vec<(f64, Vec<f64>, usize, usize)> {
             starts
                 .into_par_iter()
+                .with_max_len(1)
                 .map(|x0| local_search(f, lo, hi, x0, opts.evals_per_start.max(1), opts.step_tol))
                 .collect()
         },

@@ -252,6 +252,7 @@ pub fn subset_simulation<G: Fn(&[f64]) -> f64 + Sync>(
         let distinct_seeds = distinct.len();
         let chains: Vec<(Vec<Sample>, usize)> = seeds
             .into_par_iter()
+            .with_max_len(1)
             .enumerate()
             .map(|(ci, (z0, v0))| {
                 let mut r = rng(opts.seed, level as u64, ci as u64);

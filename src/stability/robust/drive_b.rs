@@ -194,6 +194,7 @@ pub fn level_b(
     let per_run = || -> Vec<Result<RunB, RobustError>> {
         runs.draws
             .par_iter()
+            .with_max_len(1)
             .map(|(p, tr)| {
                 let mut pl = RigidPlant::new(p.clone(), t_s, lb.substeps);
                 crate::plant::Plant::reset(&mut pl, &runs.initial);
@@ -420,6 +421,7 @@ pub fn level_b_on_draws(
     ctrl.set_tip_tracks(Arc::new(TipTracks::new(exp.n_samples())));
     let results: Vec<Result<RunB, RobustError>> = draws
         .par_iter()
+        .with_max_len(1)
         .map(|d| {
             let setup = SimSetup {
                 sample_period: t_s,

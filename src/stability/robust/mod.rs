@@ -98,8 +98,11 @@ pub fn analyze_rigid(
         crate::sim::simulate(&mut plant, &mut c, &setup)
     };
     let nominal = run(&exp.plant);
-    let traced: Vec<(PhysicalParams, Trace)> =
-        draws.par_iter().map(|p| (p.clone(), run(p))).collect();
+    let traced: Vec<(PhysicalParams, Trace)> = draws
+        .par_iter()
+        .with_max_len(1)
+        .map(|p| (p.clone(), run(p)))
+        .collect();
     let opts = RobustOptions {
         level_b: LevelBOptions {
             substeps,
