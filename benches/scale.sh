@@ -5,6 +5,11 @@
 # SPEEDUP_RUNS runs, and the peak memory (max RSS) at 1,000 and RUNS runs.
 # Usage: benches/scale.sh [RUNS] [SPEEDUP_RUNS] [PLANT] [MID_RUNS]   (defaults 10000 500 fe 2000)
 # NO_FIGURES=1 adds --no-figures (the measurements before 2026-12-18 were taken that way).
+# REPEATS (default 3): the speedup's 1- and 2-thread runs are alternated that many times, and
+# the speedup is the fastest 1-thread wall time over the fastest 2-thread one (this VM's speed
+# drifts by 10-50 % within minutes, so one pair says more about the drift than the code); the
+# median pair's ratio and the ratio of user CPU times (1 thread over 2, 1.0 when the second
+# thread adds no work) are printed beside it.
 # Run from the repository root after `cargo build --release`; needs /usr/bin/time (GNU time).
 set -euo pipefail
 RUNS=${1:-10000}
@@ -33,9 +38,21 @@ echo "$PLANT, $MID_RUNS runs, 2 threads: wall ${wall_mid} s, user CPU ${cpu_mid}
 read -r wall_1k rss_1k cpu_1k < <(run 2 1000)
 echo "$PLANT, 1000 runs, 2 threads: wall ${wall_1k} s, user CPU ${cpu_1k} s, max RSS $((rss_1k / 1024)) MB"
 echo "peak memory ${RUNS} vs 1000 runs: $(awk -v a="$rss_big" -v b="$rss_1k" 'BEGIN{printf "%+.1f %%", 100*(a-b)/b}')"
-read -r wall_s1 _ _ < <(run 1 "$SPEEDUP_RUNS")
-read -r wall_s2 _ _ < <(run 2 "$SPEEDUP_RUNS")
-echo "$PLANT, $SPEEDUP_RUNS runs: 1 thread ${wall_s1} s, 2 threads ${wall_s2} s, speedup $(awk -v a="$wall_s1" -v b="$wall_s2" 'BEGIN{printf "%.2f", a/b}')"
+REPEATS=${REPEATS:-3}
+: >"$OUT/s1"
+: >"$OUT/s2"
+for _ in $(seq "$REPEATS"); do
+  run 1 "$SPEEDUP_RUNS" >>"$OUT/s1"
+  run 2 "$SPEEDUP_RUNS" >>"$OUT/s2"
+done
+# fastest and median wall (column 1) and user CPU (column 3) of the REPEATS runs
+pick() { sort -n -k"$2" "$1" | awk -v k="$2" -v i="$3" 'NR == i {print $k}'; }
+mid=$(((REPEATS + 1) / 2))
+w1=$(pick "$OUT/s1" 1 1); w2=$(pick "$OUT/s2" 1 1)
+m1=$(pick "$OUT/s1" 1 "$mid"); m2=$(pick "$OUT/s2" 1 "$mid")
+c1=$(pick "$OUT/s1" 3 1); c2=$(pick "$OUT/s2" 3 1)
+echo "$PLANT, $SPEEDUP_RUNS runs, $REPEATS alternations: 1 thread $(cut -d' ' -f1 "$OUT/s1" | tr '\n' ' ')s, 2 threads $(cut -d' ' -f1 "$OUT/s2" | tr '\n' ' ')s"
+echo "$PLANT, $SPEEDUP_RUNS runs: speedup $(awk -v a="$w1" -v b="$w2" 'BEGIN{printf "%.2f", a/b}') (fastest ${w1} / ${w2} s), medians $(awk -v a="$m1" -v b="$m2" 'BEGIN{printf "%.2f", a/b}'), user CPU 1 thread / 2 threads $(awk -v a="$c1" -v b="$c2" 'BEGIN{printf "%.2f", a/b}') (least ${c1} / ${c2} s)"
 if cmp -s "$OUT/check-1-$SPEEDUP_RUNS/check.json" "$OUT/check-2-$SPEEDUP_RUNS/check.json"; then
   echo "check.json identical at 1 and 2 threads"
 else

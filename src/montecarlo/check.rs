@@ -114,45 +114,16 @@ pub fn run_part(
     shard: Shard,
     progress: &dyn Progress,
 ) -> McResult<Part> {
-    let t0 = std::time::Instant::now();
-    let (limits, robust) = pilot_and_theorem2(ctx, spec, shard.count == 1, progress)?;
-    let before = t0.elapsed().as_secs_f64();
-    let mut part = run_indices(
+    let limits = pilot(ctx, spec)?;
+    run_indices(
         ctx,
         spec,
         shard,
         limits,
         shard.range(spec.runs),
-        robust,
+        shard.count == 1,
         progress,
-    )?;
-    part.timing_s += before;
-    Ok(part)
-}
-
-/// The pilot's limits, and Theorem 2 when `with_theorem2` (and the experiment asks for it),
-/// side by side: Theorem 2 needs nothing of the pilot, and the pilot's serial end (the
-/// quantiles of its samples) leaves a core to it. Both are what they are alone (the same
-/// bits); the pilot's error is reported first, as when it ran first.
-fn pilot_and_theorem2(
-    ctx: &RunContext,
-    spec: &CheckSpec,
-    with_theorem2: bool,
-    progress: &dyn Progress,
-) -> McResult<(
-    [theorem1::ModuleLimits; 3],
-    Option<crate::stability::RobustReport>,
-)> {
-    if !(with_theorem2 && ctx.exp.check.theorem2) {
-        return Ok((pilot(ctx, spec)?, None));
-    }
-    let spinner = progress.spinner("Theorem 2 (robust bounds)");
-    let (limits, robust) = rayon::join(
-        || pilot(ctx, spec),
-        || theorem2(ctx, spec).step("Theorem 2"),
-    );
-    spinner.finish();
-    Ok((limits?, Some(robust?)))
+    )
 }
 
 /// Runs per batch of `mmi check --runs auto`.
@@ -174,24 +145,13 @@ pub fn run_auto(
     let max = spec.runs;
     let looks_planned = max.div_ceil(AUTO_BATCH).max(1);
     let look_confidence = 1.0 - (1.0 - ck.confidence) / looks_planned as f64;
-    let t0 = std::time::Instant::now();
-    let (limits, mut robust) = pilot_and_theorem2(ctx, spec, true, progress)?;
-    let mut before = t0.elapsed().as_secs_f64();
+    let limits = pilot(ctx, spec)?;
     let mut parts = Vec::new();
     let mut looks = Vec::new();
     let (mut n, mut k) = (0usize, 0usize);
     for b in 0..looks_planned {
         let range = (b * AUTO_BATCH)..((b + 1) * AUTO_BATCH).min(max);
-        let mut part = run_indices(
-            ctx,
-            spec,
-            Shard::ALL,
-            limits,
-            range,
-            robust.take(),
-            progress,
-        )?;
-        part.timing_s += std::mem::take(&mut before);
+        let part = run_indices(ctx, spec, Shard::ALL, limits, range, b == 0, progress)?;
         n += part.records.len();
         k += part.records.iter().filter(|r| r.theorem1).count();
         parts.push(part);
@@ -214,15 +174,15 @@ pub fn run_auto(
     ))
 }
 
-/// Run the indices `range` of a check batch (pooled on the pilot's `limits`); `robust` is
-/// Theorem 2's report when this part carries it.
+/// Run the indices `range` of a check batch (pooled on the pilot's `limits`), with Theorem 2
+/// first when `with_theorem2` (and the experiment asks for it).
 fn run_indices(
     ctx: &RunContext,
     spec: &CheckSpec,
     shard: Shard,
     limits: [theorem1::ModuleLimits; 3],
     range: std::ops::Range<usize>,
-    robust: Option<crate::stability::RobustReport>,
+    with_theorem2: bool,
     progress: &dyn Progress,
 ) -> McResult<Part> {
     let t0 = std::time::Instant::now();
@@ -236,11 +196,20 @@ fn run_indices(
     // accumulators taken from a stack and put back, and the merge is exact, so the result
     // does not depend on which thread pooled what
     let spare = std::sync::Mutex::new(Vec::<Pooled>::new());
-    // Theorem 2 needs nothing of the runs; it ran before them, beside the pilot
-    // ([`pilot_and_theorem2`]). (Beside the runs in a `rayon::join`, its thread stole a share
-    // of the runs while waiting inside its own parallel loops, so that its serial remainder
-    // ran after the runs with the other core idle: 10,000 FE runs took 60.8 s that way, 54.3 s
-    // before them.)
+    // Theorem 2 needs nothing of the runs; it runs before them, on all the threads. (Beside
+    // them in a `rayon::join`, its thread steals a share of the runs while waiting inside its
+    // own parallel loops, so that its serial remainder ran after the runs with the other
+    // core idle: 10,000 FE runs took 60.8 s that way, 54.3 s this way. Beside the pilot, it
+    // saved ~25 ms but held its buffers while the pilot's 17 traces were alive, +30 MB of
+    // peak memory, after which glibc's malloc at times trimmed and re-faulted a run's traces
+    // every run: 1.3 M minor page faults and 2.5 s of system time in 3,000 FE runs.)
+    let robust_task = || -> McResult<Option<crate::stability::RobustReport>> {
+        if with_theorem2 && ck.theorem2 {
+            Ok(Some(theorem2(ctx, spec).step("Theorem 2")?))
+        } else {
+            Ok(None)
+        }
+    };
     let runs_task = || -> Vec<McResult<RunRecord>> {
         let bar = progress.bar(range.len() as u64, "runs");
         // one run per rayon task (`with_max_len(1)`; here and wherever the items are whole
@@ -273,6 +242,15 @@ fn run_indices(
         bar.finish();
         records
     };
+    let robust = if with_theorem2 && ck.theorem2 {
+        let spinner = progress.spinner("Theorem 2 (robust bounds)");
+        let robust = robust_task();
+        spinner.finish();
+        robust
+    } else {
+        robust_task()
+    };
+    let robust = robust?;
     let results = runs_task();
     let records = results.into_iter().collect::<McResult<Vec<_>>>()?;
     let mut pooled = empty;
