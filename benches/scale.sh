@@ -3,6 +3,8 @@
 # paper.toml (FE plant, every statistic, Theorem 2 included, figures written, as the goals count
 # them) at RUNS and at MID_RUNS runs on 2 threads, the speedup of 2 threads over 1 at
 # SPEEDUP_RUNS runs, and the peak memory (max RSS) at 1,000 and RUNS runs.
+# The 10,000-run line also gives the system CPU time and the minor page faults: a run whose buffers
+# the allocator hands back to the kernel and faults in again shows there (2026-12-25).
 # Usage: benches/scale.sh [RUNS] [SPEEDUP_RUNS] [PLANT] [MID_RUNS]   (defaults 10000 500 fe 2000)
 # NO_FIGURES=1 adds --no-figures (the measurements before 2026-12-18 were taken that way).
 # REPEATS (default 3): the speedup's 1- and 2-thread runs are alternated that many times, and
@@ -23,19 +25,19 @@ if [ "${NO_FIGURES:-0}" = 1 ]; then FIGS=(--no-figures); fi
 OUT=$(mktemp -d)
 trap 'rm -rf "$OUT"' EXIT
 
-# run THREADS N: prints "wall_s max_rss_kb cpu_s"
+# run THREADS N: prints "wall_s max_rss_kb user_cpu_s system_cpu_s minor_page_faults"
 run() {
-  RAYON_NUM_THREADS=$1 /usr/bin/time -f "%e %M %U" -o "$OUT/time" \
+  RAYON_NUM_THREADS=$1 /usr/bin/time -f "%e %M %U %S %R" -o "$OUT/time" \
     "$BIN" --quiet check "$EXP" --plant "$PLANT" --runs "$2" --out "$OUT/check-$1-$2" "${FIGS[@]}" >/dev/null
   cat "$OUT/time"
 }
 
 echo "load average before: $(cut -d' ' -f1-3 /proc/loadavg)"
-read -r wall_big rss_big cpu_big < <(run 2 "$RUNS")
-echo "$PLANT, $RUNS runs, 2 threads: wall ${wall_big} s, user CPU ${cpu_big} s, max RSS $((rss_big / 1024)) MB"
-read -r wall_mid _ cpu_mid < <(run 2 "$MID_RUNS")
-echo "$PLANT, $MID_RUNS runs, 2 threads: wall ${wall_mid} s, user CPU ${cpu_mid} s"
-read -r wall_1k rss_1k cpu_1k < <(run 2 1000)
+read -r wall_big rss_big cpu_big sys_big flt_big < <(run 2 "$RUNS")
+echo "$PLANT, $RUNS runs, 2 threads: wall ${wall_big} s, user CPU ${cpu_big} s, system CPU ${sys_big} s, minor page faults ${flt_big}, max RSS $((rss_big / 1024)) MB"
+read -r wall_mid _ cpu_mid sys_mid _ < <(run 2 "$MID_RUNS")
+echo "$PLANT, $MID_RUNS runs, 2 threads: wall ${wall_mid} s, user CPU ${cpu_mid} s, system CPU ${sys_mid} s"
+read -r wall_1k rss_1k cpu_1k _ _ < <(run 2 1000)
 echo "$PLANT, 1000 runs, 2 threads: wall ${wall_1k} s, user CPU ${cpu_1k} s, max RSS $((rss_1k / 1024)) MB"
 echo "peak memory ${RUNS} vs 1000 runs: $(awk -v a="$rss_big" -v b="$rss_1k" 'BEGIN{printf "%+.1f %%", 100*(a-b)/b}')"
 REPEATS=${REPEATS:-3}
