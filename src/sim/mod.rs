@@ -350,21 +350,7 @@ impl LoopState {
                 state: [o.x, o.xd, o.y, o.yd, o.f, o.fd],
             });
         }
-        if self.exact {
-            // `Measurement::exact`, field by field into the slot (a struct built first was
-            // copied in, with the same straddling loads)
-            let m = &mut into.meas;
-            m.t = t;
-            m.x = o.x;
-            m.xd = o.xd;
-            m.w = o.tip_deflection();
-            m.wd = o.tip_deflection_rate();
-            m.f = o.f;
-            m.fd = o.fd;
-            into.w_gauge = gauge_estimate(setup, &o);
-        } else {
-            (into.meas, into.w_gauge) = self.measure_general(t, &o, setup);
-        }
+        self.measure_into(t, &o, setup, into);
         into.t = t;
         into.o = o;
         into.w_true = w_true;
@@ -433,22 +419,32 @@ impl LoopState {
         f_ext
     }
 
-    /// What the controller is given at time `t` with the plant's outputs `o`: the tip from
-    /// its source, sensor noise and quantization; and the strain-gauge estimate of the tip
-    /// (NaN without gauges). With exact sensors the outputs as they are, which is what
-    /// [`Self::measure_general`] gives then, bit for bit (no noise drawn, `quantize` with a
-    /// step not above zero returns its value).
+    /// What the controller is given at time `t` with the plant's outputs `o`, into
+    /// `into.meas`: the tip from its source, sensor noise and quantization; and the
+    /// strain-gauge estimate of the tip into `into.w_gauge` (NaN without gauges). With exact
+    /// sensors the outputs as they are (`Measurement::exact`, field by field into the slot: a
+    /// struct built first was copied in with the straddling loads of
+    /// [`Self::sense_into`]), which is what [`Self::measure_general`] gives then, bit for bit
+    /// (no noise drawn, `quantize` with a step not above zero returns its value).
     #[inline(always)]
-    fn measure(&mut self, t: f64, o: &PlantOutputs, setup: &SimSetup) -> (Measurement, f64) {
+    fn measure_into(&mut self, t: f64, o: &PlantOutputs, setup: &SimSetup, into: &mut Sensed) {
         if !self.exact {
-            return self.measure_general(t, o, setup);
+            (into.meas, into.w_gauge) = self.measure_general(t, o, setup);
+            return;
         }
-        (Measurement::exact(t, o), gauge_estimate(setup, o))
+        let m = &mut into.meas;
+        m.t = t;
+        m.x = o.x;
+        m.xd = o.xd;
+        m.w = o.tip_deflection();
+        m.wd = o.tip_deflection_rate();
+        m.f = o.f;
+        m.fd = o.fd;
+        into.w_gauge = gauge_estimate(setup, o);
     }
 
-    /// [`Self::measure`] for any sensors: the tip from its source, then noise and
-    /// quantization signal by signal.
-    #[cold]
+    /// [`Self::measure_into`] for any sensors: the tip from its source, then noise and
+    /// quantization signal by signal. (Not inlined: the loop with exact sensors stays short.)
     #[inline(never)]
     fn measure_general(
         &mut self,
@@ -520,8 +516,9 @@ impl LoopState {
         C: Controller + ?Sized,
     {
         let t = k as f64 * setup.sample_period;
-        let (meas, _) = self.measure(t, &plant.outputs(), setup);
-        let u = controller.step(k, &meas, &setup.reference);
+        let mut sensed = Sensed::default();
+        self.measure_into(t, &plant.outputs(), setup, &mut sensed);
+        let u = controller.step(k, &sensed.meas, &setup.reference);
         plant.advance(u, pulse_force(setup, t));
         u
     }
@@ -1024,12 +1021,17 @@ mod tests {
                             gauges: [1e-4 * v, -2e-4 * v],
                         };
                         let t = k as f64 * 1e-3;
-                        let (a, ga) = fast.measure(t, &o, &setup);
+                        let mut a = Sensed::default();
+                        fast.measure_into(t, &o, &setup, &mut a);
                         let (b, gb) = general.measure_general(t, &o, &setup);
                         let bits = |m: &Measurement, g: f64| {
                             [m.t, m.x, m.xd, m.w, m.wd, m.f, m.fd, g].map(f64::to_bits)
                         };
-                        assert_eq!(bits(&a, ga), bits(&b, gb), "{noise} {quant} {tip:?} {k}");
+                        assert_eq!(
+                            bits(&a.meas, a.w_gauge),
+                            bits(&b, gb),
+                            "{noise} {quant} {tip:?} {k}"
+                        );
                     }
                     // the same noise stream afterwards: neither path drew more than the other
                     assert_eq!(
