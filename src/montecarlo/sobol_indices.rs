@@ -240,7 +240,6 @@ pub fn estimate(y: &[f64], design: &Design, seed: u64) -> Estimate {
 pub fn analyze_fn(f: impl Fn(&[f64]) -> f64 + Sync, design: &Design, seed: u64) -> Estimate {
     let y: Vec<f64> = (0..design.simulations())
         .into_par_iter()
-        .with_max_len(1)
         .map(|k| f(&design.point(k)))
         .collect();
     estimate(&y, design, seed)
