@@ -113,6 +113,30 @@ fn low_pass_derivative_matches_its_transfer_functions() {
     }
 }
 
+/// The update multiplies by the precomputed `1 / (tau + T)`: each rate is the recursion
+/// `(tau z'_f(k-1) + z(k) - z(k-1)) / (tau + T)` from the filter's own previous rate to within
+/// two roundings of the division's (fails for a reciprocal of `tau` alone, or of `tau + 2 T`).
+#[test]
+fn low_pass_derivative_is_its_recursion_to_two_roundings() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+    for (tau, t) in [(1e-3, 1e-3), (2.5e-3, 1e-3), (0.0, 1e-3), (0.013, 2e-4)] {
+        let mut d = LowPassDerivative::new(tau, t);
+        let (mut z_prev, mut rate_prev) = (rng.random_range(-1.0..1.0), 0.0);
+        assert_eq!(d.update(z_prev), 0.0);
+        for _ in 0..2000 {
+            let z: f64 = z_prev + rng.random_range(-1e-3..1e-3);
+            let got = d.update(z);
+            let want = (tau * rate_prev + z - z_prev) / (tau + t);
+            assert!(
+                (got - want).abs() <= 4.5e-16 * want.abs(),
+                "tau {tau} T {t}: {got} vs {want}"
+            );
+            (z_prev, rate_prev) = (z, got);
+        }
+    }
+}
+
 /// e^{-j x} as (re, im).
 fn num_complex(x: f64) -> (f64, f64) {
     (x.cos(), -x.sin())

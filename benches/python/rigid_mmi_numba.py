@@ -6,8 +6,9 @@ every sample recorded (24 numbers per sample, about what the Rust `Sample` holds
 
 The same expressions in the same order as src/controller/mmi.rs and src/plant/rigid.rs (the
 plant's accelerations in rigid.rs's factored form, their constants divided by the masses once,
-since 2026-12-24), so the last command agrees with `mmi simulate --plant rigid` to round-off
-(1.5e-11 relative; checked below against the Rust timeseries when given). numba compiles with
+since 2026-12-24; the controller's constant divisors as multipliers by their reciprocals, since
+2026-12-25), so the last command agrees with `mmi simulate --plant rigid` to round-off
+(4.3e-11 relative; checked below against the Rust timeseries when given). numba compiles with
 its defaults (no fastmath).
 
 Usage: python3 benches/python/rigid_mmi_numba.py [SUBSTEPS] [REPEATS] [TIMESERIES_CSV]
@@ -74,10 +75,11 @@ def rhs(p, s, u, out):
 
 
 @njit(cache=False)
-def lpd(state, tau, t, z):
-    # low-pass derivative (P6): state = [has_prev, prev, rate]
+def lpd(state, tau, inv, z):
+    # low-pass derivative (P6): state = [has_prev, prev, rate]; inv = 1 / (tau + t), as the
+    # Rust code multiplies by it (src/controller/generalized.rs)
     if state[0] != 0.0:
-        state[2] = (tau * state[2] + z - state[1]) / (tau + t)
+        state[2] = (tau * state[2] + z - state[1]) * inv
     state[0] = 1.0
     state[1] = z
     return state[2]
@@ -123,6 +125,10 @@ def run(p, c, n_stages, t_s, n, amp, om, substeps, rec):
     have_prev = False
     xdd = 0.0
     dt = t_s / substeps
+    # the controller's constant divisors as multipliers, as src/controller/mmi.rs's Nominal
+    inv_k_e0, inv_m_b0 = 1.0 / k_e, 1.0 / m_b
+    inv_b, inv_u = m_b / (1.5 * t_s), 1.0 / (1.5 * t_s * (wa * wa))
+    inv1, inv2 = 1.0 / (tau1 + t_s), 1.0 / (tau2 + t_s)
     for k in range(n):
         x, xd, y, yd, f, fd = s[0], s[1], s[2], s[3], s[4], s[5]
         tk = k * t_s
@@ -158,25 +164,24 @@ def run(p, c, n_stages, t_s, n, amp, om, substeps, rec):
         y_f_acc = acc_ff - (of_l * (y_f - v) + of_m * (y_f_rate - rate_ff))
         imit_advance(out, y_f_acc, t_s)
         a_star = y_f_acc - (tl_l * (y - y_f) + tl_m * (yd - y_f_rate))
-        delta = (m_e * a_star - c_e * (xd - yd)) / k_e
+        delta = (m_e * a_star - c_e * (xd - yd)) * inv_k_e0
         x_d = y + delta
-        x_d_rate = lpd(xdr, tau1, t_s, x_d)
-        x_d_acc = lpd(xda, tau2, t_s, x_d_rate)
+        x_d_rate = lpd(xdr, tau1, inv1, x_d)
+        x_d_acc = lpd(xda, tau2, inv2, x_d_rate)
         d = y - x
         dd = yd - xd
         found0 = k1 * x + k3 * x * x * x + c1 * xd + c2 * xd * abs(xd) + c3 * (x * x - x_v * x_v) * xd
-        rest = (k_e * d + c_e * dd + 0.0 * d * d * d - found0) / m_b
+        rest = (k_e * d + c_e * dd + 0.0 * d * d * d - found0) * inv_m_b0
         if not have_prev:
-            prev[0], prev[1], prev[2], prev[3], prev[4], prev[5] = xd, rest + f / m_b, x_d_rate, x_d_acc, fd, 0.0
+            prev[0], prev[1], prev[2], prev[3], prev[4], prev[5] = xd, rest + f * inv_m_b0, x_d_rate, x_d_acc, fd, 0.0
         s_x = (xd - x_d_rate) + bx_l * (x - x_d)
         x_next = ab2(x, xd, prev[0], t_s)
         x_d_next = ab2(x_d, x_d_rate, prev[2], t_s)
         x_d_rate_next = ab2(x_d_rate, x_d_acc, prev[3], t_s)
-        b = 1.5 * t_s / m_b
         aa = xd + t_s * (1.5 * rest - 0.5 * prev[1]) - x_d_rate_next + bx_l * (x_next - x_d_next)
-        f_d = (bx_r * s_x - aa) / b
-        f_d_rate = lpd(fdr, tau1, t_s, f_d)
-        f_d_acc = lpd(fda, tau2, t_s, f_d_rate)
+        f_d = (bx_r * s_x - aa) * inv_b
+        f_d_rate = lpd(fdr, tau1, inv1, f_d)
+        f_d_acc = lpd(fda, tau2, inv2, f_d_rate)
         f_f, f_f_rate = force[0], force[1]
         f_f_acc = f_d_acc - (ff_l * (f_f - f_d) + ff_m * ((f_f_rate - f_d_rate) + 0.0 * (force[3] - f_d_acc)))
         imit_advance(force, f_f_acc, t_s)
@@ -189,9 +194,9 @@ def run(p, c, n_stages, t_s, n, amp, om, substeps, rec):
         f_next = ab2(f, fd, prev[4], t_s)
         fdd_free = -wa2 * f - 2.0 * za * wa * fd
         a_f = fd + t_s * (1.5 * fdd_free - 0.5 * prev[5]) - force[1] + af_l * (f_next - force[0])
-        u_raw = (af_r * s_f - a_f) / (1.5 * t_s * wa2)
+        u_raw = (af_r * s_f - a_f) * inv_u
         u = min(max(u_raw, -u_max), u_max)
-        prev[0], prev[1], prev[2], prev[3], prev[4], prev[5] = xd, rest + f / m_b, x_d_rate, x_d_acc, fd, fdd_free + wa2 * u
+        prev[0], prev[1], prev[2], prev[3], prev[4], prev[5] = xd, rest + f * inv_m_b0, x_d_rate, x_d_acc, fd, fdd_free + wa2 * u
         have_prev = True
         # --- record (the Rust Sample's 24 signals) ---
         rec[k, 0] = tk

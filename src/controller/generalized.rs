@@ -65,6 +65,9 @@ pub fn spow<V: Lane>(v: V, p: f64) -> V {
 pub struct LowPassDerivative<V = f64> {
     tau: f64,
     t: f64,
+    /// `1 / (tau + T)`, the update's divisor as a multiplier (a division is a long serial
+    /// step in the controllers' chains; a multiply by the reciprocal is one rounding more).
+    inv: f64,
     prev: Option<V>,
     rate: V,
 }
@@ -74,7 +77,7 @@ impl<V: Lane> LowPassDerivative<V> {
     #[inline]
     pub fn update(&mut self, z: V) -> V {
         if let Some(p) = self.prev {
-            self.rate = (V::splat(self.tau) * self.rate + z - p) / V::splat(self.tau + self.t);
+            self.rate = (V::splat(self.tau) * self.rate + z - p) * V::splat(self.inv);
         }
         self.prev = Some(z);
         self.rate
@@ -88,6 +91,7 @@ impl LowPassDerivative {
         LowPassDerivative {
             tau: self.tau,
             t: self.t,
+            inv: self.inv,
             prev: self.prev.map(V::splat),
             rate: V::splat(self.rate),
         }
@@ -108,6 +112,7 @@ impl LowPassDerivative<L2> {
         same.then_some(Self {
             tau: a.tau,
             t: a.t,
+            inv: a.inv,
             prev,
             rate: L2::new(a.rate, b.rate),
         })
@@ -119,6 +124,7 @@ impl LowPassDerivative<L2> {
         LowPassDerivative {
             tau: self.tau,
             t: self.t,
+            inv: self.inv,
             prev: self.prev.map(|p| p.0[l]),
             rate: self.rate.0[l],
         }
@@ -131,6 +137,7 @@ impl LowPassDerivative {
         Self {
             tau,
             t,
+            inv: 1.0 / (tau + t),
             prev: None,
             rate: 0.0,
         }

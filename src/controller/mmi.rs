@@ -146,22 +146,33 @@ struct Nominal {
     k_e3: f64,
     m_e: f64,
     c_e: f64,
-    m_b: f64,
     wa: f64,
     za: f64,
     u_max: f64,
     f_max: f64,
     p: (f64, f64, f64, f64, f64, f64), // k1, k3, c1, c2, c3, x_v
+    /// The step's constant divisors as multipliers, each computed once: `1 / m_b`, `1 / k_e`,
+    /// `m_b / (1.5 T)` (the base law's `1 / b`) and `1 / (1.5 T w_a^2)` (the actuator law's).
+    /// A division is the longest operation of the step's serial chain; the multiply by the
+    /// reciprocal is one rounding more.
+    inv_m_b: f64,
+    inv_k_e: f64,
+    inv_b: f64,
+    inv_u: f64,
 }
 
 impl Nominal {
-    fn new(p: &PhysicalParams) -> Self {
+    fn new(p: &PhysicalParams, t: f64) -> Self {
+        let (m_b, wa) = (p.m_b(), p.act_omega);
         Self {
+            inv_m_b: 1.0 / m_b,
+            inv_k_e: 1.0 / p.k_e(),
+            inv_b: m_b / (1.5 * t),
+            inv_u: 1.0 / (1.5 * t * (wa * wa)),
             k_e: p.k_e(),
             k_e3: p.k_e3,
             m_e: p.m_e(),
             c_e: p.c_e(),
-            m_b: p.m_b(),
             wa: p.act_omega,
             za: p.act_zeta,
             u_max: p.u_max,
@@ -187,7 +198,7 @@ impl Nominal {
     /// The deflection `delta = x_d - y` solving `k_e delta + k_e3 delta^3 = rhs` (monotone
     /// cubic: one real root; Newton from the linear solution).
     fn invert(&self, rhs: f64) -> f64 {
-        let mut d = rhs / self.k_e;
+        let mut d = rhs * self.inv_k_e;
         if self.k_e3 != 0.0 {
             for _ in 0..30 {
                 let g = self.k_e * d + self.k_e3 * d * d * d - rhs;
@@ -466,7 +477,7 @@ impl MmiController {
             xd_acc: LowPassDerivative::new(par.second_derivative_tau, t),
             fd_rate: LowPassDerivative::new(par.derivative_tau, t),
             fd_acc: LowPassDerivative::new(par.second_derivative_tau, t),
-            nom: Nominal::new(nominal),
+            nom: Nominal::new(nominal, t),
             nominal: nominal.clone(),
             par,
             t,
@@ -989,10 +1000,10 @@ fn lanes_back<V: Lane>(
     // 3. base discrete sliding mode (P8-P13)
     let d = f.y - m.x;
     let dd = f.yd - m.xd;
-    let rest = (nom.beam(d, dd) - nom.foundation(m.x, m.xd)) / s(nom.m_b);
+    let rest = (nom.beam(d, dd) - nom.foundation(m.x, m.xd)) * s(nom.inv_m_b);
     let prev = prev_slot.unwrap_or(Prev {
         xd: m.xd,
-        ax: rest + m.f / s(nom.m_b),
+        ax: rest + m.f * s(nom.inv_m_b),
         x_d_rate: f.x_d_rate,
         x_d_acc,
         fd: m.fd,
@@ -1002,10 +1013,9 @@ fn lanes_back<V: Lane>(
     let x_d_next = ab2(f.x_d, f.x_d_rate, prev.x_d_rate, t_s);
     let x_d_rate_next = ab2(f.x_d_rate, x_d_acc, prev.x_d_acc, t_s);
     // s_x(k+1) = a + b F_d, the force entering through the nominal base model (P9)
-    let b = 1.5 * t_s / nom.m_b;
     let a = m.xd + s(t_s) * (s(1.5) * rest - s(0.5) * prev.ax) - x_d_rate_next
         + s(par.base.slope) * (x_next - x_d_next);
-    let f_d = (s(par.base.proximity) * f.s_x - a) / s(b);
+    let f_d = (s(par.base.proximity) * f.s_x - a) * s(nom.inv_b);
 
     // 4. force reference through the actuator's imitative filter, clamped (P14-P15)
     let (f_d_rate, f_d_acc) = {
@@ -1041,12 +1051,12 @@ fn lanes_back<V: Lane>(
     let fdd_free = s(-wa2) * m.f - s(2.0 * nom.za * nom.wa) * m.fd;
     let a_f = m.fd + s(t_s) * (s(1.5) * fdd_free - s(0.5) * prev.fdd) - f_f_rate_next
         + s(par.actuator.slope) * (f_next - f_f_next);
-    let u_raw = (s(par.actuator.proximity) * f.s_f - a_f) / s(1.5 * t_s * wa2);
+    let u_raw = (s(par.actuator.proximity) * f.s_f - a_f) * s(nom.inv_u);
     let u = u_raw.map(|v| v.clamp(-nom.u_max, nom.u_max));
 
     *prev_slot = Some(Prev {
         xd: m.xd,
-        ax: rest + m.f / s(nom.m_b),
+        ax: rest + m.f * s(nom.inv_m_b),
         x_d_rate: f.x_d_rate,
         x_d_acc,
         fd: m.fd,
