@@ -38,19 +38,14 @@ pub fn spectral_peak(x: &[f64], fs: f64) -> Option<(f64, f64)> {
     let fft = PLANNER.with(|p| p.borrow_mut().plan_fft_forward(n));
     let mut spec = fft.make_output_vec();
     fft.process(&mut buf, &mut spec).ok()?;
-    let mag: Vec<f64> = spec.iter().map(|c| c.norm()).collect();
-    let (k, &peak) = mag
-        .iter()
-        .enumerate()
-        .skip(1)
-        .max_by(|a, b| a.1.total_cmp(b.1))?;
+    let (k, peak) = peak_bin(&spec)?;
     if peak.is_nan() || peak <= 0.0 {
         return None;
     }
     // Hann two-bin interpolation: with alpha = |X(k+-1)| / |X(k)| on the larger neighbour's
     // side, the offset is (2 alpha - 1) / (alpha + 1) bins
-    let left = if k > 1 { mag[k - 1] } else { 0.0 };
-    let right = mag.get(k + 1).copied().unwrap_or(0.0);
+    let left = if k > 1 { spec[k - 1].norm() } else { 0.0 };
+    let right = spec.get(k + 1).map_or(0.0, |c| c.norm());
     let (side, nb) = if right >= left {
         (1.0, right)
     } else {
@@ -69,6 +64,38 @@ pub fn spectral_peak(x: &[f64], fs: f64) -> Option<(f64, f64)> {
     let amp = 2.0 * peak / (wsum * gain);
     let f = (k as f64 + d) * fs / n as f64;
     Some((f, amp))
+}
+
+/// The bin past DC with the largest magnitude `|X(k)|` (`Complex::norm`, a `hypot`), the last
+/// of equal ones, and that magnitude: the `max_by(total_cmp)` of every bin's norm. A `hypot` is
+/// ~20 ns, so the norms are taken only of the bins whose squared magnitude is within 1e-12
+/// relative of the largest: a bin whose norm is at least the peak's has a square within
+/// ~1e-15 of the largest square (each is within an ulp or two of its exact value), so no other
+/// bin can be, or tie with, the peak, and the choice is the same. Where a square can leave the
+/// normal range (a non-finite or tiny largest square) every norm is taken.
+fn peak_bin(spec: &[realfft::num_complex::Complex<f64>]) -> Option<(usize, f64)> {
+    let all = || {
+        spec.iter()
+            .enumerate()
+            .skip(1)
+            .map(|(k, c)| (k, c.norm()))
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+    };
+    let max_sq = spec
+        .iter()
+        .skip(1)
+        .map(|c| c.norm_sqr())
+        .fold(0.0, f64::max);
+    if !(max_sq.is_finite() && max_sq > 1e-280) || spec.iter().any(|c| !c.norm_sqr().is_finite()) {
+        return all();
+    }
+    let floor = max_sq * (1.0 - 1e-12);
+    spec.iter()
+        .enumerate()
+        .skip(1)
+        .filter(|(_, c)| c.norm_sqr() >= floor)
+        .map(|(k, c)| (k, c.norm()))
+        .max_by(|a, b| a.1.total_cmp(&b.1))
 }
 
 /// One second-order section `b0 + b1 z^-1 + b2 z^-2 / (1 + a1 z^-1 + a2 z^-2)`, transposed
@@ -563,6 +590,68 @@ pub(crate) fn pad_for(fc: f64, fs: f64) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `peak_bin` picks the bin and magnitude of the max over every bin's norm, on spectra
+    /// built to tie: many bins of one magnitude at random phases (their norms differ in the
+    /// last bits, or not at all: 3 + 4i, 4 + 3i, 5), beside random ones, tiny and huge ones
+    /// (the fallback). Fails if the candidates' floor is too tight (1e-17) to hold every bin
+    /// whose norm can reach the peak's.
+    #[test]
+    fn the_peak_bin_is_every_norms_max() {
+        use rand::{Rng, SeedableRng};
+        use realfft::num_complex::Complex;
+        let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+        let reference = |spec: &[Complex<f64>]| {
+            let mag: Vec<f64> = spec.iter().map(|c| c.norm()).collect();
+            mag.iter()
+                .copied()
+                .enumerate()
+                .skip(1)
+                .max_by(|a, b| a.1.total_cmp(&b.1))
+        };
+        let mut ties = 0;
+        for case in 0..4000 {
+            let n = rng.random_range(2..40);
+            let scale = [1.0, 1e-150, 1e150, 3e-7][case % 4];
+            let r = scale * rng.random_range(0.5..2.0);
+            let mut spec: Vec<Complex<f64>> = (0..n)
+                .map(|_| {
+                    if rng.random_bool(0.5) {
+                        Complex::from_polar(r, rng.random_range(0.0..std::f64::consts::TAU))
+                    } else {
+                        Complex::new(rng.random_range(-r..r), rng.random_range(-r..r))
+                    }
+                })
+                .collect();
+            if case % 7 == 0 {
+                for (i, c) in spec.iter_mut().enumerate().skip(1) {
+                    *c = [
+                        Complex::new(3.0, 4.0),
+                        Complex::new(4.0, 3.0),
+                        Complex::new(5.0, 0.0),
+                    ][i % 3]
+                        * scale;
+                }
+            }
+            let want = reference(&spec);
+            let got = peak_bin(&spec);
+            assert_eq!(
+                got.map(|(k, v)| (k, v.to_bits())),
+                want.map(|(k, v)| (k, v.to_bits())),
+                "case {case}"
+            );
+            let peak = want.map_or(0.0, |w| w.1);
+            ties += spec[1..]
+                .iter()
+                .filter(|c| c.norm() == peak)
+                .count()
+                .saturating_sub(1);
+        }
+        assert!(
+            ties > 100,
+            "only {ties} ties: the test does not test the tie rule"
+        );
+    }
 
     /// The per-thread Hann window changes nothing: peaks of signals of alternating lengths
     /// are those found on a fresh thread (an empty cache), bit for bit.
