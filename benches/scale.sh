@@ -12,6 +12,10 @@
 # drifts by 10-50 % within minutes, so one pair says more about the drift than the code); the
 # median pair's ratio and the ratio of user CPU times (1 thread over 2, 1.0 when the second
 # thread adds no work) are printed beside it.
+# YARDSTICK: a bench binary of benches/closed_loop.rs (`cargo bench --bench closed_loop --no-run`
+# prints its path; keep a copy of one build so the yardstick's code stays the same): if set, its
+# `closed_loop_rigid_10s` is timed before and after, so a reading can be scaled by the VM's speed
+# at the time (this VM's best is ~1.9-2.0 ms; the same code reads up to 3 ms in slow windows).
 # Run from the repository root after `cargo build --release`; needs /usr/bin/time (GNU time).
 set -euo pipefail
 RUNS=${1:-10000}
@@ -32,6 +36,14 @@ run() {
   cat "$OUT/time"
 }
 
+yardstick() {
+  if [ -n "${YARDSTICK:-}" ]; then
+    echo "yardstick $1: $("$YARDSTICK" --bench '^closed_loop_rigid_10s$' --warm-up-time 1 \
+      --measurement-time 2 2>&1 | grep -o 'time: *\[[^]]*\]')"
+  fi
+}
+
+yardstick before
 echo "load average before: $(cut -d' ' -f1-3 /proc/loadavg)"
 read -r wall_big rss_big cpu_big sys_big flt_big < <(run 2 "$RUNS")
 echo "$PLANT, $RUNS runs, 2 threads: wall ${wall_big} s, user CPU ${cpu_big} s, system CPU ${sys_big} s, minor page faults ${flt_big}, max RSS $((rss_big / 1024)) MB"
@@ -62,3 +74,4 @@ else
   exit 1
 fi
 echo "load average after: $(cut -d' ' -f1-3 /proc/loadavg)"
+yardstick after
