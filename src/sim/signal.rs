@@ -74,26 +74,25 @@ pub fn spectral_peak(x: &[f64], fs: f64) -> Option<(f64, f64)> {
 /// bin can be, or tie with, the peak, and the choice is the same. Where a square can leave the
 /// normal range (a non-finite or tiny largest square) every norm is taken.
 fn peak_bin(spec: &[realfft::num_complex::Complex<f64>]) -> Option<(usize, f64)> {
-    let all = || {
-        spec.iter()
-            .enumerate()
-            .skip(1)
-            .map(|(k, c)| (k, c.norm()))
-            .max_by(|a, b| a.1.total_cmp(&b.1))
-    };
-    let max_sq = spec
-        .iter()
-        .skip(1)
-        .map(|c| c.norm_sqr())
-        .fold(0.0, f64::max);
-    if !(max_sq.is_finite() && max_sq > 1e-280) || spec.iter().any(|c| !c.norm_sqr().is_finite()) {
-        return all();
+    let (mut max_sq, mut finite) = (0.0f64, true);
+    for c in spec.iter().skip(1) {
+        let q = c.norm_sqr();
+        finite &= q.is_finite();
+        max_sq = max_sq.max(q);
     }
-    let floor = max_sq * (1.0 - 1e-12);
+    // outside the normal range every bin is a candidate, a NaN one too
+    let floor = if finite && max_sq > 1e-280 {
+        max_sq * (1.0 - 1e-12)
+    } else {
+        f64::NEG_INFINITY
+    };
     spec.iter()
         .enumerate()
         .skip(1)
-        .filter(|(_, c)| c.norm_sqr() >= floor)
+        .filter(|(_, c)| {
+            let q = c.norm_sqr();
+            q >= floor || q.is_nan()
+        })
         .map(|(k, c)| (k, c.norm()))
         .max_by(|a, b| a.1.total_cmp(&b.1))
 }
